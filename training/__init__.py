@@ -1,0 +1,1 @@
+"""Surrogate training (``suf train``) and checkpoints; arrives with the training issue."""

@@ -1,0 +1,6 @@
+"""Robot models, the exact SUF of a state (SPEC §3) and, later, trajectory optimisation (SPEC §4).
+
+Data flows one way: ``trajopt`` core <- ``datagen`` <- ``training``.
+"""
+
+__version__ = "0.1.0"

@@ -1,0 +1,58 @@
+"""Static-equilibrium states: contact forces that balance gravity, then torques (SPEC §1–2).
+
+With ``v = v̇ = 0`` the equations of motion read ``g(q) = Sᵀτ + J_sᵀλ``. The base rows fix
+``λ`` up to the internal forces; the default picks the minimum-norm ``λ`` inside the
+pyramids (a small QP), then ``τ = g_j(q) − J_s,jᵀ λ`` by inverse dynamics.
+"""
+
+from __future__ import annotations
+
+import clarabel
+import numpy as np
+import scipy.sparse as sp
+
+from trajopt.conic import solve_conic
+from trajopt.errors import EquilibriumInfeasible
+from trajopt.friction import pyramid_rows
+from trajopt.kinematics import generalized_gravity, inverse_dynamics, stance_jacobians
+from trajopt.robots import Robot
+from trajopt.state import StanceState, make_state
+
+
+def static_equilibrium(
+    robot: Robot,
+    q,
+    contacts: tuple[str, ...] | None = None,
+    mu: float | None = None,
+    normals=None,
+) -> StanceState:
+    """Minimum-norm contact forces and the torques that hold ``q`` still.
+
+    Raises :class:`EquilibriumInfeasible` when no forces inside the pyramids balance
+    gravity (for example, the centre of mass outside the support polygon).
+    """
+    nc = len(robot.spec.contact_frames if contacts is None else contacts)
+    blank = make_state(robot, q, np.zeros(robot.nj), np.zeros(3 * nc), contacts, mu, normals)
+    if nc == 0 and robot.spec.floating_base:
+        raise EquilibriumInfeasible("a floating-base robot with no contact cannot stand still")
+    data = robot.model.createData()
+    gravity = generalized_gravity(robot, data, blank.q)
+    J_s = stance_jacobians(robot, data, blank.q, blank.contacts, robot.spec.ee_frame).J_s
+    nb = robot.n_base
+    lam = np.zeros(3 * nc)
+    if nc:
+        pyramids = [pyramid_rows(n, blank.mu) for n in blank.normals]
+        G = sp.block_diag(pyramids, format="csc")
+        A = sp.vstack([sp.csc_matrix(J_s[:, :nb].T), G], format="csc")
+        b = np.concatenate([gravity[:nb], np.zeros(5 * nc)])
+        cones = [clarabel.ZeroConeT(nb), clarabel.NonnegativeConeT(5 * nc)]
+        sol = solve_conic(sp.identity(3 * nc, format="csc"), np.zeros(3 * nc), A, b, cones)
+        if not sol.converged:
+            raise EquilibriumInfeasible(
+                f"no contact forces in the pyramids (mu={blank.mu}) balance gravity with "
+                f"contacts {blank.contacts}: solver status {sol.status}"
+            )
+        lam = sol.x
+    zero = np.zeros(robot.model.nv)
+    tau = inverse_dynamics(robot, data, blank.q, zero, zero, J_s, lam)[nb:]
+    return make_state(robot, blank.q, tau, lam, blank.contacts, blank.mu, blank.normals)

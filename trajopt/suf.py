@@ -1,0 +1,265 @@
+"""The exact affine SUF of a state (SPEC §3.1), its limb-lock analysis and the closed form.
+
+``affine_suf`` solves one state; :class:`SufBatchSolver` labels many states and keeps one
+Clarabel solver per program structure (contact set, limb lock), updating only its numbers.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from trajopt.conic import CONVERGED, ConicSolution, PatternSolver
+from trajopt.friction import FACE_NAMES, pyramid_rows
+from trajopt.kinematics import stance_jacobians
+from trajopt.robots import Robot
+from trajopt.state import StanceState, make_state
+from trajopt.suf_problem import (
+    CompiledSuf,
+    SufStructure,
+    assemble_rhs,
+    compile_structure,
+    make_structure,
+)
+
+VIOLATION_TOL = 1e-8
+"""A torque slack or pyramid margin below ``-VIOLATION_TOL`` makes a state invalid."""
+
+
+@dataclass(frozen=True)
+class Binding:
+    """An active constraint at the optimum and the sensitivity ``dρ/d(margin)`` (its dual)."""
+
+    name: str
+    kind: str
+    sensitivity: float
+
+
+@dataclass(frozen=True)
+class AffineSufResult:
+    """Solution of the affine-SUF SOCP at one state.
+
+    ``status`` is ``solved`` / ``almost_solved`` when ``rho`` is valid, ``invalid_state``
+    when the state already violates a limit or pyramid (see ``violations``), or the
+    solver's failure (``infeasible``, ``unbounded``, ``max_iterations``, ...). ``rho`` is
+    NaN whenever the status is not a converged one. Gains ``K = K̄ / ρ`` map a force
+    ``f`` (for a shaped ball, the unit direction scaled by ``ρ``) to ``Δλ = K_λ f``,
+    ``Δτ = K_τ f``; they are NaN when ``ρ = 0``.
+    """
+
+    rho: float
+    status: str
+    K_lambda: np.ndarray
+    K_tau: np.ndarray
+    K_lambda_bar: np.ndarray
+    K_tau_bar: np.ndarray
+    iterations: int
+    primal_residual: float
+    dual_residual: float
+    solve_time: float
+    """Seconds inside Clarabel."""
+    wall_time: float
+    """Seconds of the whole evaluation: kinematics, assembly and solve."""
+    contacts: tuple[str, ...]
+    frame: str
+    binding: tuple[Binding, ...] = ()
+    violations: tuple[str, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        """True when ``rho`` is a converged SUF value."""
+        return self.status in CONVERGED
+
+
+def contact_pyramids(state: StanceState) -> np.ndarray:
+    """(n_c, 5, 3) pyramid rows of every contact of the state (SPEC §2)."""
+    return np.array([pyramid_rows(n, state.mu) for n in state.normals]).reshape(-1, 5, 3)
+
+
+def state_violations(robot: Robot, state: StanceState, pyramids=None) -> tuple[str, ...]:
+    """Limits and pyramids the state itself violates (empty for a valid state)."""
+    pyramids = contact_pyramids(state) if pyramids is None else pyramids
+    out = []
+    for name, tau, hi in zip(robot.actuated_joint_names, state.tau, robot.tau_max):
+        if abs(tau) > hi + VIOLATION_TOL:
+            out.append(f"torque {name}: |tau| = {abs(tau):.6g} > limit {hi:.6g}")
+    for c, name in enumerate(state.contacts):
+        rows = pyramids[c] @ state.lam[3 * c : 3 * c + 3]
+        for face, value in zip(FACE_NAMES, rows):
+            if value > VIOLATION_TOL:
+                out.append(f"friction {name} {face}: outside the pyramid by {value:.6g} N")
+    return tuple(out)
+
+
+def torque_slack(robot: Robot, tau: np.ndarray) -> np.ndarray:
+    """``min(τ_U − τ, τ − τ_L)`` per joint, clipped at 0 within ``VIOLATION_TOL``."""
+    slack = robot.tau_max - np.abs(tau)
+    return np.where((slack < 0) & (slack >= -VIOLATION_TOL), 0.0, slack)
+
+
+def _invalid(state: StanceState, frame: str, violations: tuple[str, ...], nj: int) -> AffineSufResult:
+    nan_l = np.full((3 * len(state.contacts), 3), np.nan)
+    nan_t = np.full((nj, 3), np.nan)
+    return AffineSufResult(
+        np.nan, "invalid_state", nan_l, nan_t, nan_l, nan_t, 0, np.nan, np.nan, 0.0, 0.0,
+        state.contacts, frame, (), violations,
+    )
+
+
+def _binding(s: SufStructure, sol: ConicSolution, b: np.ndarray) -> tuple[Binding, ...]:
+    first = s.n_zero + 1 + 4 * np.arange(len(s.soc_names))
+    margin = sol.s[first] - np.linalg.norm(sol.s[(first[:, None] + np.arange(1, 4))], axis=1)
+    dual = sol.z[first]
+    active = (margin <= 1e-6 * np.maximum(1.0, np.abs(b[first]))) & (dual > 1e-7)
+    order = np.argsort(-dual)
+    return tuple(Binding(s.soc_names[i], s.soc_kinds[i], float(dual[i])) for i in order if active[i])
+
+
+class SufBatchSolver:
+    """Affine SUF of many states of one robot at one frame, reusing solver set-ups.
+
+    ``frame`` defaults to the EE (SPEC §3.3: any frame). ``shape`` is the 3×3 matrix ``E``
+    of a directional ellipsoid ``{E u : ‖u‖ ≤ ρ}`` (default: the ball).
+    """
+
+    def __init__(self, robot: Robot, frame: str | None = None, shape: np.ndarray | None = None):
+        self.robot = robot
+        self.frame = frame or robot.spec.ee_frame
+        robot.frame_id(self.frame)
+        self._shape_T = None if shape is None else np.asarray(shape, float).T
+        self._data = robot.model.createData()
+        self._templates: dict[tuple, tuple[CompiledSuf, PatternSolver]] = {}
+
+    def _template(self, contacts: tuple[str, ...], locked: tuple[str, ...]):
+        key = (contacts, locked)
+        if key not in self._templates:
+            robot = self.robot
+            for name in locked:
+                if name not in contacts:
+                    raise ValueError(f"cannot lock {name!r}: not in contact {contacts}")
+            locked_joints = sorted({i for name in locked for i in robot.limb_joints(name)})
+            s = make_structure(
+                robot.n_base, contacts, robot.actuated_joint_names,
+                tuple(contacts.index(n) for n in locked), tuple(locked_joints),
+            )
+            limbs = [robot.limb_joints(c) for c in contacts]
+            compiled = compile_structure(s, limbs, robot.limb_joints(self.frame))
+            solver = PatternSolver(
+                compiled.shape, compiled.rows, compiled.indptr, s.objective(), s.cones()
+            )
+            self._templates[key] = (compiled, solver)
+        return self._templates[key]
+
+    def solve(self, state: StanceState, locked: tuple[str, ...] = ()) -> AffineSufResult:
+        """SUF of one validated state; ``locked`` names contacts whose limb is locked."""
+        start = time.perf_counter()
+        robot = self.robot
+        pyramids = contact_pyramids(state)
+        violations = state_violations(robot, state, pyramids)
+        if violations:
+            return _invalid(state, self.frame, violations, robot.nj)
+        compiled, solver = self._template(state.contacts, tuple(locked))
+        s = compiled.structure
+        jac = stance_jacobians(robot, self._data, state.q, state.contacts, self.frame)
+        J_e = jac.J_e if self._shape_T is None else self._shape_T @ jac.J_e
+        b = assemble_rhs(s, torque_slack(robot, state.tau), pyramids, state.lam)
+        sol = solver.solve(compiled.matrix_data(jac.J_s, J_e, pyramids), b)
+        rho = float(sol.x[0]) if sol.converged else np.nan
+        K_lambda_bar = sol.x[1:].reshape(3, 3 * s.n_contacts).T
+        Jsj, Jej = jac.J_s[:, robot.n_base :], J_e[:, robot.n_base :]
+        K_tau_bar = -(Jsj.T @ K_lambda_bar + rho * Jej.T)
+        scale = 1.0 / rho if rho > 0 else np.nan
+        return AffineSufResult(
+            rho=rho,
+            status=sol.status,
+            K_lambda=K_lambda_bar * scale,
+            K_tau=K_tau_bar * scale,
+            K_lambda_bar=K_lambda_bar,
+            K_tau_bar=K_tau_bar,
+            iterations=sol.iterations,
+            primal_residual=sol.primal_residual,
+            dual_residual=sol.dual_residual,
+            solve_time=sol.solve_time,
+            wall_time=time.perf_counter() - start,
+            contacts=state.contacts,
+            frame=self.frame,
+            binding=_binding(s, sol, b) if sol.converged else (),
+        )
+
+    def solve_many(self, states, locked: tuple[str, ...] = (), progress: bool = False) -> list[AffineSufResult]:
+        """SUF of each state, in order."""
+        if progress:
+            from tqdm import tqdm
+
+            states = tqdm(states, desc="SUF", unit="state")
+        return [self.solve(state, locked) for state in states]
+
+
+def affine_suf(
+    robot: Robot,
+    q,
+    tau,
+    lam=None,
+    contacts: tuple[str, ...] | None = None,
+    mu: float | None = None,
+    normals=None,
+    frame: str | None = None,
+    shape: np.ndarray | None = None,
+    locked: tuple[str, ...] = (),
+) -> AffineSufResult:
+    """Affine SUF (SPEC §3.1) of the state ``(q, τ, λ)``.
+
+    ``contacts`` defaults to every contact frame of the spec, ``mu`` to the spec's friction,
+    ``normals`` to flat ground. Raises :class:`~trajopt.errors.InvalidState` for wrong shapes
+    or NaN; a state that violates a limit or pyramid returns ``status='invalid_state'``.
+    """
+    state = make_state(robot, q, tau, lam, contacts, mu, normals)
+    return SufBatchSolver(robot, frame, shape).solve(state, locked)
+
+
+@dataclass(frozen=True)
+class LimbLock:
+    """SUF with one contact limb locked (thesis 5.4.4, SPEC §3.1)."""
+
+    contact: str
+    rho: float
+    status: str
+
+    def drop(self, rho_full: float) -> float:
+        """Relative loss of SUF when this limb cannot react."""
+        return 1.0 - self.rho / rho_full if rho_full > 0 else np.nan
+
+
+def limb_lock_analysis(solver: SufBatchSolver, state: StanceState) -> list[LimbLock]:
+    """Re-solve with each contact's ``K̄_λ`` rows and its leg's ``K̄_τ`` rows fixed to zero."""
+    out = []
+    for name in state.contacts:
+        res = solver.solve(state, locked=(name,))
+        out.append(LimbLock(name, res.rho, res.status))
+    return out
+
+
+def fixed_base_closed_form(robot: Robot, q, tau, frame: str | None = None) -> float:
+    """``ρ = min_i slack_i / ‖J_e[:, i]‖`` for a fixed-base robot (SPEC §3.1)."""
+    if robot.spec.floating_base:
+        raise ValueError("the closed form holds for fixed-base robots only")
+    data = robot.model.createData()
+    J_e = stance_jacobians(robot, data, np.asarray(q, float), (), frame or robot.spec.ee_frame).J_e
+    norms = np.linalg.norm(J_e, axis=0)
+    slack = robot.tau_max - np.abs(np.asarray(tau, float))
+    with np.errstate(divide="ignore"):
+        ratio = np.where(norms > 0, slack / np.where(norms > 0, norms, 1.0), np.inf)
+    return float(ratio.min())
+
+
+__all__ = [
+    "AffineSufResult",
+    "Binding",
+    "LimbLock",
+    "SufBatchSolver",
+    "affine_suf",
+    "fixed_base_closed_form",
+    "limb_lock_analysis",
+]
