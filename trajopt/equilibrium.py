@@ -13,7 +13,7 @@ import scipy.sparse as sp
 
 from trajopt.conic import solve_conic
 from trajopt.errors import EquilibriumInfeasible
-from trajopt.friction import pyramid_rows
+from trajopt.friction import contact_pyramids
 from trajopt.kinematics import generalized_gravity, inverse_dynamics, stance_jacobians
 from trajopt.robots import Robot
 from trajopt.state import StanceState, make_state
@@ -41,7 +41,7 @@ def static_equilibrium(
     nb = robot.n_base
     lam = np.zeros(3 * nc)
     if nc:
-        pyramids = [pyramid_rows(n, blank.mu) for n in blank.normals]
+        pyramids = list(contact_pyramids(blank.q, robot.spec.floating_base, blank.normals, blank.mu))
         G = sp.block_diag(pyramids, format="csc")
         A = sp.vstack([sp.csc_matrix(J_s[:, :nb].T), G], format="csc")
         b = np.concatenate([gravity[:nb], np.zeros(5 * nc)])

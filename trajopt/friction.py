@@ -1,31 +1,55 @@
-"""Friction pyramids (SPEC §2)."""
+"""Friction pyramids (SPEC §2).
+
+SPEC §2 leaves the orientation of the tangents ``t, b`` open. Here ``t`` is a reference
+direction projected on the contact plane; :func:`base_heading` gives the reference used
+everywhere in the package: the floating base's x-axis. The pyramid thus turns with the
+robot, and the SUF on flat ground does not change with a base yaw (nor a translation).
+"""
 
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 FACE_NAMES = ("+t", "-t", "+b", "-b", "unilateral")
+WORLD_X = np.array([1.0, 0.0, 0.0])
 
 
-def tangent_basis(normal: np.ndarray) -> np.ndarray:
-    """Rows ``(t, b, n)``, right-handed; ``t`` is world x projected on the contact plane.
+def tangent_basis(normal: np.ndarray, reference: np.ndarray = WORLD_X) -> np.ndarray:
+    """Rows ``(t, b, n)``, right-handed; ``t`` is ``reference`` projected on the contact plane.
 
-    If the normal is (nearly) along x, world y is projected instead.
+    If ``reference`` is (nearly) along the normal, the next world axis is projected instead.
     """
     n = np.asarray(normal, dtype=float)
     n = n / np.linalg.norm(n)
-    ref = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    ref = np.asarray(reference, dtype=float)
     t = ref - (ref @ n) * n
+    if np.linalg.norm(t) < 0.1 * np.linalg.norm(ref):
+        ref = np.array([ref[2], ref[0], ref[1]])  # a different, non-parallel axis
+        t = ref - (ref @ n) * n
     t /= np.linalg.norm(t)
     b = np.array([n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2], n[0] * t[1] - n[1] * t[0]])
     return np.array([t, b, n])
 
 
-def pyramid_rows(normal: np.ndarray, mu: float) -> np.ndarray:
+def pyramid_rows(normal: np.ndarray, mu: float, reference: np.ndarray = WORLD_X) -> np.ndarray:
     """Rows ``A`` (5, 3) with ``A f <= 0`` iff ``f`` is in the pyramid (SPEC §2)."""
-    t, b, n = tangent_basis(normal)
+    t, b, n = tangent_basis(normal, reference)
     c = mu / np.sqrt(2.0)
     return np.array([t - c * n, -t - c * n, b - c * n, -b - c * n, -n])
+
+
+def base_heading(q: np.ndarray, floating_base: bool) -> np.ndarray:
+    """World x-axis of the floating base (pyramid reference); world x for a fixed base."""
+    if not floating_base:
+        return WORLD_X
+    return pin.Quaternion(np.asarray(q[3:7], float)).toRotationMatrix()[:, 0]
+
+
+def contact_pyramids(q: np.ndarray, floating_base: bool, normals: np.ndarray, mu: float) -> np.ndarray:
+    """(n_c, 5, 3) pyramid rows of every contact of a state."""
+    ref = base_heading(q, floating_base)
+    return np.array([pyramid_rows(n, mu, ref) for n in normals]).reshape(-1, 5, 3)
 
 
 def slope_normal(slope_rad: float, heading_rad: float = 0.0) -> np.ndarray:

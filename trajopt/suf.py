@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from trajopt.conic import CONVERGED, ConicSolution, PatternSolver
-from trajopt.friction import FACE_NAMES, pyramid_rows
+from trajopt.friction import FACE_NAMES, contact_pyramids
 from trajopt.kinematics import stance_jacobians
 from trajopt.robots import Robot
 from trajopt.state import StanceState, make_state
@@ -73,14 +73,14 @@ class AffineSufResult:
         return self.status in CONVERGED
 
 
-def contact_pyramids(state: StanceState) -> np.ndarray:
+def state_pyramids(robot: Robot, state: StanceState) -> np.ndarray:
     """(n_c, 5, 3) pyramid rows of every contact of the state (SPEC §2)."""
-    return np.array([pyramid_rows(n, state.mu) for n in state.normals]).reshape(-1, 5, 3)
+    return contact_pyramids(state.q, robot.spec.floating_base, state.normals, state.mu)
 
 
 def state_violations(robot: Robot, state: StanceState, pyramids=None) -> tuple[str, ...]:
     """Limits and pyramids the state itself violates (empty for a valid state)."""
-    pyramids = contact_pyramids(state) if pyramids is None else pyramids
+    pyramids = state_pyramids(robot, state) if pyramids is None else pyramids
     out = []
     for name, tau, hi in zip(robot.actuated_joint_names, state.tau, robot.tau_max):
         if abs(tau) > hi + VIOLATION_TOL:
@@ -156,7 +156,7 @@ class SufBatchSolver:
         """SUF of one validated state; ``locked`` names contacts whose limb is locked."""
         start = time.perf_counter()
         robot = self.robot
-        pyramids = contact_pyramids(state)
+        pyramids = state_pyramids(robot, state)
         violations = state_violations(robot, state, pyramids)
         if violations:
             return _invalid(state, self.frame, violations, robot.nj)

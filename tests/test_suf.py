@@ -1,0 +1,197 @@
+"""The affine SUF against its independent oracles (SPEC §3)."""
+
+import cvxpy as cp
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from reference import cvxpy_suf, heading, jacobians, pyramid, support_lp
+from trajopt.equilibrium import static_equilibrium
+from trajopt.errors import FrameNotFound, InvalidState
+from trajopt.friction import pyramid_rows, tangent_basis
+from trajopt.state import make_state
+from trajopt.suf import SufBatchSolver, affine_suf, fixed_base_closed_form, limb_lock_analysis
+from trajopt.suf_problem import assemble_matrix, compile_structure, make_structure
+
+
+def test_nominal_anymal_suf_is_43_8_newtons(anymal):
+    state = static_equilibrium(anymal, anymal.q_nominal, mu=0.7)
+    result = affine_suf(anymal, state.q, state.tau, state.lam, mu=0.7)
+    assert result.status == "solved"
+    assert result.rho == pytest.approx(43.8, abs=0.05)
+    assert result.primal_residual < 1e-8 and result.iterations > 0
+
+
+def test_closed_form_on_random_arm_states(panda):
+    rng = np.random.default_rng(3)
+    solver = SufBatchSolver(panda)
+    for _ in range(50):
+        q = pin.randomConfiguration(panda.model)
+        tau = rng.uniform(-0.9, 0.9) * panda.tau_max * rng.uniform(0, 1, panda.nj)
+        result = solver.solve(make_state(panda, q, tau))
+        assert result.ok
+        assert result.rho == pytest.approx(fixed_base_closed_form(panda, q, tau), rel=1e-6)
+
+
+def test_matches_cvxpy_on_random_quadruped_states(anymal, anymal_stances):
+    solver = SufBatchSolver(anymal)
+    assert any(len(s.contacts) == 3 for s in anymal_stances)
+    assert any(abs(s.normals[0][2] - 1) > 1e-3 for s in anymal_stances)
+    for state in anymal_stances:
+        result = solver.solve(state)
+        assert result.ok, result.status
+        assert result.rho == pytest.approx(cvxpy_suf(anymal, state), rel=1e-5)
+
+
+def test_matches_cvxpy_with_another_conic_solver(anymal):
+    state = static_equilibrium(anymal, anymal.q_nominal)
+    rho_scs = cvxpy_suf(anymal, state, solver=cp.SCS, eps_abs=1e-10, eps_rel=1e-10, max_iters=200_000)
+    assert affine_suf(anymal, state.q, state.tau, state.lam).rho == pytest.approx(rho_scs, rel=1e-4)
+
+
+def test_brute_force_support_never_below_rho(any_robot, anymal_stances, panda_stances):
+    states = anymal_stances[:5] if any_robot.spec.floating_base else panda_stances[:5]
+    rng = np.random.default_rng(4)
+    solver = SufBatchSolver(any_robot)
+    for state in states:
+        rho = solver.solve(state).rho
+        u = rng.normal(size=(60, 3))
+        support = [support_lp(any_robot, state, d / np.linalg.norm(d)) for d in u]
+        assert min(support) >= rho - 1e-6
+
+
+def test_gains_reject_rho_from_1000_directions(any_robot, anymal_stances, panda_stances):
+    state = (anymal_stances if any_robot.spec.floating_base else panda_stances)[0]
+    result = SufBatchSolver(any_robot).solve(state)
+    J_s, J_e = jacobians(any_robot, state.q, state.contacts, any_robot.spec.ee_frame)
+    nb = any_robot.n_base
+    u = np.random.default_rng(5).normal(size=(1000, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    f = result.rho * u
+    d_lam = f @ result.K_lambda.T  # (1000, 3 n_c)
+    d_tau = f @ result.K_tau.T
+    generalised = d_lam @ J_s + f @ J_e
+    generalised[:, nb:] += d_tau
+    assert np.abs(generalised).max() < 1e-6
+    assert np.all(np.abs(state.tau + d_tau) <= any_robot.tau_max + 1e-6)
+    for c in range(len(state.contacts)):
+        lam_c = state.lam[3 * c : 3 * c + 3] + d_lam[:, 3 * c : 3 * c + 3]
+        assert np.all(lam_c @ pyramid(state.normals[c], state.mu, heading(state.q, any_robot.spec.floating_base)).T <= 1e-6)
+
+
+def test_batch_equals_single_solves(anymal, anymal_stances):
+    batch = SufBatchSolver(anymal).solve_many(anymal_stances[:8])
+    for state, result in zip(anymal_stances[:8], batch):
+        single = affine_suf(anymal, state.q, state.tau, state.lam, state.contacts, state.mu, state.normals)
+        assert result.rho == pytest.approx(single.rho, rel=1e-7, abs=1e-8)  # solver tolerance
+
+
+def test_compiled_gather_reproduces_dense_assembly(anymal, anymal_stances):
+    state = anymal_stances[0]
+    s = make_structure(6, state.contacts, anymal.actuated_joint_names)
+    compiled = compile_structure(s, [anymal.limb_joints(c) for c in state.contacts],
+                                 anymal.limb_joints(anymal.spec.ee_frame))
+    J_s, J_e = jacobians(anymal, state.q, state.contacts, anymal.spec.ee_frame)
+    pyr = np.array([pyramid_rows(n, state.mu) for n in state.normals])
+    dense = assemble_matrix(s, J_s, J_e, pyr)
+    import scipy.sparse as sp
+
+    A = sp.csc_matrix((compiled.matrix_data(J_s, J_e, pyr), compiled.rows, compiled.indptr), shape=compiled.shape)
+    np.testing.assert_array_equal(A.toarray(), dense)
+    nc = len(state.contacts)
+    assert s.n_rows == 18 + 1 + 4 * (18 + 5 * nc) and s.n_x == 1 + 9 * nc
+
+
+def test_friction_monotone_in_mu(anymal):
+    state = static_equilibrium(anymal, anymal.q_nominal, mu=0.5)
+    rhos = [affine_suf(anymal, state.q, state.tau, state.lam, mu=mu).rho for mu in (0.5, 0.7, 1.0, 2.0)]
+    assert all(a <= b + 1e-7 for a, b in zip(rhos, rhos[1:]))
+    assert rhos[-1] > rhos[0]
+
+
+def test_base_yaw_and_translation_do_not_change_flat_ground_suf(anymal, anymal_stances):
+    state = next(s for s in anymal_stances if abs(s.normals[0][2] - 1) < 1e-12)
+    yaw = pin.SE3(pin.utils.rotate("z", 0.9), np.array([0.3, -0.2, 0.0]))
+    base = pin.XYZQUATToSE3(state.q[:7])
+    q = state.q.copy()
+    q[:7] = pin.SE3ToXYZQUAT(yaw * base)
+    lam = (state.lam.reshape(-1, 3) @ yaw.rotation.T).ravel()
+    rotated = affine_suf(anymal, q, state.tau, lam, state.contacts, state.mu, state.normals)
+    assert rotated.rho == pytest.approx(SufBatchSolver(anymal).solve(state).rho, rel=1e-6)
+
+
+def test_limb_lock_never_raises_suf(anymal, anymal_stances):
+    solver = SufBatchSolver(anymal)
+    state = anymal_stances[0]
+    full = solver.solve(state).rho
+    locks = limb_lock_analysis(solver, state)
+    assert [lk.contact for lk in locks] == list(state.contacts)
+    for lock in locks:
+        assert lock.status == "solved" and lock.rho <= full + 1e-7
+        locked = solver.solve(state, locked=(lock.contact,))
+        c = state.contacts.index(lock.contact)
+        assert np.abs(locked.K_lambda_bar[3 * c : 3 * c + 3]).max() < 1e-8
+        legs = list(anymal.limb_joints(lock.contact))
+        assert np.abs(locked.K_tau_bar[legs]).max() < 1e-8
+
+
+def test_suf_at_another_frame_matches_cvxpy(anymal):
+    state = static_equilibrium(anymal, anymal.q_nominal)
+    for frame in ("base", "LF_KFE", anymal.spec.ee_frame):
+        result = affine_suf(anymal, state.q, state.tau, state.lam, frame=frame)
+        assert result.frame == frame
+        assert result.rho == pytest.approx(cvxpy_suf(anymal, state, frame=frame), rel=1e-5)
+
+
+def test_ellipsoid_shape_scales_the_radius(any_robot):
+    state = static_equilibrium(any_robot, any_robot.q_nominal)
+    ball = affine_suf(any_robot, state.q, state.tau, state.lam).rho
+    twice = affine_suf(any_robot, state.q, state.tau, state.lam, shape=2 * np.eye(3)).rho
+    assert twice == pytest.approx(ball / 2, rel=1e-6)
+
+
+def test_invalid_states_are_reported(anymal):
+    state = static_equilibrium(anymal, anymal.q_nominal)
+    tau = state.tau.copy()
+    tau[3] = anymal.tau_max[3] + 1.0
+    over = affine_suf(anymal, state.q, tau, state.lam)
+    assert over.status == "invalid_state" and np.isnan(over.rho) and not over.ok
+    assert "torque LH_HAA" in over.violations[0]
+    lam = state.lam.copy()
+    lam[0] = 0.9 * lam[2]  # tangential force beyond mu / sqrt(2) of the normal
+    slipping = affine_suf(anymal, state.q, state.tau, lam)
+    assert slipping.status == "invalid_state" and "friction LF_FOOT +t" in slipping.violations[0]
+
+
+@pytest.mark.parametrize("field", ["q", "tau", "lam"])
+def test_nan_and_shape_errors_raise(anymal, field):
+    state = static_equilibrium(anymal, anymal.q_nominal)
+    values = {"q": state.q.copy(), "tau": state.tau.copy(), "lam": state.lam.copy()}
+    values[field][0] = np.nan
+    with pytest.raises(InvalidState, match=f"{field} has non-finite"):
+        affine_suf(anymal, **values)
+    values[field] = values[field][1:]
+    with pytest.raises(InvalidState, match=f"{field} has shape"):
+        affine_suf(anymal, **values)
+
+
+def test_other_bad_inputs_raise(anymal):
+    state = static_equilibrium(anymal, anymal.q_nominal)
+    q = state.q.copy()
+    q[3:7] *= 2
+    with pytest.raises(InvalidState, match="quaternion"):
+        affine_suf(anymal, q, state.tau, state.lam)
+    with pytest.raises(FrameNotFound, match="contact frame 'NOSE'"):
+        affine_suf(anymal, state.q, state.tau, state.lam[:9], contacts=("LF_FOOT", "LH_FOOT", "NOSE"))
+    with pytest.raises(InvalidState, match="mu"):
+        affine_suf(anymal, state.q, state.tau, state.lam, mu=-1)
+
+
+def test_tangent_basis_is_right_handed():
+    for n in ([0, 0, 1], [0.3, -0.2, 0.9], [1, 0, 0]):
+        R = tangent_basis(np.array(n, float))
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+        assert np.linalg.det(R) == pytest.approx(1.0)
+        for ref in ([1.0, 0, 0], [0.6, 0.8, 0]):
+            np.testing.assert_allclose(pyramid_rows(np.array(n, float), 0.6, np.array(ref)),
+                                       pyramid(np.array(n, float), 0.6, ref), atol=1e-12)

@@ -1,0 +1,159 @@
+"""The ``suf`` command line: ``suf robots``, ``suf suf`` and ``suf bench suf``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from trajopt.errors import SufError
+from trajopt.report import markdown_table
+from trajopt.robots import DEFAULT_ROBOT, REGISTERED, load_robot
+
+ROBOT_HELP = f"registered name ({', '.join(REGISTERED)}) or path to a robot spec .toml"
+
+
+def cmd_robots(args: argparse.Namespace) -> int:
+    """List robots with DoF, contacts, EE, mass and torque limits."""
+    names = args.robot or list(REGISTERED)
+    rows = []
+    for name in names:
+        robot = load_robot(name)
+        limits = robot.tau_max
+        rows.append((
+            robot.name,
+            "floating" if robot.spec.floating_base else "fixed",
+            robot.nj,
+            " ".join(robot.spec.contact_frames) or "-",
+            robot.spec.ee_frame,
+            robot.total_mass,
+            f"{limits.min():g}–{limits.max():g}",
+            robot.spec.friction,
+        ))
+    header = ("robot", "base", "actuated DoF", "contacts", "EE frame", "mass [kg]",
+              "torque limits [N·m]", "mu")
+    print(markdown_table(header, rows))
+    return 0
+
+
+def _state_from_args(robot, args):
+    from trajopt.equilibrium import static_equilibrium
+    from trajopt.friction import slope_normal
+    from trajopt.state import load_state_json, make_state
+
+    raw = load_state_json(robot, args.state) if args.state else {"q": robot.q_nominal}
+    contacts = args.contacts.split(",") if args.contacts else raw.get("contacts")
+    mu = args.mu if args.mu is not None else raw.get("mu")
+    normals = raw.get("normals")
+    if args.slope:
+        n_c = len(contacts if contacts is not None else robot.spec.contact_frames)
+        normals = np.tile(slope_normal(np.deg2rad(args.slope)), (n_c, 1))
+    if "tau" in raw:
+        state = make_state(robot, raw["q"], raw["tau"], raw.get("lam"), contacts, mu, normals)
+        return state, "given state"
+    return static_equilibrium(robot, raw["q"], contacts, mu, normals), "static equilibrium, minimum-norm forces"
+
+
+def cmd_suf(args: argparse.Namespace) -> int:
+    """Print the affine SUF of the nominal stance or of a state file."""
+    from trajopt.suf import SufBatchSolver, limb_lock_analysis
+
+    robot = load_robot(args.robot)
+    state, origin = _state_from_args(robot, args)
+    solver = SufBatchSolver(robot, args.frame)
+    result = solver.solve(state)
+    where = Path(args.state).name if args.state else "nominal stance"
+    print(f"Affine SUF (SPEC §3.1) of {robot.name}, {where} ({origin})\n")
+    rows = [
+        ("rho [N]", result.rho),
+        ("status", result.status),
+        ("frame", result.frame),
+        ("contacts", " ".join(result.contacts) or "-"),
+        ("mu", state.mu),
+        ("iterations", result.iterations),
+        ("primal / dual residual", f"{result.primal_residual:.2e} / {result.dual_residual:.2e}"),
+        ("Clarabel solve time [ms]", result.solve_time * 1e3),
+        ("total time [ms]", result.wall_time * 1e3),
+    ]
+    print(markdown_table(("quantity", "value"), rows))
+    if result.violations:
+        print("\nThe state violates:\n" + "\n".join(f"- {v}" for v in result.violations))
+    if result.binding:
+        print("\nBinding constraints (dρ/d margin: N of SUF per N·m of torque or N of force margin):\n")
+        print(markdown_table(("constraint", "dρ/d margin"), [(b.name, b.sensitivity) for b in result.binding]))
+    locks = limb_lock_analysis(solver, state) if args.limb_lock and result.ok else []
+    if locks:
+        print("\nLimb lock (thesis 5.4.4): SUF with one contact limb unable to react:\n")
+        print(markdown_table(("locked limb", "rho [N]", "drop"),
+                             [(lk.contact, lk.rho, f"{100 * lk.drop(result.rho):.1f} %") for lk in locks]))
+    if args.json:
+        payload = {
+            "robot": robot.name, "rho": result.rho, "status": result.status,
+            "iterations": result.iterations, "solve_time": result.solve_time,
+            "binding": [b.__dict__ for b in result.binding], "violations": list(result.violations),
+            "limb_lock": [lk.__dict__ for lk in locks], "state": state.to_dict(),
+        }
+        Path(args.json).write_text(json.dumps(payload, indent=2) + "\n")
+    return 0 if result.ok else 1
+
+
+def cmd_bench_suf(args: argparse.Namespace) -> int:
+    """Benchmark the SUF solver and write a Markdown table."""
+    from trajopt.bench import bench_suf, write_bench
+
+    result = bench_suf(load_robot(args.robot), args.states, args.seed)
+    write_bench(result, Path(args.out))
+    print(result.table())
+    print(f"\nwritten: {args.out} and {Path(args.out).with_suffix('.json')}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Argument parser of the ``suf`` command."""
+    parser = argparse.ArgumentParser(prog="suf", description="Smallest unrejectable force tools.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("robots", help="list registered robots")
+    p.add_argument("--robot", action="append", help=ROBOT_HELP + " (repeatable)")
+    p.set_defaults(func=cmd_robots)
+
+    p = sub.add_parser("suf", help="affine SUF of the nominal stance or of a state JSON")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
+    p.add_argument("--state", help="JSON with q and optional tau, lam, contacts, mu, normals; "
+                   "without tau, forces and torques come from static equilibrium")
+    p.add_argument("--contacts", help="comma-separated contact frames (default: all)")
+    p.add_argument("--mu", type=float, help="friction coefficient (default: the robot's)")
+    p.add_argument("--slope", type=float, default=0.0, help="ground slope [deg] for every contact")
+    p.add_argument("--frame", help="frame where the force acts (default: the EE)")
+    p.add_argument("--limb-lock", action="store_true", help="also lock each contact limb in turn")
+    p.add_argument("--json", help="also write the result to this JSON file")
+    p.set_defaults(func=cmd_suf)
+
+    bench = sub.add_parser("bench", help="benchmarks that write Markdown tables")
+    bench_sub = bench.add_subparsers(dest="bench", required=True)
+    p = bench_sub.add_parser("suf", help="SUF solve time and batch throughput")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
+    p.add_argument("--states", type=int, default=1000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="bench/suf.md")
+    p.set_defaults(func=cmd_bench_suf)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; package errors print one line and exit with status 2."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except SufError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
