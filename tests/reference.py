@@ -85,8 +85,13 @@ def support_lp(robot, state, u, frame=None):
     cost = np.zeros(nx)
     cost[0] = -1.0
     res = linprog(
-        cost, A_ub=np.vstack(A_ub) if A_ub else None, b_ub=np.concatenate(b_ub) if b_ub else None,
-        A_eq=A_eq, b_eq=np.zeros(robot.model.nv), bounds=bounds, method="highs",
+        cost,
+        A_ub=np.vstack(A_ub) if A_ub else None,
+        b_ub=np.concatenate(b_ub) if b_ub else None,
+        A_eq=A_eq,
+        b_eq=np.zeros(robot.model.nv),
+        bounds=bounds,
+        method="highs",
         options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
     )
     if res.status == 3:  # unbounded along u

@@ -2,8 +2,8 @@ import cvxpy as cp
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from reference import jacobians, pyramid
+
 from trajopt.equilibrium import static_equilibrium
 from trajopt.errors import EquilibriumInfeasible
 

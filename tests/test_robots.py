@@ -42,7 +42,9 @@ def test_total_mass_is_sum_of_urdf_masses(any_robot):
 
 def test_nominal_is_srdf_state(anymal):
     srdf = robots_dir() / anymal.spec.srdf
-    state = next(s for s in ET.parse(srdf).getroot().iter("group_state") if s.get("name") == "standing_with_arm_up")
+    state = next(
+        s for s in ET.parse(srdf).getroot().iter("group_state") if s.get("name") == "standing_with_arm_up"
+    )
     for joint in state.iter("joint"):
         values = [float(v) for v in joint.get("value").split()]
         if joint.get("name") == "root_joint":

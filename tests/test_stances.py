@@ -1,7 +1,7 @@
 import numpy as np
 import pinocchio as pin
-
 from reference import heading, jacobians, pyramid
+
 from trajopt.stances import StanceSamplerConfig, sample_stances
 
 

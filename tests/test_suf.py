@@ -4,8 +4,8 @@ import cvxpy as cp
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from reference import cvxpy_suf, heading, jacobians, pyramid, support_lp
+
 from trajopt.equilibrium import static_equilibrium
 from trajopt.errors import FrameNotFound, InvalidState
 from trajopt.friction import pyramid_rows, tangent_basis
@@ -76,7 +76,10 @@ def test_gains_reject_rho_from_1000_directions(any_robot, anymal_stances, panda_
     assert np.all(np.abs(state.tau + d_tau) <= any_robot.tau_max + 1e-6)
     for c in range(len(state.contacts)):
         lam_c = state.lam[3 * c : 3 * c + 3] + d_lam[:, 3 * c : 3 * c + 3]
-        assert np.all(lam_c @ pyramid(state.normals[c], state.mu, heading(state.q, any_robot.spec.floating_base)).T <= 1e-6)
+        assert np.all(
+            lam_c @ pyramid(state.normals[c], state.mu, heading(state.q, any_robot.spec.floating_base)).T
+            <= 1e-6
+        )
 
 
 def test_batch_equals_single_solves(anymal, anymal_stances):
@@ -88,18 +91,22 @@ def test_batch_equals_single_solves(anymal, anymal_stances):
 
 def test_compiled_gather_reproduces_dense_assembly(anymal, anymal_stances):
     state = anymal_stances[0]
-    s = make_structure(6, state.contacts, anymal.actuated_joint_names)
-    compiled = compile_structure(s, [anymal.limb_joints(c) for c in state.contacts],
-                                 anymal.limb_joints(anymal.spec.ee_frame))
+    limbs = [anymal.limb_joints(c) for c in state.contacts]
+    arm = anymal.limb_joints(anymal.spec.ee_frame)
+    s = make_structure(6, state.contacts, anymal.actuated_joint_names, limbs, arm)
+    compiled = compile_structure(s, limbs, arm)
     J_s, J_e = jacobians(anymal, state.q, state.contacts, anymal.spec.ee_frame)
     pyr = np.array([pyramid_rows(n, state.mu) for n in state.normals])
     dense = assemble_matrix(s, J_s, J_e, pyr)
     import scipy.sparse as sp
 
-    A = sp.csc_matrix((compiled.matrix_data(J_s, J_e, pyr), compiled.rows, compiled.indptr), shape=compiled.shape)
+    A = sp.csc_matrix(
+        (compiled.matrix_data(J_s, J_e, pyr), compiled.rows, compiled.indptr), shape=compiled.shape
+    )
     np.testing.assert_array_equal(A.toarray(), dense)
     nc = len(state.contacts)
-    assert s.n_rows == 18 + 1 + 4 * (18 + 5 * nc) and s.n_x == 1 + 9 * nc
+    assert s.linear_joints == arm and len(s.soc_joints) == 3 * nc
+    assert s.n_rows == 18 + (1 + 6) + 4 * (3 * nc + 4 * nc) and s.n_x == 1 + 9 * nc
 
 
 def test_friction_monotone_in_mu(anymal):
@@ -193,5 +200,8 @@ def test_tangent_basis_is_right_handed():
         np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
         assert np.linalg.det(R) == pytest.approx(1.0)
         for ref in ([1.0, 0, 0], [0.6, 0.8, 0]):
-            np.testing.assert_allclose(pyramid_rows(np.array(n, float), 0.6, np.array(ref)),
-                                       pyramid(np.array(n, float), 0.6, ref), atol=1e-12)
+            np.testing.assert_allclose(
+                pyramid_rows(np.array(n, float), 0.6, np.array(ref)),
+                pyramid(np.array(n, float), 0.6, ref),
+                atol=1e-12,
+            )

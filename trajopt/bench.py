@@ -36,7 +36,7 @@ class SufBenchResult:
         """Markdown table of the result."""
         rows = [
             ("robot", self.robot),
-            ("states (random stances, seed %d)" % self.seed, self.states),
+            (f"states (random stances, seed {self.seed})", self.states),
             ("median Clarabel solve time per state [ms]", self.median_clarabel_ms),
             ("median wall time per state, batch solver [ms]", self.median_wall_ms),
             ("90th percentile wall time per state, batch solver [ms]", self.p90_wall_ms),

@@ -24,18 +24,28 @@ def cmd_robots(args: argparse.Namespace) -> int:
     for name in names:
         robot = load_robot(name)
         limits = robot.tau_max
-        rows.append((
-            robot.name,
-            "floating" if robot.spec.floating_base else "fixed",
-            robot.nj,
-            " ".join(robot.spec.contact_frames) or "-",
-            robot.spec.ee_frame,
-            robot.total_mass,
-            f"{limits.min():g}–{limits.max():g}",
-            robot.spec.friction,
-        ))
-    header = ("robot", "base", "actuated DoF", "contacts", "EE frame", "mass [kg]",
-              "torque limits [N·m]", "mu")
+        rows.append(
+            (
+                robot.name,
+                "floating" if robot.spec.floating_base else "fixed",
+                robot.nj,
+                " ".join(robot.spec.contact_frames) or "-",
+                robot.spec.ee_frame,
+                robot.total_mass,
+                f"{limits.min():g}–{limits.max():g}",
+                robot.spec.friction,
+            )
+        )
+    header = (
+        "robot",
+        "base",
+        "actuated DoF",
+        "contacts",
+        "EE frame",
+        "mass [kg]",
+        "torque limits [N·m]",
+        "mu",
+    )
     print(markdown_table(header, rows))
     return 0
 
@@ -55,7 +65,9 @@ def _state_from_args(robot, args):
     if "tau" in raw:
         state = make_state(robot, raw["q"], raw["tau"], raw.get("lam"), contacts, mu, normals)
         return state, "given state"
-    return static_equilibrium(robot, raw["q"], contacts, mu, normals), "static equilibrium, minimum-norm forces"
+    return static_equilibrium(
+        robot, raw["q"], contacts, mu, normals
+    ), "static equilibrium, minimum-norm forces"
 
 
 def cmd_suf(args: argparse.Namespace) -> int:
@@ -84,18 +96,29 @@ def cmd_suf(args: argparse.Namespace) -> int:
         print("\nThe state violates:\n" + "\n".join(f"- {v}" for v in result.violations))
     if result.binding:
         print("\nBinding constraints (dρ/d margin: N of SUF per N·m of torque or N of force margin):\n")
-        print(markdown_table(("constraint", "dρ/d margin"), [(b.name, b.sensitivity) for b in result.binding]))
+        print(
+            markdown_table(("constraint", "dρ/d margin"), [(b.name, b.sensitivity) for b in result.binding])
+        )
     locks = limb_lock_analysis(solver, state) if args.limb_lock and result.ok else []
     if locks:
         print("\nLimb lock (thesis 5.4.4): SUF with one contact limb unable to react:\n")
-        print(markdown_table(("locked limb", "rho [N]", "drop"),
-                             [(lk.contact, lk.rho, f"{100 * lk.drop(result.rho):.1f} %") for lk in locks]))
+        print(
+            markdown_table(
+                ("locked limb", "rho [N]", "drop"),
+                [(lk.contact, lk.rho, f"{100 * lk.drop(result.rho):.1f} %") for lk in locks],
+            )
+        )
     if args.json:
         payload = {
-            "robot": robot.name, "rho": result.rho, "status": result.status,
-            "iterations": result.iterations, "solve_time": result.solve_time,
-            "binding": [b.__dict__ for b in result.binding], "violations": list(result.violations),
-            "limb_lock": [lk.__dict__ for lk in locks], "state": state.to_dict(),
+            "robot": robot.name,
+            "rho": result.rho,
+            "status": result.status,
+            "iterations": result.iterations,
+            "solve_time": result.solve_time,
+            "binding": [b.__dict__ for b in result.binding],
+            "violations": list(result.violations),
+            "limb_lock": [lk.__dict__ for lk in locks],
+            "state": state.to_dict(),
         }
         Path(args.json).write_text(json.dumps(payload, indent=2) + "\n")
     return 0 if result.ok else 1
@@ -123,8 +146,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("suf", help="affine SUF of the nominal stance or of a state JSON")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
-    p.add_argument("--state", help="JSON with q and optional tau, lam, contacts, mu, normals; "
-                   "without tau, forces and torques come from static equilibrium")
+    p.add_argument(
+        "--state",
+        help="JSON with q and optional tau, lam, contacts, mu, normals; "
+        "without tau, forces and torques come from static equilibrium",
+    )
     p.add_argument("--contacts", help="comma-separated contact frames (default: all)")
     p.add_argument("--mu", type=float, help="friction coefficient (default: the robot's)")
     p.add_argument("--slope", type=float, default=0.0, help="ground slope [deg] for every contact")

@@ -36,7 +36,7 @@ class ConicSolution:
     primal_residual: float
     dual_residual: float
     solve_time: float
-    """Seconds inside Clarabel (set-up excluded)."""
+    """Seconds spent in Clarabel's ``solve()`` (set-up excluded)."""
 
     @property
     def converged(self) -> bool:
@@ -55,8 +55,10 @@ def default_settings(max_iter: int = 100) -> clarabel.DefaultSettings:
     return settings
 
 
-def _solution(solver: clarabel.DefaultSolver, start: float) -> ConicSolution:
+def _solution(solver: clarabel.DefaultSolver) -> ConicSolution:
+    start = time.perf_counter()
     sol = solver.solve()
+    elapsed = time.perf_counter() - start
     status = str(sol.status).split(".")[-1]
     return ConicSolution(
         x=np.array(sol.x),
@@ -66,18 +68,21 @@ def _solution(solver: clarabel.DefaultSolver, start: float) -> ConicSolution:
         iterations=int(sol.iterations),
         primal_residual=float(sol.r_prim),
         dual_residual=float(sol.r_dual),
-        solve_time=float(sol.solve_time) if sol.solve_time else time.perf_counter() - start,
+        solve_time=elapsed,
     )
 
 
 def solve_conic(P, q, A, b, cones, settings=None) -> ConicSolution:
     """Solve one conic program with Clarabel."""
-    start = time.perf_counter()
     solver = clarabel.DefaultSolver(
-        sp.csc_matrix(P), np.asarray(q, float), sp.csc_matrix(A), np.asarray(b, float),
-        cones, settings or default_settings(),
+        sp.csc_matrix(P),
+        np.asarray(q, float),
+        sp.csc_matrix(A),
+        np.asarray(b, float),
+        cones,
+        settings or default_settings(),
     )
-    return _solution(solver, start)
+    return _solution(solver)
 
 
 class PatternSolver:
@@ -97,7 +102,6 @@ class PatternSolver:
 
     def solve(self, A_data: np.ndarray, b: np.ndarray) -> ConicSolution:
         """Solve with the CSC values ``A_data`` (in the pattern's order) and ``b``."""
-        start = time.perf_counter()
         b = np.asarray(b, float)
         if self._solver is None:
             n = self._shape[1]
@@ -106,4 +110,4 @@ class PatternSolver:
             self._solver = clarabel.DefaultSolver(P, self._q, A, b, self._cones, self._settings)
         else:
             self._solver.update(A=A_data, b=b)
-        return _solution(self._solver, start)
+        return _solution(self._solver)

@@ -25,8 +25,12 @@ def static_equilibrium(
     contacts: tuple[str, ...] | None = None,
     mu: float | None = None,
     normals=None,
+    margin: float = 1e-6,
 ) -> StanceState:
     """Minimum-norm contact forces and the torques that hold ``q`` still.
+
+    Every pyramid row holds with ``a·λ_c ≤ −margin`` [N], so that solver round-off never
+    leaves a force on the wrong side of a face.
 
     Raises :class:`EquilibriumInfeasible` when no forces inside the pyramids balance
     gravity (for example, the centre of mass outside the support polygon).
@@ -44,7 +48,7 @@ def static_equilibrium(
         pyramids = list(contact_pyramids(blank.q, robot.spec.floating_base, blank.normals, blank.mu))
         G = sp.block_diag(pyramids, format="csc")
         A = sp.vstack([sp.csc_matrix(J_s[:, :nb].T), G], format="csc")
-        b = np.concatenate([gravity[:nb], np.zeros(5 * nc)])
+        b = np.concatenate([gravity[:nb], np.full(5 * nc, -margin)])
         cones = [clarabel.ZeroConeT(nb), clarabel.NonnegativeConeT(5 * nc)]
         sol = solve_conic(sp.identity(3 * nc, format="csc"), np.zeros(3 * nc), A, b, cones)
         if not sol.converged:

@@ -98,9 +98,7 @@ def spec_from_toml(path: str | Path) -> RobotSpec:
     allowed = set(RobotSpec.__dataclass_fields__)
     unknown = set(raw) - allowed
     if unknown:
-        raise InvalidRobotSpec(
-            f"{path}: unknown keys {sorted(unknown)}; allowed keys: {sorted(allowed)}"
-        )
+        raise InvalidRobotSpec(f"{path}: unknown keys {sorted(unknown)}; allowed keys: {sorted(allowed)}")
     raw.setdefault("name", path.stem)
     for key in ("contact_frames", "locked_joints", "base_pose"):
         if key in raw:

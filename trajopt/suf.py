@@ -103,18 +103,37 @@ def _invalid(state: StanceState, frame: str, violations: tuple[str, ...], nj: in
     nan_l = np.full((3 * len(state.contacts), 3), np.nan)
     nan_t = np.full((nj, 3), np.nan)
     return AffineSufResult(
-        np.nan, "invalid_state", nan_l, nan_t, nan_l, nan_t, 0, np.nan, np.nan, 0.0, 0.0,
-        state.contacts, frame, (), violations,
+        np.nan,
+        "invalid_state",
+        nan_l,
+        nan_t,
+        nan_l,
+        nan_t,
+        0,
+        np.nan,
+        np.nan,
+        0.0,
+        0.0,
+        state.contacts,
+        frame,
+        (),
+        violations,
     )
 
 
 def _binding(s: SufStructure, sol: ConicSolution, b: np.ndarray) -> tuple[Binding, ...]:
-    first = s.n_zero + 1 + 4 * np.arange(len(s.soc_names))
-    margin = sol.s[first] - np.linalg.norm(sol.s[(first[:, None] + np.arange(1, 4))], axis=1)
-    dual = sol.z[first]
-    active = (margin <= 1e-6 * np.maximum(1.0, np.abs(b[first]))) & (dual > 1e-7)
-    order = np.argsort(-dual)
-    return tuple(Binding(s.soc_names[i], s.soc_kinds[i], float(dual[i])) for i in order if active[i])
+    """Active torque/friction constraints, ranked by their dual ``dρ/d(margin)``."""
+    lin = s.n_zero + 1 + np.arange(len(s.linear_joints))
+    first = s.n_zero + s.n_nonneg + 4 * np.arange(s.n_soc)
+    soc_margin = sol.s[first] - np.linalg.norm(sol.s[first[:, None] + np.arange(1, 4)], axis=1)
+    margin = np.concatenate([sol.s[lin], soc_margin])
+    dual = np.concatenate([sol.z[lin], sol.z[first]])
+    scale = np.maximum(1.0, np.abs(np.concatenate([b[lin], b[first]])))
+    names = [f"torque {s.joint_names[i]}" for i in s.linear_joints] + list(s.soc_names)
+    active = (margin <= 1e-6 * scale) & (dual > 1e-7)
+    return tuple(
+        Binding(names[i], names[i].split()[0], float(dual[i])) for i in np.argsort(-dual) if active[i]
+    )
 
 
 class SufBatchSolver:
@@ -140,15 +159,14 @@ class SufBatchSolver:
                 if name not in contacts:
                     raise ValueError(f"cannot lock {name!r}: not in contact {contacts}")
             locked_joints = sorted({i for name in locked for i in robot.limb_joints(name)})
-            s = make_structure(
-                robot.n_base, contacts, robot.actuated_joint_names,
-                tuple(contacts.index(n) for n in locked), tuple(locked_joints),
-            )
             limbs = [robot.limb_joints(c) for c in contacts]
-            compiled = compile_structure(s, limbs, robot.limb_joints(self.frame))
-            solver = PatternSolver(
-                compiled.shape, compiled.rows, compiled.indptr, s.objective(), s.cones()
-            )
+            frame_limb = robot.limb_joints(self.frame)
+            s = make_structure(
+                robot.n_base, contacts, robot.actuated_joint_names, limbs, frame_limb,
+                tuple(contacts.index(n) for n in locked), tuple(locked_joints),
+            )  # fmt: skip
+            compiled = compile_structure(s, limbs, frame_limb)
+            solver = PatternSolver(compiled.shape, compiled.rows, compiled.indptr, s.objective(), s.cones())
             self._templates[key] = (compiled, solver)
         return self._templates[key]
 
@@ -188,7 +206,9 @@ class SufBatchSolver:
             binding=_binding(s, sol, b) if sol.converged else (),
         )
 
-    def solve_many(self, states, locked: tuple[str, ...] = (), progress: bool = False) -> list[AffineSufResult]:
+    def solve_many(
+        self, states, locked: tuple[str, ...] = (), progress: bool = False
+    ) -> list[AffineSufResult]:
         """SUF of each state, in order."""
         if progress:
             from tqdm import tqdm
