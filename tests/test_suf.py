@@ -205,3 +205,14 @@ def test_tangent_basis_is_right_handed():
                 pyramid(np.array(n, float), 0.6, ref),
                 atol=1e-12,
             )
+
+
+def test_vectorised_pyramids_match_single_rows():
+    from trajopt.friction import contact_pyramids
+
+    rng = np.random.default_rng(9)
+    normals = np.vstack([rng.normal(size=(4, 3)) + [0, 0, 2], [[1.0, 0, 0]]])
+    q = np.r_[0, 0, 0, pin.Quaternion(pin.utils.rotate("z", 0.7)).coeffs(), np.zeros(3)]
+    ref = pin.utils.rotate("z", 0.7)[:, 0]
+    expected = [pyramid_rows(n, 0.8, ref) for n in normals]
+    np.testing.assert_allclose(contact_pyramids(q, True, normals, 0.8), expected, atol=1e-12)

@@ -9,7 +9,6 @@ robot, and the SUF on flat ground does not change with a base yaw (nor a transla
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
 FACE_NAMES = ("+t", "-t", "+b", "-b", "unilateral")
 WORLD_X = np.array([1.0, 0.0, 0.0])
@@ -43,13 +42,24 @@ def base_heading(q: np.ndarray, floating_base: bool) -> np.ndarray:
     """World x-axis of the floating base (pyramid reference); world x for a fixed base."""
     if not floating_base:
         return WORLD_X
-    return pin.Quaternion(np.asarray(q[3:7], float)).toRotationMatrix()[:, 0]
+    x, y, z, w = (float(v) for v in q[3:7])  # first column of the rotation of a unit quaternion
+    return np.array([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)])
 
 
 def contact_pyramids(q: np.ndarray, floating_base: bool, normals: np.ndarray, mu: float) -> np.ndarray:
-    """(n_c, 5, 3) pyramid rows of every contact of a state."""
+    """(n_c, 5, 3) pyramid rows of every contact of a state; vectorised :func:`pyramid_rows`."""
+    n = np.asarray(normals, dtype=float).reshape(-1, 3)
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
     ref = base_heading(q, floating_base)
-    return np.array([pyramid_rows(n, mu, ref) for n in normals]).reshape(-1, 5, 3)
+    t = ref - (n @ ref)[:, None] * n
+    short = np.linalg.norm(t, axis=1) < 0.1 * np.linalg.norm(ref)
+    if np.any(short):  # same fallback as tangent_basis
+        alt = np.array([ref[2], ref[0], ref[1]])
+        t[short] = alt - (n[short] @ alt)[:, None] * n[short]
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    b = n[:, [1, 2, 0]] * t[:, [2, 0, 1]] - n[:, [2, 0, 1]] * t[:, [1, 2, 0]]  # n × t
+    c = mu / np.sqrt(2.0)
+    return np.stack([t - c * n, -t - c * n, b - c * n, -b - c * n, -n], axis=1)
 
 
 def slope_normal(slope_rad: float, heading_rad: float = 0.0) -> np.ndarray:

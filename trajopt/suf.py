@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from trajopt.conic import CONVERGED, ConicSolution, PatternSolver
+from trajopt.conic import CONVERGED, ConicSolution, PatternSolver, default_settings
 from trajopt.friction import FACE_NAMES, contact_pyramids
 from trajopt.kinematics import stance_jacobians
 from trajopt.robots import Robot
@@ -26,6 +26,18 @@ from trajopt.suf_problem import (
 
 VIOLATION_TOL = 1e-8
 """A torque slack or pyramid margin below ``-VIOLATION_TOL`` makes a state invalid."""
+
+
+def suf_settings():
+    """Clarabel settings for the SUF program: defaults without iterative refinement.
+
+    Refinement cost about a third of the solve time on anymal_kinova stances and changed
+    ``ρ`` by less than 1e-10 relative (measured in development; the tests compare every
+    solve with independent references).
+    """
+    settings = default_settings()
+    settings.iterative_refinement_enable = False
+    return settings
 
 
 @dataclass(frozen=True)
@@ -143,8 +155,11 @@ class SufBatchSolver:
     of a directional ellipsoid ``{E u : ‖u‖ ≤ ρ}`` (default: the ball).
     """
 
-    def __init__(self, robot: Robot, frame: str | None = None, shape: np.ndarray | None = None):
+    def __init__(
+        self, robot: Robot, frame: str | None = None, shape: np.ndarray | None = None, settings=None
+    ):
         self.robot = robot
+        self._settings = settings or suf_settings()
         self.frame = frame or robot.spec.ee_frame
         robot.frame_id(self.frame)
         self._shape_T = None if shape is None else np.asarray(shape, float).T
@@ -166,7 +181,9 @@ class SufBatchSolver:
                 tuple(contacts.index(n) for n in locked), tuple(locked_joints),
             )  # fmt: skip
             compiled = compile_structure(s, limbs, frame_limb)
-            solver = PatternSolver(compiled.shape, compiled.rows, compiled.indptr, s.objective(), s.cones())
+            solver = PatternSolver(
+                compiled.shape, compiled.rows, compiled.indptr, s.objective(), s.cones(), self._settings
+            )
             self._templates[key] = (compiled, solver)
         return self._templates[key]
 
