@@ -26,6 +26,7 @@ demo: install
 	$(BIN)/suf suf
 
 test: install
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
 bench: install
