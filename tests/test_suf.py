@@ -216,3 +216,29 @@ def test_vectorised_pyramids_match_single_rows():
     ref = pin.utils.rotate("z", 0.7)[:, 0]
     expected = [pyramid_rows(n, 0.8, ref) for n in normals]
     np.testing.assert_allclose(contact_pyramids(q, True, normals, 0.8), expected, atol=1e-12)
+
+
+def test_states_with_zero_margin_cones_solve(anymal):
+    """Unloaded feet and forces on a pyramid face give cones with no interior (PIN_TOL)."""
+    from trajopt.stances import sample_stances
+    from trajopt.suf import PIN_TOL, state_pyramids
+
+    stances, _ = sample_stances(anymal, 40, np.random.default_rng(0))
+    solver = SufBatchSolver(anymal)
+    degenerate = []
+    for st in (s.state for s in stances):
+        margins = -np.einsum("cfk,ck->cf", state_pyramids(anymal, st), st.lam.reshape(-1, 3))
+        if margins.min() <= PIN_TOL:
+            degenerate.append(st)
+    assert len(degenerate) >= 3
+    compared = 0
+    for st in degenerate:
+        result = solver.solve(st)
+        assert result.ok, result.status
+        try:
+            reference = cvxpy_suf(anymal, st)
+        except AssertionError:  # cvxpy reports optimal_inaccurate on some of these
+            continue
+        assert result.rho == pytest.approx(reference, rel=1e-5)
+        compared += 1
+    assert compared >= 2

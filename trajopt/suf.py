@@ -26,6 +26,11 @@ from trajopt.suf_problem import (
 
 VIOLATION_TOL = 1e-8
 """A torque slack or pyramid margin below ``-VIOLATION_TOL`` makes a state invalid."""
+PIN_TOL = 1e-5
+"""A cone whose margin (N·m of torque slack, N of face margin) is at most this is written as
+the equality it implies (``K̄_τ[i, :] = 0``, ``aᵀK̄_λ,c = 0``, or ``K̄_λ,c = 0`` for an
+unloaded foot). This can only shrink the feasible set, so ``ρ`` stays a certified lower
+bound; it is lower than the exact value by at most the margin times the constraint's dual."""
 
 
 def suf_settings():
@@ -166,19 +171,15 @@ class SufBatchSolver:
         self._data = robot.model.createData()
         self._templates: dict[tuple, tuple[CompiledSuf, PatternSolver]] = {}
 
-    def _template(self, contacts: tuple[str, ...], locked: tuple[str, ...]):
-        key = (contacts, locked)
+    def _template(self, contacts, locked_contacts, locked_joints, pinned_faces):
+        key = (contacts, locked_contacts, locked_joints, pinned_faces)
         if key not in self._templates:
             robot = self.robot
-            for name in locked:
-                if name not in contacts:
-                    raise ValueError(f"cannot lock {name!r}: not in contact {contacts}")
-            locked_joints = sorted({i for name in locked for i in robot.limb_joints(name)})
             limbs = [robot.limb_joints(c) for c in contacts]
             frame_limb = robot.limb_joints(self.frame)
             s = make_structure(
                 robot.n_base, contacts, robot.actuated_joint_names, limbs, frame_limb,
-                tuple(contacts.index(n) for n in locked), tuple(locked_joints),
+                locked_contacts, locked_joints, pinned_faces,
             )  # fmt: skip
             compiled = compile_structure(s, limbs, frame_limb)
             solver = PatternSolver(
@@ -186,6 +187,20 @@ class SufBatchSolver:
             )
             self._templates[key] = (compiled, solver)
         return self._templates[key]
+
+    def _fixed_rows(self, state: StanceState, locked, slack, pyramids):
+        """Rows fixed to zero: the limb lock, plus cones with no margin (``PIN_TOL``)."""
+        robot = self.robot
+        for name in locked:
+            if name not in state.contacts:
+                raise ValueError(f"cannot lock {name!r}: not in contact {state.contacts}")
+        margins = -np.einsum("cfk,ck->cf", pyramids, state.lam.reshape(-1, 3))
+        unloaded = {c for c in range(len(state.contacts)) if margins[c, 4] <= PIN_TOL}
+        contacts = tuple(sorted(unloaded | {state.contacts.index(n) for n in locked}))
+        joints = {i for name in locked for i in robot.limb_joints(name)}
+        joints |= {int(i) for i in np.flatnonzero(slack <= PIN_TOL)}
+        faces = tuple((int(c), int(k)) for c, k in zip(*np.nonzero(margins[:, :4] <= PIN_TOL)))
+        return contacts, tuple(sorted(joints)), faces
 
     def solve(self, state: StanceState, locked: tuple[str, ...] = ()) -> AffineSufResult:
         """SUF of one validated state; ``locked`` names contacts whose limb is locked."""
@@ -195,11 +210,13 @@ class SufBatchSolver:
         violations = state_violations(robot, state, pyramids)
         if violations:
             return _invalid(state, self.frame, violations, robot.nj)
-        compiled, solver = self._template(state.contacts, tuple(locked))
+        slack = torque_slack(robot, state.tau)
+        fixed = self._fixed_rows(state, tuple(locked), slack, pyramids)
+        compiled, solver = self._template(state.contacts, *fixed)
         s = compiled.structure
         jac = stance_jacobians(robot, self._data, state.q, state.contacts, self.frame)
         J_e = jac.J_e if self._shape_T is None else self._shape_T @ jac.J_e
-        b = assemble_rhs(s, torque_slack(robot, state.tau), pyramids, state.lam)
+        b = assemble_rhs(s, slack, pyramids, state.lam)
         sol = solver.solve(compiled.matrix_data(jac.J_s, J_e, pyramids), b)
         rho = float(sol.x[0]) if sol.converged else np.nan
         K_lambda_bar = sol.x[1:].reshape(3, 3 * s.n_contacts).T

@@ -14,10 +14,14 @@ the literal form written in cvxpy):
 Cones, in order:
 
 1. zero cone: base rows ``J_s,bᵀ K̄_λ + ρ J_e,bᵀ = 0`` (18 rows, floating base only), then
-   limb-lock rows ``K̄_λ,c = 0`` and ``K̄_τ[i, :] = 0``;
+   rows fixed to zero, ``K̄_λ,c = 0`` and ``K̄_τ[i, :] = 0`` (a limb lock, an unloaded foot or
+   a joint at its limit), then ``aᵀK̄_λ,c = 0`` for pinned faces;
 2. nonnegative: ``ρ ≥ 0``, then ``slack_i − ρ ‖J_e[:, i]‖ ≥ 0`` per linear joint;
 3. one 4-D SOC per free contact-chain joint: ``(slack_i, K̄_τ[i, :])``;
-4. one 4-D SOC per side face of each free contact: ``(−a·λ_c, aᵀK̄_λ,c)``.
+4. one 4-D SOC per free side face of each free contact: ``(−a·λ_c, aᵀK̄_λ,c)``.
+
+A cone whose margin is zero, ``‖·‖ ≤ 0``, has no interior and stalls interior-point
+solvers; such cones are written as the equalities they imply (see ``suf.PIN_TOL``).
 """
 
 from __future__ import annotations
@@ -45,14 +49,25 @@ class SufStructure:
     linear_joints: tuple[int, ...]
     """Joints on the frame's chain only: one linear row each."""
     locked_contacts: tuple[int, ...]
+    """Contacts with ``K̄_λ,c = 0``."""
     locked_joints: tuple[int, ...]
+    """Joints with ``K̄_τ[i, :] = 0``."""
     joint_names: tuple[str, ...]
     contact_names: tuple[str, ...]
+    pinned_faces: tuple[tuple[int, int], ...] = ()
+    """``(contact, face)`` pairs with ``aᵀK̄_λ,c = 0``."""
 
     @property
     def free_contacts(self) -> tuple[int, ...]:
         """Contacts that keep their pyramid cones."""
         return tuple(c for c in range(self.n_contacts) if c not in self.locked_contacts)
+
+    @property
+    def free_faces(self) -> tuple[tuple[int, int], ...]:
+        """``(contact, face)`` pairs with a cone."""
+        return tuple(
+            (c, k) for c in self.free_contacts for k in range(SIDE_FACES) if (c, k) not in self.pinned_faces
+        )
 
     @property
     def n_x(self) -> int:
@@ -62,7 +77,8 @@ class SufStructure:
     @property
     def n_zero(self) -> int:
         """Rows of the zero cone."""
-        return 3 * self.n_base + 9 * len(self.locked_contacts) + 3 * len(self.locked_joints)
+        fixed = 9 * len(self.locked_contacts) + 3 * len(self.locked_joints) + 3 * len(self.pinned_faces)
+        return 3 * self.n_base + fixed
 
     @property
     def n_nonneg(self) -> int:
@@ -72,7 +88,7 @@ class SufStructure:
     @property
     def n_soc(self) -> int:
         """Number of 4-D second-order cones."""
-        return len(self.soc_joints) + SIDE_FACES * len(self.free_contacts)
+        return len(self.soc_joints) + len(self.free_faces)
 
     @property
     def n_rows(self) -> int:
@@ -83,8 +99,7 @@ class SufStructure:
     def soc_names(self) -> tuple[str, ...]:
         """Name of the constraint behind each SOC."""
         names = [f"torque {self.joint_names[i]}" for i in self.soc_joints]
-        faces = FACE_NAMES[:SIDE_FACES]
-        names += [f"friction {self.contact_names[c]} {f}" for c in self.free_contacts for f in faces]
+        names += [f"friction {self.contact_names[c]} {FACE_NAMES[k]}" for c, k in self.free_faces]
         return tuple(names)
 
     def cones(self) -> list:
@@ -108,14 +123,17 @@ def make_structure(
     frame_limb: tuple[int, ...],
     locked_contacts: tuple[int, ...] = (),
     locked_joints: tuple[int, ...] = (),
+    pinned_faces: tuple[tuple[int, int], ...] = (),
 ) -> SufStructure:
-    """Structure of the program for a contact set, the chains of its limbs and a limb lock."""
+    """Structure of the program for a contact set, the chains of its limbs and fixed rows."""
     on_contact = {i for limb in contact_limbs for i in limb}
+    locked_joints = tuple(sorted(i for i in set(locked_joints) if i in on_contact))
     soc = tuple(i for i in range(len(joint_names)) if i in on_contact and i not in locked_joints)
     linear = tuple(i for i in frame_limb if i not in on_contact)
+    pinned = tuple(sorted((c, k) for c, k in set(pinned_faces) if c not in locked_contacts))
     return SufStructure(
         n_base, len(contacts), len(joint_names), soc, tuple(sorted(linear)),
-        tuple(locked_contacts), tuple(locked_joints), tuple(joint_names), tuple(contacts),
+        tuple(sorted(locked_contacts)), locked_joints, tuple(joint_names), tuple(contacts), pinned,
     )  # fmt: skip
 
 
@@ -148,6 +166,10 @@ def assemble_matrix(
             A[row, col[j]] = Jsj[:, i]
             A[row, 0] = Jej[j, i]
             row += 1
+    for c, k in s.pinned_faces:
+        for j in range(3):
+            A[row, 1 + j * m + 3 * c + np.arange(3)] = pyramids[c, k]
+            row += 1
     A[row, 0] = -1.0  # ρ ≥ 0
     A[row + 1 : row + s.n_nonneg, 0] = e_norms  # slack_i − ρ‖J_e,i‖ ≥ 0
     row += s.n_nonneg
@@ -157,11 +179,10 @@ def assemble_matrix(
         A[r, col[j]] = Jsj[:, joints].T
         A[r, 0] = Jej[j, joints]
     row += 4 * len(joints)
-    for c in s.free_contacts:
-        for a in pyramids[c, :SIDE_FACES]:
-            for j in range(3):
-                A[row + 1 + j, 1 + j * m + 3 * c + np.arange(3)] = -a
-            row += 4
+    for c, k in s.free_faces:
+        for j in range(3):
+            A[row + 1 + j, 1 + j * m + 3 * c + np.arange(3)] = -pyramids[c, k]
+        row += 4
     assert row == s.n_rows
     return A
 
@@ -171,8 +192,8 @@ def assemble_rhs(s: SufStructure, slack: np.ndarray, pyramids: np.ndarray, lam: 
     b = np.zeros(s.n_rows)
     b[s.n_zero + 1 : s.n_zero + s.n_nonneg] = slack[list(s.linear_joints)]
     first = s.n_zero + s.n_nonneg + 4 * np.arange(s.n_soc)
-    margins = [-(pyramids[c, :SIDE_FACES] @ lam[3 * c : 3 * c + 3]) for c in s.free_contacts]
-    b[first] = np.concatenate([slack[list(s.soc_joints)], *margins])
+    margins = [-(pyramids[c, k] @ lam[3 * c : 3 * c + 3]) for c, k in s.free_faces]
+    b[first] = np.concatenate([slack[list(s.soc_joints)], margins])
     return b
 
 
