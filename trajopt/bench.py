@@ -29,6 +29,7 @@ class SufBenchResult:
     p90_wall_ms: float
     median_cold_ms: float
     batch_states_per_s: float
+    batch_states_per_s_all: tuple[float, ...]
     median_iterations: float
     statuses: dict
 
@@ -41,7 +42,11 @@ class SufBenchResult:
             ("median wall time per state, batch solver [ms]", self.median_wall_ms),
             ("90th percentile wall time per state, batch solver [ms]", self.p90_wall_ms),
             ("median wall time per state, cold affine_suf() [ms]", self.median_cold_ms),
-            ("batch throughput [states/s, one core]", self.batch_states_per_s),
+            ("batch throughput [states/s, one core], best pass", self.batch_states_per_s),
+            (
+                "throughput of each pass [states/s]",
+                ", ".join(f"{v:.0f}" for v in self.batch_states_per_s_all),
+            ),
             ("median interior-point iterations", self.median_iterations),
             ("statuses", ", ".join(f"{k}: {v}" for k, v in sorted(self.statuses.items()))),
             ("machine", f"{platform.processor() or platform.machine()}, Python {platform.python_version()}"),
@@ -49,15 +54,24 @@ class SufBenchResult:
         return markdown_table(("metric", "value"), rows)
 
 
-def bench_suf(robot: Robot, n_states: int = 1000, seed: int = 0, n_cold: int = 100) -> SufBenchResult:
-    """Sample ``n_states`` stances, then time the batch solver and cold single solves."""
+def bench_suf(
+    robot: Robot, n_states: int = 1000, seed: int = 0, n_cold: int = 100, repeats: int = 3
+) -> SufBenchResult:
+    """Sample ``n_states`` stances, then time the batch solver and cold single solves.
+
+    The batch pass runs ``repeats`` times; per-state numbers come from the fastest pass,
+    since on a shared machine the slower passes measure the neighbours.
+    """
     sampled, _ = sample_stances(robot, n_states, np.random.default_rng(seed), StanceSamplerConfig())
     states = [s.state for s in sampled]
     solver = SufBatchSolver(robot)
     solver.solve(states[0])  # build the solver once, outside the timing
-    start = time.perf_counter()
-    results = solver.solve_many(states, progress=True)
-    elapsed = time.perf_counter() - start
+    passes = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        results = solver.solve_many(states, progress=True)
+        passes.append((time.perf_counter() - start, results))
+    elapsed, results = min(passes, key=lambda p: p[0])
     cold = []
     for state in states[:n_cold]:
         t0 = time.perf_counter()
@@ -73,6 +87,7 @@ def bench_suf(robot: Robot, n_states: int = 1000, seed: int = 0, n_cold: int = 1
         p90_wall_ms=float(np.percentile(wall, 90)),
         median_cold_ms=float(np.median(cold) * 1e3),
         batch_states_per_s=len(states) / elapsed,
+        batch_states_per_s_all=tuple(len(states) / p[0] for p in passes),
         median_iterations=float(np.median([r.iterations for r in results])),
         statuses=dict(Counter(r.status for r in results)),
     )

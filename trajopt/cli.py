@@ -128,7 +128,7 @@ def cmd_bench_suf(args: argparse.Namespace) -> int:
     """Benchmark the SUF solver and write a Markdown table."""
     from trajopt.bench import bench_suf, write_bench
 
-    result = bench_suf(load_robot(args.robot), args.states, args.seed)
+    result = bench_suf(load_robot(args.robot), args.states, args.seed, repeats=args.repeats)
     write_bench(result, Path(args.out))
     print(result.table())
     print(f"\nwritten: {args.out} and {Path(args.out).with_suffix('.json')}")
@@ -165,6 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
     p.add_argument("--states", type=int, default=1000)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--repeats", type=int, default=3, help="timed passes over the states; the best is kept")
     p.add_argument("--out", default="bench/suf.md")
     p.set_defaults(func=cmd_bench_suf)
     return parser

@@ -49,17 +49,19 @@ def base_heading(q: np.ndarray, floating_base: bool) -> np.ndarray:
 def contact_pyramids(q: np.ndarray, floating_base: bool, normals: np.ndarray, mu: float) -> np.ndarray:
     """(n_c, 5, 3) pyramid rows of every contact of a state; vectorised :func:`pyramid_rows`."""
     n = np.asarray(normals, dtype=float).reshape(-1, 3)
-    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    n = n / np.sqrt((n * n).sum(axis=1))[:, None]
     ref = base_heading(q, floating_base)
     t = ref - (n @ ref)[:, None] * n
-    short = np.linalg.norm(t, axis=1) < 0.1 * np.linalg.norm(ref)
-    if np.any(short):  # same fallback as tangent_basis
+    length = np.sqrt((t * t).sum(axis=1))
+    short = length < 0.1 * np.sqrt(ref @ ref)
+    if short.any():  # same fallback as tangent_basis
         alt = np.array([ref[2], ref[0], ref[1]])
         t[short] = alt - (n[short] @ alt)[:, None] * n[short]
-    t /= np.linalg.norm(t, axis=1, keepdims=True)
+        length = np.sqrt((t * t).sum(axis=1))
+    t /= length[:, None]
     b = n[:, [1, 2, 0]] * t[:, [2, 0, 1]] - n[:, [2, 0, 1]] * t[:, [1, 2, 0]]  # n × t
-    c = mu / np.sqrt(2.0)
-    return np.stack([t - c * n, -t - c * n, b - c * n, -b - c * n, -n], axis=1)
+    cn = (mu / np.sqrt(2.0)) * n
+    return np.stack([t - cn, -t - cn, b - cn, -b - cn, -n], axis=1)
 
 
 def slope_normal(slope_rad: float, heading_rad: float = 0.0) -> np.ndarray:

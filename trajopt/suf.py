@@ -21,6 +21,7 @@ from trajopt.suf_problem import (
     SufStructure,
     assemble_rhs,
     compile_structure,
+    face_margins,
     make_structure,
 )
 
@@ -95,18 +96,17 @@ def state_pyramids(robot: Robot, state: StanceState) -> np.ndarray:
     return contact_pyramids(state.q, robot.spec.floating_base, state.normals, state.mu)
 
 
-def state_violations(robot: Robot, state: StanceState, pyramids=None) -> tuple[str, ...]:
+def state_violations(robot: Robot, state: StanceState, margins=None) -> tuple[str, ...]:
     """Limits and pyramids the state itself violates (empty for a valid state)."""
-    pyramids = state_pyramids(robot, state) if pyramids is None else pyramids
+    if margins is None:
+        margins = face_margins(state_pyramids(robot, state), state.lam)
     out = []
-    for name, tau, hi in zip(robot.actuated_joint_names, state.tau, robot.tau_max):
-        if abs(tau) > hi + VIOLATION_TOL:
-            out.append(f"torque {name}: |tau| = {abs(tau):.6g} > limit {hi:.6g}")
-    for c, name in enumerate(state.contacts):
-        rows = pyramids[c] @ state.lam[3 * c : 3 * c + 3]
-        for face, value in zip(FACE_NAMES, rows):
-            if value > VIOLATION_TOL:
-                out.append(f"friction {name} {face}: outside the pyramid by {value:.6g} N")
+    for i in np.flatnonzero(np.abs(state.tau) > robot.tau_max + VIOLATION_TOL):
+        name, tau = robot.actuated_joint_names[i], abs(state.tau[i])
+        out.append(f"torque {name}: |tau| = {tau:.6g} > limit {robot.tau_max[i]:.6g}")
+    for c, k in zip(*np.nonzero(margins < -VIOLATION_TOL)):
+        name, face = state.contacts[c], FACE_NAMES[k]
+        out.append(f"friction {name} {face}: outside the pyramid by {-margins[c, k]:.6g} N")
     return tuple(out)
 
 
@@ -188,13 +188,12 @@ class SufBatchSolver:
             self._templates[key] = (compiled, solver)
         return self._templates[key]
 
-    def _fixed_rows(self, state: StanceState, locked, slack, pyramids):
+    def _fixed_rows(self, state: StanceState, locked, slack, margins):
         """Rows fixed to zero: the limb lock, plus cones with no margin (``PIN_TOL``)."""
         robot = self.robot
         for name in locked:
             if name not in state.contacts:
                 raise ValueError(f"cannot lock {name!r}: not in contact {state.contacts}")
-        margins = -np.einsum("cfk,ck->cf", pyramids, state.lam.reshape(-1, 3))
         unloaded = {c for c in range(len(state.contacts)) if margins[c, 4] <= PIN_TOL}
         contacts = tuple(sorted(unloaded | {state.contacts.index(n) for n in locked}))
         joints = {i for name in locked for i in robot.limb_joints(name)}
@@ -202,21 +201,28 @@ class SufBatchSolver:
         faces = tuple((int(c), int(k)) for c, k in zip(*np.nonzero(margins[:, :4] <= PIN_TOL)))
         return contacts, tuple(sorted(joints)), faces
 
-    def solve(self, state: StanceState, locked: tuple[str, ...] = ()) -> AffineSufResult:
-        """SUF of one validated state; ``locked`` names contacts whose limb is locked."""
+    def solve(
+        self, state: StanceState, locked: tuple[str, ...] = (), explain: bool = True
+    ) -> AffineSufResult:
+        """SUF of one validated state.
+
+        ``locked`` names contacts whose limb is locked; ``explain`` also ranks the binding
+        constraints (skip it when labelling many states).
+        """
         start = time.perf_counter()
         robot = self.robot
         pyramids = state_pyramids(robot, state)
-        violations = state_violations(robot, state, pyramids)
+        margins = face_margins(pyramids, state.lam)
+        violations = state_violations(robot, state, margins)
         if violations:
             return _invalid(state, self.frame, violations, robot.nj)
         slack = torque_slack(robot, state.tau)
-        fixed = self._fixed_rows(state, tuple(locked), slack, pyramids)
+        fixed = self._fixed_rows(state, tuple(locked), slack, margins)
         compiled, solver = self._template(state.contacts, *fixed)
         s = compiled.structure
         jac = stance_jacobians(robot, self._data, state.q, state.contacts, self.frame)
         J_e = jac.J_e if self._shape_T is None else self._shape_T @ jac.J_e
-        b = assemble_rhs(s, slack, pyramids, state.lam)
+        b = assemble_rhs(s, slack, margins)
         sol = solver.solve(compiled.matrix_data(jac.J_s, J_e, pyramids), b)
         rho = float(sol.x[0]) if sol.converged else np.nan
         K_lambda_bar = sol.x[1:].reshape(3, 3 * s.n_contacts).T
@@ -237,18 +243,18 @@ class SufBatchSolver:
             wall_time=time.perf_counter() - start,
             contacts=state.contacts,
             frame=self.frame,
-            binding=_binding(s, sol, b) if sol.converged else (),
+            binding=_binding(s, sol, b) if sol.converged and explain else (),
         )
 
     def solve_many(
-        self, states, locked: tuple[str, ...] = (), progress: bool = False
+        self, states, locked: tuple[str, ...] = (), progress: bool = False, explain: bool = False
     ) -> list[AffineSufResult]:
-        """SUF of each state, in order."""
+        """SUF of each state, in order (without binding constraints unless ``explain``)."""
         if progress:
             from tqdm import tqdm
 
             states = tqdm(states, desc="SUF", unit="state")
-        return [self.solve(state, locked) for state in states]
+        return [self.solve(state, locked, explain) for state in states]
 
 
 def affine_suf(

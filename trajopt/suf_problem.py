@@ -27,6 +27,7 @@ solvers; such cones are written as the equalities they imply (see ``suf.PIN_TOL`
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import clarabel
 import numpy as np
@@ -62,7 +63,7 @@ class SufStructure:
         """Contacts that keep their pyramid cones."""
         return tuple(c for c in range(self.n_contacts) if c not in self.locked_contacts)
 
-    @property
+    @cached_property
     def free_faces(self) -> tuple[tuple[int, int], ...]:
         """``(contact, face)`` pairs with a cone."""
         return tuple(
@@ -95,7 +96,7 @@ class SufStructure:
         """Rows of ``A``."""
         return self.n_zero + self.n_nonneg + 4 * self.n_soc
 
-    @property
+    @cached_property
     def soc_names(self) -> tuple[str, ...]:
         """Name of the constraint behind each SOC."""
         names = [f"torque {self.joint_names[i]}" for i in self.soc_joints]
@@ -187,13 +188,18 @@ def assemble_matrix(
     return A
 
 
-def assemble_rhs(s: SufStructure, slack: np.ndarray, pyramids: np.ndarray, lam: np.ndarray) -> np.ndarray:
-    """``b``: torque slacks and pyramid margins ``−a·λ_c``."""
+def face_margins(pyramids: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """(n_c, 5) margins ``−a·λ_c`` of every pyramid row; negative means violated."""
+    return -np.einsum("cfk,ck->cf", pyramids, lam.reshape(-1, 3))
+
+
+def assemble_rhs(s: SufStructure, slack: np.ndarray, margins: np.ndarray) -> np.ndarray:
+    """``b``: torque slacks and the face margins of :func:`face_margins`."""
     b = np.zeros(s.n_rows)
     b[s.n_zero + 1 : s.n_zero + s.n_nonneg] = slack[list(s.linear_joints)]
     first = s.n_zero + s.n_nonneg + 4 * np.arange(s.n_soc)
-    margins = [-(pyramids[c, k] @ lam[3 * c : 3 * c + 3]) for c, k in s.free_faces]
-    b[first] = np.concatenate([slack[list(s.soc_joints)], margins])
+    faces = np.array(s.free_faces, dtype=int).reshape(-1, 2)
+    b[first] = np.concatenate([slack[list(s.soc_joints)], margins[faces[:, 0], faces[:, 1]]])
     return b
 
 
