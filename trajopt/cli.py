@@ -120,6 +120,7 @@ def cmd_suf(args: argparse.Namespace) -> int:
             "limb_lock": [lk.__dict__ for lk in locks],
             "state": state.to_dict(),
         }
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(payload, indent=2) + "\n")
     return 0 if result.ok else 1
 
