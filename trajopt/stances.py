@@ -189,3 +189,26 @@ def sample_stances(
         out.append(SampledStance(state, float(np.rad2deg(slope)), float(heading)))
         stats.kept += 1
     return out, stats
+
+
+def nominal_on_slope(robot: Robot, slope_deg: float, heading: float = 0.0) -> np.ndarray:
+    """The nominal stance rotated onto a plane of the given slope, legs re-solved by IK.
+
+    The plane passes through the nominal feet; the base keeps its pose relative to it.
+    Raises ``ValueError`` if the legs cannot reach (the slope is too steep for the stance).
+    """
+    q0 = robot.q_nominal
+    if not robot.spec.floating_base or slope_deg == 0.0:
+        return q0.copy()
+    data = robot.model.createData()
+    frame = ground_rotation(np.deg2rad(slope_deg), heading)
+    feet = robot.spec.contact_frames
+    nominal_feet = frame_positions(robot, data, q0, feet)
+    nominal_feet[:, 2] = 0.0
+    q = q0.copy()
+    base = pin.XYZQUATToSE3(q0[:7])
+    q[:7] = pin.SE3ToXYZQUAT(pin.SE3(frame @ base.rotation, frame @ base.translation))
+    q, err = _leg_ik(robot, data, q, feet, nominal_feet @ frame.T)
+    if err > 1e-6 or not _within_position_limits(robot, q):
+        raise ValueError(f"the legs cannot stand on a {slope_deg}° slope (IK error {err:.2g} m)")
+    return q

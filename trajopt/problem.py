@@ -1,0 +1,320 @@
+"""Direct transcription (SPEC §4): ``build_problem`` returns the NLP as inspectable data.
+
+Variables, stacked in this order: ``Q`` (n_q × M), ``V`` (n_v × M), ``T`` (n_j × M−1),
+``L`` (3 n_c × M−1, every contact frame; swing feet bounded to 0), then for ``suf-exact``
+``RHO`` (1 × M−1) and ``K`` (9 n_c × M−1, ``vec(K̄_λ)``), then for free footholds ``F``
+(2 × n_c). ``v_{M}`` = 0 makes ``q_M = q_{M−1}``, so every kinematic constraint of the last
+knot is placed on the one before it (keeping the constraint Jacobian full rank).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from trajopt import knot_functions as kf
+from trajopt.errors import SufError
+from trajopt.kinematics import frame_positions as numeric_frame_positions
+from trajopt.robots import Robot
+from trajopt.stances import nominal_on_slope
+from trajopt.symbolic import SymbolicRobot
+from trajopt.tasks import Task
+
+OBJECTIVES = ("feasible", "torque", "suf-exact")
+TORQUE_REGULARISER = 1e-5
+"""Weight of the torque cost inside ``suf-exact``: the max-SUF optimum is not unique once
+ρ reaches a cap no motion can move, and this picks the least-effort one."""
+BASE_SPEED = 2.0
+"""Bound [m/s, rad/s] on the base velocity coordinates."""
+
+
+class InvalidTask(SufError, ValueError):
+    """A task that does not fit the robot (unknown foot, objective, or option)."""
+
+
+@dataclass
+class Block:
+    """A named range of constraint rows with bounds."""
+
+    name: str
+    start: int
+    stop: int
+
+
+@dataclass
+class TrajOptProblem:
+    """The NLP ``min f(x) s.t. lbg ≤ g(x) ≤ ubg, lbx ≤ x ≤ ubx`` and how to read it."""
+
+    robot: Robot
+    task: Task
+    objective: str
+    dynamics: str
+    x: ca.MX
+    f: ca.MX
+    g: ca.MX
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    x0: np.ndarray
+    layout: dict[str, tuple[int, tuple[int, int]]]
+    """Variable block → (offset, shape); blocks are column-major matrices."""
+    blocks: list[Block]
+    q_init: np.ndarray
+    normals: np.ndarray
+    mu: float
+    ee_targets: dict[int, np.ndarray]
+    build_time: float = 0.0
+    info: dict = field(default_factory=dict)
+
+    @property
+    def knots(self) -> int:
+        """Number of knots ``M``."""
+        return self.task.knots
+
+    def unpack(self, x: np.ndarray, name: str) -> np.ndarray:
+        """One variable block of a solution vector, as its matrix."""
+        offset, shape = self.layout[name]
+        return np.asarray(x[offset : offset + shape[0] * shape[1]]).reshape(shape, order="F")
+
+    def pack(self, x: np.ndarray, name: str, value: np.ndarray) -> None:
+        """Write a block into ``x`` in place."""
+        offset, shape = self.layout[name]
+        x[offset : offset + shape[0] * shape[1]] = np.asarray(value, float).reshape(shape).ravel(order="F")
+
+    def stance(self, k: int) -> tuple[str, ...]:
+        """Feet in contact at knot ``k``."""
+        return self.task.stance(self.robot, k)
+
+
+class _Builder:
+    """Accumulates variables, constraints and bounds; used only by :func:`build_problem`."""
+
+    def __init__(self):
+        self.vars, self.layout, self.offset = [], {}, 0
+        self.g, self.lbg, self.ubg, self.blocks, self.rows = [], [], [], [], 0
+
+    def variable(self, name: str, rows: int, cols: int) -> ca.MX:
+        sym = ca.MX.sym(name, rows, cols)
+        self.vars.append(ca.vec(sym))
+        self.layout[name] = (self.offset, (rows, cols))
+        self.offset += rows * cols
+        return sym
+
+    def constrain(self, name: str, expr: ca.MX, lb: float | np.ndarray, ub: float | np.ndarray) -> None:
+        expr = ca.vec(expr)
+        n = expr.shape[0]
+        if n == 0:
+            return
+        self.g.append(expr)
+        self.lbg.append(np.broadcast_to(lb, (n,)).astype(float))
+        self.ubg.append(np.broadcast_to(ub, (n,)).astype(float))
+        self.blocks.append(Block(name, self.rows, self.rows + n))
+        self.rows += n
+
+
+def _contact_rows(robot: Robot, stance: tuple[str, ...], per_contact: int) -> list[int]:
+    """Row indices of the stance feet inside a per-contact stacked variable."""
+    allc = robot.spec.contact_frames
+    return [per_contact * allc.index(c) + r for c in stance for r in range(per_contact)]
+
+
+def _k_rows(robot: Robot, stance: tuple[str, ...]) -> list[int]:
+    """Rows of ``vec(K̄_λ)`` (3 n_c × 3, column-major) that belong to the stance feet."""
+    m = 3 * len(robot.spec.contact_frames)
+    feet = _contact_rows(robot, stance, 3)
+    return [j * m + r for j in range(3) for r in feet]
+
+
+def _groups(problem_knots: range, stance_of) -> dict[tuple[str, ...], list[int]]:
+    groups: dict[tuple[str, ...], list[int]] = {}
+    for k in problem_knots:
+        groups.setdefault(stance_of(k), []).append(k)
+    return groups
+
+
+def build_problem(
+    robot: Robot, task: Task, objective: str = "torque", knots: int | None = None, dynamics: str = "inverse"
+) -> TrajOptProblem:
+    """Transcribe ``task`` for ``robot`` with ``objective`` (SPEC §4) into a :class:`TrajOptProblem`."""
+    import time
+
+    start = time.perf_counter()
+    if objective not in OBJECTIVES:
+        raise InvalidTask(f"unknown objective {objective!r}; choose one of {', '.join(OBJECTIVES)}")
+    if dynamics not in ("inverse", "forward"):
+        raise InvalidTask("dynamics must be 'inverse' or 'forward'")
+    if task.robot != robot.name and task.robot in ("panda", "anymal_kinova"):
+        if robot.spec.floating_base != (task.robot == "anymal_kinova"):
+            raise InvalidTask(f"task {task.name} is written for {task.robot}, not for {robot.name}")
+    for foot, _ in task.swing:
+        if foot not in robot.spec.contact_frames:
+            raise InvalidTask(f"task {task.name} swings {foot!r}; contacts: {robot.spec.contact_frames}")
+    if knots is not None:
+        task = task.with_options(knots=knots)
+    M, h = task.knots, task.step
+    mu = task.mu if task.mu is not None else robot.spec.friction
+    sym = SymbolicRobot(robot)
+    nq, nv, nj = robot.model.nq, robot.model.nv, robot.nj
+    contacts = robot.spec.contact_frames
+    nc = len(contacts)
+    normals = np.tile(task.normal(), (nc, 1))
+    try:
+        q_init = nominal_on_slope(robot, task.slope_deg)
+    except ValueError as exc:
+        raise InvalidTask(str(exc)) from exc
+
+    b = _Builder()
+    Q, V = b.variable("q", nq, M), b.variable("v", nv, M)
+    T, L = b.variable("tau", nj, M - 1), b.variable("lam", 3 * nc, M - 1)
+    exact = objective == "suf-exact"
+    RHO = b.variable("rho", 1, M - 1) if exact else None
+    K = b.variable("K", 9 * nc, M - 1) if exact else None
+    F = b.variable("footholds", 2, nc) if task.free_footholds > 0 else None
+
+    def stance_of(k: int) -> tuple[str, ...]:
+        return task.stance(robot, k)
+
+    defect = kf.inverse_dynamics_defect if dynamics == "inverse" else kf.forward_dynamics_defect
+    for stance, ks in _groups(range(M - 1), stance_of).items():
+        ks_next = [k + 1 for k in ks]
+        lam_rows = _contact_rows(robot, stance, 3)
+        fun = defect(sym, stance, h).map(len(ks))
+        b.constrain(
+            f"dynamics {'+'.join(stance) or 'fixed'}",
+            fun(Q[:, ks], V[:, ks], Q[:, ks_next], V[:, ks_next], T[:, ks], L[lam_rows, :][:, ks]),
+            0.0, 0.0,
+        )  # fmt: skip
+        stance_normals = np.tile(task.normal(), (len(stance), 1))
+        if stance:
+            pyr = kf.contact_constraints(sym, stance, stance_normals, mu).map(len(ks))
+            b.constrain(f"friction {'+'.join(stance)}", pyr(Q[:, ks], L[lam_rows, :][:, ks]), -np.inf, 0.0)
+        if exact:
+            suf = kf.suf_constraints(sym, stance, stance_normals, mu, robot.spec.ee_frame)
+            n_base_rows = 3 * robot.n_base
+            n_rows = suf.size1_out(0)
+            lb = np.r_[np.zeros(n_base_rows), np.full(n_rows - n_base_rows, -np.inf)]
+            ub = np.zeros(n_rows)
+            out = suf.map(len(ks))(
+                Q[:, ks], T[:, ks], L[lam_rows, :][:, ks], RHO[:, ks], K[_k_rows(robot, stance), :][:, ks]
+            )
+            b.constrain("suf", out, np.tile(lb, len(ks)), np.tile(ub, len(ks)))
+
+    data = robot.model.createData()
+    feet0 = numeric_frame_positions(robot, data, q_init, contacts)
+    foot_knots = range(0 if F is not None else 1, M - 1)
+    for stance, ks in _groups(foot_knots, stance_of).items():
+        if not stance:
+            continue
+        pos = kf.frame_positions(sym, stance).map(len(ks))(Q[:, ks])
+        target = np.concatenate([feet0[contacts.index(c)] for c in stance])
+        if F is None:
+            b.constrain("stance feet", pos - np.tile(target[:, None], (1, len(ks))), 0.0, 0.0)
+        else:
+            rows = []
+            for i, c in enumerate(stance):
+                ci = contacts.index(c)
+                rows += [
+                    pos[3 * i, :] - F[0, ci],
+                    pos[3 * i + 1, :] - F[1, ci],
+                    pos[3 * i + 2, :] - feet0[ci, 2],
+                ]
+            b.constrain("stance feet", ca.vertcat(*rows), 0.0, 0.0)
+    for foot, _ in task.swing:
+        height = ca.dot(
+            ca.DM(task.normal()), kf.frame_positions(sym, (foot,))(Q[:, M - 2]) - feet0[contacts.index(foot)]
+        )
+        b.constrain(f"swing clearance {foot}", height, task.swing_clearance, np.inf)
+
+    pose = kf.ee_pose_error(sym, robot.spec.ee_frame, _ee_rotation(robot, data, q_init))
+    p0 = numeric_frame_positions(robot, data, q_init, (robot.spec.ee_frame,))[0]
+    ee_targets = {min(k, M - 2): p for k, p in task.ee_positions(p0).items()}
+    orient = {min(task.knot(t.at), M - 2) for t in task.targets if t.hold_orientation}
+    for k in range(1, M - 1):
+        p, err = pose(Q[:, k])
+        if k in ee_targets:
+            b.constrain(f"EE position k={k}", p - ee_targets[k], 0.0, 0.0)
+        elif task.plane:
+            b.constrain(f"EE plane k={k}", p[2] - p0[2], 0.0, 0.0)
+        if k in orient:
+            b.constrain(f"EE orientation k={k}", err, 0.0, 0.0)
+    if F is not None:
+        b.constrain("base quaternion norm", ca.sumsqr(Q[3:7, 0]), 1.0, 1.0)
+
+    torque_cost = (ca.sumsqr(T) + ca.sumsqr(L)) / (M - 1)
+    if objective == "feasible":
+        f = ca.MX(0)
+    elif objective == "torque":
+        f = torque_cost
+    else:
+        f = -ca.sum2(RHO) / (M - 1) + TORQUE_REGULARISER * torque_cost
+
+    x = ca.vertcat(*b.vars)
+    lbx, ubx = np.full(b.offset, -np.inf), np.full(b.offset, np.inf)
+    problem = TrajOptProblem(
+        robot=robot, task=task, objective=objective, dynamics=dynamics, x=x, f=f,
+        g=ca.vertcat(*b.g), lbx=lbx, ubx=ubx,
+        lbg=np.concatenate(b.lbg), ubg=np.concatenate(b.ubg), x0=np.zeros(b.offset),
+        layout=b.layout, blocks=b.blocks, q_init=q_init, normals=normals, mu=mu, ee_targets=ee_targets,
+    )  # fmt: skip
+    _set_bounds(problem, feet0)
+    problem.build_time = time.perf_counter() - start
+    return problem
+
+
+def _ee_rotation(robot: Robot, data, q: np.ndarray) -> np.ndarray:
+    import pinocchio as pin
+
+    pin.framesForwardKinematics(robot.model, data, q)
+    return np.array(data.oMf[robot.frame_id(robot.spec.ee_frame)].rotation)
+
+
+def _set_bounds(p: TrajOptProblem, feet0: np.ndarray) -> None:
+    robot, task, M = p.robot, p.task, p.knots
+    model = robot.model
+    nq, nv, nb = model.nq, model.nv, robot.n_base
+    free_start = task.free_footholds > 0
+    q_lo = np.tile(
+        np.r_[np.full(7 if nb else 0, -np.inf), model.lowerPositionLimit[7 if nb else 0 :]], (M, 1)
+    ).T
+    q_hi = np.tile(
+        np.r_[np.full(7 if nb else 0, np.inf), model.upperPositionLimit[7 if nb else 0 :]], (M, 1)
+    ).T
+    if nb:
+        q_lo[3:7], q_hi[3:7] = -1.0, 1.0
+    if not free_start:
+        q_lo[:, 0] = q_hi[:, 0] = p.q_init
+    p.pack(p.lbx, "q", q_lo)
+    p.pack(p.ubx, "q", q_hi)
+    v_hi = np.r_[np.full(nb, BASE_SPEED), model.velocityLimit[nb:]]
+    v_lo = np.tile(-v_hi, (M, 1)).T
+    v_up = np.tile(v_hi, (M, 1)).T
+    v_lo[:, [0, M - 1]] = v_up[:, [0, M - 1]] = 0.0
+    p.pack(p.lbx, "v", v_lo)
+    p.pack(p.ubx, "v", v_up)
+    tau = np.tile(robot.tau_max, (M - 1, 1)).T
+    p.pack(p.lbx, "tau", -tau)
+    p.pack(p.ubx, "tau", tau)
+    nc = len(robot.spec.contact_frames)
+    lam_lo, lam_hi = np.full((3 * nc, M - 1), -np.inf), np.full((3 * nc, M - 1), np.inf)
+    k_lo, k_hi = np.full((9 * nc, M - 1), -np.inf), np.full((9 * nc, M - 1), np.inf)
+    for k in range(M - 1):
+        stance = p.stance(k)
+        for c, name in enumerate(robot.spec.contact_frames):
+            if name not in stance:
+                lam_lo[3 * c : 3 * c + 3, k] = lam_hi[3 * c : 3 * c + 3, k] = 0.0
+                for j in range(3):
+                    rows = slice(j * 3 * nc + 3 * c, j * 3 * nc + 3 * c + 3)
+                    k_lo[rows, k] = k_hi[rows, k] = 0.0
+    p.pack(p.lbx, "lam", lam_lo)
+    p.pack(p.ubx, "lam", lam_hi)
+    if "rho" in p.layout:
+        p.pack(p.lbx, "rho", np.zeros((1, M - 1)))
+        p.pack(p.lbx, "K", k_lo)
+        p.pack(p.ubx, "K", k_hi)
+    if "footholds" in p.layout:
+        d = task.free_footholds
+        p.pack(p.lbx, "footholds", feet0[:, :2].T - d)
+        p.pack(p.ubx, "footholds", feet0[:, :2].T + d)

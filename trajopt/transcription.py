@@ -1,0 +1,225 @@
+"""Solving a :class:`~trajopt.problem.TrajOptProblem` with IPOPT, and the warm-start chain.
+
+``solve(problem, options)`` returns a :class:`TrajOptResult`; ``plan`` runs the thesis'
+chain feasible → torque → suf-exact from a static-equilibrium initial guess (SPEC §4).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from trajopt.equilibrium import static_equilibrium
+from trajopt.errors import EquilibriumInfeasible, SufError
+from trajopt.problem import TrajOptProblem, build_problem
+from trajopt.robots import Robot
+from trajopt.state import make_state
+from trajopt.suf import SufBatchSolver
+from trajopt.tasks import Task
+
+SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+class PlanFailed(SufError):
+    """IPOPT ended without a feasible trajectory; holds the result and the worst constraints."""
+
+    def __init__(self, result: TrajOptResult):
+        self.result = result
+        worst = ", ".join(f"{name} ({value:.3g})" for name, value in result.worst_constraints[:3])
+        super().__init__(
+            f"{result.objective} on {result.task} ended with {result.status} after {result.iterations} "
+            f"iterations; most violated: {worst or 'none'}"
+        )
+
+
+@dataclass(frozen=True)
+class SolveOptions:
+    """IPOPT settings (exact Hessian, MUMPS)."""
+
+    max_iter: int = 3000
+    tol: float = 1e-6
+    constr_viol_tol: float = 1e-8
+    linear_solver: str = "mumps"
+    print_level: int = 0
+    expand: bool = True
+    """Expand the MX graph to SX before solving (much faster evaluation)."""
+    jit: bool = False
+    """Compile the NLP functions with the system C compiler (seconds per compile)."""
+
+
+@dataclass
+class TrajOptResult:
+    """One IPOPT solve: status, cost, timing and the solution split into blocks."""
+
+    task: str
+    objective: str
+    status: str
+    success: bool
+    iterations: int
+    wall_time: float
+    """Seconds in ``solver(...)``, i.e. IPOPT including function evaluations."""
+    setup_time: float
+    """Seconds to build the problem and the solver (symbolic set-up)."""
+    cost: float
+    max_violation: float
+    worst_constraints: list[tuple[str, float]]
+    x: np.ndarray
+    trajectory: dict[str, np.ndarray] = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def time_per_iteration(self) -> float:
+        """Wall time per IPOPT iteration."""
+        return self.wall_time / max(self.iterations, 1)
+
+
+def initial_guess(problem: TrajOptProblem) -> np.ndarray:
+    """Static-equilibrium guess: ``q_init`` at every knot, zero velocity, balancing ``τ, λ``."""
+    robot, M = problem.robot, problem.knots
+    x0 = np.zeros_like(problem.x0)
+    problem.pack(x0, "q", np.tile(problem.q_init, (M, 1)).T)
+    contacts = robot.spec.contact_frames
+    lam = np.zeros((3 * len(contacts), M - 1))
+    tau = np.zeros((robot.nj, M - 1))
+    cache: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
+    for k in range(M - 1):
+        stance = problem.stance(k)
+        if stance not in cache:
+            try:
+                eq = static_equilibrium(
+                    robot, problem.q_init, stance, problem.mu, problem.normals[: len(stance)]
+                )
+                full = np.zeros(3 * len(contacts))
+                for i, c in enumerate(stance):
+                    full[3 * contacts.index(c) : 3 * contacts.index(c) + 3] = eq.lam[3 * i : 3 * i + 3]
+                cache[stance] = (eq.tau, full)
+            except EquilibriumInfeasible:  # e.g. three feet under the nominal CoM: use all feet
+                eq = static_equilibrium(robot, problem.q_init, contacts, problem.mu, problem.normals)
+                full = eq.lam.copy()
+                for i, c in enumerate(contacts):
+                    if c not in stance:
+                        full[3 * i : 3 * i + 3] = 0.0
+                cache[stance] = (eq.tau, full)
+        tau[:, k], lam[:, k] = cache[stance]
+    problem.pack(x0, "tau", tau)
+    problem.pack(x0, "lam", lam)
+    if "footholds" in problem.layout:
+        problem.pack(
+            x0,
+            "footholds",
+            0.5 * (problem.unpack(problem.lbx, "footholds") + problem.unpack(problem.ubx, "footholds")),
+        )
+    return np.clip(x0, problem.lbx, problem.ubx)
+
+
+def warm_start(problem: TrajOptProblem, previous: TrajOptResult) -> np.ndarray:
+    """Initial point from a previous solution of the same task; SUF gains from the SUF solver."""
+    x0 = initial_guess(problem)
+    for name in ("q", "v", "tau", "lam", "footholds"):
+        if name in problem.layout and name in previous.trajectory:
+            problem.pack(x0, name, previous.trajectory[name])
+    if "rho" in problem.layout:
+        rho, K = suf_warm_start(problem, previous.trajectory)
+        problem.pack(x0, "rho", rho[None, :])
+        problem.pack(x0, "K", K)
+    return np.clip(x0, problem.lbx, problem.ubx)
+
+
+def suf_warm_start(problem: TrajOptProblem, traj: dict[str, np.ndarray]):
+    """``ρ_k, K̄_λ,k`` of the affine SUF at every knot of a trajectory (0 where invalid)."""
+    robot, M = problem.robot, problem.knots
+    contacts = robot.spec.contact_frames
+    nc = len(contacts)
+    solver = SufBatchSolver(robot)
+    rho, K = np.zeros(M - 1), np.zeros((9 * nc, M - 1))
+    for k in range(M - 1):
+        stance = problem.stance(k)
+        rows = [3 * contacts.index(c) + r for c in stance for r in range(3)]
+        state = make_state(
+            robot, traj["q"][:, k], traj["tau"][:, k], traj["lam"][rows, k], stance, problem.mu,
+            problem.normals[: len(stance)],
+        )  # fmt: skip
+        res = solver.solve(state, explain=False)
+        if res.ok:
+            rho[k] = res.rho
+            Kbar = np.zeros((3 * nc, 3))
+            Kbar[rows] = res.K_lambda_bar
+            K[:, k] = Kbar.ravel(order="F")
+    return rho, K
+
+
+def _solver(problem: TrajOptProblem, options: SolveOptions) -> ca.Function:
+    opts = {
+        "ipopt.max_iter": options.max_iter,
+        "ipopt.tol": options.tol,
+        "ipopt.constr_viol_tol": options.constr_viol_tol,
+        "ipopt.linear_solver": options.linear_solver,
+        "ipopt.print_level": options.print_level,
+        "ipopt.hessian_approximation": "exact",
+        "ipopt.mu_strategy": "adaptive",
+        "print_time": False,
+        "expand": options.expand,
+    }
+    if options.jit:
+        opts.update({"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O3"], "verbose": False}})
+    return ca.nlpsol("trajopt", "ipopt", {"x": problem.x, "f": problem.f, "g": problem.g}, opts)
+
+
+def solve(
+    problem: TrajOptProblem, options: SolveOptions | None = None, x0: np.ndarray | None = None
+) -> TrajOptResult:
+    """Solve with IPOPT from ``x0`` (default: :func:`initial_guess`)."""
+    options = options or SolveOptions()
+    start = time.perf_counter()
+    solver = _solver(problem, options)
+    setup = time.perf_counter() - start + problem.build_time
+    x0 = initial_guess(problem) if x0 is None else x0
+    start = time.perf_counter()
+    sol = solver(x0=x0, lbx=problem.lbx, ubx=problem.ubx, lbg=problem.lbg, ubg=problem.ubg)
+    wall = time.perf_counter() - start
+    stats = solver.stats()
+    x = np.array(sol["x"]).ravel()
+    g = np.array(sol["g"]).ravel()
+    viol = np.maximum(problem.lbg - g, 0) + np.maximum(g - problem.ubg, 0)
+    worst = sorted(
+        (
+            (blk.name, float(viol[blk.start : blk.stop].max()))
+            for blk in problem.blocks
+            if blk.stop > blk.start
+        ),
+        key=lambda item: -item[1],
+    )
+    traj = {name: problem.unpack(x, name) for name in problem.layout}
+    timings = {k: v for k, v in stats.items() if k.startswith("t_wall_") or k.startswith("n_call_")}
+    return TrajOptResult(
+        task=problem.task.name, objective=problem.objective, status=stats["return_status"],
+        success=stats["return_status"] in SUCCESS, iterations=int(stats["iter_count"]), wall_time=wall,
+        setup_time=setup, cost=float(sol["f"]), max_violation=float(viol.max(initial=0.0)),
+        worst_constraints=[w for w in worst if w[1] > 0], x=x, trajectory=traj, timings=timings,
+    )  # fmt: skip
+
+
+CHAIN = {"feasible": (), "torque": ("feasible",), "suf-exact": ("feasible", "torque")}
+
+
+def plan(
+    robot: Robot,
+    task: Task,
+    objective: str,
+    knots: int | None = None,
+    dynamics: str = "inverse",
+    options: SolveOptions | None = None,
+) -> list[TrajOptResult]:
+    """The warm-start chain ending in ``objective``; raises :class:`PlanFailed` on failure."""
+    results: list[TrajOptResult] = []
+    for name in (*CHAIN[objective], objective):
+        problem = build_problem(robot, task, name, knots, dynamics)
+        x0 = warm_start(problem, results[-1]) if results else None
+        result = solve(problem, options, x0)
+        results.append(result)
+        if not result.success:
+            raise PlanFailed(result)
+    return results
