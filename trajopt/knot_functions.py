@@ -28,7 +28,7 @@ def _contact_jacobian(sym: SymbolicRobot, q, contacts, placements):
 
 
 def inverse_dynamics_defect(sym: SymbolicRobot, contacts: tuple[str, ...], h: float) -> ca.Function:
-    """``ID(q_k, v_k, v̇_k, λ_k) − Sᵀτ_k`` with ``v̇_k = (v_{k+1} − v_k)/h``, and ``q_{k+1} ⊖ (q_k ⊕ h v_{k+1})``."""
+    """``ID(q_k, v_k, v̇_k, λ_k) − Sᵀτ_k``, ``v̇_k = (v_{k+1} − v_k)/h``; and ``q_{k+1} − q_k ⊕ h v_{k+1}``."""
     q, q1 = _sym("q", sym.nq), _sym("q1", sym.nq)
     v, v1 = _sym("v", sym.nv), _sym("v1", sym.nv)
     nj = sym.robot.nj

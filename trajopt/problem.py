@@ -274,7 +274,7 @@ def _ee_rotation(robot: Robot, data, q: np.ndarray) -> np.ndarray:
 def _set_bounds(p: TrajOptProblem, feet0: np.ndarray) -> None:
     robot, task, M = p.robot, p.task, p.knots
     model = robot.model
-    nq, nv, nb = model.nq, model.nv, robot.n_base
+    nb = robot.n_base
     free_start = task.free_footholds > 0
     q_lo = np.tile(
         np.r_[np.full(7 if nb else 0, -np.inf), model.lowerPositionLimit[7 if nb else 0 :]], (M, 1)
