@@ -125,6 +125,52 @@ def cmd_suf(args: argparse.Namespace) -> int:
     return 0 if result.ok else 1
 
 
+def cmd_plan(args: argparse.Namespace) -> int:
+    """Plan a task, validate it with Pinocchio, write trajectory, summary, plot and 3-D view."""
+    from trajopt.plan_output import write_outputs
+    from trajopt.tasks import get_task
+    from trajopt.transcription import PlanFailed, SolveOptions, plan
+    from trajopt.validation import validate
+
+    task = get_task(args.task)
+    if args.slope is not None:
+        task = task.with_options(slope_deg=args.slope)
+    if args.duration is not None:
+        task = task.with_options(duration=args.duration)
+    robot = load_robot(args.robot or task.robot)
+    options = SolveOptions(max_iter=args.max_iter, jit=args.jit, print_level=args.ipopt_print_level)
+    try:
+        chain = plan(robot, task, args.objective, args.knots, args.dynamics, options)
+    except PlanFailed as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
+    result = chain[-1]
+    validation = validate(result.problem, result.trajectory)
+    paths = write_outputs(
+        result.problem, chain, validation, Path(args.out), html=not args.no_html, meshes=args.meshes
+    )
+    print(
+        f"{robot.name} · {task.name} · {args.objective} · {result.problem.knots} knots "
+        f"({args.dynamics} dynamics)\n"
+    )
+    rows = [(r.objective, r.status, r.iterations, r.wall_time, r.setup_time) for r in chain]
+    print(markdown_table(("solve", "status", "iterations", "IPOPT time [s]", "set-up [s]"), rows))
+    stats = validation.suf_stats
+    checks = [
+        ("max dynamics defect (Pinocchio RNEA) [N, N·m]", validation.dynamics_defect),
+        ("max configuration defect", validation.configuration_defect),
+        ("one-step re-simulation gap (Pinocchio ABA) [m/s]", validation.resimulation_gap),
+        ("max pyramid row a·λ [N]", validation.pyramid_violation),
+        ("max stance-foot drift [m]", validation.foot_drift),
+        ("max EE task error [m]", validation.ee_error),
+        ("limit violations (q, v, τ)", ", ".join(f"{v:.2g}" for v in validation.limit_violation.values())),
+        ("exact SUF min / mean / max [N]", f"{stats['min']:.2f} / {stats['mean']:.2f} / {stats['max']:.2f}"),
+    ]
+    print("\n" + markdown_table(("check", "value"), checks))
+    print("\nwritten: " + ", ".join(str(p) for p in paths.values()))
+    return 0
+
+
 def cmd_bench_suf(args: argparse.Namespace) -> int:
     """Benchmark the SUF solver and write a Markdown table."""
     from trajopt.bench import bench_suf, write_bench
@@ -159,6 +205,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--limb-lock", action="store_true", help="also lock each contact limb in turn")
     p.add_argument("--json", help="also write the result to this JSON file")
     p.set_defaults(func=cmd_suf)
+
+    p = sub.add_parser("plan", help="optimise a task's trajectory and check it (SPEC §4–5)")
+    p.add_argument("--robot", help=ROBOT_HELP + " (default: the task's robot)")
+    p.add_argument(
+        "--task",
+        default="pick-place",
+        help="arm-line, pick-place, pick-place-ramp, hand-wheel, leg-lift, footstep",
+    )
+    p.add_argument("--objective", default="torque", choices=("feasible", "torque", "suf-exact"))
+    p.add_argument("--knots", type=int, help="number of knots M (default: the task's)")
+    p.add_argument("--duration", type=float, help="motion duration [s] (default: the task's)")
+    p.add_argument("--slope", type=float, help="ground slope [deg] (pick-place-ramp)")
+    p.add_argument("--dynamics", default="inverse", choices=("inverse", "forward"))
+    p.add_argument("--max-iter", type=int, default=3000, help="IPOPT iteration limit per solve")
+    p.add_argument("--jit", action="store_true", help="compile the NLP with the system C compiler")
+    p.add_argument("--ipopt-print-level", type=int, default=0)
+    p.add_argument("--no-html", action="store_true", help="skip the 3-D HTML animation")
+    p.add_argument("--meshes", action="store_true", help="embed the visual meshes in the HTML (~100 MB)")
+    p.add_argument("--out", default="out/plan", help="output folder")
+    p.set_defaults(func=cmd_plan)
 
     bench = sub.add_parser("bench", help="benchmarks that write Markdown tables")
     bench_sub = bench.add_subparsers(dest="bench", required=True)

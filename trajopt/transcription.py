@@ -69,6 +69,7 @@ class TrajOptResult:
     x: np.ndarray
     trajectory: dict[str, np.ndarray] = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    problem: TrajOptProblem | None = field(default=None, repr=False)
 
     @property
     def time_per_iteration(self) -> float:
@@ -199,6 +200,7 @@ def solve(
         success=stats["return_status"] in SUCCESS, iterations=int(stats["iter_count"]), wall_time=wall,
         setup_time=setup, cost=float(sol["f"]), max_violation=float(viol.max(initial=0.0)),
         worst_constraints=[w for w in worst if w[1] > 0], x=x, trajectory=traj, timings=timings,
+        problem=problem,
     )  # fmt: skip
 
 

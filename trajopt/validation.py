@@ -66,7 +66,7 @@ class Validation:
 
 def validate(problem: TrajOptProblem, traj: dict[str, np.ndarray]) -> Validation:
     """Check ``traj`` (blocks of a solution) against the task with Pinocchio."""
-    robot, task, M, h = problem.robot, problem.task, problem.knots, problem.task.step
+    robot, M, h = problem.robot, problem.knots, problem.task.step
     model, data = robot.model, robot.model.createData()
     Q, V, T, L = traj["q"], traj["v"], traj["tau"], traj["lam"]
     contacts = robot.spec.contact_frames
@@ -81,7 +81,10 @@ def validate(problem: TrajOptProblem, traj: dict[str, np.ndarray]) -> Validation
         generalised = np.r_[np.zeros(nb), T[:, k]] + J_s.T @ lam
         a = (V[:, k + 1] - V[:, k]) / h
         dyn = max(dyn, np.abs(pin.rnea(model, data, Q[:, k], V[:, k], a) - generalised).max())
-        cfg = max(cfg, np.abs(pin.difference(model, pin.integrate(model, Q[:, k], h * V[:, k + 1]), Q[:, k + 1])).max())
+        cfg = max(
+            cfg,
+            np.abs(pin.difference(model, pin.integrate(model, Q[:, k], h * V[:, k + 1]), Q[:, k + 1])).max(),
+        )
         v_sim = V[:, k] + h * pin.aba(model, data, Q[:, k], V[:, k], generalised)
         gap = max(gap, np.abs(v_sim - V[:, k + 1]).max())
         normals = problem.normals[: len(stance)]
@@ -104,7 +107,10 @@ def validate(problem: TrajOptProblem, traj: dict[str, np.ndarray]) -> Validation
             drift = max(drift, float(np.linalg.norm(p - p[0], axis=1).max()))
     ee = 0.0
     for k, target in problem.ee_targets.items():
-        ee = max(ee, float(np.linalg.norm(frame_positions(robot, data, Q[:, k], (robot.spec.ee_frame,))[0] - target)))
+        ee = max(
+            ee,
+            float(np.linalg.norm(frame_positions(robot, data, Q[:, k], (robot.spec.ee_frame,))[0] - target)),
+        )
     results = SufBatchSolver(robot).solve_many(states)
     return Validation(
         dynamics_defect=float(dyn), configuration_defect=float(cfg), resimulation_gap=float(gap),
