@@ -64,3 +64,13 @@ def test_exact_hessian_is_available(any_robot, symbolic):
     value = np.array(H(x0, np.zeros(symbolic.nv)))
     assert value.shape == (symbolic.nq + symbolic.nv,) * 2 and np.all(np.isfinite(value))
     np.testing.assert_allclose(value, value.T, atol=1e-9)
+
+
+def test_aba_matches_pinocchio(any_robot, symbolic):
+    aba = symbolic.function("aba")
+    rng = np.random.default_rng(3)
+    data = any_robot.model.createData()
+    for _ in range(5):
+        q, v, tau = random_state(any_robot, rng)
+        expected = pin.aba(any_robot.model, data, q, v, 10 * tau)
+        np.testing.assert_allclose(np.array(aba(q, v, 10 * tau)).ravel(), expected, atol=1e-9, rtol=1e-9)

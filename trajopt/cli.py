@@ -182,6 +182,17 @@ def cmd_bench_suf(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_trajopt(args: argparse.Namespace) -> int:
+    """Benchmark the transcription on pick-place and write Markdown tables."""
+    from trajopt.bench_trajopt import bench_trajopt, tables, write_bench_trajopt
+
+    result = bench_trajopt(load_robot(args.robot), tuple(args.knots))
+    write_bench_trajopt(result, Path(args.out))
+    print(tables(result))
+    print(f"written: {args.out} and {Path(args.out).with_suffix('.json')}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Argument parser of the ``suf`` command."""
     parser = argparse.ArgumentParser(prog="suf", description="Smallest unrejectable force tools.")
@@ -235,6 +246,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repeats", type=int, default=3, help="timed passes over the states; the best is kept")
     p.add_argument("--out", default="bench/suf.md")
     p.set_defaults(func=cmd_bench_suf)
+    p = bench_sub.add_parser("trajopt", help="trajectory optimisation timings on pick-place")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
+    p.add_argument("--knots", type=int, nargs="+", default=[11, 21, 41])
+    p.add_argument("--out", default="bench/trajopt.md")
+    p.set_defaults(func=cmd_bench_trajopt)
     return parser
 
 

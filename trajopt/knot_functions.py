@@ -40,17 +40,13 @@ def inverse_dynamics_defect(sym: SymbolicRobot, contacts: tuple[str, ...], h: fl
 
 
 def forward_dynamics_defect(sym: SymbolicRobot, contacts: tuple[str, ...], h: float) -> ca.Function:
-    """``v_{k+1} − v_k − h FD(q_k, v_k, τ_k, λ_k)`` and the same ``q`` update (SPEC §4 option)."""
+    """``v_{k+1} − v_k − h FD(q_k, v_k, τ_k, λ_k)``, FD by the symbolic ABA; same ``q`` update (SPEC §4)."""
     q, q1 = _sym("q", sym.nq), _sym("q1", sym.nq)
     v, v1 = _sym("v", sym.nv), _sym("v1", sym.nv)
     nj = sym.robot.nj
     tau, lam = _sym("tau", nj), _sym("lam", 3 * len(contacts))
     J_s = _contact_jacobian(sym, q, contacts, sym.placements(q))
-    bias = sym.rnea(q, v, ca.SX.zeros(sym.nv))
-    a = ca.SX.sym("a", sym.nv)
-    M = ca.jacobian(sym.rnea(q, ca.SX.zeros(sym.nv), a), a)  # RNEA is affine in a
-    M = ca.substitute(M, a, ca.SX.zeros(sym.nv))
-    vdot = ca.solve(M, _selection_T(sym, tau) + J_s.T @ lam - bias)
+    vdot = sym.aba(q, v, _selection_T(sym, tau) + J_s.T @ lam)
     dyn = v1 - v - h * vdot
     manifold = q1 - sym.integrate(q, h * v1)
     return ca.Function("fd_defect", [q, v, q1, v1, tau, lam], [ca.vertcat(dyn, manifold)])

@@ -113,6 +113,18 @@ def _inertia_times(j: _Joint, v, w):
     return f, ca.DM(j.inertia) @ w + ca.cross(ca.DM(j.com), f)
 
 
+def _motion_cross(m1, m2):
+    """``m1 × m2`` for 6-D motions ``(linear, angular)``."""
+    v1, w1, v2, w2 = m1[:3], m1[3:], m2[:3], m2[3:]
+    return ca.vertcat(ca.cross(w1, v2) + ca.cross(v1, w2), ca.cross(w1, w2))
+
+
+def _force_cross(m, f):
+    """``m ×* f`` for a 6-D motion and force ``(linear, angular)``."""
+    v, w, lin, ang = m[:3], m[3:], f[:3], f[3:]
+    return ca.vertcat(ca.cross(w, lin), ca.cross(w, ang) + ca.cross(v, lin))
+
+
 def _exp3(phi):
     """Rotation ``exp([φ]×)``; Taylor-safe near ``φ = 0`` (same branch rule as Pinocchio)."""
     t2 = ca.dot(phi, phi)
@@ -260,6 +272,56 @@ class SymbolicRobot:
                 forces[j.parent] = (forces[j.parent][0] + pf, forces[j.parent][1] + pm)
         return ca.vertcat(*tau)
 
+    def aba(self, q, v, tau):
+        """Forward dynamics ``M(q)⁻¹ (τ − h(q, v))`` by the articulated-body algorithm (``pin.aba``)."""
+        n = len(self._joints) + 1
+        X_inv, S, vel, bias, IA, pA = [None] * n, [None] * n, [None] * n, [None] * n, [None] * n, [None] * n
+        vel[0] = ca.DM.zeros(6)
+        for i, j in enumerate(self._joints, start=1):
+            RJ, pJ = self._joint_transform(j, q)
+            R = ca.DM(j.R0) @ RJ
+            p = ca.DM(j.p0) + ca.DM(j.R0) @ pJ
+            X_inv[i] = ca.vertcat(ca.horzcat(R.T, -R.T @ _skew(p)), ca.horzcat(ca.DM.zeros(3, 3), R.T))
+            if j.kind == "freeflyer":
+                S[i] = ca.DM.eye(6)
+                vJ = v[j.idx_v : j.idx_v + 6]
+            else:
+                S[i] = ca.vertcat(ca.DM.zeros(3), ca.DM(j.axis))
+                vJ = S[i] * v[j.idx_v]
+            vi = X_inv[i] @ vel[j.parent] + vJ
+            vel[i] = vi
+            bias[i] = _motion_cross(vi, vJ)
+            c = _skew_np(j.com)
+            I6 = np.block([[j.mass * np.eye(3), -j.mass * c], [j.mass * c, j.inertia - j.mass * c @ c]])
+            IA[i] = ca.DM(I6)
+            pA[i] = _force_cross(vi, IA[i] @ vi)
+        U, D_inv, u = [None] * n, [None] * n, [None] * n
+        for i in range(n - 1, 0, -1):
+            j = self._joints[i - 1]
+            taui = tau[j.idx_v : j.idx_v + 6] if j.kind == "freeflyer" else tau[j.idx_v]
+            U[i] = IA[i] @ S[i]
+            D = S[i].T @ U[i]
+            D_inv[i] = ca.inv(D) if j.kind == "freeflyer" else 1.0 / D
+            u[i] = taui - S[i].T @ pA[i]
+            if j.parent > 0:
+                Ia = IA[i] - U[i] @ D_inv[i] @ U[i].T
+                pa = pA[i] + Ia @ bias[i] + U[i] @ (D_inv[i] @ u[i])
+                IA[j.parent] = IA[j.parent] + X_inv[i].T @ Ia @ X_inv[i]
+                pA[j.parent] = pA[j.parent] + X_inv[i].T @ pa
+        acc = [None] * n
+        acc[0] = ca.vertcat(ca.DM(-self._gravity), ca.DM.zeros(3))
+        qdd = [None] * self.nv
+        for i, j in enumerate(self._joints, start=1):
+            a_i = X_inv[i] @ acc[j.parent] + bias[i]
+            ddq = D_inv[i] @ (u[i] - U[i].T @ a_i)
+            acc[i] = a_i + S[i] @ ddq
+            if j.kind == "freeflyer":
+                for k in range(6):
+                    qdd[j.idx_v + k] = ddq[k]
+            else:
+                qdd[j.idx_v] = ddq
+        return ca.vertcat(*qdd)
+
     def integrate(self, q, v):
         """``q ⊕ v``: free-flyer by the SE(3) exponential (as Pinocchio), joints by addition."""
         parts = []
@@ -280,10 +342,12 @@ class SymbolicRobot:
         q, v, a = ca.SX.sym("q", self.nq), ca.SX.sym("v", self.nv), ca.SX.sym("a", self.nv)
         if name == "rnea":
             return ca.Function("rnea", [q, v, a], [self.rnea(q, v, a)], ["q", "v", "a"], ["tau"])
+        if name == "aba":
+            return ca.Function("aba", [q, v, a], [self.aba(q, v, a)], ["q", "v", "tau"], ["a"])
         if name == "integrate":
             return ca.Function("integrate", [q, v], [self.integrate(q, v)], ["q", "v"], ["q_next"])
         if name == "position":
             return ca.Function(f"pos_{frame}", [q], [self.frame_position(q, frame)], ["q"], ["p"])
         if name == "jacobian":
             return ca.Function(f"jac_{frame}", [q], [self.frame_jacobian(q, frame)], ["q"], ["J"])
-        raise ValueError(f"unknown function {name!r}; choose rnea, integrate, position or jacobian")
+        raise ValueError(f"unknown function {name!r}; choose rnea, aba, integrate, position or jacobian")
