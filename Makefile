@@ -24,6 +24,7 @@ install: $(VENV)/.installed
 
 demo: install
 	$(BIN)/suf suf
+	$(BIN)/suf plan --task pick-place --objective suf-exact --out out/demo
 
 test: install
 	$(BIN)/ruff check .
@@ -31,6 +32,7 @@ test: install
 
 bench: install
 	$(BIN)/suf bench suf --out bench/suf.md
+	$(BIN)/suf bench trajopt --out bench/trajopt.md
 
 lint: install
 	$(BIN)/ruff check .
