@@ -64,7 +64,8 @@ def jacobian_timings(robot: Robot, h: float = 0.1) -> dict[str, float]:
     out = {}
     for name, fun in funcs.items():
         ins = [ca.SX.sym(f"x{i}", *fun.size_in(i)) for i in range(fun.n_in())]
-        jac = ca.Function(f"jacobian_{fun.name()}", ins, [ca.jacobian(fun(*ins), ca.vertcat(*[ca.vec(x) for x in ins]))])
+        wrt = ca.vertcat(*[ca.vec(x) for x in ins])
+        jac = ca.Function(f"jacobian_{fun.name()}", ins, [ca.jacobian(fun(*ins), wrt)])
         args = [rng.normal(size=fun.size_in(i)) for i in range(fun.n_in())]
         args[0] = robot.q_nominal.reshape(-1, 1)
         out[name] = _time_call(jac, args)
@@ -102,7 +103,7 @@ def bench_trajopt(robot: Robot, knots=(11, 21, 41), task_name: str = "pick-place
         "task": task_name,
         "robot": robot.name,
         "rows": rows,
-        "jacobians": jacobian_timings(robot, task.step),
+        "jacobians": jacobians,
     }
 
 

@@ -14,6 +14,8 @@ import numpy as np
 
 from trajopt.equilibrium import static_equilibrium
 from trajopt.errors import EquilibriumInfeasible, SufError
+from trajopt.kinematic_guess import kinematic_guess
+from trajopt.kinematics import frame_positions as numeric_positions
 from trajopt.problem import TrajOptProblem, build_problem
 from trajopt.robots import Robot
 from trajopt.state import make_state
@@ -77,42 +79,59 @@ class TrajOptResult:
         return self.wall_time / max(self.iterations, 1)
 
 
-def initial_guess(problem: TrajOptProblem) -> np.ndarray:
-    """Static-equilibrium guess: ``q_init`` at every knot, zero velocity, balancing ``τ, λ``."""
-    robot, M = problem.robot, problem.knots
-    x0 = np.zeros_like(problem.x0)
-    problem.pack(x0, "q", np.tile(problem.q_init, (M, 1)).T)
+def _equilibrium_forces(problem: TrajOptProblem, q: np.ndarray, stance: tuple[str, ...]):
+    """Torques and all-contact forces of static equilibrium at ``q`` (swing feet 0).
+
+    If the stance alone cannot hold ``q`` still (three feet under the nominal CoM), the
+    forces of the full stance are used with the swing feet zeroed: a guess, not a state.
+    """
+    robot = problem.robot
     contacts = robot.spec.contact_frames
-    lam = np.zeros((3 * len(contacts), M - 1))
+    try:
+        eq = static_equilibrium(robot, q, stance, problem.mu, problem.normals[: len(stance)])
+        used = stance
+    except EquilibriumInfeasible:
+        try:
+            eq = static_equilibrium(robot, q, contacts, problem.mu, problem.normals)
+            used = contacts
+        except EquilibriumInfeasible:
+            eq = static_equilibrium(robot, problem.q_init, contacts, problem.mu, problem.normals)
+            used = contacts
+    full = np.zeros(3 * len(contacts))
+    for i, c in enumerate(used):
+        if c in stance:
+            full[3 * contacts.index(c) : 3 * contacts.index(c) + 3] = eq.lam[3 * i : 3 * i + 3]
+    return eq.tau, full
+
+
+def initial_guess(problem: TrajOptProblem) -> np.ndarray:
+    """Quasi-static guess: IK along the interpolated EE targets, static-equilibrium ``τ, λ``."""
+    import pinocchio as pin
+
+    robot, task, M, h = problem.robot, problem.task, problem.knots, problem.task.step
+    x0 = np.zeros_like(problem.x0)
+    contacts = robot.spec.contact_frames
+    data = robot.model.createData()
+    feet0 = numeric_positions(robot, data, problem.q_init, contacts)
+    swing = {
+        foot: (feet0[contacts.index(foot)] + task.swing_clearance * task.normal(), task.knot(at))
+        for foot, at in task.swing
+    }
+    Q = kinematic_guess(robot, problem.q_init, problem.ee_targets, problem.stance, M, swing)
+    V = np.zeros((robot.model.nv, M))
+    for k in range(M - 2):
+        V[:, k + 1] = pin.difference(robot.model, Q[:, k], Q[:, k + 1]) / h
+    problem.pack(x0, "q", Q)
+    problem.pack(x0, "v", V)
     tau = np.zeros((robot.nj, M - 1))
-    cache: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
+    lam = np.zeros((3 * len(contacts), M - 1))
     for k in range(M - 1):
-        stance = problem.stance(k)
-        if stance not in cache:
-            try:
-                eq = static_equilibrium(
-                    robot, problem.q_init, stance, problem.mu, problem.normals[: len(stance)]
-                )
-                full = np.zeros(3 * len(contacts))
-                for i, c in enumerate(stance):
-                    full[3 * contacts.index(c) : 3 * contacts.index(c) + 3] = eq.lam[3 * i : 3 * i + 3]
-                cache[stance] = (eq.tau, full)
-            except EquilibriumInfeasible:  # e.g. three feet under the nominal CoM: use all feet
-                eq = static_equilibrium(robot, problem.q_init, contacts, problem.mu, problem.normals)
-                full = eq.lam.copy()
-                for i, c in enumerate(contacts):
-                    if c not in stance:
-                        full[3 * i : 3 * i + 3] = 0.0
-                cache[stance] = (eq.tau, full)
-        tau[:, k], lam[:, k] = cache[stance]
+        tau[:, k], lam[:, k] = _equilibrium_forces(problem, Q[:, k], problem.stance(k))
     problem.pack(x0, "tau", tau)
     problem.pack(x0, "lam", lam)
     if "footholds" in problem.layout:
-        problem.pack(
-            x0,
-            "footholds",
-            0.5 * (problem.unpack(problem.lbx, "footholds") + problem.unpack(problem.ubx, "footholds")),
-        )
+        mid = 0.5 * (problem.unpack(problem.lbx, "footholds") + problem.unpack(problem.ubx, "footholds"))
+        problem.pack(x0, "footholds", mid)
     return np.clip(x0, problem.lbx, problem.ubx)
 
 
