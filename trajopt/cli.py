@@ -145,16 +145,27 @@ def cmd_plan(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 3
     result = chain[-1]
-    validation = validate(result.problem, result.trajectory)
+    checks = [validate(r.problem, r.trajectory) for r in chain]
+    validation = checks[-1]
+    chain_suf = [c.suf_stats["mean"] for c in checks]
     paths = write_outputs(
-        result.problem, chain, validation, Path(args.out), html=not args.no_html, meshes=args.meshes
+        result.problem,
+        chain,
+        validation,
+        Path(args.out),
+        chain_suf,
+        html=not args.no_html,
+        meshes=args.meshes,
     )
     print(
         f"{robot.name} · {task.name} · {args.objective} · {result.problem.knots} knots "
         f"({args.dynamics} dynamics)\n"
     )
-    rows = [(r.objective, r.status, r.iterations, r.wall_time, r.setup_time) for r in chain]
-    print(markdown_table(("solve", "status", "iterations", "IPOPT time [s]", "set-up [s]"), rows))
+    rows = [
+        (r.objective, r.status, r.iterations, r.wall_time, r.setup_time, m) for r, m in zip(chain, chain_suf)
+    ]
+    header = ("solve", "status", "iterations", "IPOPT time [s]", "set-up [s]", "exact SUF mean [N]")
+    print(markdown_table(header, rows))
     stats = validation.suf_stats
     checks = [
         ("max dynamics defect (Pinocchio RNEA) [N, N·m]", validation.dynamics_defect),

@@ -46,8 +46,10 @@ def write_trajectory(
     return path
 
 
-def summary(problem: TrajOptProblem, chain: list[TrajOptResult], validation: Validation) -> dict:
-    """The JSON summary of the last solve of a chain."""
+def summary(
+    problem: TrajOptProblem, chain: list[TrajOptResult], validation: Validation, chain_suf: list[float]
+) -> dict:
+    """The JSON summary of the last solve of a chain (``chain_suf``: exact SUF mean of each solve)."""
     result = chain[-1]
     return {
         "robot": problem.robot.name,
@@ -110,6 +112,7 @@ def write_outputs(
     chain: list[TrajOptResult],
     validation: Validation,
     out: Path,
+    chain_suf: list[float],
     html: bool = True,
     meshes: bool = False,
 ) -> dict[str, Path]:
@@ -120,7 +123,9 @@ def write_outputs(
         "trajectory": write_trajectory(problem, result, validation, out / "trajectory.npz"),
         "plot": plot_suf(problem, result, validation, out / "suf.png"),
     }
-    (out / "summary.json").write_text(json.dumps(summary(problem, chain, validation), indent=2) + "\n")
+    (out / "summary.json").write_text(
+        json.dumps(summary(problem, chain, validation, chain_suf), indent=2) + "\n"
+    )
     paths["summary"] = out / "summary.json"
     if html:
         from trajopt.viewer import write_animation_html
