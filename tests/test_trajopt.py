@@ -105,3 +105,23 @@ def test_plan_cli_writes_its_files(tmp_path, capsys):
 def test_plan_cli_fails_clearly(tmp_path, capsys):
     code = main(["plan", "--task", "footstep", "--robot", "panda", "--out", str(tmp_path)])
     assert code == 2 and "written for anymal_kinova" in capsys.readouterr().err
+
+
+def test_interpolated_ee_targets():
+    from trajopt.kinematic_guess import interpolated_ee_targets
+
+    p0 = np.zeros(3)
+    out = interpolated_ee_targets({4: np.array([0.4, 0, 0]), 6: np.array([0.4, 0.2, 0])}, p0, 8)
+    np.testing.assert_allclose(out[:, 0], [0, 0.1, 0.2, 0.3, 0.4, 0.4, 0.4, 0.4])
+    np.testing.assert_allclose(out[:, 1], [0, 0, 0, 0, 0, 0.1, 0.2, 0.2])
+
+
+def test_initial_guess_tracks_the_targets(anymal):
+    from trajopt.kinematics import frame_positions
+    from trajopt.transcription import initial_guess
+
+    problem = build_problem(anymal, get_task("pick-place"), "feasible", knots=6)
+    Q = problem.unpack(initial_guess(problem), "q")
+    data = anymal.model.createData()
+    for k, target in problem.ee_targets.items():
+        assert np.linalg.norm(frame_positions(anymal, data, Q[:, k], (anymal.spec.ee_frame,))[0] - target) < 1e-4
