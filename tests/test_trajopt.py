@@ -124,4 +124,6 @@ def test_initial_guess_tracks_the_targets(anymal):
     Q = problem.unpack(initial_guess(problem), "q")
     data = anymal.model.createData()
     for k, target in problem.ee_targets.items():
-        assert np.linalg.norm(frame_positions(anymal, data, Q[:, k], (anymal.spec.ee_frame,))[0] - target) < 1e-4
+        assert (
+            np.linalg.norm(frame_positions(anymal, data, Q[:, k], (anymal.spec.ee_frame,))[0] - target) < 1e-4
+        )

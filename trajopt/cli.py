@@ -138,7 +138,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.duration is not None:
         task = task.with_options(duration=args.duration)
     robot = load_robot(args.robot or task.robot)
-    options = SolveOptions(max_iter=args.max_iter, jit=args.jit, print_level=args.ipopt_print_level)
+    options = SolveOptions(max_iter=args.max_iter, print_level=args.ipopt_print_level)
     try:
         chain = plan(robot, task, args.objective, args.knots, args.dynamics, options)
     except PlanFailed as exc:
@@ -241,7 +241,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--slope", type=float, help="ground slope [deg] (pick-place-ramp)")
     p.add_argument("--dynamics", default="inverse", choices=("inverse", "forward"))
     p.add_argument("--max-iter", type=int, default=3000, help="IPOPT iteration limit per solve")
-    p.add_argument("--jit", action="store_true", help="compile the NLP with the system C compiler")
     p.add_argument("--ipopt-print-level", type=int, default=0)
     p.add_argument("--no-html", action="store_true", help="skip the 3-D HTML animation")
     p.add_argument("--meshes", action="store_true", help="embed the visual meshes in the HTML (~100 MB)")

@@ -48,8 +48,6 @@ class SolveOptions:
     print_level: int = 0
     expand: bool = True
     """Expand the MX graph to SX before solving (much faster evaluation)."""
-    jit: bool = False
-    """Compile the NLP functions with the system C compiler (seconds per compile)."""
 
 
 @dataclass
@@ -183,8 +181,6 @@ def _solver(problem: TrajOptProblem, options: SolveOptions) -> ca.Function:
         "print_time": False,
         "expand": options.expand,
     }
-    if options.jit:
-        opts.update({"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O3"], "verbose": False}})
     return ca.nlpsol("trajopt", "ipopt", {"x": problem.x, "f": problem.f, "g": problem.g}, opts)
 
 
