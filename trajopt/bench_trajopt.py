@@ -54,8 +54,8 @@ def jacobian_timings(robot: Robot, h: float = 0.1) -> dict[str, float]:
     contacts = robot.spec.contact_frames
     normals = np.tile([0.0, 0.0, 1.0], (len(contacts), 1))
     funcs = {
-        "inverse dynamics defect": kf.inverse_dynamics_defect(sym, contacts, h),
-        "forward dynamics defect": kf.forward_dynamics_defect(sym, contacts, h),
+        "inverse dynamics defect": kf.dynamics_defect(sym, contacts, h, "inverse"),
+        "forward dynamics defect": kf.dynamics_defect(sym, contacts, h, "forward"),
         "SUF constraints": kf.suf_constraints(
             sym, contacts, normals, robot.spec.friction, robot.spec.ee_frame
         ),

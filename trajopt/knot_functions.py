@@ -27,29 +27,27 @@ def _contact_jacobian(sym: SymbolicRobot, q, contacts, placements):
     return ca.vertcat(*rows) if rows else ca.SX.zeros(0, sym.nv)
 
 
-def inverse_dynamics_defect(sym: SymbolicRobot, contacts: tuple[str, ...], h: float) -> ca.Function:
-    """``ID(q_k, v_k, v̇_k, λ_k) − Sᵀτ_k``, ``v̇_k = (v_{k+1} − v_k)/h``; and ``q_{k+1} − q_k ⊕ h v_{k+1}``."""
+def dynamics_defect(
+    sym: SymbolicRobot, contacts: tuple[str, ...], h: float, kind: str = "inverse"
+) -> ca.Function:
+    """Dynamics and configuration defects of one interval (SPEC §4).
+
+    ``inverse``: ``ID(q_k, v_k, v̇_k, λ_k) − Sᵀτ_k`` with ``v̇_k = (v_{k+1} − v_k)/h``;
+    ``forward``: ``v_{k+1} − v_k − h FD(q_k, v_k, τ_k, λ_k)``, FD by the symbolic ABA.
+    Both add ``q_{k+1} − q_k ⊕ h v_{k+1}``.
+    """
     q, q1 = _sym("q", sym.nq), _sym("q1", sym.nq)
     v, v1 = _sym("v", sym.nv), _sym("v1", sym.nv)
-    nj = sym.robot.nj
-    tau, lam = _sym("tau", nj), _sym("lam", 3 * len(contacts))
+    tau, lam = _sym("tau", sym.robot.nj), _sym("lam", 3 * len(contacts))
     J_s = _contact_jacobian(sym, q, contacts, sym.placements(q))
-    dyn = sym.rnea(q, v, (v1 - v) / h) - J_s.T @ lam - _selection_T(sym, tau)
+    if kind == "inverse":
+        dyn = sym.rnea(q, v, (v1 - v) / h) - J_s.T @ lam - _selection_T(sym, tau)
+    elif kind == "forward":
+        dyn = v1 - v - h * sym.aba(q, v, _selection_T(sym, tau) + J_s.T @ lam)
+    else:
+        raise ValueError(f"dynamics must be 'inverse' or 'forward', got {kind!r}")
     manifold = q1 - sym.integrate(q, h * v1)
-    return ca.Function("id_defect", [q, v, q1, v1, tau, lam], [ca.vertcat(dyn, manifold)])
-
-
-def forward_dynamics_defect(sym: SymbolicRobot, contacts: tuple[str, ...], h: float) -> ca.Function:
-    """``v_{k+1} − v_k − h FD(q_k, v_k, τ_k, λ_k)``, FD by the symbolic ABA; same ``q`` update (SPEC §4)."""
-    q, q1 = _sym("q", sym.nq), _sym("q1", sym.nq)
-    v, v1 = _sym("v", sym.nv), _sym("v1", sym.nv)
-    nj = sym.robot.nj
-    tau, lam = _sym("tau", nj), _sym("lam", 3 * len(contacts))
-    J_s = _contact_jacobian(sym, q, contacts, sym.placements(q))
-    vdot = sym.aba(q, v, _selection_T(sym, tau) + J_s.T @ lam)
-    dyn = v1 - v - h * vdot
-    manifold = q1 - sym.integrate(q, h * v1)
-    return ca.Function("fd_defect", [q, v, q1, v1, tau, lam], [ca.vertcat(dyn, manifold)])
+    return ca.Function(f"{kind}_defect", [q, v, q1, v1, tau, lam], [ca.vertcat(dyn, manifold)])
 
 
 def base_heading_sym(q):

@@ -9,15 +9,17 @@ knot is placed on the one before it (keeping the constraint Jacobian full rank).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 
 from trajopt import knot_functions as kf
 from trajopt.errors import SufError
 from trajopt.kinematics import frame_positions as numeric_frame_positions
-from trajopt.robots import Robot
+from trajopt.robots import REGISTERED, Robot
 from trajopt.stances import nominal_on_slope
 from trajopt.symbolic import SymbolicRobot
 from trajopt.tasks import Task
@@ -141,16 +143,14 @@ def build_problem(
     robot: Robot, task: Task, objective: str = "torque", knots: int | None = None, dynamics: str = "inverse"
 ) -> TrajOptProblem:
     """Transcribe ``task`` for ``robot`` with ``objective`` (SPEC §4) into a :class:`TrajOptProblem`."""
-    import time
-
     start = time.perf_counter()
     if objective not in OBJECTIVES:
         raise InvalidTask(f"unknown objective {objective!r}; choose one of {', '.join(OBJECTIVES)}")
     if dynamics not in ("inverse", "forward"):
         raise InvalidTask("dynamics must be 'inverse' or 'forward'")
-    if task.robot != robot.name and task.robot in ("panda", "anymal_kinova"):
-        if robot.spec.floating_base != (task.robot == "anymal_kinova"):
-            raise InvalidTask(f"task {task.name} is written for {task.robot}, not for {robot.name}")
+    written_for = REGISTERED.get(task.robot)
+    if written_for is not None and written_for.floating_base != robot.spec.floating_base:
+        raise InvalidTask(f"task {task.name} is written for {task.robot}, not for {robot.name}")
     for foot, _ in task.swing:
         if foot not in robot.spec.contact_frames:
             raise InvalidTask(f"task {task.name} swings {foot!r}; contacts: {robot.spec.contact_frames}")
@@ -179,11 +179,10 @@ def build_problem(
     def stance_of(k: int) -> tuple[str, ...]:
         return task.stance(robot, k)
 
-    defect = kf.inverse_dynamics_defect if dynamics == "inverse" else kf.forward_dynamics_defect
     for stance, ks in _groups(range(M - 1), stance_of).items():
         ks_next = [k + 1 for k in ks]
         lam_rows = _contact_rows(robot, stance, 3)
-        fun = defect(sym, stance, h).map(len(ks))
+        fun = kf.dynamics_defect(sym, stance, h, dynamics).map(len(ks))
         b.constrain(
             f"dynamics {'+'.join(stance) or 'fixed'}",
             fun(Q[:, ks], V[:, ks], Q[:, ks_next], V[:, ks_next], T[:, ks], L[lam_rows, :][:, ks]),
@@ -267,8 +266,6 @@ def build_problem(
 
 
 def _ee_rotation(robot: Robot, data, q: np.ndarray) -> np.ndarray:
-    import pinocchio as pin
-
     pin.framesForwardKinematics(robot.model, data, q)
     return np.array(data.oMf[robot.frame_id(robot.spec.ee_frame)].rotation)
 
