@@ -139,6 +139,93 @@ def _groups(problem_knots: range, stance_of) -> dict[tuple[str, ...], list[int]]
     return groups
 
 
+@dataclass
+class _Context:
+    """What the constraint adders of :func:`build_problem` share."""
+
+    robot: Robot
+    task: Task
+    sym: SymbolicRobot
+    b: _Builder
+    Q: ca.MX
+    V: ca.MX
+    T: ca.MX
+    L: ca.MX
+    RHO: ca.MX | None
+    K: ca.MX | None
+    F: ca.MX | None
+    mu: float
+    dynamics: str
+    stance_of: object
+
+
+def _add_interval_constraints(c: _Context) -> None:
+    """Dynamics defects, pyramids and (suf-exact) SUF constraints on knots 1 … M−1."""
+    robot, task, M = c.robot, c.task, c.task.knots
+    for stance, ks in _groups(range(M - 1), c.stance_of).items():
+        ks_next = [k + 1 for k in ks]
+        lam = c.L[_contact_rows(robot, stance, 3), :][:, ks]
+        fun = kf.dynamics_defect(c.sym, stance, task.step, c.dynamics).map(len(ks))
+        args = (c.Q[:, ks], c.V[:, ks], c.Q[:, ks_next], c.V[:, ks_next], c.T[:, ks], lam)
+        c.b.constrain(f"dynamics {'+'.join(stance) or 'fixed'}", fun(*args), 0.0, 0.0)
+        normals = np.tile(task.normal(), (len(stance), 1))
+        if stance:
+            pyr = kf.contact_constraints(c.sym, stance, normals, c.mu).map(len(ks))
+            c.b.constrain(f"friction {'+'.join(stance)}", pyr(c.Q[:, ks], lam), -np.inf, 0.0)
+        if c.RHO is not None:
+            suf = kf.suf_constraints(c.sym, stance, normals, c.mu, robot.spec.ee_frame)
+            n_base_rows, n_rows = 3 * robot.n_base, suf.size1_out(0)
+            lb = np.r_[np.zeros(n_base_rows), np.full(n_rows - n_base_rows, -np.inf)]
+            K = c.K[_k_rows(robot, stance), :][:, ks]
+            out = suf.map(len(ks))(c.Q[:, ks], c.T[:, ks], lam, c.RHO[:, ks], K)
+            c.b.constrain("suf", out, np.tile(lb, len(ks)), np.zeros(n_rows * len(ks)))
+
+
+def _add_feet_constraints(c: _Context, feet0: np.ndarray) -> None:
+    """Stance feet at their footholds (fixed, or the ``footholds`` variables), swing clearance."""
+    robot, task, M, F = c.robot, c.task, c.task.knots, c.F
+    contacts = robot.spec.contact_frames
+    foot_knots = range(0 if F is not None else 1, M - 1)
+    for stance, ks in _groups(foot_knots, c.stance_of).items():
+        if not stance:
+            continue
+        pos = kf.frame_positions(c.sym, stance).map(len(ks))(c.Q[:, ks])
+        if F is None:
+            target = np.concatenate([feet0[contacts.index(f)] for f in stance])
+            c.b.constrain("stance feet", pos - np.tile(target[:, None], (1, len(ks))), 0.0, 0.0)
+            continue
+        rows = []
+        for i, foot in enumerate(stance):
+            ci = contacts.index(foot)
+            rows += [pos[3 * i, :] - F[0, ci], pos[3 * i + 1, :] - F[1, ci], pos[3 * i + 2, :] - feet0[ci, 2]]
+        c.b.constrain("stance feet", ca.vertcat(*rows), 0.0, 0.0)
+    for foot, _ in task.swing:
+        lifted = kf.frame_positions(c.sym, (foot,))(c.Q[:, M - 2]) - feet0[contacts.index(foot)]
+        c.b.constrain(
+            f"swing clearance {foot}", ca.dot(ca.DM(task.normal()), lifted), task.swing_clearance, np.inf
+        )
+    if F is not None:
+        c.b.constrain("base quaternion norm", ca.sumsqr(c.Q[3:7, 0]), 1.0, 1.0)
+
+
+def _add_ee_constraints(c: _Context, data, q_init: np.ndarray) -> dict[int, np.ndarray]:
+    """EE positions, plane and orientation holds; returns the required positions by knot."""
+    robot, task, M = c.robot, c.task, c.task.knots
+    pose = kf.ee_pose_error(c.sym, robot.spec.ee_frame, _ee_rotation(robot, data, q_init))
+    p0 = numeric_frame_positions(robot, data, q_init, (robot.spec.ee_frame,))[0]
+    targets = {min(k, M - 2): p for k, p in task.ee_positions(p0).items()}
+    orient = {min(task.knot(t.at), M - 2) for t in task.targets if t.hold_orientation}
+    for k in range(1, M - 1):
+        p, err = pose(c.Q[:, k])
+        if k in targets:
+            c.b.constrain(f"EE position k={k}", p - targets[k], 0.0, 0.0)
+        elif task.plane:
+            c.b.constrain(f"EE plane k={k}", p[2] - p0[2], 0.0, 0.0)
+        if k in orient:
+            c.b.constrain(f"EE orientation k={k}", err, 0.0, 0.0)
+    return targets
+
+
 def build_problem(
     robot: Robot, task: Task, objective: str = "torque", knots: int | None = None, dynamics: str = "inverse"
 ) -> TrajOptProblem:
@@ -156,7 +243,7 @@ def build_problem(
             raise InvalidTask(f"task {task.name} swings {foot!r}; contacts: {robot.spec.contact_frames}")
     if knots is not None:
         task = task.with_options(knots=knots)
-    M, h = task.knots, task.step
+    M = task.knots
     mu = task.mu if task.mu is not None else robot.spec.friction
     sym = SymbolicRobot(robot)
     nq, nv, nj = robot.model.nq, robot.model.nv, robot.nj
@@ -179,70 +266,12 @@ def build_problem(
     def stance_of(k: int) -> tuple[str, ...]:
         return task.stance(robot, k)
 
-    for stance, ks in _groups(range(M - 1), stance_of).items():
-        ks_next = [k + 1 for k in ks]
-        lam_rows = _contact_rows(robot, stance, 3)
-        fun = kf.dynamics_defect(sym, stance, h, dynamics).map(len(ks))
-        b.constrain(
-            f"dynamics {'+'.join(stance) or 'fixed'}",
-            fun(Q[:, ks], V[:, ks], Q[:, ks_next], V[:, ks_next], T[:, ks], L[lam_rows, :][:, ks]),
-            0.0, 0.0,
-        )  # fmt: skip
-        stance_normals = np.tile(task.normal(), (len(stance), 1))
-        if stance:
-            pyr = kf.contact_constraints(sym, stance, stance_normals, mu).map(len(ks))
-            b.constrain(f"friction {'+'.join(stance)}", pyr(Q[:, ks], L[lam_rows, :][:, ks]), -np.inf, 0.0)
-        if exact:
-            suf = kf.suf_constraints(sym, stance, stance_normals, mu, robot.spec.ee_frame)
-            n_base_rows = 3 * robot.n_base
-            n_rows = suf.size1_out(0)
-            lb = np.r_[np.zeros(n_base_rows), np.full(n_rows - n_base_rows, -np.inf)]
-            ub = np.zeros(n_rows)
-            out = suf.map(len(ks))(
-                Q[:, ks], T[:, ks], L[lam_rows, :][:, ks], RHO[:, ks], K[_k_rows(robot, stance), :][:, ks]
-            )
-            b.constrain("suf", out, np.tile(lb, len(ks)), np.tile(ub, len(ks)))
-
+    ctx = _Context(robot, task, sym, b, Q, V, T, L, RHO, K, F, mu, dynamics, stance_of)
+    _add_interval_constraints(ctx)
     data = robot.model.createData()
     feet0 = numeric_frame_positions(robot, data, q_init, contacts)
-    foot_knots = range(0 if F is not None else 1, M - 1)
-    for stance, ks in _groups(foot_knots, stance_of).items():
-        if not stance:
-            continue
-        pos = kf.frame_positions(sym, stance).map(len(ks))(Q[:, ks])
-        target = np.concatenate([feet0[contacts.index(c)] for c in stance])
-        if F is None:
-            b.constrain("stance feet", pos - np.tile(target[:, None], (1, len(ks))), 0.0, 0.0)
-        else:
-            rows = []
-            for i, c in enumerate(stance):
-                ci = contacts.index(c)
-                rows += [
-                    pos[3 * i, :] - F[0, ci],
-                    pos[3 * i + 1, :] - F[1, ci],
-                    pos[3 * i + 2, :] - feet0[ci, 2],
-                ]
-            b.constrain("stance feet", ca.vertcat(*rows), 0.0, 0.0)
-    for foot, _ in task.swing:
-        height = ca.dot(
-            ca.DM(task.normal()), kf.frame_positions(sym, (foot,))(Q[:, M - 2]) - feet0[contacts.index(foot)]
-        )
-        b.constrain(f"swing clearance {foot}", height, task.swing_clearance, np.inf)
-
-    pose = kf.ee_pose_error(sym, robot.spec.ee_frame, _ee_rotation(robot, data, q_init))
-    p0 = numeric_frame_positions(robot, data, q_init, (robot.spec.ee_frame,))[0]
-    ee_targets = {min(k, M - 2): p for k, p in task.ee_positions(p0).items()}
-    orient = {min(task.knot(t.at), M - 2) for t in task.targets if t.hold_orientation}
-    for k in range(1, M - 1):
-        p, err = pose(Q[:, k])
-        if k in ee_targets:
-            b.constrain(f"EE position k={k}", p - ee_targets[k], 0.0, 0.0)
-        elif task.plane:
-            b.constrain(f"EE plane k={k}", p[2] - p0[2], 0.0, 0.0)
-        if k in orient:
-            b.constrain(f"EE orientation k={k}", err, 0.0, 0.0)
-    if F is not None:
-        b.constrain("base quaternion norm", ca.sumsqr(Q[3:7, 0]), 1.0, 1.0)
+    _add_feet_constraints(ctx, feet0)
+    ee_targets = _add_ee_constraints(ctx, data, q_init)
 
     torque_cost = (ca.sumsqr(T) + ca.sumsqr(L)) / (M - 1)
     if objective == "feasible":

@@ -97,12 +97,12 @@ class Task:
         out: dict[int, np.ndarray] = {}
         M = self.knots
         if self.hold_ee:
-            out.update({k: p0.copy() for k in range(1, M)})
-        if self.circle_radius > 0:
+            out.update({k: p0.copy() for k in range(1, M - 1)})
+        if self.circle_radius > 0:  # the turn ends at knot M−1 (v_M = 0 repeats it)
             r = self.circle_radius
             centre = p0 - np.array([0.0, r, 0.0])
-            for k in range(1, M):
-                angle = 2 * np.pi * k / (M - 1)
+            for k in range(1, M - 1):
+                angle = 2 * np.pi * k / (M - 2)
                 out[k] = centre + r * np.array([0.0, np.cos(angle), np.sin(angle)])
         for t in self.targets:
             out[self.knot(t.at)] = p0 + np.array(t.offset)
