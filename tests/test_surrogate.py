@@ -34,8 +34,12 @@ def test_values_gradients_hessians_match_torch(activation):
         point = rng.normal(scale=3, size=7)
         xt = torch.tensor(point, dtype=torch.float64)
         np.testing.assert_allclose(float(f(point)), float(model(xt).detach()), atol=1e-6, rtol=0)
-        np.testing.assert_allclose(np.array(jac(point)).ravel(), grad(scalar)(xt).detach().numpy(), atol=1e-6, rtol=0)
-        np.testing.assert_allclose(np.array(hes(point)), hessian(scalar)(xt).detach().numpy(), atol=1e-6, rtol=0)
+        np.testing.assert_allclose(
+            np.array(jac(point)).ravel(), grad(scalar)(xt).detach().numpy(), atol=1e-6, rtol=0
+        )
+        np.testing.assert_allclose(
+            np.array(hes(point)), hessian(scalar)(xt).detach().numpy(), atol=1e-6, rtol=0
+        )
 
 
 def test_batch_prediction_matches_torch():
