@@ -69,3 +69,39 @@ def test_surrogate_does_not_import_trajopt():
             if isinstance(node, ast.ImportFrom):
                 names = [node.module or ""]
             assert not any(n.split(".")[0] == "trajopt" for n in names), path
+
+
+def _random_anymal_state(rng):
+    from scipy.spatial.transform import Rotation
+
+    q = np.r_[rng.normal(size=3), Rotation.random(random_state=1).as_quat(), rng.normal(size=18)]
+    return q, rng.normal(size=18), rng.normal(size=12), np.array([1, 1, 0, 1]), np.tile([0, 0, 1.0], (4, 1))
+
+
+def test_numpy_and_casadi_features_agree():
+    from surrogate.features import FeatureSpec, features_casadi, features_numpy
+
+    spec = FeatureSpec(18, 4, True)
+    q, tau, lam, stance, normals = _random_anymal_state(np.random.default_rng(3))
+    qs, ts, ls = ca.SX.sym("q", 25), ca.SX.sym("t", 18), ca.SX.sym("l", 12)
+    f = ca.Function("feat", [qs, ts, ls], [features_casadi(spec, qs, ts, ls, stance, normals, 0.7)])
+    expected = features_numpy(spec, q, tau, lam, stance, normals, 0.7)
+    assert expected.size == spec.dim == len(spec.names())
+    np.testing.assert_allclose(np.array(f(q, tau, lam)).ravel(), expected, atol=1e-12)
+
+
+def test_features_ignore_translation_and_yaw_on_flat_ground():
+    from scipy.spatial.transform import Rotation
+
+    from surrogate.features import FeatureSpec, features_numpy
+
+    spec = FeatureSpec(18, 4, True)
+    q, tau, lam, stance, normals = _random_anymal_state(np.random.default_rng(4))
+    yaw = Rotation.from_euler("z", 1.1)
+    q2 = q.copy()
+    q2[:3] = yaw.apply(q[:3]) + [0.5, -2.0, 0.0]
+    q2[3:7] = (yaw * Rotation.from_quat(q[3:7])).as_quat()
+    lam2 = yaw.apply(lam.reshape(4, 3)).ravel()
+    a = features_numpy(spec, q, tau, lam, stance, normals, 0.7)
+    b = features_numpy(spec, q2, tau, lam2, stance, normals, 0.7)
+    np.testing.assert_allclose(a, b, atol=1e-12)

@@ -1,0 +1,91 @@
+"""Input features of the SUF surrogate, twice: NumPy (datasets) and CasADi (trajectory optimisation).
+
+``base-frame-v1`` (SPEC §1 conventions): joint positions, joint torques, gravity's direction
+in the base frame, then per contact its stance flag, its force and its normal in the base
+frame, and μ. No position and no yaw enters, so the features (and the SUF, with pyramids
+that follow the base heading) do not change with a world translation or a base yaw on
+flat ground. For a fixed base the base frame is the world frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+FEATURE_VERSION = "base-frame-v1"
+
+
+@dataclass(frozen=True)
+class FeatureSpec:
+    """Which robot the features describe; saved in every checkpoint and compared on load."""
+
+    n_joints: int
+    n_contacts: int
+    floating_base: bool
+    version: str = FEATURE_VERSION
+
+    @property
+    def dim(self) -> int:
+        """Number of features."""
+        return 2 * self.n_joints + 3 + 7 * self.n_contacts + 1
+
+    def names(self) -> list[str]:
+        """One name per feature, in order."""
+        out = [f"q{i}" for i in range(self.n_joints)] + [f"tau{i}" for i in range(self.n_joints)]
+        out += ["g_x", "g_y", "g_z"]
+        for c in range(self.n_contacts):
+            out += [f"stance{c}", f"lam{c}_x", f"lam{c}_y", f"lam{c}_z", f"n{c}_x", f"n{c}_y", f"n{c}_z"]
+        return out + ["mu"]
+
+
+def _rotation_np(quat: np.ndarray) -> np.ndarray:
+    x, y, z, w = quat
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def _rotation_ca(quat):
+    x, y, z, w = quat[0], quat[1], quat[2], quat[3]
+    return ca.vertcat(
+        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+        ca.horzcat(2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+        ca.horzcat(2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
+    )
+
+
+def features_numpy(spec: FeatureSpec, q, tau, lam, stance, normals, mu) -> np.ndarray:
+    """Features of one state. ``lam`` (3 n_c) and ``normals`` (n_c, 3) cover every contact
+    frame of the robot, zero force where ``stance`` is 0.
+    """
+    q, tau, lam = np.asarray(q, float), np.asarray(tau, float), np.asarray(lam, float)
+    R = _rotation_np(q[3:7]) if spec.floating_base else np.eye(3)
+    joints = q[7:] if spec.floating_base else q
+    parts = [joints, tau, R.T @ np.array([0.0, 0.0, -1.0])]
+    normals = np.asarray(normals, float).reshape(spec.n_contacts, 3)
+    for c in range(spec.n_contacts):
+        parts += [[float(stance[c])], R.T @ lam[3 * c : 3 * c + 3], R.T @ normals[c]]
+    parts.append([float(mu)])
+    out = np.concatenate(parts)
+    assert out.size == spec.dim
+    return out
+
+
+def features_casadi(spec: FeatureSpec, q, tau, lam, stance, normals, mu):
+    """The same features as :func:`features_numpy`, as a CasADi expression of ``q, τ, λ``
+    (``stance``, ``normals`` and ``mu`` are numbers of the task).
+    """
+    R = _rotation_ca(q[3:7]) if spec.floating_base else ca.DM.eye(3)
+    joints = q[7:] if spec.floating_base else q
+    parts = [joints, tau, R.T @ ca.DM([0.0, 0.0, -1.0])]
+    normals = np.asarray(normals, float).reshape(spec.n_contacts, 3)
+    for c in range(spec.n_contacts):
+        parts += [ca.DM([float(stance[c])]), R.T @ lam[3 * c : 3 * c + 3], R.T @ ca.DM(normals[c])]
+    parts.append(ca.DM([float(mu)]))
+    return ca.vertcat(*parts)
