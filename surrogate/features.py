@@ -61,8 +61,10 @@ def _rotation_ca(quat):
 
 
 def features_numpy(spec: FeatureSpec, q, tau, lam, stance, normals, mu) -> np.ndarray:
-    """Features of one state. ``lam`` (3 n_c) and ``normals`` (n_c, 3) cover every contact
-    frame of the robot, zero force where ``stance`` is 0.
+    """Features of one state.
+
+    ``lam`` (3 n_c) and ``normals`` (n_c, 3) cover every contact frame of the robot, with
+    zero force where ``stance`` is 0.
     """
     q, tau, lam = np.asarray(q, float), np.asarray(tau, float), np.asarray(lam, float)
     R = _rotation_np(q[3:7]) if spec.floating_base else np.eye(3)
@@ -78,8 +80,9 @@ def features_numpy(spec: FeatureSpec, q, tau, lam, stance, normals, mu) -> np.nd
 
 
 def features_casadi(spec: FeatureSpec, q, tau, lam, stance, normals, mu):
-    """The same features as :func:`features_numpy`, as a CasADi expression of ``q, τ, λ``
-    (``stance``, ``normals`` and ``mu`` are numbers of the task).
+    """The features of :func:`features_numpy` as a CasADi expression of ``q, τ, λ``.
+
+    ``stance``, ``normals`` and ``mu`` are numbers fixed by the task.
     """
     R = _rotation_ca(q[3:7]) if spec.floating_base else ca.DM.eye(3)
     joints = q[7:] if spec.floating_base else q
