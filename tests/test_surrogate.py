@@ -105,3 +105,48 @@ def test_features_ignore_translation_and_yaw_on_flat_ground():
     a = features_numpy(spec, q, tau, lam, stance, normals, 0.7)
     b = features_numpy(spec, q2, tau, lam2, stance, normals, 0.7)
     np.testing.assert_allclose(a, b, atol=1e-12)
+
+
+def _checkpoint(tmp_path):
+    from surrogate.checkpoint import CheckpointMeta, save_checkpoint
+    from surrogate.features import FeatureSpec
+
+    model = SufMLP(MLPConfig(FeatureSpec(7, 0, False).dim, (16, 12), "silu")).double()
+    meta = CheckpointMeta(
+        robot="panda", urdf_sha256="ab" * 32, robot_spec={"name": "panda"}, features=FeatureSpec(7, 0, False),
+        config=model.config, dataset_sha256="cd" * 32, metrics={"mae": 0.5, "n_test": 10},
+    )  # fmt: skip
+    return model, save_checkpoint(tmp_path / "ckpt", model, meta)
+
+
+def test_checkpoint_round_trip_rebuilds_the_model(tmp_path):
+    from surrogate.checkpoint import load_checkpoint
+
+    model, folder = _checkpoint(tmp_path)
+    loaded, meta = load_checkpoint(folder, robot="panda", urdf_sha256="ab" * 32)
+    X = torch.randn(5, model.config.in_dim, dtype=torch.float64)
+    with torch.no_grad():
+        torch.testing.assert_close(loaded(X), model(X))
+    assert meta.metrics["mae"] == 0.5 and "panda" in (folder / "card.md").read_text()
+
+
+def test_checkpoint_mismatch_says_what_differs(tmp_path):
+    from surrogate.checkpoint import CheckpointMismatch, load_checkpoint
+    from surrogate.features import FeatureSpec
+
+    _, folder = _checkpoint(tmp_path)
+    with pytest.raises(CheckpointMismatch, match="robot is 'panda', expected 'anymal_kinova'.*URDF sha256"):
+        load_checkpoint(folder, robot="anymal_kinova", urdf_sha256="00" * 32)
+    with pytest.raises(CheckpointMismatch, match="features are"):
+        load_checkpoint(folder, features=FeatureSpec(18, 4, True))
+
+
+def test_corrupt_checkpoint_is_reported(tmp_path):
+    from surrogate.checkpoint import CheckpointError, load_checkpoint
+
+    _, folder = _checkpoint(tmp_path)
+    (folder / "model.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="cannot read checkpoint"):
+        load_checkpoint(folder)
+    with pytest.raises(CheckpointError, match="no checkpoint"):
+        load_checkpoint(tmp_path / "missing")

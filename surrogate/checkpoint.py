@@ -1,0 +1,121 @@
+"""Self-describing surrogate checkpoints: the model rebuilds from the folder alone.
+
+A checkpoint folder holds ``model.pt`` (weights, architecture, feature spec,
+normalisation, robot name, spec and URDF hash, dataset manifest hash, metrics) and a
+generated ``card.md``. :func:`load_checkpoint` checks what the caller expects and raises
+:class:`CheckpointMismatch` naming every difference.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from surrogate.features import FeatureSpec
+from surrogate.mlp import MLPConfig, SufMLP
+
+FORMAT = "robust-suf-surrogate/1"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be read (missing, corrupt, or of another format)."""
+
+
+class CheckpointMismatch(CheckpointError):
+    """A checkpoint made for another robot, URDF or feature spec; the message lists what differs."""
+
+    def __init__(self, path: Path, differences: list[str]):
+        self.differences = differences
+        super().__init__(f"checkpoint {path} does not match: " + "; ".join(differences))
+
+
+@dataclass(frozen=True)
+class CheckpointMeta:
+    """Everything but the weights."""
+
+    robot: str
+    urdf_sha256: str
+    robot_spec: dict
+    features: FeatureSpec
+    config: MLPConfig
+    dataset_sha256: str
+    metrics: dict
+    format: str = FORMAT
+
+
+def save_checkpoint(folder: str | Path, model: SufMLP, meta: CheckpointMeta) -> Path:
+    """Write ``model.pt`` and ``card.md`` into ``folder``; returns the folder."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    if meta.config != model.config:
+        raise CheckpointError("meta.config differs from the model's own config")
+    payload = {
+        "format": FORMAT,
+        "state_dict": model.state_dict(),
+        "meta": {**dataclasses.asdict(meta), "features": dataclasses.asdict(meta.features),
+                 "config": dataclasses.asdict(meta.config)},
+    }  # fmt: skip
+    tmp = folder / "model.pt.tmp"
+    torch.save(payload, tmp)
+    tmp.replace(folder / "model.pt")
+    (folder / "card.md").write_text(model_card(meta, sha256_file(folder / "model.pt")))
+    return folder
+
+
+def sha256_file(path: Path) -> str:
+    """Hex SHA-256 of a file."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def model_card(meta: CheckpointMeta, weights_sha256: str) -> str:
+    """Markdown card of a checkpoint."""
+    metrics = "\n".join(f"| {k} | {v:.4g} |" if isinstance(v, float) else f"| {k} | {v} |"
+                        for k, v in meta.metrics.items())  # fmt: skip
+    return (
+        f"# SUF surrogate for `{meta.robot}`\n\n"
+        f"- format: {meta.format}; weights sha256 `{weights_sha256}`\n"
+        f"- robot URDF sha256 `{meta.urdf_sha256}`\n"
+        f"- dataset manifest sha256 `{meta.dataset_sha256}`\n"
+        f"- features: `{meta.features.version}`, {meta.features.dim} inputs\n"
+        f"- MLP: hidden {list(meta.config.hidden)}, activation {meta.config.activation}\n\n"
+        f"| metric | value |\n|---|---|\n{metrics}\n"
+    )
+
+
+def load_checkpoint(
+    folder: str | Path,
+    robot: str | None = None,
+    urdf_sha256: str | None = None,
+    features: FeatureSpec | None = None,
+) -> tuple[SufMLP, CheckpointMeta]:
+    """Rebuild the model; raise :class:`CheckpointMismatch` if it was made for something else."""
+    path = Path(folder) / "model.pt" if Path(folder).is_dir() else Path(folder)
+    if not path.is_file():
+        raise CheckpointError(f"no checkpoint at {path} (expected a folder with model.pt)")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+        raw = payload["meta"]
+        meta = CheckpointMeta(
+            **{**raw, "features": FeatureSpec(**raw["features"]),
+               "config": MLPConfig(**{**raw["config"], "hidden": tuple(raw["config"]["hidden"])})}
+        )  # fmt: skip
+    except Exception as exc:  # a corrupt or foreign file: say so, with the cause
+        raise CheckpointError(f"cannot read checkpoint {path}: {exc}") from exc
+    if payload.get("format") != FORMAT:
+        raise CheckpointError(f"{path} has format {payload.get('format')!r}, expected {FORMAT!r}")
+    differences = []
+    if robot is not None and robot != meta.robot:
+        differences.append(f"robot is {meta.robot!r}, expected {robot!r}")
+    if urdf_sha256 is not None and urdf_sha256 != meta.urdf_sha256:
+        differences.append(f"URDF sha256 is {meta.urdf_sha256[:12]}…, expected {urdf_sha256[:12]}…")
+    if features is not None and features != meta.features:
+        differences.append(f"features are {meta.features}, expected {features}")
+    if differences:
+        raise CheckpointMismatch(path, differences)
+    model = SufMLP(meta.config).double()
+    model.load_state_dict(payload["state_dict"])
+    return model.eval(), meta
