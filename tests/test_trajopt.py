@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from trajopt.cli import main
+from training.cli import main
 from trajopt.problem import InvalidTask, build_problem
 from trajopt.tasks import TASKS, EETarget, UnknownTask, get_task
 from trajopt.transcription import PlanFailed, SolveOptions, plan

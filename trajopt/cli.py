@@ -1,16 +1,18 @@
-"""The ``suf`` command line: ``suf robots``, ``suf suf`` and ``suf bench suf``."""
+"""The trajopt layer's commands: ``suf robots``, ``suf suf``, ``suf plan``, ``suf bench suf|trajopt``.
+
+The ``suf`` program itself is assembled in :mod:`training.cli`, the top of the dependency
+chain (trajopt ← datagen ← training); each layer registers its own sub-commands.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from trajopt.errors import SufError
 from trajopt.report import markdown_table
 from trajopt.robots import DEFAULT_ROBOT, REGISTERED, load_robot
 
@@ -204,11 +206,8 @@ def cmd_bench_trajopt(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Argument parser of the ``suf`` command."""
-    parser = argparse.ArgumentParser(prog="suf", description="Smallest unrejectable force tools.")
-    sub = parser.add_subparsers(dest="command", required=True)
-
+def register(sub, bench_sub) -> None:
+    """Add this layer's sub-commands to the ``suf`` parser and its ``bench`` group."""
     p = sub.add_parser("robots", help="list registered robots")
     p.add_argument("--robot", action="append", help=ROBOT_HELP + " (repeatable)")
     p.set_defaults(func=cmd_robots)
@@ -247,8 +246,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/plan", help="output folder")
     p.set_defaults(func=cmd_plan)
 
-    bench = sub.add_parser("bench", help="benchmarks that write Markdown tables")
-    bench_sub = bench.add_subparsers(dest="bench", required=True)
     p = bench_sub.add_parser("suf", help="SUF solve time and batch throughput")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
     p.add_argument("--states", type=int, default=1000)
@@ -261,19 +258,3 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--knots", type=int, nargs="+", default=[11, 21, 41])
     p.add_argument("--out", default="bench/trajopt.md")
     p.set_defaults(func=cmd_bench_trajopt)
-    return parser
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point; package errors print one line and exit with status 2."""
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    args = build_parser().parse_args(argv)
-    try:
-        return args.func(args)
-    except SufError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -3,6 +3,9 @@
 With ``v = v̇ = 0`` the equations of motion read ``g(q) = Sᵀτ + J_sᵀλ``. The base rows fix
 ``λ`` up to the internal forces; the default picks the minimum-norm ``λ`` inside the
 pyramids (a small QP), then ``τ = g_j(q) − J_s,jᵀ λ`` by inverse dynamics.
+
+:func:`contact_equilibrium` does the same for a moving state: the base rows of
+``M(q)v̇ + h(q, v) = Sᵀτ + J_sᵀλ`` (SPEC §1) fix ``λ``, the joint rows give ``τ``.
 """
 
 from __future__ import annotations
@@ -12,9 +15,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from trajopt.conic import solve_conic
-from trajopt.errors import EquilibriumInfeasible
+from trajopt.errors import EquilibriumInfeasible, InvalidState
 from trajopt.friction import contact_pyramids
-from trajopt.kinematics import generalized_gravity, inverse_dynamics, stance_jacobians
+from trajopt.kinematics import inverse_dynamics, stance_jacobians
 from trajopt.robots import Robot
 from trajopt.state import StanceState, make_state
 
@@ -27,20 +30,39 @@ def static_equilibrium(
     normals=None,
     margin: float = 1e-6,
 ) -> StanceState:
-    """Minimum-norm contact forces and the torques that hold ``q`` still.
+    """Minimum-norm contact forces and the torques that hold ``q`` still (see :func:`contact_equilibrium`)."""
+    return contact_equilibrium(robot, q, None, None, contacts, mu, normals, margin)
+
+
+def contact_equilibrium(
+    robot: Robot,
+    q,
+    v=None,
+    a=None,
+    contacts: tuple[str, ...] | None = None,
+    mu: float | None = None,
+    normals=None,
+    margin: float = 1e-6,
+) -> StanceState:
+    """Minimum-norm contact forces and the torques that realise ``(q, v, v̇)``; zeros by default.
 
     Every pyramid row holds with ``a·λ_c ≤ −margin`` [N], so that solver round-off never
     leaves a force on the wrong side of a face.
 
     Raises :class:`EquilibriumInfeasible` when no forces inside the pyramids balance
-    gravity (for example, the centre of mass outside the support polygon).
+    gravity and inertia (for example, the centre of mass outside the support polygon).
     """
     nc = len(robot.spec.contact_frames if contacts is None else contacts)
     blank = make_state(robot, q, np.zeros(robot.nj), np.zeros(3 * nc), contacts, mu, normals)
     if nc == 0 and robot.spec.floating_base:
         raise EquilibriumInfeasible("a floating-base robot with no contact cannot stand still")
     data = robot.model.createData()
-    gravity = generalized_gravity(robot, data, blank.q)
+    nv = robot.model.nv
+    v = np.zeros(nv) if v is None else np.asarray(v, float)
+    a = np.zeros(nv) if a is None else np.asarray(a, float)
+    if v.shape != (nv,) or a.shape != (nv,) or not (np.all(np.isfinite(v)) and np.all(np.isfinite(a))):
+        raise InvalidState(f"v and a must be finite arrays of length {nv}")
+    bias = inverse_dynamics(robot, data, blank.q, v, a, np.zeros((0, nv)), np.zeros(0))
     J_s = stance_jacobians(robot, data, blank.q, blank.contacts, robot.spec.ee_frame).J_s
     nb = robot.n_base
     lam = np.zeros(3 * nc)
@@ -48,15 +70,14 @@ def static_equilibrium(
         pyramids = list(contact_pyramids(blank.q, robot.spec.floating_base, blank.normals, blank.mu))
         G = sp.block_diag(pyramids, format="csc")
         A = sp.vstack([sp.csc_matrix(J_s[:, :nb].T), G], format="csc")
-        b = np.concatenate([gravity[:nb], np.full(5 * nc, -margin)])
+        b = np.concatenate([bias[:nb], np.full(5 * nc, -margin)])
         cones = [clarabel.ZeroConeT(nb), clarabel.NonnegativeConeT(5 * nc)]
         sol = solve_conic(sp.identity(3 * nc, format="csc"), np.zeros(3 * nc), A, b, cones)
         if not sol.converged:
             raise EquilibriumInfeasible(
-                f"no contact forces in the pyramids (mu={blank.mu}) balance gravity with "
+                f"no contact forces in the pyramids (mu={blank.mu}) balance gravity and inertia with "
                 f"contacts {blank.contacts}: solver status {sol.status}"
             )
         lam = sol.x
-    zero = np.zeros(robot.model.nv)
-    tau = inverse_dynamics(robot, data, blank.q, zero, zero, J_s, lam)[nb:]
+    tau = inverse_dynamics(robot, data, blank.q, v, a, J_s, lam)[nb:]
     return make_state(robot, blank.q, tau, lam, blank.contacts, blank.mu, blank.normals)

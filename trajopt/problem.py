@@ -24,7 +24,7 @@ from trajopt.stances import nominal_on_slope
 from trajopt.symbolic import SymbolicRobot
 from trajopt.tasks import Task
 
-OBJECTIVES = ("feasible", "torque", "suf-exact")
+OBJECTIVES = ("feasible", "torque", "suf-exact", "suf-surrogate")
 TORQUE_REGULARISER = 1e-3
 """Weight of the torque cost inside ``suf-exact``: the max-SUF optimum is not unique once
 ρ reaches a cap no motion can move, and this picks the least-effort one. Measured on
@@ -227,12 +227,25 @@ def _add_ee_constraints(c: _Context, data, q_init: np.ndarray) -> dict[int, np.n
 
 
 def build_problem(
-    robot: Robot, task: Task, objective: str = "torque", knots: int | None = None, dynamics: str = "inverse"
+    robot: Robot,
+    task: Task,
+    objective: str = "torque",
+    knots: int | None = None,
+    dynamics: str = "inverse",
+    surrogate=None,
 ) -> TrajOptProblem:
-    """Transcribe ``task`` for ``robot`` with ``objective`` (SPEC §4) into a :class:`TrajOptProblem`."""
+    """Transcribe ``task`` for ``robot`` with ``objective`` (SPEC §4) into a :class:`TrajOptProblem`.
+
+    ``suf-surrogate`` needs ``surrogate``, a :class:`~trajopt.surrogate_cost.SurrogateCost`
+    for the same robot.
+    """
     start = time.perf_counter()
     if objective not in OBJECTIVES:
         raise InvalidTask(f"unknown objective {objective!r}; choose one of {', '.join(OBJECTIVES)}")
+    if (objective == "suf-surrogate") != (surrogate is not None):
+        raise InvalidTask("the suf-surrogate objective needs a surrogate (--checkpoint); no other uses one")
+    if surrogate is not None and surrogate.robot.name != robot.name:
+        raise InvalidTask(f"the surrogate is bound to {surrogate.robot.name}, not {robot.name}")
     if dynamics not in ("inverse", "forward"):
         raise InvalidTask("dynamics must be 'inverse' or 'forward'")
     written_for = REGISTERED.get(task.robot)
@@ -278,6 +291,8 @@ def build_problem(
         f = ca.MX(0)
     elif objective == "torque":
         f = torque_cost
+    elif objective == "suf-surrogate":
+        f = -_surrogate_sum(surrogate, ctx) / (M - 1) + TORQUE_REGULARISER * torque_cost
     else:
         f = -ca.sum2(RHO) / (M - 1) + TORQUE_REGULARISER * torque_cost
 
@@ -292,6 +307,18 @@ def build_problem(
     _set_bounds(problem, feet0)
     problem.build_time = time.perf_counter() - start
     return problem
+
+
+def _surrogate_sum(surrogate, c: _Context):
+    """``Σ_k ρ̂(q_k, τ_k, λ_k)`` over knots 0 … M−2 (SPEC §4, suf-surrogate)."""
+    knot = surrogate.knot_function()
+    frames = c.robot.spec.contact_frames
+    normals = np.tile(c.task.normal(), len(frames))
+    total = 0
+    for k in range(c.task.knots - 1):
+        mask = [float(f in c.stance_of(k)) for f in frames]
+        total += knot(c.Q[:, k], c.T[:, k], c.L[:, k], mask, normals, c.mu)
+    return total
 
 
 def _ee_rotation(robot: Robot, data, q: np.ndarray) -> np.ndarray:

@@ -16,7 +16,7 @@ from trajopt.equilibrium import static_equilibrium
 from trajopt.errors import EquilibriumInfeasible, SufError
 from trajopt.kinematic_guess import kinematic_guess
 from trajopt.kinematics import frame_positions as numeric_positions
-from trajopt.problem import TrajOptProblem, build_problem
+from trajopt.problem import InvalidTask, TrajOptProblem, build_problem
 from trajopt.robots import Robot
 from trajopt.state import make_state
 from trajopt.suf import SufBatchSolver
@@ -176,6 +176,7 @@ def _solver(problem: TrajOptProblem, options: SolveOptions) -> ca.Function:
         "ipopt.constr_viol_tol": options.constr_viol_tol,
         "ipopt.linear_solver": options.linear_solver,
         "ipopt.print_level": options.print_level,
+        "ipopt.sb": "yes",
         "ipopt.hessian_approximation": "exact",
         "ipopt.mu_strategy": "adaptive",
         "print_time": False,
@@ -219,7 +220,12 @@ def solve(
     )  # fmt: skip
 
 
-CHAIN = {"feasible": (), "torque": ("feasible",), "suf-exact": ("feasible", "torque")}
+CHAIN = {
+    "feasible": (),
+    "torque": ("feasible",),
+    "suf-exact": ("feasible", "torque"),
+    "suf-surrogate": ("feasible", "torque"),
+}
 
 
 def plan(
@@ -229,11 +235,19 @@ def plan(
     knots: int | None = None,
     dynamics: str = "inverse",
     options: SolveOptions | None = None,
+    surrogate=None,
 ) -> list[TrajOptResult]:
-    """The warm-start chain ending in ``objective``; raises :class:`PlanFailed` on failure."""
+    """The warm-start chain ending in ``objective``; raises :class:`PlanFailed` on failure.
+
+    ``surrogate`` (a :class:`~trajopt.surrogate_cost.SurrogateCost`) is used by the final
+    ``suf-surrogate`` solve only.
+    """
+    if objective not in CHAIN:
+        raise InvalidTask(f"unknown objective {objective!r}; choose one of {', '.join(CHAIN)}")
     results: list[TrajOptResult] = []
     for name in (*CHAIN[objective], objective):
-        problem = build_problem(robot, task, name, knots, dynamics)
+        model = surrogate if name == "suf-surrogate" else None
+        problem = build_problem(robot, task, name, knots, dynamics, model)
         x0 = warm_start(problem, results[-1]) if results else None
         result = solve(problem, options, x0)
         results.append(result)

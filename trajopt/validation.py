@@ -40,6 +40,8 @@ class Validation:
     suf: np.ndarray
     """Exact affine SUF [N] at knots 0 … M−2 (NaN where the solver did not converge)."""
     suf_status: list[str] = field(default_factory=list)
+    suf_results: list = field(default_factory=list, repr=False)
+    """The :class:`~trajopt.suf.AffineSufResult` of every knot (iterations, residuals, ...)."""
 
     @property
     def suf_stats(self) -> dict[str, float]:
@@ -116,4 +118,5 @@ def validate(problem: TrajOptProblem, traj: dict[str, np.ndarray]) -> Validation
         dynamics_defect=float(dyn), configuration_defect=float(cfg), resimulation_gap=float(gap),
         limit_violation=limits, pyramid_violation=pyr, foot_drift=drift, ee_error=ee,
         suf=np.array([r.rho for r in results]), suf_status=[r.status for r in results],
+        suf_results=results,
     )  # fmt: skip

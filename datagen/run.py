@@ -1,0 +1,254 @@
+"""Running ``suf datagen``: shards as independent jobs on a process pool or a Ray cluster.
+
+:func:`generate` is resumable. Each shard is a pure function of the configuration and
+its index; shards already on disk are checked and kept, missing ones are built, and the
+manifest is rewritten after every finished shard. Re-running the same command after a
+kill therefore loses no finished shard and never duplicates one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.metadata
+import json
+import platform
+import sys
+import time
+from collections import Counter
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+
+import pyarrow.parquet as pq
+from tqdm import tqdm
+
+from datagen.instances import InstanceSamplerConfig
+from datagen.schema import SCHEMA_VERSION, table_from_rows
+from datagen.sources import MotionConfig, plan_rows, stance_rows
+from datagen.storage import (
+    CorruptDataset,
+    read_manifest,
+    shard_entry,
+    shard_path,
+    write_manifest,
+    write_shard,
+)
+from trajopt.robots import Robot, load_robot
+from trajopt.stances import StanceSamplerConfig
+from trajopt.transcription import SolveOptions
+
+SOURCES = ("stances", "plans")
+DEFAULT_SHARD_SIZE = {"stances": 250, "plans": 2}
+"""Rows per shard for ``stances``; task instances per shard for ``plans``."""
+
+
+@dataclass(frozen=True)
+class DatagenConfig:
+    """Everything that determines a dataset's rows."""
+
+    robot: str
+    """Registered robot name or path to a robot spec TOML."""
+    source: str
+    samples: int
+    """Stances (``stances``) or task instances (``plans``)."""
+    seed: int = 0
+    shard_size: int = 0
+    """0: the source's default (:data:`DEFAULT_SHARD_SIZE`)."""
+    objectives: tuple[str, ...] = ("torque", "suf-exact")
+    """Plans only: the solutions whose knots are labelled."""
+    checkpoint: str | None = None
+    """Plans with ``suf-surrogate``: the surrogate checkpoint that plans."""
+    max_iter: int = 1500
+    """Plans only: IPOPT iteration limit per solve."""
+    stance_sampler: StanceSamplerConfig = field(
+        default_factory=lambda: StanceSamplerConfig(lifted_fraction=0.25)
+    )
+    motion: MotionConfig = field(default_factory=MotionConfig)
+    instances: InstanceSamplerConfig = field(default_factory=InstanceSamplerConfig)
+
+    def __post_init__(self) -> None:
+        if self.source not in SOURCES:
+            raise ValueError(f"source must be one of {SOURCES}, got {self.source!r}")
+        if self.samples < 1:
+            raise ValueError("samples must be >= 1")
+        if self.source == "plans" and ("suf-surrogate" in self.objectives) != (self.checkpoint is not None):
+            raise ValueError("the suf-surrogate objective needs --checkpoint, and --checkpoint needs it")
+
+    @property
+    def size(self) -> int:
+        """Work units per shard."""
+        return self.shard_size or DEFAULT_SHARD_SIZE[self.source]
+
+    def shards(self) -> list[tuple[int, int]]:
+        """``(index, size)`` of every shard; the last may be smaller."""
+        n, s = self.samples, self.size
+        return [(i, min(s, n - i * s)) for i in range((n + s - 1) // s)]
+
+    def as_dict(self) -> dict:
+        """JSON-ready form, stored in the manifest and compared on resume."""
+        return json.loads(json.dumps(dataclasses.asdict(self), default=str))
+
+
+@dataclass(frozen=True)
+class ShardJob:
+    """One shard to build: picklable, so it runs in another process or on a Ray worker."""
+
+    config: DatagenConfig
+    shard: int
+    size: int
+    folder: str
+
+
+def run_shard(job: ShardJob) -> dict:
+    """Build, label and write one shard; returns its manifest entry."""
+    cfg = job.config
+    start = time.perf_counter()
+    robot = load_robot(cfg.robot)
+    if cfg.source == "stances":
+        rows, stats = stance_rows(robot, cfg.seed, job.shard, job.size, cfg.stance_sampler, cfg.motion)
+    else:
+        surrogate = None
+        if cfg.checkpoint is not None:
+            from trajopt.surrogate_cost import load_surrogate
+
+            surrogate = load_surrogate(robot, cfg.checkpoint)
+        rows, stats = plan_rows(robot, cfg.seed, job.shard, job.size, cfg.instances, cfg.objectives,
+                                surrogate, SolveOptions(max_iter=cfg.max_iter))  # fmt: skip
+    entry = write_shard(Path(job.folder), job.shard, table_from_rows(rows))
+    return {**entry, "shard": job.shard, "seconds": time.perf_counter() - start,
+            "rejected": dict(stats.rejected), "plans": dict(stats.plans)}  # fmt: skip
+
+
+def _versions() -> dict:
+    names = ("robust-suf", "pin", "example-robot-data", "casadi", "clarabel", "numpy", "torch", "pyarrow")
+    out = {"python": platform.python_version()}
+    for name in names:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def _provenance(robot: Robot, cfg: DatagenConfig) -> dict:
+    from trajopt.suf import suf_settings
+
+    settings = suf_settings()
+    clarabel = {k: getattr(settings, k) for k in dir(settings) if not k.startswith("_")
+                and isinstance(getattr(settings, k), (int, float, bool, str))}  # fmt: skip
+    return {
+        "robot_spec": json.loads(json.dumps(dataclasses.asdict(robot.spec), default=str)),
+        "urdf_sha256": robot.urdf_sha256,
+        "suf_solver": {"name": "clarabel", "settings": clarabel, "program": "affine SUF, SPEC §3.1"},
+        "plan_solver": dataclasses.asdict(SolveOptions(max_iter=cfg.max_iter))
+        if cfg.source == "plans"
+        else None,
+        "versions": _versions(),
+        "command": " ".join(sys.argv),
+    }
+
+
+def _counts(folder: Path, entries: list[dict]) -> dict:
+    status, plans, rejected = Counter(), Counter(), Counter()
+    for e in entries:
+        col = pq.read_table(folder / e["file"], columns=["status"]).column("status").to_pylist()
+        status.update(col)
+        plans.update(e.get("plans", {}))
+        rejected.update(e.get("rejected", {}))
+    return {"rows": sum(e["rows"] for e in entries), "suf_status": dict(status),
+            "plan_status": dict(plans), "sampler_rejections": dict(rejected)}  # fmt: skip
+
+
+def _existing(folder: Path, cfg: DatagenConfig) -> dict[int, dict]:
+    """Finished shards already in ``folder`` (checked), after checking the manifest's config."""
+    if (folder / "manifest.json").exists():
+        old = read_manifest(folder)
+        if old.get("config") != cfg.as_dict():
+            raise CorruptDataset(
+                f"{folder} holds a dataset made with another configuration; use a new --out folder"
+            )
+        known = {e["shard"]: e for e in old.get("shards", [])}
+    else:
+        known = {}
+    for stale in folder.glob("data/.shard-*.tmp-*"):
+        stale.unlink()
+    done = {}
+    for index, _ in cfg.shards():
+        if shard_path(folder, index).exists():
+            entry = shard_entry(folder, index)
+            done[index] = {**known.get(index, {}), **entry, "shard": index}
+    return done
+
+
+def _process_pool(jobs: list[ShardJob], workers: int) -> Iterator[dict]:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        futures = [pool.submit(run_shard, j) for j in jobs]
+        for f in as_completed(futures):
+            yield f.result()
+
+
+def _ray(jobs: list[ShardJob], workers: int, address: str | None) -> Iterator[dict]:
+    try:
+        import ray
+    except ImportError as exc:
+        raise RuntimeError("the ray backend needs Ray: pip install 'robust-suf[ray]'") from exc
+    local = address in (None, "local")
+    ray.init(address=address, num_cpus=workers if local else None, ignore_reinit_error=True,
+             include_dashboard=False, log_to_driver=False)  # fmt: skip
+    try:
+        remote = ray.remote(num_cpus=1)(run_shard)
+        pending = [remote.remote(j) for j in jobs]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(done[0])
+    finally:
+        ray.shutdown()
+
+
+def _serial(jobs: list[ShardJob]) -> Iterator[dict]:
+    for j in jobs:
+        yield run_shard(j)
+
+
+def generate(
+    cfg: DatagenConfig,
+    folder: str | Path,
+    workers: int = 1,
+    backend: str = "process",
+    address: str | None = None,
+    progress: bool = True,
+) -> dict:
+    """Build (or finish) the dataset of ``cfg`` in ``folder``; returns the final manifest."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    robot = load_robot(cfg.robot)
+    done = _existing(folder, cfg)
+    manifest = {"format": SCHEMA_VERSION, "robot": robot.name, "complete": False, "config": cfg.as_dict(),
+                **_provenance(robot, cfg), "shards": []}  # fmt: skip
+
+    def save(complete: bool) -> None:
+        manifest["shards"] = sorted(done.values(), key=lambda e: e["shard"])
+        manifest["complete"] = complete
+        if complete:
+            manifest["counts"] = _counts(folder, manifest["shards"])
+        write_manifest(folder, manifest)
+
+    save(False)
+    jobs = [ShardJob(cfg, i, n, str(folder)) for i, n in cfg.shards() if i not in done]
+    if backend == "process":
+        stream = _process_pool(jobs, workers) if workers > 1 else _serial(jobs)
+    elif backend == "ray":
+        stream = _ray(jobs, workers, address)
+    else:
+        raise ValueError(f"backend must be 'process' or 'ray', got {backend!r}")
+    bar = tqdm(total=len(cfg.shards()), initial=len(done), unit="shard", desc=f"datagen {cfg.source}",
+               disable=not progress)  # fmt: skip
+    for entry in stream:
+        done[entry["shard"]] = entry
+        save(False)
+        bar.update(1)
+    bar.close()
+    save(True)
+    return manifest

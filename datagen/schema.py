@@ -1,0 +1,58 @@
+"""The row schema of a SUF dataset (documented in ``docs/DATASET.md``).
+
+One row is one labelled state: the state itself (SPEC §1–2), its affine SUF (SPEC §3.1)
+with the solver's status and residuals, and where it came from.
+"""
+
+from __future__ import annotations
+
+import pyarrow as pa
+
+SCHEMA_VERSION = "suf-dataset/1"
+
+_F64 = pa.float64()
+_LIST = pa.list_(_F64)
+
+SCHEMA = pa.schema(
+    [
+        ("robot", pa.string()),
+        ("source", pa.string()),
+        ("instance_id", pa.string()),
+        ("task", pa.string()),
+        ("objective", pa.string()),
+        ("seed", pa.int64()),
+        ("shard", pa.int32()),
+        ("knot", pa.int32()),
+        ("q", _LIST),
+        ("v", _LIST),
+        ("tau", _LIST),
+        ("lam", _LIST),
+        ("contact_mask", pa.list_(pa.bool_())),
+        ("normals", _LIST),
+        ("mu", _F64),
+        ("slope_deg", _F64),
+        ("rho", _F64),
+        ("status", pa.string()),
+        ("iterations", pa.int32()),
+        ("primal_residual", _F64),
+        ("dual_residual", _F64),
+        ("solve_time", _F64),
+        ("plan_status", pa.string()),
+        ("rho_pred", _F64),
+    ]
+)
+
+COLUMNS = tuple(SCHEMA.names)
+LABELLED = ("solved", "almost_solved")
+"""SUF statuses whose ``rho`` is a converged value; training uses only these rows."""
+
+
+def table_from_rows(rows: list[dict]) -> pa.Table:
+    """A table with exactly :data:`SCHEMA`; a missing or extra key raises ``KeyError``/``ValueError``."""
+    for row in rows:
+        if set(row) != set(COLUMNS):
+            missing, extra = set(COLUMNS) - set(row), set(row) - set(COLUMNS)
+            raise ValueError(
+                f"row keys differ from the schema: missing {sorted(missing)}, extra {sorted(extra)}"
+            )
+    return pa.Table.from_pydict({c: [r[c] for r in rows] for c in COLUMNS}, schema=SCHEMA)

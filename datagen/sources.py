@@ -1,0 +1,187 @@
+"""The two sources of labelled rows: random stances, and knots of optimised plans.
+
+Each function turns one shard's worth of work into rows of :data:`datagen.schema.SCHEMA`.
+Both are pure functions of ``(robot, seed, shard, config)``, so a resumed run rebuilds a
+missing shard exactly.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from datagen.instances import InstanceSamplerConfig, instance_rng, sample_instance
+from trajopt.equilibrium import contact_equilibrium
+from trajopt.errors import EquilibriumInfeasible
+from trajopt.kinematics import stance_jacobians
+from trajopt.robots import Robot
+from trajopt.stances import StanceSamplerConfig, sample_stances
+from trajopt.state import StanceState
+from trajopt.suf import AffineSufResult, SufBatchSolver
+from trajopt.transcription import PlanFailed, SolveOptions, TrajOptResult, plan
+from trajopt.validation import validate
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    """Velocities and accelerations of the dynamic share of the ``stances`` source."""
+
+    dynamic_fraction: float = 0.5
+    """Share of stances given a random motion; the rest are static."""
+    velocity: float = 0.5
+    """Half-range [rad/s, m/s] of each generalised velocity before projection."""
+    acceleration: float = 3.0
+    """Half-range [rad/s², m/s²] of each generalised acceleration before projection."""
+
+
+@dataclass
+class ShardStats:
+    """What happened while building one shard (besides the rows)."""
+
+    rejected: Counter = field(default_factory=Counter)
+    plans: Counter = field(default_factory=Counter)
+
+
+def _row(robot: Robot, state: StanceState, v, result: AffineSufResult, **provenance) -> dict:
+    frames = robot.spec.contact_frames
+    lam = np.zeros(3 * len(frames))
+    normals = np.tile([0.0, 0.0, 1.0], (len(frames), 1))
+    if len(state.contacts):  # lifted feet get the ground's normal
+        normals[:] = state.normals[0]
+    for i, c in enumerate(state.contacts):
+        j = frames.index(c)
+        lam[3 * j : 3 * j + 3] = state.lam[3 * i : 3 * i + 3]
+        normals[j] = state.normals[i]
+    return {
+        "robot": robot.name,
+        "q": state.q.tolist(), "v": np.asarray(v, float).tolist(), "tau": state.tau.tolist(),
+        "lam": lam.tolist(), "contact_mask": [c in state.contacts for c in frames],
+        "normals": normals.ravel().tolist(), "mu": float(state.mu),
+        "rho": float(result.rho), "status": result.status, "iterations": int(result.iterations),
+        "primal_residual": float(result.primal_residual), "dual_residual": float(result.dual_residual),
+        "solve_time": float(result.solve_time),
+        **provenance,
+    }  # fmt: skip
+
+
+def _nullspace_motion(robot: Robot, data, state: StanceState, rng, cfg: MotionConfig):
+    """Random ``(v, v̇)`` with the stance feet still: both projected on the null space of ``J_s``."""
+    nv = robot.model.nv
+    v = rng.uniform(-1, 1, nv) * cfg.velocity
+    a = rng.uniform(-1, 1, nv) * cfg.acceleration
+    J_s = stance_jacobians(robot, data, state.q, state.contacts, robot.spec.ee_frame).J_s
+    if J_s.shape[0]:
+        N = np.eye(nv) - np.linalg.pinv(J_s) @ J_s
+        v, a = N @ v, N @ a
+    return v, a
+
+
+def stance_rows(
+    robot: Robot,
+    seed: int,
+    shard: int,
+    size: int,
+    sampler: StanceSamplerConfig,
+    motion: MotionConfig,
+) -> tuple[list[dict], ShardStats]:
+    """``size`` labelled random stances; a share of them moving (see :class:`MotionConfig`).
+
+    A moving draw whose forces leave the pyramids or whose torques exceed the limits is
+    replaced by its static stance (the row's ``v`` is then zero); such draws are counted.
+    """
+    rng = np.random.default_rng([seed, shard])
+    stances, sampled = sample_stances(robot, size, rng, sampler)
+    stats = ShardStats(rejected=Counter(sampled.rejected))
+    if len(stances) < size:
+        raise RuntimeError(f"the stance sampler kept {len(stances)} of {size} after {sampled.tried} draws")
+    solver = SufBatchSolver(robot)
+    data = robot.model.createData()
+    rows = []
+    for i, drawn in enumerate(stances):
+        state, v = drawn.state, np.zeros(robot.model.nv)
+        if rng.uniform() < motion.dynamic_fraction:
+            v_try, a_try = _nullspace_motion(robot, data, state, rng, motion)
+            try:
+                moving = contact_equilibrium(
+                    robot, state.q, v_try, a_try, state.contacts, state.mu, state.normals
+                )
+                if np.all(np.abs(moving.tau) <= robot.tau_max):
+                    state, v = moving, v_try
+                else:
+                    stats.rejected["moving draw over a torque limit"] += 1
+            except EquilibriumInfeasible:
+                stats.rejected["moving draw without forces in the pyramids"] += 1
+        result = solver.solve(state)
+        rows.append(
+            _row(
+                robot, state, v, result, source="stances", instance_id=f"stances/{seed}/{shard}/{i}",
+                task="", objective="", seed=seed, shard=shard, knot=-1, slope_deg=drawn.slope_deg,
+                plan_status="", rho_pred=float("nan"),
+            )
+        )  # fmt: skip
+    return rows, stats
+
+
+def _knot_rows(result: TrajOptResult, instance_id: str, seed: int, shard: int, predictor) -> list[dict]:
+    problem, traj = result.problem, result.trajectory
+    robot = problem.robot
+    check = validate(problem, traj)
+    predicted = predictor(problem, traj) if predictor is not None else None
+    rows = []
+    for k, suf in enumerate(check.suf_results):
+        stance = problem.stance(k)
+        frames = robot.spec.contact_frames
+        rows_k = [3 * frames.index(c) + r for c in stance for r in range(3)]
+        state = StanceState(
+            q=traj["q"][:, k], tau=traj["tau"][:, k], lam=traj["lam"][rows_k, k], contacts=stance,
+            mu=problem.mu, normals=problem.normals[: len(stance)],
+        )  # fmt: skip
+        rows.append(
+            _row(
+                robot, state, traj["v"][:, k], suf, source="plans", instance_id=instance_id,
+                task=problem.task.name, objective=result.objective, seed=seed, shard=shard, knot=k,
+                slope_deg=float(problem.task.slope_deg), plan_status=result.status,
+                rho_pred=float(predicted[k]) if predicted is not None else float("nan"),
+            )
+        )  # fmt: skip
+    return rows
+
+
+def plan_rows(
+    robot: Robot,
+    seed: int,
+    shard: int,
+    size: int,
+    instances: InstanceSamplerConfig,
+    objectives: tuple[str, ...],
+    surrogate=None,
+    options: SolveOptions | None = None,
+) -> tuple[list[dict], ShardStats]:
+    """Every knot of the ``objectives`` solutions of ``size`` random task instances.
+
+    ``suf-exact`` runs the chain feasible → torque → suf-exact and ``suf-surrogate`` the
+    chain feasible → torque → suf-surrogate (needs ``surrogate``); every requested objective
+    found in a chain is labelled. A failed solve keeps its knots, with IPOPT's status in
+    ``plan_status``.
+    """
+    stats = ShardStats()
+    options = options or SolveOptions(max_iter=1500)
+    chains = [o for o in ("suf-exact", "suf-surrogate") if o in objectives] or [objectives[-1]]
+    rows: list[dict] = []
+    for i in range(size):
+        index = shard * size + i
+        task = sample_instance(robot, instance_rng(seed, index), instances)
+        instance_id = f"plans/{seed}/{index}"
+        for final in chains:
+            try:
+                chain = plan(robot, task, final, options=options, surrogate=surrogate)
+            except PlanFailed as exc:
+                chain = [exc.result]
+            for result in chain:
+                if result.objective in objectives:
+                    stats.plans[f"{result.objective}: {result.status}"] += 1
+                    predictor = surrogate.predict_trajectory if result.objective == "suf-surrogate" else None
+                    rows += _knot_rows(result, instance_id, seed, shard, predictor)
+    return rows, stats

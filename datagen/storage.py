@@ -1,0 +1,129 @@
+"""A dataset on disk: Parquet shards written atomically, and ``manifest.json`` beside them.
+
+Layout (``docs/DATASET.md``)::
+
+    DIR/manifest.json             configuration, provenance, counts, one entry per shard
+    DIR/data/shard-00000.parquet  rows of datagen.schema.SCHEMA
+
+``DIR/data`` alone is a plain Parquet dataset (``pandas.read_parquet(DIR / "data")``,
+``pyarrow.dataset.dataset(...)``, ``datasets.load_dataset("parquet", data_dir=...)``).
+
+A shard appears only complete: it is written to a hidden temporary file, flushed, then
+renamed. :func:`read_dataset` checks every shard against the manifest (presence, row
+count, SHA-256) and raises :class:`CorruptDataset` naming the first bad one.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from datagen.schema import SCHEMA
+
+MANIFEST = "manifest.json"
+DATA = "data"
+
+
+class CorruptDataset(ValueError):
+    """A dataset folder whose manifest or shards cannot be trusted; the message says which file."""
+
+
+def shard_path(folder: Path, shard: int) -> Path:
+    """Path of shard number ``shard``."""
+    return Path(folder) / DATA / f"shard-{shard:05d}.parquet"
+
+
+def sha256_file(path: Path) -> str:
+    """Hex SHA-256 of a file."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _atomic_write_bytes(path: Path, writer) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "wb") as fh:
+            writer(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def write_shard(folder: Path, shard: int, table: pa.Table) -> dict:
+    """Write one shard atomically; returns its manifest entry (file, rows, sha256)."""
+    if table.schema != SCHEMA:
+        raise ValueError("shard table does not have the dataset schema")
+    path = shard_path(folder, shard)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _atomic_write_bytes(path, lambda fh: pq.write_table(table, fh, compression="zstd"))
+    return {"file": f"{DATA}/{path.name}", "rows": table.num_rows, "sha256": sha256_file(path)}
+
+
+def shard_entry(folder: Path, shard: int) -> dict:
+    """Manifest entry of an existing shard, after reading its footer; raises :class:`CorruptDataset`."""
+    path = shard_path(folder, shard)
+    try:
+        meta = pq.read_metadata(path)
+        schema = pq.read_schema(path)
+    except Exception as exc:
+        raise CorruptDataset(
+            f"{path} is not a readable Parquet file ({exc}); delete it to regenerate that shard"
+        ) from exc
+    if not schema.equals(SCHEMA, check_metadata=False):
+        raise CorruptDataset(f"{path} has another schema than the dataset's; delete it to regenerate it")
+    return {"file": f"{DATA}/{path.name}", "rows": meta.num_rows, "sha256": sha256_file(path)}
+
+
+def write_manifest(folder: Path, manifest: dict) -> None:
+    """Write ``manifest.json`` atomically."""
+    text = json.dumps(manifest, indent=2, sort_keys=False) + "\n"
+    _atomic_write_bytes(Path(folder) / MANIFEST, lambda fh: fh.write(text.encode()))
+
+
+def read_manifest(folder: Path) -> dict:
+    """The manifest of a dataset folder; :class:`CorruptDataset` if missing or unreadable."""
+    path = Path(folder) / MANIFEST
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError as exc:
+        raise CorruptDataset(f"{folder} has no {MANIFEST}; is it a dataset written by suf datagen?") from exc
+    except json.JSONDecodeError as exc:
+        raise CorruptDataset(f"{path} is not valid JSON: {exc}") from exc
+
+
+def manifest_sha256(folder: Path) -> str:
+    """SHA-256 of the manifest file (it lists every shard's SHA-256, so it names the data)."""
+    return sha256_file(Path(folder) / MANIFEST)
+
+
+def read_dataset(folder: Path, verify: bool = True) -> tuple[pa.Table, dict]:
+    """All rows of a complete dataset and its manifest, each shard checked against the manifest."""
+    folder = Path(folder)
+    manifest = read_manifest(folder)
+    if not manifest.get("complete"):
+        raise CorruptDataset(f"{folder} is incomplete (an interrupted run); run the same suf datagen again")
+    tables = []
+    for entry in manifest["shards"]:
+        path = folder / entry["file"]
+        if not path.is_file():
+            raise CorruptDataset(f"{path} is listed in the manifest but missing")
+        if verify and sha256_file(path) != entry["sha256"]:
+            raise CorruptDataset(f"{path} differs from the manifest (SHA-256 mismatch): the shard is corrupt")
+        try:
+            table = pq.read_table(path, schema=SCHEMA)
+        except Exception as exc:
+            raise CorruptDataset(f"{path} cannot be read: {exc}") from exc
+        if table.num_rows != entry["rows"]:
+            raise CorruptDataset(f"{path} has {table.num_rows} rows, the manifest says {entry['rows']}")
+        tables.append(table)
+    return (pa.concat_tables(tables) if tables else SCHEMA.empty_table()), manifest
