@@ -178,7 +178,13 @@ def _existing(folder: Path, cfg: DatagenConfig) -> dict[int, dict]:
     for index, _ in cfg.shards():
         if shard_path(folder, index).exists():
             entry = shard_entry(folder, index)
-            done[index] = {**known.get(index, {}), **entry, "shard": index}
+            listed = known.get(index, {})
+            if listed and listed["sha256"] != entry["sha256"]:
+                raise CorruptDataset(
+                    f"{shard_path(folder, index)} differs from the manifest (SHA-256 mismatch); "
+                    "delete it to regenerate that shard"
+                )
+            done[index] = {**listed, **entry, "shard": index}
     return done
 
 

@@ -37,6 +37,7 @@ SCHEMA = pa.schema(
         ("primal_residual", _F64),
         ("dual_residual", _F64),
         ("solve_time", _F64),
+        ("suf_attempts", pa.int32()),
         ("plan_status", pa.string()),
         ("rho_pred", _F64),
     ]

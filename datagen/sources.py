@@ -61,7 +61,7 @@ def _row(robot: Robot, state: StanceState, v, result: AffineSufResult, **provena
         "normals": normals.ravel().tolist(), "mu": float(state.mu),
         "rho": float(result.rho), "status": result.status, "iterations": int(result.iterations),
         "primal_residual": float(result.primal_residual), "dual_residual": float(result.dual_residual),
-        "solve_time": float(result.solve_time),
+        "solve_time": float(result.solve_time), "suf_attempts": int(result.attempts),
         **provenance,
     }  # fmt: skip
 
@@ -163,8 +163,8 @@ def plan_rows(
 
     ``suf-exact`` runs the chain feasible → torque → suf-exact and ``suf-surrogate`` the
     chain feasible → torque → suf-surrogate (needs ``surrogate``); every requested objective
-    found in a chain is labelled. A failed solve keeps its knots, with IPOPT's status in
-    ``plan_status``.
+    found in a chain is labelled. A failed solve (whatever its objective) keeps its knots,
+    with IPOPT's status in ``plan_status``; the chain stops there.
     """
     stats = ShardStats()
     options = options or SolveOptions(max_iter=1500)
@@ -176,11 +176,11 @@ def plan_rows(
         instance_id = f"plans/{seed}/{index}"
         for final in chains:
             try:
-                chain = plan(robot, task, final, options=options, surrogate=surrogate)
+                chain, failed = plan(robot, task, final, options=options, surrogate=surrogate), None
             except PlanFailed as exc:
-                chain = [exc.result]
+                chain, failed = [exc.result], exc.result
             for result in chain:
-                if result.objective in objectives:
+                if result.objective in objectives or result is failed:
                     stats.plans[f"{result.objective}: {result.status}"] += 1
                     predictor = surrogate.predict_trajectory if result.objective == "suf-surrogate" else None
                     rows += _knot_rows(result, instance_id, seed, shard, predictor)

@@ -44,6 +44,9 @@ class CheckpointMeta:
     config: MLPConfig
     dataset_sha256: str
     metrics: dict
+    """Flat ``name: value`` pairs, or ``part: {name: value}`` (e.g. test, test by source)."""
+    training: dict = dataclasses.field(default_factory=dict)
+    """How it was trained: datasets, split, optimiser, epochs, the command."""
     format: str = FORMAT
 
 
@@ -71,10 +74,20 @@ def sha256_file(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def _metric_rows(metrics: dict, prefix: str = "") -> list[str]:
+    rows = []
+    for k, v in metrics.items():
+        if isinstance(v, dict):
+            rows += _metric_rows(v, f"{prefix}{k} · ")
+        else:
+            rows.append(f"| {prefix}{k} | {v:.4g} |" if isinstance(v, float) else f"| {prefix}{k} | {v} |")
+    return rows
+
+
 def model_card(meta: CheckpointMeta, weights_sha256: str) -> str:
     """Markdown card of a checkpoint."""
-    metrics = "\n".join(f"| {k} | {v:.4g} |" if isinstance(v, float) else f"| {k} | {v} |"
-                        for k, v in meta.metrics.items())  # fmt: skip
+    metrics = "\n".join(_metric_rows(meta.metrics))
+    training = "".join(f"- {k}: `{v}`\n" for k, v in meta.training.items()) or "- not recorded\n"
     return (
         f"# SUF surrogate for `{meta.robot}`\n\n"
         f"- format: {meta.format}; weights sha256 `{weights_sha256}`\n"
@@ -82,7 +95,8 @@ def model_card(meta: CheckpointMeta, weights_sha256: str) -> str:
         f"- dataset manifest sha256 `{meta.dataset_sha256}`\n"
         f"- features: `{meta.features.version}`, {meta.features.dim} inputs\n"
         f"- MLP: hidden {list(meta.config.hidden)}, activation {meta.config.activation}\n\n"
-        f"| metric | value |\n|---|---|\n{metrics}\n"
+        f"## Training\n\n{training}\n"
+        f"## Metrics (exact SUF vs prediction, newtons)\n\n| metric | value |\n|---|---|\n{metrics}\n"
     )
 
 

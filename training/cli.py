@@ -11,6 +11,7 @@ import argparse
 import os
 import sys
 
+from datagen.storage import CorruptDataset
 from surrogate.checkpoint import CheckpointError
 from trajopt import cli as trajopt_cli
 from trajopt.errors import SufError
@@ -37,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (SufError, CheckpointError) as exc:
+    except (SufError, CheckpointError, CorruptDataset) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 

@@ -10,8 +10,9 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
-from trajopt.conic import CONVERGED, ConicSolution, PatternSolver, default_settings
+from trajopt.conic import CONVERGED, ConicSolution, PatternSolver, default_settings, solve_conic
 from trajopt.friction import FACE_NAMES, contact_pyramids
 from trajopt.kinematics import stance_jacobians
 from trajopt.robots import Robot
@@ -43,6 +44,23 @@ def suf_settings():
     """
     settings = default_settings()
     settings.iterative_refinement_enable = False
+    return settings
+
+
+RETRY_STATUSES = ("numerical_error", "insufficient_progress")
+"""Solver failures that :meth:`SufBatchSolver.solve` retries once with :func:`careful_suf_settings`."""
+
+
+def careful_suf_settings():
+    """Settings of the retry: iterative refinement and presolve on, more static regularisation.
+
+    On 40,000 sampled stances (seed 1, a quarter with a lifted foot) 81 solves stopped with
+    ``numerical_error`` or ``insufficient_progress`` under :func:`suf_settings`, mostly on
+    three-contact stances; these settings solved every one of the ten examined.
+    """
+    settings = default_settings()
+    settings.presolve_enable = True
+    settings.static_regularization_constant = 1e-7
     return settings
 
 
@@ -84,6 +102,8 @@ class AffineSufResult:
     frame: str
     binding: tuple[Binding, ...] = ()
     violations: tuple[str, ...] = ()
+    attempts: int = 1
+    """2 when the first solve failed numerically and the careful retry produced this result."""
 
     @property
     def ok(self) -> bool:
@@ -223,7 +243,12 @@ class SufBatchSolver:
         jac = stance_jacobians(robot, self._data, state.q, state.contacts, self.frame)
         J_e = jac.J_e if self._shape_T is None else self._shape_T @ jac.J_e
         b = assemble_rhs(s, slack, margins)
-        sol = solver.solve(compiled.matrix_data(jac.J_s, J_e, pyramids), b)
+        A_data = compiled.matrix_data(jac.J_s, J_e, pyramids)
+        sol, attempts = solver.solve(A_data, b), 1
+        if sol.status in RETRY_STATUSES:
+            A = sp.csc_matrix((A_data, compiled.rows, compiled.indptr), shape=compiled.shape)
+            P = sp.csc_matrix((compiled.shape[1], compiled.shape[1]))
+            sol, attempts = solve_conic(P, s.objective(), A, b, s.cones(), careful_suf_settings()), 2
         rho = float(sol.x[0]) if sol.converged else np.nan
         K_lambda_bar = sol.x[1:].reshape(3, 3 * s.n_contacts).T
         Jsj, Jej = jac.J_s[:, robot.n_base :], J_e[:, robot.n_base :]
@@ -244,6 +269,7 @@ class SufBatchSolver:
             contacts=state.contacts,
             frame=self.frame,
             binding=_binding(s, sol, b) if sol.converged and explain else (),
+            attempts=attempts,
         )
 
     def solve_many(

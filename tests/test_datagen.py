@@ -1,0 +1,139 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pyarrow.dataset as pads
+import pyarrow.parquet as pq
+import pytest
+
+from datagen.run import DatagenConfig, generate
+from datagen.schema import COLUMNS
+from datagen.storage import CorruptDataset, read_dataset, shard_path
+from training.cli import main
+
+
+def tiny(robot="panda", samples=6, shard=3, **kw):
+    return DatagenConfig(
+        robot=robot, source=kw.pop("source", "stances"), samples=samples, shard_size=shard, **kw
+    )
+
+
+def test_stances_dataset_reads_with_pandas_pyarrow_and_hf(tmp_path, anymal):
+    manifest = generate(tiny("anymal_kinova"), tmp_path, workers=1, progress=False)
+    assert manifest["complete"] and manifest["robot"] == "anymal_kinova"
+    assert manifest["urdf_sha256"] == anymal.urdf_sha256
+    assert manifest["counts"]["rows"] == 6 == sum(manifest["counts"]["suf_status"].values())
+    assert manifest["config"]["samples"] == 6 and manifest["versions"]["pin"]
+    assert [e["rows"] for e in manifest["shards"]] == [3, 3]
+    df = pd.read_parquet(tmp_path / "data")
+    assert list(df.columns) == list(COLUMNS) and len(df) == 6
+    assert df.instance_id.is_unique and (df.source == "stances").all()
+    assert df.q.map(len).eq(anymal.model.nq).all() and df.lam.map(len).eq(12).all()
+    assert pads.dataset(tmp_path / "data").count_rows() == 6
+    datasets = pytest.importorskip("datasets")
+    hf = datasets.load_dataset("parquet", data_dir=str(tmp_path / "data"), split="train")
+    assert hf.num_rows == 6 and hf.column_names == list(COLUMNS)
+    table, _ = read_dataset(tmp_path)
+    assert table.num_rows == 6
+
+
+def test_rows_are_exact_sufs_of_the_stored_states(tmp_path, anymal):
+    from trajopt.state import make_state
+    from trajopt.suf import SufBatchSolver
+
+    generate(tiny("anymal_kinova", samples=4, shard=4), tmp_path, progress=False)
+    df = pd.read_parquet(tmp_path / "data")
+    solver = SufBatchSolver(anymal)
+    frames = anymal.spec.contact_frames
+    for row in df.itertuples():
+        contacts = tuple(f for f, m in zip(frames, row.contact_mask) if m)
+        rows = [3 * frames.index(c) + r for c in contacts for r in range(3)]
+        normals = row.normals.reshape(-1, 3)[[frames.index(c) for c in contacts]]
+        state = make_state(anymal, row.q, row.tau, row.lam[rows], contacts, row.mu, normals)
+        result = solver.solve(state)
+        assert result.status == row.status and result.rho == pytest.approx(row.rho, rel=1e-6, nan_ok=True)
+
+
+def test_killed_and_resumed_run_loses_and_duplicates_nothing(tmp_path):
+    out = tmp_path / "ds"
+    argv = [sys.executable, "-m", "training.cli", "datagen", "--robot", "anymal_kinova", "--samples", "40",
+            "--shard-size", "5", "--workers", "1", "--quiet", "--out", str(out)]  # fmt: skip
+    proc = subprocess.Popen(
+        argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
+    deadline = time.time() + 120
+    while not shard_path(out, 0).exists() and time.time() < deadline:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    finished = sorted(p.name for p in (out / "data").glob("shard-*.parquet"))
+    assert 1 <= len(finished) < 8, "the run must be killed mid-way for this test to mean anything"
+    assert not json.loads((out / "manifest.json").read_text())["complete"]
+    with pytest.raises(CorruptDataset, match="incomplete"):
+        read_dataset(out)
+    before = {n: (out / "data" / n).read_bytes() for n in finished}
+    assert subprocess.run(argv, capture_output=True).returncode == 0
+    for name, data in before.items():  # finished shards were kept, not rebuilt
+        assert (out / "data" / name).read_bytes() == data
+    table, manifest = read_dataset(out)
+    ids = table.column("instance_id").to_pylist()
+    assert len(ids) == 40 == len(set(ids)) and manifest["complete"]
+    reference = tmp_path / "ref"
+    generate(DatagenConfig("anymal_kinova", "stances", 40, shard_size=5), reference, progress=False)
+    ref_ids = read_dataset(reference)[0].column("instance_id").to_pylist()
+    assert sorted(ids) == sorted(ref_ids)
+    assert not list((out / "data").glob(".*"))
+
+
+def test_corrupt_shard_is_reported_on_read_resume_and_train(tmp_path, capsys):
+    generate(tiny(), tmp_path, progress=False)
+    path = shard_path(tmp_path, 1)
+    raw = bytearray(path.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF
+    path.write_bytes(bytes(raw))
+    with pytest.raises(CorruptDataset, match="shard-00001"):
+        read_dataset(tmp_path)
+    assert main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "ck"), "--quiet"]) == 2
+    assert "shard-00001" in capsys.readouterr().err
+    with pytest.raises(CorruptDataset, match="shard-00001.*(SHA-256 mismatch|not a readable)"):
+        generate(tiny(), tmp_path, progress=False)
+    path.write_bytes(bytes(raw[: len(raw) // 2]))  # truncated: not even a Parquet file
+    with pytest.raises(CorruptDataset, match="not a readable Parquet"):
+        generate(tiny(), tmp_path, progress=False)
+
+
+def test_resume_with_another_config_is_refused(tmp_path):
+    generate(tiny(), tmp_path, progress=False)
+    with pytest.raises(CorruptDataset, match="another configuration"):
+        generate(tiny(seed=5), tmp_path, progress=False)
+
+
+def test_plans_source_labels_every_knot_and_keeps_failures(tmp_path):
+    from datagen.instances import InstanceSamplerConfig
+
+    inst = InstanceSamplerConfig(knots=(6,))
+    cfg = DatagenConfig("panda", "plans", 1, shard_size=1, instances=inst)
+    generate(cfg, tmp_path / "ok", progress=False)
+    df = pd.read_parquet(tmp_path / "ok" / "data")
+    assert sorted(df.objective.unique()) == ["suf-exact", "torque"]
+    assert len(df) == 2 * 5 and (df.plan_status == "Solve_Succeeded").all()
+    assert df.groupby("objective").knot.apply(sorted).map(list).eq([list(range(5))] * 2).all()
+    assert df[df.objective == "suf-exact"].rho.mean() >= df[df.objective == "torque"].rho.mean() - 1e-6
+    failing = DatagenConfig("panda", "plans", 1, shard_size=1, max_iter=1, instances=inst)
+    manifest = generate(failing, tmp_path / "fail", progress=False)
+    df = pd.read_parquet(tmp_path / "fail" / "data")
+    assert len(df) == 5 and (df.plan_status == "Maximum_Iterations_Exceeded").all()
+    assert manifest["counts"]["plan_status"] == {"feasible: Maximum_Iterations_Exceeded": 1}
+
+
+def test_ray_backend_in_local_mode(tmp_path):
+    pytest.importorskip("ray")
+    manifest = generate(tiny(samples=4, shard=2), tmp_path / "ray", workers=1, backend="ray", progress=False)
+    generate(tiny(samples=4, shard=2), tmp_path / "pool", workers=2, progress=False)
+    ray_rows = pq.read_table(tmp_path / "ray" / "data").sort_by("instance_id").column("rho")
+    pool_rows = pq.read_table(tmp_path / "pool" / "data").sort_by("instance_id").column("rho")
+    assert manifest["complete"] and ray_rows.equals(pool_rows)

@@ -1,0 +1,106 @@
+"""Training data: dataset folders → feature matrix, targets, and a split by task instance.
+
+Rows whose SUF did not converge are dropped (and counted); the split assigns whole
+instances (a stance, or every knot of every solution of one task instance) to one of
+train / validation / test, so knots of one trajectory never straddle the split.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from datagen.schema import LABELLED
+from datagen.storage import CorruptDataset, manifest_sha256, read_dataset
+from surrogate.features import FeatureSpec, features_numpy
+
+
+@dataclass(frozen=True)
+class TrainingData:
+    """Features and targets of the labelled rows of one or more datasets of one robot."""
+
+    X: np.ndarray
+    y: np.ndarray
+    groups: np.ndarray
+    """Task-instance id of every row."""
+    sources: np.ndarray
+    objectives: np.ndarray
+    spec: FeatureSpec
+    robot: str
+    urdf_sha256: str
+    robot_spec: dict
+    dataset_sha256: str
+    """SHA-256 over the manifests' SHA-256 (in the order given)."""
+    dropped: dict
+    """Rows left out, by SUF status."""
+
+
+def load_training_data(folders: list[str | Path]) -> TrainingData:
+    """Read, check and featurise dataset folders; all must be of the same robot and URDF."""
+    if not folders:
+        raise ValueError("give at least one dataset folder")
+    tables, manifests = zip(*(read_dataset(Path(f)) for f in folders))
+    first = manifests[0]
+    for f, m in zip(folders, manifests):
+        if m["robot"] != first["robot"] or m["urdf_sha256"] != first["urdf_sha256"]:
+            raise CorruptDataset(
+                f"{f} is for {m['robot']} (URDF {m['urdf_sha256'][:12]}…), "
+                f"{folders[0]} for {first['robot']} (URDF {first['urdf_sha256'][:12]}…): "
+                "train one robot at a time"
+            )
+    spec = FeatureSpec(
+        n_joints=_n_joints(tables[0]),
+        n_contacts=len(first["robot_spec"]["contact_frames"]),
+        floating_base=bool(first["robot_spec"]["floating_base"]),
+    )
+    X, y, groups, sources, objectives, dropped = [], [], [], [], [], {}
+    for table in tables:
+        cols = table.to_pydict()
+        for i, status in enumerate(cols["status"]):
+            if status not in LABELLED or not np.isfinite(cols["rho"][i]):
+                dropped[status] = dropped.get(status, 0) + 1
+                continue
+            state = (cols[c][i] for c in ("q", "tau", "lam", "contact_mask", "normals", "mu"))
+            X.append(features_numpy(spec, *state))
+            y.append(cols["rho"][i])
+            groups.append(cols["instance_id"][i])
+            sources.append(cols["source"][i])
+            objectives.append(cols["objective"][i] or "-")
+    if not y:
+        raise CorruptDataset(f"no labelled rows in {', '.join(map(str, folders))}")
+    digest = hashlib.sha256("".join(manifest_sha256(Path(f)) for f in folders).encode()).hexdigest()
+    return TrainingData(
+        X=np.array(X), y=np.array(y), groups=np.array(groups), sources=np.array(sources),
+        objectives=np.array(objectives), spec=spec, robot=first["robot"], urdf_sha256=first["urdf_sha256"],
+        robot_spec=first["robot_spec"], dataset_sha256=digest, dropped=dropped,
+    )  # fmt: skip
+
+
+def _n_joints(table) -> int:
+    return len(table.column("tau")[0].as_py()) if table.num_rows else 0
+
+
+@dataclass(frozen=True)
+class Split:
+    """Row indices of each part."""
+
+    train: np.ndarray
+    val: np.ndarray
+    test: np.ndarray
+
+
+def split_by_instance(groups: np.ndarray, seed: int, fractions=(0.8, 0.1, 0.1)) -> Split:
+    """Assign whole instances to train / val / test with a seeded shuffle."""
+    unique = np.unique(groups)
+    order = np.random.default_rng(seed).permutation(unique.size)
+    n_train = int(round(fractions[0] * unique.size))
+    n_val = int(round(fractions[1] * unique.size))
+    part = np.empty(unique.size, int)
+    part[order[:n_train]] = 0
+    part[order[n_train : n_train + n_val]] = 1
+    part[order[n_train + n_val :]] = 2
+    of_row = part[np.searchsorted(unique, groups)]
+    return Split(*(np.flatnonzero(of_row == p) for p in range(3)))

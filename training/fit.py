@@ -1,0 +1,89 @@
+"""Fitting a :class:`~surrogate.mlp.SufMLP`: Adam on standardised targets, early stopping."""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from surrogate.mlp import SufMLP
+
+
+@dataclass(frozen=True)
+class FitConfig:
+    """Optimiser settings of ``suf train``."""
+
+    epochs: int = 400
+    """Most passes over the training split."""
+    batch: int = 256
+    lr: float = 2e-3
+    weight_decay: float = 1e-6
+    patience: int = 40
+    """Stop after this many epochs without a better validation loss."""
+    seed: int = 0
+    device: str = "cpu"
+
+
+@dataclass
+class FitHistory:
+    """Per-epoch losses (mean squared error of the standardised target)."""
+
+    train: list[float] = field(default_factory=list)
+    val: list[float] = field(default_factory=list)
+    best_epoch: int = -1
+    stopped_early: bool = False
+
+
+def _loss(model: SufMLP, X: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    return torch.mean(((model(X) - y) / model.y_std) ** 2)
+
+
+def fit(
+    model: SufMLP,
+    X_train: np.ndarray,
+    y_train: np.ndarray,
+    X_val: np.ndarray,
+    y_val: np.ndarray,
+    cfg: FitConfig,
+    progress: bool = True,
+) -> FitHistory:
+    """Train ``model`` in place; it ends with the weights of the best validation epoch."""
+    torch.manual_seed(cfg.seed)
+    device = torch.device(cfg.device)
+    model.to(device)
+    as_t = lambda a: torch.as_tensor(a, dtype=torch.float64, device=device)  # noqa: E731
+    Xt, yt, Xv, yv = as_t(X_train), as_t(y_train), as_t(X_val), as_t(y_val)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5, patience=cfg.patience // 4)
+    gen = torch.Generator(device="cpu").manual_seed(cfg.seed)
+    history, best, best_state = FitHistory(), float("inf"), copy.deepcopy(model.state_dict())
+    bar = tqdm(range(cfg.epochs), desc="train", unit="epoch", disable=not progress)
+    for epoch in bar:
+        model.train()
+        order = torch.randperm(Xt.shape[0], generator=gen).to(device)
+        total = 0.0
+        for start in range(0, Xt.shape[0], cfg.batch):
+            idx = order[start : start + cfg.batch]
+            opt.zero_grad()
+            loss = _loss(model, Xt[idx], yt[idx])
+            loss.backward()
+            opt.step()
+            total += float(loss) * idx.numel()
+        model.eval()
+        with torch.no_grad():
+            val = float(_loss(model, Xv, yv))
+        history.train.append(total / Xt.shape[0])
+        history.val.append(val)
+        sched.step(val)
+        if val < best:
+            best, best_state, history.best_epoch = val, copy.deepcopy(model.state_dict()), epoch
+        bar.set_postfix(train=f"{history.train[-1]:.2e}", val=f"{val:.2e}", best=f"{best:.2e}")
+        if epoch - history.best_epoch >= cfg.patience:
+            history.stopped_early = True
+            break
+    model.load_state_dict(best_state)
+    model.to("cpu")
+    return history

@@ -1,0 +1,79 @@
+"""``suf train``: dataset folders → a self-describing checkpoint with test metrics and a parity plot."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from surrogate.checkpoint import CheckpointMeta, load_checkpoint, save_checkpoint
+from surrogate.mlp import MLPConfig, SufMLP
+from training.data import load_training_data, split_by_instance
+from training.fit import FitConfig, fit
+from training.metrics import metrics_by, parity_plot, regression_metrics
+
+
+def predict(model: SufMLP, X: np.ndarray) -> np.ndarray:
+    """``ρ̂`` of the rows of ``X`` (float64, CPU)."""
+    with torch.no_grad():
+        return model(torch.as_tensor(X, dtype=torch.float64)).numpy()
+
+
+def train_surrogate(
+    folders: list[str],
+    out: str | Path,
+    hidden: tuple[int, ...] = (128, 128, 128),
+    activation: str = "silu",
+    fit_cfg: FitConfig | None = None,
+    split_seed: int = 0,
+    init: str | None = None,
+    progress: bool = True,
+) -> tuple[SufMLP, CheckpointMeta]:
+    """Train (or, with ``init``, fine-tune) a surrogate and write its checkpoint folder ``out``."""
+    fit_cfg = fit_cfg or FitConfig()
+    data = load_training_data(folders)
+    split = split_by_instance(data.groups, split_seed)
+    if min(split.train.size, split.val.size, split.test.size) == 0:
+        raise ValueError(f"too few task instances ({np.unique(data.groups).size}) for a train/val/test split")
+    if init is not None:
+        model, _ = load_checkpoint(init, robot=data.robot, urdf_sha256=data.urdf_sha256, features=data.spec)
+        model.train()
+    else:
+        model = SufMLP(MLPConfig(in_dim=data.spec.dim, hidden=tuple(hidden), activation=activation)).double()
+        Xt, yt = data.X[split.train], data.y[split.train]
+        model.set_normalisation(Xt.mean(0), Xt.std(0), yt.mean(), yt.std())
+    history = fit(model, data.X[split.train], data.y[split.train], data.X[split.val], data.y[split.val],
+                  fit_cfg, progress)  # fmt: skip
+    model.eval()
+    test, val = split.test, split.val
+    pred_test = predict(model, data.X[test])
+    metrics = {
+        "test": regression_metrics(data.y[test], pred_test),
+        "val": regression_metrics(data.y[val], predict(model, data.X[val])),
+        "test by source": metrics_by(data.y[test], pred_test, data.sources[test]),
+        "test by objective": metrics_by(data.y[test], pred_test, data.objectives[test]),
+    }
+    training = {
+        "datasets": [str(f) for f in folders],
+        "rows": {"train": int(split.train.size), "val": int(val.size), "test": int(test.size)},
+        "instances": int(np.unique(data.groups).size),
+        "dropped rows by SUF status": data.dropped,
+        "split": f"by task instance, 80/10/10, seed {split_seed}",
+        "fit": asdict(fit_cfg),
+        "epochs run": len(history.train),
+        "best epoch": history.best_epoch,
+        "stopped early": history.stopped_early,
+        "init": init,
+        "command": " ".join(sys.argv),
+    }
+    meta = CheckpointMeta(
+        robot=data.robot, urdf_sha256=data.urdf_sha256, robot_spec=data.robot_spec, features=data.spec,
+        config=model.config, dataset_sha256=data.dataset_sha256, metrics=metrics, training=training,
+    )  # fmt: skip
+    save_checkpoint(out, model, meta)
+    parity_plot(data.y[test], pred_test, data.sources[test], Path(out) / "parity.png",
+                f"{data.robot}: test split, RMSE {metrics['test']['rmse']:.2f} N")  # fmt: skip
+    return model, meta
