@@ -80,15 +80,18 @@ def features_numpy(spec: FeatureSpec, q, tau, lam, stance, normals, mu) -> np.nd
 
 
 def features_casadi(spec: FeatureSpec, q, tau, lam, stance, normals, mu):
-    """The features of :func:`features_numpy` as a CasADi expression of ``q, τ, λ``.
+    """The features of :func:`features_numpy` as a CasADi expression.
 
-    ``stance``, ``normals`` and ``mu`` are numbers fixed by the task.
+    Every argument may be symbolic or numeric; ``normals`` is ``(n_c, 3)`` or flat ``3 n_c``.
     """
     R = _rotation_ca(q[3:7]) if spec.floating_base else ca.DM.eye(3)
     joints = q[7:] if spec.floating_base else q
     parts = [joints, tau, R.T @ ca.DM([0.0, 0.0, -1.0])]
-    normals = np.asarray(normals, float).reshape(spec.n_contacts, 3)
+    if not isinstance(normals, (ca.SX, ca.MX)):
+        normals = ca.DM(np.asarray(normals, float).reshape(-1))
+    if not isinstance(stance, (ca.SX, ca.MX)):
+        stance = ca.DM(np.asarray(stance, float).reshape(-1))
     for c in range(spec.n_contacts):
-        parts += [ca.DM([float(stance[c])]), R.T @ lam[3 * c : 3 * c + 3], R.T @ ca.DM(normals[c])]
-    parts.append(ca.DM([float(mu)]))
+        parts += [stance[c], R.T @ lam[3 * c : 3 * c + 3], R.T @ normals[3 * c : 3 * c + 3]]
+    parts.append(mu)
     return ca.vertcat(*parts)

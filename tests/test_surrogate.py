@@ -88,6 +88,10 @@ def test_numpy_and_casadi_features_agree():
     expected = features_numpy(spec, q, tau, lam, stance, normals, 0.7)
     assert expected.size == spec.dim == len(spec.names())
     np.testing.assert_allclose(np.array(f(q, tau, lam)).ravel(), expected, atol=1e-12)
+    ms, ns, mus = ca.SX.sym("m", 4), ca.SX.sym("n", 12), ca.SX.sym("mu")
+    g = ca.Function("feat", [qs, ts, ls, ms, ns, mus], [features_casadi(spec, qs, ts, ls, ms, ns, mus)])
+    symbolic = np.array(g(q, tau, lam, stance, normals.ravel(), 0.7)).ravel()
+    np.testing.assert_allclose(symbolic, expected, atol=1e-12)
 
 
 def test_features_ignore_translation_and_yaw_on_flat_ground():

@@ -71,7 +71,7 @@ def fit(
             loss = _loss(model, Xt[idx], yt[idx])
             loss.backward()
             opt.step()
-            total += float(loss) * idx.numel()
+            total += float(loss.detach()) * idx.numel()
         model.eval()
         with torch.no_grad():
             val = float(_loss(model, Xv, yv))

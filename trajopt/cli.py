@@ -141,8 +141,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
         task = task.with_options(duration=args.duration)
     robot = load_robot(args.robot or task.robot)
     options = SolveOptions(max_iter=args.max_iter, print_level=args.ipopt_print_level)
+    surrogate = None
+    if args.objective == "suf-surrogate":
+        from trajopt.problem import InvalidTask
+        from trajopt.surrogate_cost import load_surrogate
+
+        if not args.checkpoint:
+            raise InvalidTask("the suf-surrogate objective needs --checkpoint PATH (see checkpoints/)")
+        surrogate = load_surrogate(robot, args.checkpoint)
     try:
-        chain = plan(robot, task, args.objective, args.knots, args.dynamics, options)
+        chain = plan(robot, task, args.objective, args.knots, args.dynamics, options, surrogate)
     except PlanFailed as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 3
@@ -179,6 +187,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
         ("limit violations (q, v, τ)", ", ".join(f"{v:.2g}" for v in validation.limit_violation.values())),
         ("exact SUF min / mean / max [N]", f"{stats['min']:.2f} / {stats['mean']:.2f} / {stats['max']:.2f}"),
     ]
+    if surrogate is not None:
+        predicted = surrogate.predict_trajectory(result.problem, result.trajectory)
+        error = predicted - validation.suf
+        checks.append(
+            ("surrogate prediction mean [N] (not the SUF)", f"{np.nanmean(predicted):.2f}"),
+        )
+        checks.append(
+            ("surrogate prediction error ρ̂ − ρ mean / max |·| [N]",
+             f"{np.nanmean(error):+.2f} / {np.nanmax(np.abs(error)):.2f}"),
+        )  # fmt: skip
     print("\n" + markdown_table(("check", "value"), checks))
     print("\nwritten: " + ", ".join(str(p) for p in paths.values()))
     return 0
@@ -234,7 +252,10 @@ def register(sub, bench_sub) -> None:
         default="pick-place",
         help="arm-line, pick-place, pick-place-ramp, hand-wheel, leg-lift, footstep",
     )
-    p.add_argument("--objective", default="torque", choices=("feasible", "torque", "suf-exact"))
+    p.add_argument(
+        "--objective", default="torque", choices=("feasible", "torque", "suf-exact", "suf-surrogate")
+    )
+    p.add_argument("--checkpoint", help="suf-surrogate: checkpoint folder (e.g. checkpoints/anymal_kinova)")
     p.add_argument("--knots", type=int, help="number of knots M (default: the task's)")
     p.add_argument("--duration", type=float, help="motion duration [s] (default: the task's)")
     p.add_argument("--slope", type=float, help="ground slope [deg] (pick-place-ramp)")

@@ -1,0 +1,121 @@
+import casadi as ca
+import numpy as np
+import pytest
+import torch
+
+from datagen.run import DatagenConfig, generate
+from surrogate.checkpoint import CheckpointMismatch, load_checkpoint
+from training.cli import main
+from training.data import load_training_data, split_by_instance
+from training.fit import FitConfig
+from training.train import predict, train_surrogate
+from trajopt.surrogate_cost import load_surrogate
+
+
+@pytest.fixture(scope="module")
+def panda_data(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("panda-stances")
+    generate(DatagenConfig("panda", "stances", 150, shard_size=75), folder, progress=False)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def panda_checkpoint(panda_data, tmp_path_factory):
+    out = tmp_path_factory.mktemp("ck") / "panda-tiny"
+    cfg = FitConfig(epochs=60, batch=32, patience=60)
+    model, meta = train_surrogate([str(panda_data)], out, hidden=(32, 32), fit_cfg=cfg, progress=False)
+    return out, model, meta
+
+
+def test_split_keeps_instances_whole_and_is_seeded():
+    groups = np.repeat([f"plans/0/{i}" for i in range(30)], 7)
+    a, b = split_by_instance(groups, 3), split_by_instance(groups, 3)
+    assert all(np.array_equal(x, y) for x, y in zip((a.train, a.val, a.test), (b.train, b.val, b.test)))
+    parts = [set(groups[p]) for p in (a.train, a.val, a.test)]
+    assert not (parts[0] & parts[1] or parts[0] & parts[2] or parts[1] & parts[2])
+    assert sum(len(p) for p in (a.train, a.val, a.test)) == groups.size
+    assert a.test.size > 0 and a.val.size > 0
+
+
+def test_training_lowers_the_loss_and_beats_the_mean(panda_checkpoint, panda_data):
+    out, model, meta = panda_checkpoint
+    epochs = meta.training["epochs run"]
+    assert epochs >= 10
+    test = meta.metrics["test"]
+    data = load_training_data([str(panda_data)])
+    assert test["rmse"] < 0.5 * np.std(data.y)  # far better than predicting the mean
+    assert test["r2"] > 0.5 and (out / "parity.png").stat().st_size > 1000
+    card = (out / "card.md").read_text()
+    assert "panda" in card and meta.dataset_sha256 in card and "test · rmse" in card
+
+
+def test_checkpoint_round_trip_predicts_identically(panda_checkpoint, panda_data, panda):
+    out, model, meta = panda_checkpoint
+    data = load_training_data([str(panda_data)])
+    again, meta2 = load_checkpoint(out, robot="panda", urdf_sha256=panda.urdf_sha256, features=data.spec)
+    assert np.array_equal(predict(model, data.X), predict(again, data.X))
+    assert meta2 == meta and meta2.urdf_sha256 == panda.urdf_sha256
+
+
+def test_casadi_knot_cost_equals_torch_with_gradients(panda_checkpoint, panda):
+    out, model, _ = panda_checkpoint
+    cost = load_surrogate(panda, out)
+    f = cost.knot_function()
+    rng = np.random.default_rng(0)
+    q = panda.q_nominal + rng.uniform(-0.2, 0.2, panda.model.nq)
+    tau = rng.uniform(-5, 5, panda.nj)
+    args = [q, tau, np.zeros(0), np.zeros(0), np.zeros(0), 0.7]
+    x = np.r_[q, tau, [0.0, 0.0, -1.0], 0.7]  # panda features: q, tau, gravity in base frame, mu
+    value = float(f(*args))
+    with torch.no_grad():
+        assert value == pytest.approx(float(model(torch.as_tensor(x))), abs=1e-9)
+    qs, ts = ca.SX.sym("q", panda.model.nq), ca.SX.sym("t", panda.nj)
+    z = ca.vertcat(qs, ts)
+    expr = f(qs, ts, ca.DM.zeros(0), ca.DM.zeros(0), ca.DM.zeros(0), 0.7)
+    grad = ca.Function("g", [z], [ca.gradient(expr, z)])(np.r_[q, tau]).full().ravel()
+    hess = ca.Function("h", [z], [ca.hessian(expr, z)[0]])(np.r_[q, tau]).full()
+    xt = torch.as_tensor(x)
+    n = panda.model.nq + panda.nj
+    g_t = torch.func.grad(lambda v: model(v))(xt).detach().numpy()[:n]
+    h_t = torch.func.hessian(lambda v: model(v))(xt).detach().numpy()[:n, :n]
+    np.testing.assert_allclose(grad, g_t, atol=1e-6)
+    np.testing.assert_allclose(hess, h_t, atol=1e-6)
+
+
+def test_checkpoint_for_another_robot_or_features_is_refused(panda_checkpoint, anymal):
+    out, _, meta = panda_checkpoint
+    with pytest.raises(CheckpointMismatch, match="robot is 'panda', expected 'anymal_kinova'") as err:
+        load_surrogate(anymal, out)
+    assert "features" in str(err.value) and "URDF" in str(err.value)
+    from surrogate.features import FeatureSpec
+
+    with pytest.raises(CheckpointMismatch, match="features"):
+        load_checkpoint(out, features=FeatureSpec(7, 1, False))
+
+
+def test_fine_tuning_from_init_keeps_the_architecture(panda_checkpoint, panda_data, tmp_path):
+    out, model, meta = panda_checkpoint
+    cfg = FitConfig(epochs=5, batch=32)
+    tuned, tuned_meta = train_surrogate([str(panda_data)], tmp_path / "ft", fit_cfg=cfg, init=str(out),
+                                        progress=False)  # fmt: skip
+    assert tuned.config == model.config and tuned_meta.training["init"] == str(out)
+    assert torch.equal(tuned.x_mean, model.x_mean)
+
+
+def test_tiny_surrogate_plan_solves_and_reports_the_exact_suf(panda_checkpoint, tmp_path, capsys):
+    out, _, _ = panda_checkpoint
+    argv = ["plan", "--task", "arm-line", "--objective", "suf-surrogate", "--checkpoint", str(out),
+            "--knots", "6", "--no-html", "--out", str(tmp_path / "plan")]  # fmt: skip
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "suf-surrogate" in text and "exact SUF" in text and "surrogate prediction" in text
+
+
+def test_surrogate_objective_needs_a_checkpoint_of_the_same_robot(panda_checkpoint, capsys):
+    out, _, _ = panda_checkpoint
+    assert (
+        main(["plan", "--task", "pick-place", "--objective", "suf-surrogate", "--checkpoint", str(out)]) == 2
+    )
+    assert "does not match" in capsys.readouterr().err
+    assert main(["plan", "--task", "arm-line", "--objective", "suf-surrogate"]) == 2
+    assert "--checkpoint" in capsys.readouterr().err
