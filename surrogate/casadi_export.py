@@ -12,7 +12,8 @@ import numpy as np
 from surrogate.mlp import MLPArrays
 
 
-def _activation(name: str, z):
+def activation(name: str, z):
+    """The smooth activation ``name`` applied elementwise to a CasADi expression."""
     if name == "silu":
         return z / (1 + ca.exp(-z))
     if name == "tanh":
@@ -29,7 +30,24 @@ def mlp_expression(arrays: MLPArrays, x):
     for i, (W, b) in enumerate(zip(arrays.weights, arrays.biases)):
         h = ca.DM(W) @ h + ca.DM(b)
         if i < last:
-            h = _activation(arrays.config.activation, h)
+            h = activation(arrays.config.activation, h)
+    return arrays.y_mean + arrays.y_std * h
+
+
+def mlp_columns_expression(arrays: MLPArrays, X):
+    """``ρ̂`` of every column of ``X`` (n × K), a 1 × K expression of dense matrix operations.
+
+    Meant for MX: one matrix product per layer for all K columns, which CasADi differentiates
+    twice far more cheaply than the scalar SX graph of :func:`mlp_expression`.
+    """
+    K = X.shape[1]
+    ones = ca.DM.ones(1, K)
+    h = (X - ca.DM(arrays.x_mean) @ ones) / (ca.DM(arrays.x_std) @ ones)
+    last = len(arrays.weights) - 1
+    for i, (W, b) in enumerate(zip(arrays.weights, arrays.biases)):
+        h = ca.DM(W) @ h + ca.DM(b) @ ones
+        if i < last:
+            h = activation(arrays.config.activation, h)
     return arrays.y_mean + arrays.y_std * h
 
 

@@ -119,3 +119,22 @@ def test_surrogate_objective_needs_a_checkpoint_of_the_same_robot(panda_checkpoi
     assert "does not match" in capsys.readouterr().err
     assert main(["plan", "--task", "arm-line", "--objective", "suf-surrogate"]) == 2
     assert "--checkpoint" in capsys.readouterr().err
+
+
+def test_lifted_surrogate_objective_equals_the_network_at_consistent_points(panda_checkpoint, panda):
+    from trajopt.problem import TORQUE_REGULARISER, build_problem
+    from trajopt.tasks import get_task
+    from trajopt.transcription import initial_guess, lift
+
+    out, _, _ = panda_checkpoint
+    cost = load_surrogate(panda, out)
+    problem = build_problem(panda, get_task("arm-line"), "suf-surrogate", knots=6, surrogate=cost)
+    x = lift(problem, initial_guess(problem))
+    traj = {name: problem.unpack(x, name) for name in ("q", "tau", "lam")}
+    f = float(ca.Function("f", [problem.x], [problem.f])(x))
+    torque = (np.sum(traj["tau"] ** 2) + np.sum(traj["lam"] ** 2)) / 5
+    expected = -np.mean(cost.predict_trajectory(problem, traj)) + TORQUE_REGULARISER * torque
+    assert f == pytest.approx(expected, abs=1e-9)
+    g = np.array(ca.Function("g", [problem.x], [problem.g])(x)).ravel()
+    layers = [b for b in problem.blocks if b.name.startswith("surrogate layer")]
+    assert layers and max(np.abs(g[b.start : b.stop]).max() for b in layers) < 1e-9

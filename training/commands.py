@@ -46,6 +46,27 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_compare(args: argparse.Namespace) -> int:
+    """Run the comparison and write bench/compare.md and .json."""
+    from pathlib import Path
+
+    from training.compare import CompareConfig, run_compare, tables, write_compare
+
+    cfg = CompareConfig(instances=args.instances, knots=args.knots)
+    if args.robot:
+        cfg.tasks = {r: cfg.tasks[r] for r in args.robot}
+    if args.task:
+        cfg.tasks = {r: tuple(args.task) for r in cfg.tasks}
+    for spec in args.checkpoint or []:
+        robot, _, path = spec.partition("=")
+        cfg.checkpoints[robot] = path
+    result = run_compare(cfg, progress=not args.quiet)
+    write_compare(result, Path(args.out))
+    print(tables(result))
+    print(f"written: {args.out} and {Path(args.out).with_suffix('.json')}")
+    return 0
+
+
 def register(sub, bench_sub) -> None:
     """Add this layer's sub-commands."""
     p = sub.add_parser("train", help="train a SUF surrogate on dataset folders")
@@ -63,3 +84,15 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--json", help="also write the metrics here")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_train)
+
+    p = bench_sub.add_parser(
+        "compare", help="surrogate planner vs exact bilevel formulation (held-out tasks)"
+    )
+    p.add_argument("--robot", action="append", choices=("anymal_kinova", "panda"), help="default: both")
+    p.add_argument("--task", action="append", help="override the tasks (default: SPEC §5 set per robot)")
+    p.add_argument("--checkpoint", action="append", help="ROBOT=PATH (default: checkpoints/ROBOT)")
+    p.add_argument("--instances", type=int, default=3, help="held-out instances per task")
+    p.add_argument("--knots", type=int, default=21)
+    p.add_argument("--out", default="bench/compare.md")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_bench_compare)

@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from surrogate.casadi_export import activation
 from trajopt import knot_functions as kf
 from trajopt.errors import SufError
 from trajopt.kinematics import frame_positions as numeric_frame_positions
@@ -72,6 +73,9 @@ class TrajOptProblem:
     ee_targets: dict[int, np.ndarray]
     build_time: float = 0.0
     info: dict = field(default_factory=dict)
+    lifted: ca.Function | None = None
+    """suf-surrogate: ``x ↦`` the network's hidden pre-activations ``Z_l`` consistent with ``x``
+    (for warm starts of the lifted variables)."""
 
     @property
     def knots(self) -> int:
@@ -287,12 +291,14 @@ def build_problem(
     ee_targets = _add_ee_constraints(ctx, data, q_init)
 
     torque_cost = (ca.sumsqr(T) + ca.sumsqr(L)) / (M - 1)
+    lifted_values = []
     if objective == "feasible":
         f = ca.MX(0)
     elif objective == "torque":
         f = torque_cost
     elif objective == "suf-surrogate":
-        f = -_surrogate_sum(surrogate, ctx) / (M - 1) + TORQUE_REGULARISER * torque_cost
+        total, lifted_values = _surrogate_sum(surrogate, ctx)
+        f = -total / (M - 1) + TORQUE_REGULARISER * torque_cost
     else:
         f = -ca.sum2(RHO) / (M - 1) + TORQUE_REGULARISER * torque_cost
 
@@ -304,21 +310,47 @@ def build_problem(
         lbg=np.concatenate(b.lbg), ubg=np.concatenate(b.ubg), x0=np.zeros(b.offset),
         layout=b.layout, blocks=b.blocks, q_init=q_init, normals=normals, mu=mu, ee_targets=ee_targets,
     )  # fmt: skip
+    if lifted_values:
+        problem.lifted = ca.Function("surrogate_lift", [x], lifted_values)
     _set_bounds(problem, feet0)
     problem.build_time = time.perf_counter() - start
     return problem
 
 
 def _surrogate_sum(surrogate, c: _Context):
-    """``Σ_k ρ̂(q_k, τ_k, λ_k)`` over knots 0 … M−2 (SPEC §4, suf-surrogate)."""
-    knot = surrogate.knot_function()
+    """``Σ_k ρ̂(q_k, τ_k, λ_k)`` over knots 0 … M−2 (SPEC §4, suf-surrogate), lifted.
+
+    Each hidden layer's pre-activations become variables ``Z_l`` (one column per knot)
+    with the equality ``Z_l = W_l σ(Z_{l−1}) + b_l``. At a feasible point this is exactly
+    the network; its derivatives stay small and sparse (the Hessian of the layers is
+    diagonal), where the nested network's exact Hessian is dense and costly in SX.
+    Returns the sum and a function ``x ↦ (Z_l)`` giving the consistent lifted values.
+    """
+    arrays = surrogate.arrays
+    features = surrogate.feature_function()
     frames = c.robot.spec.contact_frames
     normals = np.tile(c.task.normal(), len(frames))
-    total = 0
-    for k in range(c.task.knots - 1):
+    K = c.task.knots - 1
+    columns = []
+    for k in range(K):
         mask = [float(f in c.stance_of(k)) for f in frames]
-        total += knot(c.Q[:, k], c.T[:, k], c.L[:, k], mask, normals, c.mu)
-    return total
+        columns.append(features(c.Q[:, k], c.T[:, k], c.L[:, k], mask, normals, c.mu))
+    ones = ca.DM.ones(1, K)
+    F = ca.horzcat(*columns)
+    lifted = nested = (F - ca.DM(arrays.x_mean) @ ones) / (ca.DM(arrays.x_std) @ ones)
+    values = []
+    *hidden, (W_out, b_out) = list(zip(arrays.weights, arrays.biases))
+    for layer, (W, b) in enumerate(hidden):
+        Z = c.b.variable(f"surrogate_z{layer}", W.shape[0], K)
+        c.b.constrain(f"surrogate layer {layer}", Z - (ca.DM(W) @ lifted + ca.DM(b) @ ones), 0.0, 0.0)
+        nested_z = ca.DM(W) @ nested + ca.DM(b) @ ones
+        values.append(nested_z)
+        lifted, nested = (
+            activation(arrays.config.activation, Z),
+            activation(arrays.config.activation, nested_z),
+        )
+    rho = arrays.y_mean + arrays.y_std * (ca.DM(W_out) @ lifted + ca.DM(b_out) @ ones)
+    return ca.sum2(rho), values
 
 
 def _ee_rotation(robot: Robot, data, q: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 import torch
 
-from surrogate.casadi_export import mlp_function
+from surrogate.casadi_export import mlp_columns_expression, mlp_function
 from surrogate.checkpoint import CheckpointMeta, load_checkpoint
 from surrogate.features import FeatureSpec, features_casadi, features_numpy
 from surrogate.mlp import MLPArrays, SufMLP, mlp_arrays
@@ -52,6 +52,19 @@ class SurrogateCost:
         rho = mlp_function(self.arrays)(x)
         return ca.Function("suf_surrogate_knot", [q, tau, lam, mask, normals, mu], [rho])
 
+    def feature_function(self) -> ca.Function:
+        """``(q, τ, λ, stance mask, normals, μ) ↦`` features, one SX function."""
+        r, nc = self.robot, self.spec.n_contacts
+        q, tau = ca.SX.sym("q", r.model.nq), ca.SX.sym("tau", r.nj)
+        lam, mask = ca.SX.sym("lam", 3 * nc), ca.SX.sym("mask", nc)
+        normals, mu = ca.SX.sym("normals", 3 * nc), ca.SX.sym("mu")
+        x = features_casadi(self.spec, q, tau, lam, mask, normals, mu)
+        return ca.Function("suf_surrogate_features", [q, tau, lam, mask, normals, mu], [x])
+
+    def columns_expression(self, F):
+        """``ρ̂`` of the feature columns ``F`` as dense MX matrix operations (1 × K)."""
+        return mlp_columns_expression(self.arrays, F)
+
     def predict_states(self, X: np.ndarray) -> np.ndarray:
         """``ρ̂`` of feature rows ``X`` (PyTorch, float64)."""
         with torch.no_grad():
@@ -67,6 +80,21 @@ class SurrogateCost:
                 features_numpy(self.spec, traj["q"][:, k], traj["tau"][:, k], traj["lam"][:, k], mask,
                                problem.normals, problem.mu)
             )  # fmt: skip
+        return np.array(rows)
+
+    def state_features(self, states) -> np.ndarray:
+        """Feature rows of :class:`~trajopt.state.StanceState` values (the layout of ``suf datagen`` rows)."""
+        frames = self.robot.spec.contact_frames
+        rows = []
+        for st in states:
+            lam, normals = np.zeros(3 * len(frames)), np.tile([0.0, 0.0, 1.0], (len(frames), 1))
+            if len(st.contacts):  # lifted feet get the ground's normal, as in the datasets
+                normals[:] = st.normals[0]
+            for i, c in enumerate(st.contacts):
+                j = frames.index(c)
+                lam[3 * j : 3 * j + 3], normals[j] = st.lam[3 * i : 3 * i + 3], st.normals[i]
+            mask = [c in st.contacts for c in frames]
+            rows.append(features_numpy(self.spec, st.q, st.tau, lam, mask, normals, st.mu))
         return np.array(rows)
 
     def predict_trajectory(self, problem, traj: dict[str, np.ndarray]) -> np.ndarray:

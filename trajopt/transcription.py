@@ -143,7 +143,17 @@ def warm_start(problem: TrajOptProblem, previous: TrajOptResult) -> np.ndarray:
         rho, K = suf_warm_start(problem, previous.trajectory)
         problem.pack(x0, "rho", rho[None, :])
         problem.pack(x0, "K", K)
-    return np.clip(x0, problem.lbx, problem.ubx)
+    return lift(problem, np.clip(x0, problem.lbx, problem.ubx))
+
+
+def lift(problem: TrajOptProblem, x0: np.ndarray) -> np.ndarray:
+    """Set the surrogate's lifted layer variables to their values at ``x0`` (no-op otherwise)."""
+    if problem.lifted is None:
+        return x0
+    x0 = x0.copy()
+    for layer, value in enumerate(problem.lifted(x0) if problem.lifted.n_out() > 1 else [problem.lifted(x0)]):
+        problem.pack(x0, f"surrogate_z{layer}", np.array(value))
+    return x0
 
 
 def suf_warm_start(problem: TrajOptProblem, traj: dict[str, np.ndarray]):
@@ -193,7 +203,7 @@ def solve(
     start = time.perf_counter()
     solver = _solver(problem, options)
     setup = time.perf_counter() - start + problem.build_time
-    x0 = initial_guess(problem) if x0 is None else x0
+    x0 = lift(problem, initial_guess(problem)) if x0 is None else x0
     start = time.perf_counter()
     sol = solver(x0=x0, lbx=problem.lbx, ubx=problem.ubx, lbg=problem.lbg, ubg=problem.ubg)
     wall = time.perf_counter() - start
@@ -246,11 +256,25 @@ def plan(
         raise InvalidTask(f"unknown objective {objective!r}; choose one of {', '.join(CHAIN)}")
     results: list[TrajOptResult] = []
     for name in (*CHAIN[objective], objective):
-        model = surrogate if name == "suf-surrogate" else None
-        problem = build_problem(robot, task, name, knots, dynamics, model)
-        x0 = warm_start(problem, results[-1]) if results else None
-        result = solve(problem, options, x0)
-        results.append(result)
-        if not result.success:
-            raise PlanFailed(result)
+        results.append(solve_stage(robot, task, name, results[-1] if results else None, knots, dynamics,
+                                   options, surrogate))  # fmt: skip
     return results
+
+
+def solve_stage(
+    robot: Robot,
+    task: Task,
+    objective: str,
+    previous: TrajOptResult | None,
+    knots: int | None = None,
+    dynamics: str = "inverse",
+    options: SolveOptions | None = None,
+    surrogate=None,
+) -> TrajOptResult:
+    """One solve of the chain, warm-started from ``previous``; raises :class:`PlanFailed`."""
+    model = surrogate if objective == "suf-surrogate" else None
+    problem = build_problem(robot, task, objective, knots, dynamics, model)
+    result = solve(problem, options, warm_start(problem, previous) if previous is not None else None)
+    if not result.success:
+        raise PlanFailed(result)
+    return result

@@ -1,0 +1,239 @@
+"""``suf bench compare``: the surrogate-cost planner against the exact bilevel formulation.
+
+For each robot and task, on held-out task instances (drawn from
+:data:`datagen.instances.COMPARE_STREAM`, a random stream no dataset uses), it solves
+feasible → torque once, then warm-starts ``suf-exact`` and ``suf-surrogate`` from the
+torque solution. Every trajectory is judged by the exact SUF at every knot (SPEC §4),
+computed after the solve, never by the network. It also times surrogate inference
+against the exact SUF solve.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rng, sample_instance
+from trajopt.report import markdown_table
+from trajopt.robots import Robot, load_robot
+from trajopt.surrogate_cost import SurrogateCost, load_surrogate
+from trajopt.transcription import PlanFailed, SolveOptions, TrajOptResult, solve_stage
+from trajopt.validation import validate
+
+OBJECTIVES = ("torque", "suf-exact", "suf-surrogate")
+
+
+@dataclass
+class SolveRecord:
+    """One objective on one instance, judged by the exact SUF."""
+
+    robot: str
+    task: str
+    instance: int
+    objective: str
+    status: str
+    ipopt_time: float
+    """Seconds in IPOPT for this objective's own solve."""
+    chain_time: float
+    """Seconds in IPOPT for the whole chain (feasible + torque [+ this objective])."""
+    setup_time: float
+    iterations: int
+    suf_mean: float = float("nan")
+    suf_min: float = float("nan")
+    max_dynamics_defect: float = float("nan")
+    pred_error_mean: float = float("nan")
+    """Mean of ρ̂ − ρ over the knots (positive: the network is optimistic)."""
+    pred_error_abs: float = float("nan")
+    """Mean |ρ̂ − ρ| over the knots."""
+
+
+@dataclass
+class CompareConfig:
+    """What ``suf bench compare`` runs."""
+
+    tasks: dict[str, tuple[str, ...]] = field(
+        default_factory=lambda: {"anymal_kinova": ("pick-place", "hand-wheel"), "panda": ("arm-line",)}
+    )
+    checkpoints: dict[str, str] = field(
+        default_factory=lambda: {"anymal_kinova": "checkpoints/anymal_kinova", "panda": "checkpoints/panda"}
+    )
+    instances: int = 3
+    knots: int = 21
+    inference_states: int = 10_000
+
+
+def _record(robot, task_name, i, result: TrajOptResult, chain_time: float, surrogate) -> SolveRecord:
+    check = validate(result.problem, result.trajectory)
+    rec = SolveRecord(robot.name, task_name, i, result.objective, result.status, result.wall_time, chain_time,
+                      result.setup_time, result.iterations, check.suf_stats["mean"], check.suf_stats["min"],
+                      check.dynamics_defect)  # fmt: skip
+    if surrogate is not None:
+        err = surrogate.predict_trajectory(result.problem, result.trajectory) - check.suf
+        rec.pred_error_mean, rec.pred_error_abs = float(np.nanmean(err)), float(np.nanmean(np.abs(err)))
+    return rec
+
+
+def _failed(robot, task_name, i, objective, exc: PlanFailed, chain_time: float) -> SolveRecord:
+    r = exc.result
+    return SolveRecord(robot.name, task_name, i, objective, r.status, r.wall_time, chain_time + r.wall_time,
+                       r.setup_time, r.iterations)  # fmt: skip
+
+
+def compare_instance(robot: Robot, task, i: int, surrogate: SurrogateCost, options: SolveOptions):
+    """Records of the three objectives on one instance."""
+    try:
+        feasible = solve_stage(robot, task, "feasible", None, options=options)
+        torque = solve_stage(robot, task, "torque", feasible, options=options)
+    except PlanFailed as exc:
+        return [_failed(robot, task.name, i, "torque", exc, 0.0)]
+    base = feasible.wall_time + torque.wall_time
+    records = [_record(robot, task.name, i, torque, base, surrogate)]
+    for objective in ("suf-exact", "suf-surrogate"):
+        try:
+            r = solve_stage(robot, task, objective, torque, options=options, surrogate=surrogate)
+            records.append(_record(robot, task.name, i, r, base + r.wall_time, surrogate))
+        except PlanFailed as exc:
+            records.append(_failed(robot, task.name, i, objective, exc, base))
+    return records
+
+
+def inference_timing(robot: Robot, surrogate: SurrogateCost, records_states: list, n: int) -> dict:
+    """Per-state seconds: exact SUF solve, single surrogate call, batched surrogate call (CPU)."""
+    import torch
+
+    from trajopt.suf import SufBatchSolver
+
+    solver = SufBatchSolver(robot)
+    exact = [solver.solve(s, explain=False) for s in records_states]  # with kinematics and assembly
+    exact_s = float(np.median([r.wall_time for r in exact]))
+    features = surrogate.state_features(records_states)
+    X = np.tile(features, (n // len(records_states) + 1, 1))[:n]
+    Xt = torch.as_tensor(X)
+    with torch.no_grad():
+        surrogate.model(Xt[:1])
+        single = []
+        for k in range(200):
+            t0 = time.perf_counter()
+            surrogate.model(Xt[k : k + 1])
+            single.append(time.perf_counter() - t0)
+        batched = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            surrogate.model(Xt)
+            batched.append(time.perf_counter() - t0)
+    single_s, batch_s = float(np.median(single)), float(min(batched)) / n
+    return {"exact_suf_s": exact_s, "surrogate_single_s": single_s, "surrogate_batched_s": batch_s,
+            "batch": n, "speedup_batched": exact_s / batch_s, "speedup_single": exact_s / single_s,
+            "torch_threads": torch.get_num_threads()}  # fmt: skip
+
+
+def run_compare(cfg: CompareConfig, progress: bool = True) -> dict:
+    """All records and inference timings, per robot."""
+    options = SolveOptions()
+    out: dict = {"config": asdict(cfg), "records": [], "inference": {}, "checkpoints": {},
+                 "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}",
+                 "python": platform.python_version()}  # fmt: skip
+    jobs = [(r, t, i) for r, tasks in cfg.tasks.items() for t in tasks for i in range(cfg.instances)]
+    robots = {name: load_robot(name) for name in cfg.tasks}
+    surrogates = {name: load_surrogate(robots[name], cfg.checkpoints[name]) for name in cfg.tasks}
+    for name, s in surrogates.items():
+        out["checkpoints"][name] = {"path": s.path, "dataset_sha256": s.meta.dataset_sha256,
+                                    "test_rmse": s.meta.metrics["test"]["rmse"]}  # fmt: skip
+    for robot_name, task_name, i in tqdm(jobs, desc="compare", unit="instance", disable=not progress):
+        robot = robots[robot_name]
+        inst = InstanceSamplerConfig(tasks=(task_name,), knots=(cfg.knots,))
+        task = sample_instance(robot, instance_rng(COMPARE_STREAM, i), inst)
+        out["records"] += [
+            asdict(r) for r in compare_instance(robot, task, i, surrogates[robot_name], options)
+        ]
+    for name, robot in robots.items():
+        from trajopt.stances import sample_stances
+
+        states = [s.state for s in sample_stances(robot, 200, np.random.default_rng(COMPARE_STREAM))[0]]
+        out["inference"][name] = inference_timing(robot, surrogates[name], states, cfg.inference_states)
+    return out
+
+
+SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+def _mean(records: list[dict], key: str, instances: set[int]) -> float:
+    values = [r[key] for r in records if r["instance"] in instances]
+    return float(np.mean(values)) if values else float("nan")
+
+
+def summarise(result: dict) -> list[dict]:
+    """Per robot, task and objective: means over instances, and the share of the exact gain.
+
+    Means are over the instances that all three objectives solved, so they compare like
+    with like.
+    """
+    recs = result["records"]
+    rows = []
+    keys = sorted({(r["robot"], r["task"]) for r in recs}, key=lambda k: (k[0] != "anymal_kinova", k))
+    for robot, task in keys:
+        group = [r for r in recs if r["robot"] == robot and r["task"] == task]
+        by = {o: [r for r in group if r["objective"] == o] for o in OBJECTIVES}
+        ok = {o: [r for r in by[o] if r["status"] in SOLVED] for o in OBJECTIVES}
+        common = set.intersection(*({r["instance"] for r in ok[o]} for o in OBJECTIVES))
+        torque = _mean(ok["torque"], "suf_mean", common)
+        gain_exact = _mean(ok["suf-exact"], "suf_mean", common) - torque
+        for o in OBJECTIVES:
+            row = {"robot": robot, "task": task, "objective": o, "solved": f"{len(ok[o])}/{len(by[o])}",
+                   "instances_compared": len(common)}  # fmt: skip
+            for key in ("ipopt_time", "chain_time", "iterations", "suf_mean", "suf_min", "pred_error_mean",
+                        "pred_error_abs"):  # fmt: skip
+                row[key] = _mean(ok[o], key, common)
+            gain = row["suf_mean"] - torque
+            row["gain_share"] = gain / gain_exact if gain_exact > 0 else float("nan")
+            rows.append(row)
+    return rows
+
+
+def _percent(value: float) -> str:
+    return f"{100 * value:.0f} %" if np.isfinite(value) else "-"
+
+
+def tables(result: dict) -> str:
+    """Markdown report."""
+    header = ("robot", "task", "objective", "solved", "IPOPT time [s]", "chain time [s]", "iterations",
+              "exact SUF mean [N]", "exact SUF min [N]", "share of exact gain", "ρ̂−ρ mean [N]",
+              "|ρ̂−ρ| [N]")  # fmt: skip
+    body = [
+        (r["robot"], r["task"], r["objective"], r["solved"], r["ipopt_time"], r["chain_time"],
+         r["iterations"], r["suf_mean"], r["suf_min"],
+         _percent(r["gain_share"]) if r["objective"] != "torque" else "-",
+         r["pred_error_mean"], r["pred_error_abs"])
+        for r in summarise(result)
+    ]  # fmt: skip
+    speed = [
+        (name, 1e3 * t["exact_suf_s"], 1e6 * t["surrogate_single_s"], 1e6 * t["surrogate_batched_s"],
+         t["batch"], f"{t['speedup_single']:.0f}×", f"{t['speedup_batched']:.0f}×")
+        for name, t in result["inference"].items()
+    ]  # fmt: skip
+    cfg = result["config"]
+    text = (
+        f"Held-out instances: {cfg['instances']} per task, {cfg['knots']} knots, stream {COMPARE_STREAM}. "
+        "SUF columns are the exact affine SUF (SPEC §3.1) at every knot of the returned trajectory. "
+        "'share of exact gain' = (mean SUF − torque's) / (suf-exact's − torque's). Means are over the "
+        "instances all three objectives solved. IPOPT time is the objective's own solve, warm-started "
+        "from torque; chain time adds feasible and torque. ρ̂−ρ: the network's prediction minus the "
+        "exact SUF on the same trajectory.\n\n"
+    )
+    text += markdown_table(header, body) + "\n\n## Inference (CPU, one thread)\n\n"
+    speed_header = ("robot", "exact SUF [ms/state]", "ρ̂ single [µs]", "ρ̂ batched [µs/state]", "batch",
+                    "speed-up single", "speed-up batched")  # fmt: skip
+    return text + markdown_table(speed_header, speed) + "\n"
+
+
+def write_compare(result: dict, out: Path) -> None:
+    """Write ``out`` (Markdown) and ``out`` with ``.json``."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("# Surrogate vs exact bilevel formulation (`suf bench compare`)\n\n" + tables(result))
+    out.with_suffix(".json").write_text(json.dumps({**result, "summary": summarise(result)}, indent=2) + "\n")
