@@ -9,7 +9,7 @@ export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: demo test bench install lint clean
+.PHONY: demo test bench compare datasets checkpoints install lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -22,9 +22,10 @@ $(VENV)/.installed: $(BIN)/python pyproject.toml
 
 install: $(VENV)/.installed
 
+# The main job: plan pick-place on anymal_kinova with the shipped surrogate, judged by the exact SUF.
 demo: install
-	$(BIN)/suf suf
-	$(BIN)/suf plan --task pick-place --objective suf-exact --out out/demo
+	$(BIN)/suf plan --task pick-place --knots 21 --objective suf-surrogate \
+	    --checkpoint checkpoints/anymal_kinova --out out/demo
 
 test: install
 	$(BIN)/ruff check .
@@ -33,6 +34,44 @@ test: install
 bench: install
 	$(BIN)/suf bench suf --out bench/suf.md
 	$(BIN)/suf bench trajopt --out bench/trajopt.md
+
+compare: install
+	$(BIN)/suf bench compare --out bench/compare.md
+	$(BIN)/suf bench rounds --data $(ROUNDS_anymal_kinova) --out bench/rounds-anymal_kinova.md
+	$(BIN)/suf bench rounds --data $(ROUNDS_panda) --out bench/rounds-panda.md
+
+# Datasets and shipped checkpoints, from nothing (about 40 min on 2 cores).
+DATA := out/datasets
+DATAGEN := $(BIN)/suf datagen --quiet
+BASE_anymal_kinova := $(DATA)/anymal_kinova-stances $(DATA)/anymal_kinova-plans
+BASE_panda := $(DATA)/panda-stances $(DATA)/panda-plans
+ROUNDS := 1 2 3
+ROUNDS_anymal_kinova := $(foreach r,$(ROUNDS),$(DATA)/anymal_kinova-round$(r))
+ROUNDS_panda := $(foreach r,$(ROUNDS),$(DATA)/panda-round$(r))
+ROUND_SAMPLES := 16
+
+datasets: install
+	$(DATAGEN) --robot anymal_kinova --source stances --samples 40000 --seed 1 --out $(DATA)/anymal_kinova-stances
+	$(DATAGEN) --robot panda --source stances --samples 20000 --seed 1 --out $(DATA)/panda-stances
+	$(DATAGEN) --robot panda --source plans --samples 150 --seed 2 --out $(DATA)/panda-plans
+	$(DATAGEN) --robot anymal_kinova --source plans --samples 48 --seed 2 --out $(DATA)/anymal_kinova-plans
+
+# Round 0 trains on stances + plans; round r labels the round r-1 surrogate's own plans
+# (same seed every round, so the same instances) and fine-tunes on everything so far.
+checkpoints: datasets
+	for robot in anymal_kinova panda; do \
+	  base="$(DATA)/$$robot-stances $(DATA)/$$robot-plans"; \
+	  $(BIN)/suf train --quiet --data $$base --hidden 128 128 --out out/ck/$$robot-round0; \
+	  data="$$base"; \
+	  for r in $(ROUNDS); do \
+	    prev=out/ck/$$robot-round$$((r - 1)); \
+	    $(DATAGEN) --robot $$robot --source plans --objective suf-surrogate --checkpoint $$prev \
+	      --samples $(ROUND_SAMPLES) --seed 11 --out $(DATA)/$$robot-round$$r; \
+	    data="$$data $(DATA)/$$robot-round$$r"; \
+	    $(BIN)/suf train --quiet --data $$data --init $$prev --out out/ck/$$robot-round$$r; \
+	  done; \
+	  rm -rf checkpoints/$$robot && cp -r out/ck/$$robot-round$(lastword $(ROUNDS)) checkpoints/$$robot; \
+	done
 
 lint: install
 	$(BIN)/ruff check .

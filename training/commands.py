@@ -67,6 +67,20 @@ def cmd_bench_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_rounds(args: argparse.Namespace) -> int:
+    """Summarise exploitation-gap rounds and write a Markdown table."""
+    from pathlib import Path
+
+    from training.rounds import rounds_table
+
+    text = rounds_table(args.data)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text("# Exploitation gap by round (`suf bench rounds`)\n\n" + text + "\n")
+    print(text)
+    print(f"\nwritten: {args.out}")
+    return 0
+
+
 def register(sub, bench_sub) -> None:
     """Add this layer's sub-commands."""
     p = sub.add_parser("train", help="train a SUF surrogate on dataset folders")
@@ -96,3 +110,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--out", default="bench/compare.md")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_bench_compare)
+
+    p = bench_sub.add_parser("rounds", help="exploitation gap of suf-surrogate plan datasets, one per round")
+    p.add_argument("--data", nargs="+", required=True, help="datasets of suf-surrogate plans, in round order")
+    p.add_argument("--out", default="bench/rounds.md")
+    p.set_defaults(func=cmd_bench_rounds)

@@ -176,6 +176,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
     ]
     header = ("solve", "status", "iterations", "IPOPT time [s]", "set-up [s]", "exact SUF mean [N]")
     print(markdown_table(header, rows))
+    torque = [m for r, m in zip(chain, chain_suf) if r.objective == "torque"]
+    if args.objective.startswith("suf-") and torque:
+        gain = chain_suf[-1] - torque[0]
+        print(
+            f"\n{args.objective} vs torque, exact SUF mean along the trajectory: {chain_suf[-1]:.2f} N vs "
+            f"{torque[0]:.2f} N ({gain:+.2f} N, {100 * gain / torque[0]:+.1f} %)"
+        )
     stats = validation.suf_stats
     checks = [
         ("max dynamics defect (Pinocchio RNEA) [N, N·m]", validation.dynamics_defect),

@@ -1,0 +1,46 @@
+"""The exploitation gap, round by round (``suf bench rounds``).
+
+Each round's dataset holds ``suf-surrogate`` plans made with that round's checkpoint and
+labelled with the exact SUF. Its ``rho_pred`` column is what the network believed, so the
+gap ``ρ̂ − ρ`` on its own optimised trajectories and the realised (exact) SUF come from
+the dataset alone. With the same ``--seed`` every round, the instances are the same.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from datagen.schema import LABELLED
+from datagen.storage import read_dataset
+from trajopt.report import markdown_table
+
+
+def round_row(folder: str | Path) -> dict:
+    """Realised SUF and prediction error of the surrogate plans in one dataset."""
+    table, manifest = read_dataset(Path(folder))
+    df = table.to_pandas()
+    sur = df[(df.objective == "suf-surrogate") & df.status.isin(LABELLED)]
+    solved = sur[sur.plan_status.isin(("Solve_Succeeded", "Solved_To_Acceptable_Level"))]
+    err = solved.rho_pred - solved.rho
+    plans = manifest["counts"]["plan_status"]
+    return {
+        "dataset": str(folder),
+        "checkpoint": manifest["config"]["checkpoint"],
+        "instances": int(df.instance_id.nunique()),
+        "solved plans": sum(v for k, v in plans.items() if k.startswith("suf-surrogate: Solve")),
+        "knots": int(len(solved)),
+        "exact SUF mean [N]": float(solved.rho.mean()),
+        "predicted mean [N]": float(solved.rho_pred.mean()),
+        "ρ̂−ρ mean [N]": float(err.mean()),
+        "|ρ̂−ρ| mean [N]": float(np.abs(err).mean()),
+        "|ρ̂−ρ| max [N]": float(np.abs(err).max()),
+    }
+
+
+def rounds_table(folders: list[str]) -> str:
+    """Markdown table, one row per round."""
+    rows = [round_row(f) for f in folders]
+    header = ("round", *rows[0].keys())
+    return markdown_table(header, [(i + 1, *r.values()) for i, r in enumerate(rows)])
