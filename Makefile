@@ -40,7 +40,8 @@ compare: install
 	$(BIN)/suf bench rounds --data $(ROUNDS_anymal_kinova) --out bench/rounds-anymal_kinova.md
 	$(BIN)/suf bench rounds --data $(ROUNDS_panda) --out bench/rounds-panda.md
 
-# Datasets and shipped checkpoints, from nothing (about 40 min on 2 cores).
+# Datasets and shipped checkpoints, from nothing (about an hour on 2 cores). Re-running
+# resumes: datasets continue from their finished shards, trained rounds are kept.
 DATA := out/datasets
 DATAGEN := $(BIN)/suf datagen --quiet
 BASE_anymal_kinova := $(DATA)/anymal_kinova-stances $(DATA)/anymal_kinova-plans
@@ -61,14 +62,16 @@ datasets: install
 checkpoints: datasets
 	for robot in anymal_kinova panda; do \
 	  base="$(DATA)/$$robot-stances $(DATA)/$$robot-plans"; \
-	  $(BIN)/suf train --quiet --data $$base --hidden 128 128 --out out/ck/$$robot-round0; \
+	  test -f out/ck/$$robot-round0/model.pt || \
+	    $(BIN)/suf train --quiet --data $$base --hidden 128 128 --out out/ck/$$robot-round0; \
 	  data="$$base"; \
 	  for r in $(ROUNDS); do \
 	    prev=out/ck/$$robot-round$$((r - 1)); \
 	    $(DATAGEN) --robot $$robot --source plans --objective suf-surrogate --checkpoint $$prev \
 	      --samples $(ROUND_SAMPLES) --seed 11 --out $(DATA)/$$robot-round$$r; \
 	    data="$$data $(DATA)/$$robot-round$$r"; \
-	    $(BIN)/suf train --quiet --data $$data --init $$prev --out out/ck/$$robot-round$$r; \
+	    test -f out/ck/$$robot-round$$r/model.pt || \
+	      $(BIN)/suf train --quiet --data $$data --init $$prev --out out/ck/$$robot-round$$r; \
 	  done; \
 	  rm -rf checkpoints/$$robot && cp -r out/ck/$$robot-round$(lastword $(ROUNDS)) checkpoints/$$robot; \
 	done

@@ -187,8 +187,8 @@ def summarise(result: dict) -> list[dict]:
         for o in OBJECTIVES:
             row = {"robot": robot, "task": task, "objective": o, "solved": f"{len(ok[o])}/{len(by[o])}",
                    "instances_compared": len(common)}  # fmt: skip
-            for key in ("ipopt_time", "chain_time", "iterations", "suf_mean", "suf_min", "pred_error_mean",
-                        "pred_error_abs"):  # fmt: skip
+            for key in ("ipopt_time", "chain_time", "setup_time", "iterations", "suf_mean", "suf_min",
+                        "pred_error_mean", "pred_error_abs"):  # fmt: skip
                 row[key] = _mean(ok[o], key, common)
             gain = row["suf_mean"] - torque
             row["gain_share"] = gain / gain_exact if gain_exact > 0 else float("nan")
@@ -202,12 +202,13 @@ def _percent(value: float) -> str:
 
 def tables(result: dict) -> str:
     """Markdown report."""
-    header = ("robot", "task", "objective", "solved", "IPOPT time [s]", "chain time [s]", "iterations",
+    header = ("robot", "task", "objective", "solved", "IPOPT time [s]", "chain time [s]", "set-up [s]",
+              "iterations",
               "exact SUF mean [N]", "exact SUF min [N]", "share of exact gain", "ρ̂−ρ mean [N]",
               "|ρ̂−ρ| [N]")  # fmt: skip
     body = [
         (r["robot"], r["task"], r["objective"], r["solved"], r["ipopt_time"], r["chain_time"],
-         r["iterations"], r["suf_mean"], r["suf_min"],
+         r["setup_time"], r["iterations"], r["suf_mean"], r["suf_min"],
          _percent(r["gain_share"]) if r["objective"] != "torque" else "-",
          r["pred_error_mean"], r["pred_error_abs"])
         for r in summarise(result)
@@ -223,7 +224,8 @@ def tables(result: dict) -> str:
         "SUF columns are the exact affine SUF (SPEC §3.1) at every knot of the returned trajectory. "
         "'share of exact gain' = (mean SUF − torque's) / (suf-exact's − torque's). Means are over the "
         "instances all three objectives solved. IPOPT time is the objective's own solve, warm-started "
-        "from torque; chain time adds feasible and torque. ρ̂−ρ: the network's prediction minus the "
+        "from torque; chain time adds feasible and torque; set-up is building the problem and the solver "
+        "(symbolic, once per problem). ρ̂−ρ: the network's prediction minus the "
         "exact SUF on the same trajectory.\n\n"
     )
     text += markdown_table(header, body) + "\n\n## Inference (CPU, one thread)\n\n"
