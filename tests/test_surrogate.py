@@ -61,14 +61,27 @@ def test_rough_activation_is_rejected():
         MLPConfig(3, (4,), "relu")
 
 
-def test_surrogate_does_not_import_trajopt():
-    for path in Path("surrogate").glob("*.py"):
-        tree = ast.parse(path.read_text())
-        for node in ast.walk(tree):
-            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
-            if isinstance(node, ast.ImportFrom):
-                names = [node.module or ""]
-            assert not any(n.split(".")[0] == "trajopt" for n in names), path
+def _imported_packages(package: str) -> dict[Path, set[str]]:
+    out = {}
+    for path in Path(package).glob("*.py"):
+        found = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                found |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                found.add((node.module or "").split(".")[0])
+        out[path] = found
+    return out
+
+
+@pytest.mark.parametrize(
+    "package, forbidden",
+    [("surrogate", {"trajopt", "datagen", "training"}), ("trajopt", {"datagen", "training"}),
+     ("datagen", {"training"})],
+)  # fmt: skip
+def test_data_flows_one_way(package, forbidden):
+    for path, imported in _imported_packages(package).items():
+        assert not imported & forbidden, f"{path} imports {imported & forbidden}"
 
 
 def _random_anymal_state(rng):
