@@ -42,24 +42,19 @@ class SurrogateCost:
         """The checkpoint's feature spec."""
         return self.meta.features
 
-    def knot_function(self) -> ca.Function:
-        """``(q, τ, λ, stance mask, normals, μ) ↦ ρ̂`` as one SX function (λ, normals over every contact)."""
-        r, nc = self.robot, self.spec.n_contacts
-        q, tau = ca.SX.sym("q", r.model.nq), ca.SX.sym("tau", r.nj)
-        lam, mask = ca.SX.sym("lam", 3 * nc), ca.SX.sym("mask", nc)
-        normals, mu = ca.SX.sym("normals", 3 * nc), ca.SX.sym("mu")
-        x = features_casadi(self.spec, q, tau, lam, mask, normals, mu)
-        rho = mlp_function(self.arrays)(x)
-        return ca.Function("suf_surrogate_knot", [q, tau, lam, mask, normals, mu], [rho])
-
     def feature_function(self) -> ca.Function:
-        """``(q, τ, λ, stance mask, normals, μ) ↦`` features, one SX function."""
+        """``(q, τ, λ, stance mask, normals, μ) ↦`` features as one SX function (λ, normals: every contact)."""
         r, nc = self.robot, self.spec.n_contacts
-        q, tau = ca.SX.sym("q", r.model.nq), ca.SX.sym("tau", r.nj)
-        lam, mask = ca.SX.sym("lam", 3 * nc), ca.SX.sym("mask", nc)
-        normals, mu = ca.SX.sym("normals", 3 * nc), ca.SX.sym("mu")
-        x = features_casadi(self.spec, q, tau, lam, mask, normals, mu)
-        return ca.Function("suf_surrogate_features", [q, tau, lam, mask, normals, mu], [x])
+        args = [ca.SX.sym("q", r.model.nq), ca.SX.sym("tau", r.nj), ca.SX.sym("lam", 3 * nc),
+                ca.SX.sym("mask", nc), ca.SX.sym("normals", 3 * nc), ca.SX.sym("mu")]  # fmt: skip
+        return ca.Function("suf_surrogate_features", args, [features_casadi(self.spec, *args)])
+
+    def knot_function(self) -> ca.Function:
+        """``(q, τ, λ, stance mask, normals, μ) ↦ ρ̂``, the nested network, one SX function."""
+        features = self.feature_function()
+        args = features.sx_in()
+        rho = mlp_function(self.arrays)(features(*args))
+        return ca.Function("suf_surrogate_knot", args, [rho])
 
     def columns_expression(self, F):
         """``ρ̂`` of the feature columns ``F`` as dense MX matrix operations (1 × K)."""
