@@ -43,7 +43,7 @@ class SurrogateCost:
         return self.meta.features
 
     def feature_function(self) -> ca.Function:
-        """``(q, τ, λ, stance mask, normals, μ) ↦`` features as one SX function (λ, normals: every contact)."""
+        """``(q, τ, λ, stance mask, normals, μ) ↦`` features, one SX function (λ, normals: all contacts)."""
         r, nc = self.robot, self.spec.n_contacts
         args = [ca.SX.sym("q", r.model.nq), ca.SX.sym("tau", r.nj), ca.SX.sym("lam", 3 * nc),
                 ca.SX.sym("mask", nc), ca.SX.sym("normals", 3 * nc), ca.SX.sym("mu")]  # fmt: skip
