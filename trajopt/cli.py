@@ -93,6 +93,16 @@ def cmd_suf(args: argparse.Namespace) -> int:
         ("Clarabel solve time [ms]", result.solve_time * 1e3),
         ("total time [ms]", result.wall_time * 1e3),
     ]
+    true = None
+    if args.true and result.ok:
+        from trajopt.true_suf import true_suf_of_state
+
+        true = true_suf_of_state(robot, state, args.tol, frame=args.frame)
+        rows += [
+            ("true SUF ρ* lower / upper [N] (SPEC §3.2)", f"{true.lower:.3f} / {true.upper:.3f}"),
+            ("ρ* status, LPs, time [ms]", f"{true.status}, {true.lps}, {1e3 * true.wall_time:.1f}"),
+            ("worst direction", " ".join(f"{x:+.3f}" for x in true.worst_direction)),
+        ]
     print(markdown_table(("quantity", "value"), rows))
     if result.violations:
         print("\nThe state violates:\n" + "\n".join(f"- {v}" for v in result.violations))
@@ -120,6 +130,9 @@ def cmd_suf(args: argparse.Namespace) -> int:
             "binding": [b.__dict__ for b in result.binding],
             "violations": list(result.violations),
             "limb_lock": [lk.__dict__ for lk in locks],
+            "true_suf": None
+            if true is None
+            else {"lower": true.lower, "upper": true.upper, "status": true.status, "lps": true.lps},
             "state": state.to_dict(),
         }
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -249,6 +262,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--slope", type=float, default=0.0, help="ground slope [deg] for every contact")
     p.add_argument("--frame", help="frame where the force acts (default: the EE)")
     p.add_argument("--limb-lock", action="store_true", help="also lock each contact limb in turn")
+    p.add_argument("--true", action="store_true", help="also certify bounds of the true SUF ρ* (SPEC §3.2)")
+    p.add_argument("--tol", type=float, default=0.05, help="--true: gap upper − lower to stop at [N]")
     p.add_argument("--json", help="also write the result to this JSON file")
     p.set_defaults(func=cmd_suf)
 
