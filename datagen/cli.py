@@ -6,6 +6,7 @@ import argparse
 import os
 
 from datagen.instances import InstanceSamplerConfig
+from datagen.labels import LABELS
 from datagen.run import DatagenConfig, generate
 from trajopt.report import markdown_table
 from trajopt.robots import DEFAULT_ROBOT
@@ -17,6 +18,7 @@ def cmd_datagen(args: argparse.Namespace) -> int:
         robot=args.robot, source=args.source, samples=args.samples, seed=args.seed,
         shard_size=args.shard_size, objectives=tuple(args.objective), checkpoint=args.checkpoint,
         max_iter=args.max_iter, instances=InstanceSamplerConfig(tasks=tuple(args.task or ())),
+        label=args.label, tol=args.tol, parent=args.parent,
     )  # fmt: skip
     workers = args.workers or max(1, os.cpu_count() or 1)
     manifest = generate(cfg, args.out, workers, args.backend, args.address, progress=not args.quiet)
@@ -25,6 +27,7 @@ def cmd_datagen(args: argparse.Namespace) -> int:
         f"\n{manifest['robot']} · {args.source} · {counts['rows']} rows in {len(manifest['shards'])} shards"
     )
     rows = [("SUF " + k, v) for k, v in sorted(counts["suf_status"].items())]
+    rows += [("ρ* " + k, v) for k, v in sorted(counts["true_suf_status"].items())]
     rows += [("plan " + k, v) for k, v in sorted(counts["plan_status"].items())]
     rows += [("sampler rejected: " + k, v) for k, v in sorted(counts["sampler_rejections"].items())]
     print(markdown_table(("count", "n"), rows))
@@ -36,8 +39,13 @@ def register(sub) -> None:
     """Add ``suf datagen`` to the ``suf`` parser."""
     p = sub.add_parser("datagen", help="generate a dataset of exact SUF labels (Parquet + manifest)")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help="registered robot name or robot spec .toml")
-    p.add_argument("--source", choices=("stances", "plans"), default="stances")
-    p.add_argument("--samples", type=int, required=True, help="stances, or task instances for plans")
+    p.add_argument("--source", choices=("stances", "plans", "dataset"), default="stances",
+                   help="dataset: re-label the rows of the dataset --from")  # fmt: skip
+    p.add_argument("--from", dest="parent", help="dataset source: the dataset folder to re-label")
+    p.add_argument("--samples", type=int, default=0, help="stances, or task instances for plans")
+    p.add_argument("--label", choices=LABELS, default="affine",
+                   help="SUF labels: affine (SPEC §3.1), true ρ* bounds (§3.2), or both")  # fmt: skip
+    p.add_argument("--tol", type=float, default=0.05, help="ρ*: certified gap upper − lower [N]")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--shard-size", type=int, default=0, help="work units per shard (default 250 / 2)")
     p.add_argument("--objective", nargs="+", default=["torque", "suf-exact"],

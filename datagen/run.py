@@ -25,12 +25,15 @@ import pyarrow.parquet as pq
 from tqdm import tqdm
 
 from datagen.instances import InstanceSamplerConfig
+from datagen.labels import LABELS
 from datagen.schema import SCHEMA_VERSION, table_from_rows
-from datagen.sources import MotionConfig, plan_rows, stance_rows
+from datagen.sources import MotionConfig, plan_rows, relabel_rows, stance_rows
 from datagen.storage import (
     CorruptDataset,
+    manifest_sha256,
     read_manifest,
     shard_entry,
+    shard_indices,
     shard_path,
     write_manifest,
     write_shard,
@@ -39,8 +42,8 @@ from trajopt.robots import Robot, load_robot
 from trajopt.stances import StanceSamplerConfig
 from trajopt.transcription import SolveOptions
 
-SOURCES = ("stances", "plans")
-DEFAULT_SHARD_SIZE = {"stances": 250, "plans": 2}
+SOURCES = ("stances", "plans", "dataset")
+DEFAULT_SHARD_SIZE = {"stances": 250, "plans": 2, "dataset": 0}
 """Rows per shard for ``stances``; task instances per shard for ``plans``."""
 
 
@@ -52,7 +55,7 @@ class DatagenConfig:
     """Registered robot name or path to a robot spec TOML."""
     source: str
     samples: int
-    """Stances (``stances``) or task instances (``plans``)."""
+    """Stances (``stances``) or task instances (``plans``); unused by ``dataset``."""
     seed: int = 0
     shard_size: int = 0
     """0: the source's default (:data:`DEFAULT_SHARD_SIZE`)."""
@@ -67,11 +70,21 @@ class DatagenConfig:
     )
     motion: MotionConfig = field(default_factory=MotionConfig)
     instances: InstanceSamplerConfig = field(default_factory=InstanceSamplerConfig)
+    label: str = "affine"
+    """Which SUF labels are computed: ``affine``, ``true`` (ρ*) or ``both`` (:mod:`datagen.labels`)."""
+    tol: float = 0.05
+    """[N] Certified gap ``upper − lower`` at which ρ* stops (SPEC §3.2)."""
+    parent: str | None = None
+    """Source ``dataset``: the dataset folder whose rows are re-labelled, shard by shard."""
 
     def __post_init__(self) -> None:
         if self.source not in SOURCES:
             raise ValueError(f"source must be one of {SOURCES}, got {self.source!r}")
-        if self.samples < 1:
+        if self.label not in LABELS:
+            raise ValueError(f"label must be one of {LABELS}, got {self.label!r}")
+        if (self.source == "dataset") != (self.parent is not None):
+            raise ValueError("the dataset source needs --from DIR, and --from needs --source dataset")
+        if self.samples < 1 and self.source != "dataset":
             raise ValueError("samples must be >= 1")
         if self.source == "plans" and ("suf-surrogate" in self.objectives) != (self.checkpoint is not None):
             raise ValueError("the suf-surrogate objective needs --checkpoint, and --checkpoint needs it")
@@ -82,7 +95,9 @@ class DatagenConfig:
         return self.shard_size or DEFAULT_SHARD_SIZE[self.source]
 
     def shards(self) -> list[tuple[int, int]]:
-        """``(index, size)`` of every shard; the last may be smaller."""
+        """``(index, size)`` of every shard; the last may be smaller (``dataset``: the parent's shards)."""
+        if self.source == "dataset":
+            return shard_indices(self.parent)
         n, s = self.samples, self.size
         return [(i, min(s, n - i * s)) for i in range((n + s - 1) // s)]
 
@@ -107,22 +122,27 @@ def run_shard(job: ShardJob) -> dict:
     start = time.perf_counter()
     robot = load_robot(cfg.robot)
     if cfg.source == "stances":
-        rows, stats = stance_rows(robot, cfg.seed, job.shard, job.size, cfg.stance_sampler, cfg.motion)
+        rows, stats = stance_rows(robot, cfg.seed, job.shard, job.size, cfg.stance_sampler, cfg.motion,
+                                  cfg.label, cfg.tol)  # fmt: skip
+    elif cfg.source == "dataset":
+        rows, stats = relabel_rows(robot, cfg.parent, job.shard, cfg.label, cfg.tol)
     else:
         surrogate = None
         if cfg.checkpoint is not None:
             from trajopt.surrogate_cost import load_surrogate
 
             surrogate = load_surrogate(robot, cfg.checkpoint)
+        options = SolveOptions(max_iter=cfg.max_iter)
         rows, stats = plan_rows(robot, cfg.seed, job.shard, job.size, cfg.instances, cfg.objectives,
-                                surrogate, SolveOptions(max_iter=cfg.max_iter))  # fmt: skip
+                                surrogate, options, cfg.label, cfg.tol)  # fmt: skip
     entry = write_shard(Path(job.folder), job.shard, table_from_rows(rows))
     return {**entry, "shard": job.shard, "seconds": time.perf_counter() - start,
             "rejected": dict(stats.rejected), "plans": dict(stats.plans)}  # fmt: skip
 
 
 def _versions() -> dict:
-    names = ("robust-suf", "pin", "example-robot-data", "casadi", "clarabel", "numpy", "torch", "pyarrow")
+    names = ("robust-suf", "pin", "example-robot-data", "casadi", "clarabel", "highspy", "numpy", "torch",
+             "pyarrow")  # fmt: skip
     out = {"python": platform.python_version()}
     for name in names:
         try:
@@ -142,6 +162,20 @@ def _provenance(robot: Robot, cfg: DatagenConfig) -> dict:
         "robot_spec": json.loads(json.dumps(dataclasses.asdict(robot.spec), default=str)),
         "urdf_sha256": robot.urdf_sha256,
         "suf_solver": {"name": "clarabel", "settings": clarabel, "program": "affine SUF, SPEC §3.1"},
+        "true_suf_solver": {
+            "name": "highs (dual simplex, warm-started radial LPs)",
+            "tol": cfg.tol,
+            "program": "true SUF ρ*, iterative inner-hull refinement, SPEC §3.2",
+        }
+        if cfg.label in ("true", "both")
+        else None,
+        "parent": {
+            "folder": cfg.parent,
+            "manifest_sha256": manifest_sha256(Path(cfg.parent)),
+            "command": read_manifest(Path(cfg.parent)).get("command"),
+        }
+        if cfg.parent
+        else None,
         "plan_solver": dataclasses.asdict(SolveOptions(max_iter=cfg.max_iter))
         if cfg.source == "plans"
         else None,
@@ -151,14 +185,16 @@ def _provenance(robot: Robot, cfg: DatagenConfig) -> dict:
 
 
 def _counts(folder: Path, entries: list[dict]) -> dict:
-    status, plans, rejected = Counter(), Counter(), Counter()
+    status, true_status, plans, rejected = Counter(), Counter(), Counter(), Counter()
     for e in entries:
-        col = pq.read_table(folder / e["file"], columns=["status"]).column("status").to_pylist()
-        status.update(col)
+        cols = pq.read_table(folder / e["file"], columns=["status", "true_status"]).to_pydict()
+        status.update(cols["status"])
+        true_status.update(cols["true_status"])
         plans.update(e.get("plans", {}))
         rejected.update(e.get("rejected", {}))
     return {"rows": sum(e["rows"] for e in entries), "suf_status": dict(status),
-            "plan_status": dict(plans), "sampler_rejections": dict(rejected)}  # fmt: skip
+            "true_suf_status": dict(true_status), "plan_status": dict(plans),
+            "sampler_rejections": dict(rejected)}  # fmt: skip
 
 
 def _existing(folder: Path, cfg: DatagenConfig) -> dict[int, dict]:
@@ -230,6 +266,8 @@ def generate(
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     robot = load_robot(cfg.robot)
+    if cfg.parent is not None and read_manifest(Path(cfg.parent)).get("robot") != robot.name:
+        raise CorruptDataset(f"{cfg.parent} is a dataset of another robot than {robot.name}")
     done = _existing(folder, cfg)
     manifest = {"format": SCHEMA_VERSION, "robot": robot.name, "complete": False, "config": cfg.as_dict(),
                 **_provenance(robot, cfg), "shards": []}  # fmt: skip

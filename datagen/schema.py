@@ -1,14 +1,15 @@
 """The row schema of a SUF dataset (documented in ``docs/DATASET.md``).
 
 One row is one labelled state: the state itself (SPEC §1–2), its affine SUF (SPEC §3.1)
-with the solver's status and residuals, and where it came from.
+with the solver's status and residuals, the certified bounds of its true SUF ρ* (SPEC
+§3.2), the kinds of constraints binding in each, and where it came from.
 """
 
 from __future__ import annotations
 
 import pyarrow as pa
 
-SCHEMA_VERSION = "suf-dataset/1"
+SCHEMA_VERSION = "suf-dataset/2"
 
 _F64 = pa.float64()
 _LIST = pa.list_(_F64)
@@ -40,12 +41,21 @@ SCHEMA = pa.schema(
         ("suf_attempts", pa.int32()),
         ("plan_status", pa.string()),
         ("rho_pred", _F64),
+        ("affine_binding", pa.string()),
+        ("rho_true_lower", _F64),
+        ("rho_true_upper", _F64),
+        ("true_status", pa.string()),
+        ("true_lps", pa.int32()),
+        ("true_time", _F64),
+        ("true_binding", pa.string()),
     ]
 )
 
 COLUMNS = tuple(SCHEMA.names)
 LABELLED = ("solved", "almost_solved")
 """SUF statuses whose ``rho`` is a converged value; training uses only these rows."""
+TRUE_LABELLED = ("converged",)
+"""ρ* statuses whose bounds are certified within the tolerance."""
 
 
 def table_from_rows(rows: list[dict]) -> pa.Table:

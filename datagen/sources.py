@@ -2,7 +2,7 @@
 
 Each function turns one shard's worth of work into rows of :data:`datagen.schema.SCHEMA`.
 Both are pure functions of ``(robot, seed, shard, config)``, so a resumed run rebuilds a
-missing shard exactly.
+missing shard exactly. :func:`relabel_rows` re-labels the rows of another dataset's shard.
 """
 
 from __future__ import annotations
@@ -13,13 +13,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from datagen.instances import InstanceSamplerConfig, instance_rng, sample_instance
+from datagen.labels import affine_columns, label_true, state_from_row
+from datagen.storage import read_shard
 from trajopt.equilibrium import contact_equilibrium
 from trajopt.errors import EquilibriumInfeasible
 from trajopt.kinematics import stance_jacobians
 from trajopt.robots import Robot
 from trajopt.stances import StanceSamplerConfig, sample_stances
 from trajopt.state import StanceState
-from trajopt.suf import AffineSufResult, SufBatchSolver
+from trajopt.suf import SufBatchSolver
 from trajopt.transcription import PlanFailed, SolveOptions, TrajOptResult, plan
 from trajopt.validation import validate
 
@@ -44,7 +46,7 @@ class ShardStats:
     plans: Counter = field(default_factory=Counter)
 
 
-def _row(robot: Robot, state: StanceState, v, result: AffineSufResult, **provenance) -> dict:
+def _row(robot: Robot, state: StanceState, v, labels: dict, **provenance) -> dict:
     frames = robot.spec.contact_frames
     lam = np.zeros(3 * len(frames))
     normals = np.tile([0.0, 0.0, 1.0], (len(frames), 1))
@@ -58,11 +60,7 @@ def _row(robot: Robot, state: StanceState, v, result: AffineSufResult, **provena
         "robot": robot.name,
         "q": state.q.tolist(), "v": np.asarray(v, float).tolist(), "tau": state.tau.tolist(),
         "lam": lam.tolist(), "contact_mask": [c in state.contacts for c in frames],
-        "normals": normals.ravel().tolist(), "mu": float(state.mu),
-        "rho": float(result.rho), "status": result.status, "iterations": int(result.iterations),
-        "primal_residual": float(result.primal_residual), "dual_residual": float(result.dual_residual),
-        "solve_time": float(result.solve_time), "suf_attempts": int(result.attempts),
-        **provenance,
+        "normals": normals.ravel().tolist(), "mu": float(state.mu), **labels, **provenance,
     }  # fmt: skip
 
 
@@ -85,8 +83,12 @@ def stance_rows(
     size: int,
     sampler: StanceSamplerConfig,
     motion: MotionConfig,
+    label: str = "affine",
+    tol: float = 0.05,
 ) -> tuple[list[dict], ShardStats]:
     """``size`` labelled random stances; a share of them moving (see :class:`MotionConfig`).
+
+    ``label`` and ``tol`` as in :mod:`datagen.labels`.
 
     A moving draw whose forces leave the pyramids or whose torques exceed the limits is
     replaced by its static stance (the row's ``v`` is then zero); such draws are counted.
@@ -113,10 +115,11 @@ def stance_rows(
                     stats.rejected["moving draw over a torque limit"] += 1
             except EquilibriumInfeasible:
                 stats.rejected["moving draw without forces in the pyramids"] += 1
-        result = solver.solve(state)
+        affine = solver.solve(state) if label in ("affine", "both") else None
+        labels = {**affine_columns(affine), **label_true(robot, state, label, tol)}
         rows.append(
             _row(
-                robot, state, v, result, source="stances", instance_id=f"stances/{seed}/{shard}/{i}",
+                robot, state, v, labels, source="stances", instance_id=f"stances/{seed}/{shard}/{i}",
                 task="", objective="", seed=seed, shard=shard, knot=-1, slope_deg=drawn.slope_deg,
                 plan_status="", rho_pred=float("nan"),
             )
@@ -124,7 +127,9 @@ def stance_rows(
     return rows, stats
 
 
-def _knot_rows(result: TrajOptResult, instance_id: str, seed: int, shard: int, predictor) -> list[dict]:
+def _knot_rows(
+    result: TrajOptResult, instance_id: str, seed: int, shard: int, predictor, label: str, tol: float
+) -> list[dict]:
     problem, traj = result.problem, result.trajectory
     robot = problem.robot
     check = validate(problem, traj)
@@ -138,9 +143,11 @@ def _knot_rows(result: TrajOptResult, instance_id: str, seed: int, shard: int, p
             q=traj["q"][:, k], tau=traj["tau"][:, k], lam=traj["lam"][rows_k, k], contacts=stance,
             mu=problem.mu, normals=problem.normals[: len(stance)],
         )  # fmt: skip
+        labels = {**affine_columns(suf if label in ("affine", "both") else None),
+                  **label_true(robot, state, label, tol)}  # fmt: skip
         rows.append(
             _row(
-                robot, state, traj["v"][:, k], suf, source="plans", instance_id=instance_id,
+                robot, state, traj["v"][:, k], labels, source="plans", instance_id=instance_id,
                 task=problem.task.name, objective=result.objective, seed=seed, shard=shard, knot=k,
                 slope_deg=float(problem.task.slope_deg), plan_status=result.status,
                 rho_pred=float(predicted[k]) if predicted is not None else float("nan"),
@@ -158,6 +165,8 @@ def plan_rows(
     objectives: tuple[str, ...],
     surrogate=None,
     options: SolveOptions | None = None,
+    label: str = "affine",
+    tol: float = 0.05,
 ) -> tuple[list[dict], ShardStats]:
     """Every knot of the ``objectives`` solutions of ``size`` random task instances.
 
@@ -183,5 +192,25 @@ def plan_rows(
                 if result.objective in objectives or result is failed:
                     stats.plans[f"{result.objective}: {result.status}"] += 1
                     predictor = surrogate.predict_trajectory if result.objective == "suf-surrogate" else None
-                    rows += _knot_rows(result, instance_id, seed, shard, predictor)
+                    rows += _knot_rows(result, instance_id, seed, shard, predictor, label, tol)
     return rows, stats
+
+
+def relabel_rows(
+    robot: Robot, parent: str, shard: int, label: str, tol: float
+) -> tuple[list[dict], ShardStats]:
+    """The rows of shard ``shard`` of dataset ``parent``, with the labels ``label`` recomputed.
+
+    The state and provenance columns are the parent's; the labels not asked for are kept.
+    """
+    table = read_shard(parent, shard)
+    solver = SufBatchSolver(robot)
+    rows = []
+    for row in table.to_pylist():
+        state = state_from_row(robot, row)
+        if label in ("affine", "both"):
+            row.update(affine_columns(solver.solve(state)))
+        if label in ("true", "both"):
+            row.update(label_true(robot, state, label, tol))
+        rows.append(row)
+    return rows, ShardStats()

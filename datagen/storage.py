@@ -23,6 +23,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from datagen.labels import true_columns
 from datagen.schema import SCHEMA
 
 MANIFEST = "manifest.json"
@@ -106,24 +107,58 @@ def manifest_sha256(folder: Path) -> str:
     return sha256_file(Path(folder) / MANIFEST)
 
 
-def read_dataset(folder: Path, verify: bool = True) -> tuple[pa.Table, dict]:
-    """All rows of a complete dataset and its manifest, each shard checked against the manifest."""
-    folder = Path(folder)
+def _upgraded(table: pa.Table) -> pa.Table:
+    """A ``suf-dataset/1`` table (no ρ* or binding columns) in the current schema, those not labelled."""
+    n, defaults = table.num_rows, {"affine_binding": "", **true_columns(None)}
+    for name, value in defaults.items():
+        if name not in table.column_names:
+            table = table.append_column(SCHEMA.field(name), pa.array([value] * n, SCHEMA.field(name).type))
+    return table.select(SCHEMA.names).cast(SCHEMA)
+
+
+def _read_entry(folder: Path, entry: dict, verify: bool) -> pa.Table:
+    path = folder / entry["file"]
+    if not path.is_file():
+        raise CorruptDataset(f"{path} is listed in the manifest but missing")
+    if verify and sha256_file(path) != entry["sha256"]:
+        raise CorruptDataset(f"{path} differs from the manifest (SHA-256 mismatch): the shard is corrupt")
+    try:
+        table = pq.read_table(path)
+        table = table.cast(SCHEMA) if table.schema.equals(SCHEMA, check_metadata=False) else _upgraded(table)
+    except Exception as exc:
+        raise CorruptDataset(f"{path} cannot be read as a SUF dataset shard: {exc}") from exc
+    if table.num_rows != entry["rows"]:
+        raise CorruptDataset(f"{path} has {table.num_rows} rows, the manifest says {entry['rows']}")
+    return table
+
+
+def _complete_manifest(folder: Path) -> dict:
     manifest = read_manifest(folder)
     if not manifest.get("complete"):
         raise CorruptDataset(f"{folder} is incomplete (an interrupted run); run the same suf datagen again")
-    tables = []
-    for entry in manifest["shards"]:
-        path = folder / entry["file"]
-        if not path.is_file():
-            raise CorruptDataset(f"{path} is listed in the manifest but missing")
-        if verify and sha256_file(path) != entry["sha256"]:
-            raise CorruptDataset(f"{path} differs from the manifest (SHA-256 mismatch): the shard is corrupt")
-        try:
-            table = pq.read_table(path, schema=SCHEMA)
-        except Exception as exc:
-            raise CorruptDataset(f"{path} cannot be read: {exc}") from exc
-        if table.num_rows != entry["rows"]:
-            raise CorruptDataset(f"{path} has {table.num_rows} rows, the manifest says {entry['rows']}")
-        tables.append(table)
+    return manifest
+
+
+def read_dataset(folder: Path, verify: bool = True) -> tuple[pa.Table, dict]:
+    """All rows of a complete dataset and its manifest, each shard checked against the manifest.
+
+    Shards of the older format ``suf-dataset/1`` are read with their ρ* columns not labelled.
+    """
+    folder = Path(folder)
+    manifest = _complete_manifest(folder)
+    tables = [_read_entry(folder, entry, verify) for entry in manifest["shards"]]
     return (pa.concat_tables(tables) if tables else SCHEMA.empty_table()), manifest
+
+
+def read_shard(folder: str | Path, shard: int) -> pa.Table:
+    """Shard number ``shard`` of a complete dataset, checked against its manifest."""
+    folder = Path(folder)
+    entries = {e["shard"]: e for e in _complete_manifest(folder)["shards"]}
+    if shard not in entries:
+        raise CorruptDataset(f"{folder} has no shard {shard} in its manifest")
+    return _read_entry(folder, entries[shard], verify=True)
+
+
+def shard_indices(folder: str | Path) -> list[tuple[int, int]]:
+    """``(index, rows)`` of every shard of a complete dataset."""
+    return [(e["shard"], e["rows"]) for e in _complete_manifest(Path(folder))["shards"]]

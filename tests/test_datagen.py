@@ -137,3 +137,61 @@ def test_ray_backend_in_local_mode(tmp_path):
     ray_rows = pq.read_table(tmp_path / "ray" / "data").sort_by("instance_id").column("rho")
     pool_rows = pq.read_table(tmp_path / "pool" / "data").sort_by("instance_id").column("rho")
     assert manifest["complete"] and ray_rows.equals(pool_rows)
+
+
+def test_true_labels_bound_the_affine_suf_and_match_a_direct_solve(tmp_path, anymal):
+    from datagen.labels import state_from_row
+    from trajopt.true_suf import true_suf_of_state
+
+    manifest = generate(tiny("anymal_kinova", samples=4, shard=2, label="both"), tmp_path, progress=False)
+    assert manifest["counts"]["true_suf_status"] == {"converged": 4}
+    assert manifest["true_suf_solver"]["tol"] == 0.05
+    df = pd.read_parquet(tmp_path / "data")
+    assert (df.rho <= df.rho_true_lower + 1e-6).all()
+    assert (df.rho_true_upper - df.rho_true_lower <= 0.05).all() and (df.true_lps > 0).all()
+    assert df.affine_binding.isin(["friction", "torque", "friction+torque"]).all()
+    assert df.true_binding.isin(["friction", "torque", "friction+torque"]).all()
+    row = df.iloc[0].to_dict()
+    direct = true_suf_of_state(anymal, state_from_row(anymal, row))
+    assert direct.lower == pytest.approx(row["rho_true_lower"], abs=1e-9)
+
+
+def test_label_true_alone_leaves_the_affine_columns_not_labelled(tmp_path):
+    generate(tiny(samples=2, shard=2, label="true"), tmp_path, progress=False)
+    df = pd.read_parquet(tmp_path / "data")
+    assert (df.status == "not_labelled").all() and df.rho.isna().all()
+    assert (df.true_status == "converged").all() and df.rho_true_lower.notna().all()
+
+
+def test_relabelling_a_dataset_keeps_its_states_and_affine_labels(tmp_path):
+    parent = tmp_path / "parent"
+    generate(tiny("anymal_kinova", samples=4, shard=2), parent, progress=False)
+    child = tmp_path / "child"
+    cfg = DatagenConfig(robot="anymal_kinova", source="dataset", samples=0, parent=str(parent), label="true")
+    manifest = generate(cfg, child, progress=False)
+    assert manifest["parent"]["manifest_sha256"] and [e["rows"] for e in manifest["shards"]] == [2, 2]
+    old, new = pd.read_parquet(parent / "data"), pd.read_parquet(child / "data")
+    assert old.instance_id.tolist() == new.instance_id.tolist()
+    assert (old.rho == new.rho).all() and (old.status == new.status).all()
+    assert (old.true_status == "not_labelled").all() and (new.true_status == "converged").all()
+    assert (new.rho <= new.rho_true_lower + 1e-6).all()
+    with pytest.raises(CorruptDataset, match="another robot"):
+        generate(DatagenConfig(robot="panda", source="dataset", samples=0, parent=str(parent)),
+                 tmp_path / "x", progress=False)  # fmt: skip
+
+
+def test_a_dataset_of_the_first_format_reads_with_rho_true_not_labelled(tmp_path):
+    generate(tiny(samples=3, shard=3), tmp_path, progress=False)
+    path = shard_path(tmp_path, 0)
+    old = pq.read_table(path)
+    v1 = old.drop_columns(["affine_binding", "rho_true_lower", "rho_true_upper", "true_status", "true_lps",
+                           "true_time", "true_binding"])  # fmt: skip
+    pq.write_table(v1, path)
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    from datagen.storage import sha256_file
+
+    manifest["shards"][0]["sha256"] = sha256_file(path)
+    (tmp_path / "manifest.json").write_text(json.dumps(manifest))
+    table, _ = read_dataset(tmp_path)
+    assert table.column("true_status").to_pylist() == ["not_labelled"] * 3
+    assert table.column("rho").to_pylist() == old.column("rho").to_pylist()

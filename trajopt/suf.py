@@ -349,3 +349,15 @@ __all__ = [
     "fixed_base_closed_form",
     "limb_lock_analysis",
 ]
+
+
+_TRUE_SUF_NAMES = ("true_suf", "true_suf_of_state", "true_suf_many", "TrueSufResult")
+
+
+def __getattr__(name: str):
+    """``trajopt.suf.true_suf`` and friends live in :mod:`trajopt.true_suf` (SPEC §3.2), imported lazily."""
+    if name in _TRUE_SUF_NAMES:
+        from trajopt import true_suf as module
+
+        return getattr(module, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -13,11 +13,13 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+import highspy
 import numpy as np
-import scipy.optimize as opt
 import scipy.sparse as sp
+from highspy._core import _Highs
 from scipy.spatial import ConvexHull
 
+from trajopt.friction import FACE_NAMES
 from trajopt.kinematics import stance_jacobians
 from trajopt.robots import Robot
 from trajopt.state import StanceState, make_state
@@ -43,6 +45,8 @@ class TrueSufResult:
     wall_time: float
     capped: int = 0
     violations: tuple[str, ...] = ()
+    binding: tuple[str, ...] = ()
+    """Rows (``torque JOINT``, ``friction CONTACT FACE``) that limit ``h_F`` in the worst direction."""
 
     @property
     def ok(self) -> bool:
@@ -51,42 +55,74 @@ class TrueSufResult:
 
 
 class _RadialLP:
-    """``h_F(u)`` for one state: the LP data that does not depend on ``u``, built once."""
+    """``h_F(u)`` for one state: one HiGHS model, only the ``t`` column changes with ``u``.
+
+    Variables ``z = (t, Δλ)``, maximise ``t``. Rows: joint torques
+    ``Δτ = −(J_s,jᵀ Δλ + t J_e,jᵀ u) ∈ [τ_L − τ, τ_U − τ]``, the pyramids of the perturbed
+    forces ``P (λ + Δλ) ≤ 0`` and the base balance ``J_s,bᵀ Δλ + t J_e,bᵀ u = 0``. Each
+    query re-solves warm from the last basis (dual simplex).
+    """
 
     def __init__(self, robot: Robot, state: StanceState, frame: str):
         data = robot.model.createData()
         jac = stance_jacobians(robot, data, state.q, state.contacts, frame)
-        nb, n_lam = robot.n_base, 3 * len(state.contacts)
-        self.Je_b, self.Je_j = jac.J_e[:, :nb].T, jac.J_e[:, nb:].T
-        Js_b, Js_j = jac.J_s[:, :nb].T, jac.J_s[:, nb:].T
+        nb, nj, n_lam = robot.n_base, robot.nj, 3 * len(state.contacts)
+        self.Je = np.vstack([jac.J_e[:, nb:].T, jac.J_e[:, :nb].T])  # rows: torques, then base
+        Js = np.vstack([jac.J_s[:, nb:].T, jac.J_s[:, :nb].T])
         P = state_pyramids(robot, state)
-        G = sp.block_diag(list(P), format="csr") if n_lam else sp.csr_matrix((0, 0))
-        # variables z = (t, Δλ); maximise t
-        self.c = np.r_[-1.0, np.zeros(n_lam)]
-        self.Js_b, self.Js_j, self.G = Js_b, Js_j, G
-        self.tau_hi = robot.tau_max - state.tau
-        self.tau_lo = -robot.tau_max - state.tau
-        self.pyr_rhs = -(G @ state.lam) if n_lam else np.zeros(0)
-        self.n_lam = n_lam
+        G = sp.block_diag(list(P)).toarray() if n_lam else np.zeros((0, 0))
+        n_pyr = G.shape[0]
+        inf = highspy.kHighsInf
+        A = np.zeros((nj + nb + n_pyr, 1 + n_lam))
+        A[: nj + nb, 0] = 1.0  # placeholder: the t column is set per query
+        A[: nj + nb, 1:] = Js
+        A[nj + nb :, 1:] = G
+        lower = np.r_[-(robot.tau_max - state.tau), np.zeros(nb), np.full(n_pyr, -inf)]
+        upper = np.r_[robot.tau_max + state.tau, np.zeros(nb), -(G @ state.lam) if n_lam else []]
+        self.rows = np.arange(nj + nb)
+        self.row_names = (
+            [f"torque {j}" for j in robot.actuated_joint_names]
+            + [""] * nb
+            + [f"friction {c} {FACE_NAMES[k]}" for c in state.contacts for k in range(P.shape[1])]
+        )
+        self.highs = _highs_model(A, lower, upper, np.r_[-1.0, np.zeros(n_lam)], RADIUS_CAP)
 
     def radius(self, u: np.ndarray) -> tuple[float, str]:
-        """``h_F(u)`` (capped at :data:`RADIUS_CAP`) and the LP status."""
-        col_b, col_j = self.Je_b @ u, self.Je_j @ u
-        # Δτ = −(J_s,jᵀ Δλ + t J_e,jᵀ u) within [τ_L − τ, τ_U − τ]
-        A_tau = np.hstack([col_j[:, None], self.Js_j]) if self.n_lam else col_j[:, None]
-        A_ub = [A_tau, -A_tau]
-        b_ub = [-self.tau_lo, self.tau_hi]
-        if self.n_lam:
-            A_ub.append(np.hstack([np.zeros((self.G.shape[0], 1)), self.G.toarray()]))
-            b_ub.append(self.pyr_rhs)
-        A_eq = np.hstack([col_b[:, None], self.Js_b]) if col_b.size else None
-        b_eq = np.zeros(col_b.size) if col_b.size else None
-        bounds = [(0, RADIUS_CAP)] + [(None, None)] * self.n_lam
-        res = opt.linprog(self.c, A_ub=np.vstack(A_ub), b_ub=np.concatenate(b_ub), A_eq=A_eq, b_eq=b_eq,
-                          bounds=bounds, method="highs")  # fmt: skip
-        if res.status != 0:
-            return float("nan"), res.message
-        return float(res.x[0]), "optimal"
+        """``h_F(u)`` (capped at :data:`RADIUS_CAP`) and the LP status; then :meth:`binding` is valid."""
+        column = self.Je @ u
+        for i, v in zip(self.rows, column, strict=True):
+            self.highs.changeCoeff(int(i), 0, float(v))
+        self.highs.run()
+        status = self.highs.getModelStatus()
+        if status != highspy.HighsModelStatus.kOptimal:
+            return float("nan"), self.highs.modelStatusToString(status)
+        return float(self.highs.getSolution().col_value[0]), "optimal"
+
+    def binding(self) -> tuple[str, ...]:
+        """Torque and friction rows with a non-zero dual at the last solution (the limits of ``h_F(u)``)."""
+        dual = np.abs(np.asarray(self.highs.getSolution().row_dual))
+        scale = max(1.0, float(dual.max(initial=0.0)))
+        return tuple(n for n, d in zip(self.row_names, dual, strict=True) if n and d > 1e-9 * scale)
+
+
+def _highs_model(A: np.ndarray, row_lower, row_upper, cost, t_cap: float) -> _Highs:
+    """A silent HiGHS model ``min costᵀz, row_lower ≤ A z ≤ row_upper, 0 ≤ t ≤ t_cap``, z free otherwise."""
+    inf = highspy.kHighsInf
+    csc = sp.csc_matrix(A)
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = A.shape[1], A.shape[0]
+    lp.col_cost_ = np.asarray(cost, float)
+    lp.col_lower_ = np.r_[0.0, np.full(A.shape[1] - 1, -inf)]
+    lp.col_upper_ = np.r_[t_cap, np.full(A.shape[1] - 1, inf)]
+    lp.row_lower_, lp.row_upper_ = np.asarray(row_lower, float), np.asarray(row_upper, float)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.num_col_, lp.a_matrix_.num_row_ = A.shape[1], A.shape[0]
+    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = csc.indptr, csc.indices, csc.data
+    highs = _Highs()  # the bare core: the Python wrapper prints a banner and adds callbacks
+    highs.setOptionValue("output_flag", False)
+    highs.setOptionValue("presolve", "off")
+    highs.passModel(lp)
+    return highs
 
 
 _AXES = np.vstack([np.eye(3), -np.eye(3)])
@@ -104,14 +140,16 @@ def true_suf_of_state(
         return TrueSufResult(np.nan, np.nan, "invalid_state", 0, np.zeros((0, 3)), nan3,
                              time.perf_counter() - start, violations=violations)  # fmt: skip
     lp = _RadialLP(robot, state, frame)
-    dirs, radii, capped = [], [], 0
+    dirs, radii, capped, binding = [], [], 0, ()
 
     def query(u):
-        nonlocal capped
+        nonlocal capped, binding
         r, status = lp.radius(u)
         if not np.isfinite(r):
             return status
         capped += r >= RADIUS_CAP * (1 - 1e-9)
+        if not radii or r < min(radii):
+            binding = lp.binding()
         dirs.append(u)
         radii.append(r)
         return None
@@ -140,7 +178,7 @@ def true_suf_of_state(
     upper = float(min(radii))
     return TrueSufResult(lower, upper, status, len(radii), np.array(dirs) * np.array(radii)[:, None],
                          np.array(dirs[int(np.argmin(radii))]), time.perf_counter() - start,
-                         capped=int(capped))  # fmt: skip
+                         capped=int(capped), binding=binding)  # fmt: skip
 
 
 def _failed(message: str, lps: int, start: float) -> TrueSufResult:
