@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 
 from datagen.instances import InstanceSamplerConfig
 from datagen.labels import LABELS
@@ -35,8 +36,17 @@ def cmd_datagen(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(sub) -> None:
-    """Add ``suf datagen`` to the ``suf`` parser."""
+def cmd_bench_gap(args: argparse.Namespace) -> int:
+    """Write the ρ* vs affine gap report of datasets labelled with both."""
+    from datagen.gap import write_gap
+
+    print(write_gap(args.data, Path(args.out)))
+    print(f"written: {args.out}, its .json and .png")
+    return 0
+
+
+def register(sub, bench_sub) -> None:
+    """Add ``suf datagen`` and ``suf bench gap`` to the ``suf`` parser."""
     p = sub.add_parser("datagen", help="generate a dataset of exact SUF labels (Parquet + manifest)")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help="registered robot name or robot spec .toml")
     p.add_argument("--source", choices=("stances", "plans", "dataset"), default="stances",
@@ -60,3 +70,8 @@ def register(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="dataset folder (created; re-run to resume)")
     p.set_defaults(func=cmd_datagen)
+
+    p = bench_sub.add_parser("gap", help="gap (ρ* − ρ_affine)/ρ* of datasets labelled --label both")
+    p.add_argument("--data", nargs="+", required=True, help="dataset folders (stances and plans, any robots)")
+    p.add_argument("--out", default="bench/gap.md")
+    p.set_defaults(func=cmd_bench_gap)

@@ -48,6 +48,8 @@ class CheckpointMeta:
     training: dict = dataclasses.field(default_factory=dict)
     """How it was trained: datasets, split, optimiser, epochs, the command."""
     format: str = FORMAT
+    target: str = "affine"
+    """What the model predicts: ``affine`` (ρ, SPEC §3.1) or ``true`` (ρ* lower bound, SPEC §3.2)."""
 
 
 def save_checkpoint(folder: str | Path, model: SufMLP, meta: CheckpointMeta) -> Path:
@@ -84,19 +86,27 @@ def _metric_rows(metrics: dict, prefix: str = "") -> list[str]:
     return rows
 
 
+TARGETS = {
+    "affine": "the affine SUF ρ (SPEC §3.1)",
+    "true": "the true SUF ρ*, its certified lower bound (SPEC §3.2)",
+}
+
+
 def model_card(meta: CheckpointMeta, weights_sha256: str) -> str:
     """Markdown card of a checkpoint."""
     metrics = "\n".join(_metric_rows(meta.metrics))
     training = "".join(f"- {k}: `{v}`\n" for k, v in meta.training.items()) or "- not recorded\n"
     return (
         f"# SUF surrogate for `{meta.robot}`\n\n"
+        f"- target: `{meta.target}`, {TARGETS.get(meta.target, 'unknown')}\n"
         f"- format: {meta.format}; weights sha256 `{weights_sha256}`\n"
         f"- robot URDF sha256 `{meta.urdf_sha256}`\n"
         f"- dataset manifest sha256 `{meta.dataset_sha256}`\n"
         f"- features: `{meta.features.version}`, {meta.features.dim} inputs\n"
         f"- MLP: hidden {list(meta.config.hidden)}, activation {meta.config.activation}\n\n"
         f"## Training\n\n{training}\n"
-        f"## Metrics (exact SUF vs prediction, newtons)\n\n| metric | value |\n|---|---|\n{metrics}\n"
+        f"## Metrics (exact `{meta.target}` label vs prediction, newtons)\n\n"
+        f"| metric | value |\n|---|---|\n{metrics}\n"
     )
 
 
@@ -105,6 +115,7 @@ def load_checkpoint(
     robot: str | None = None,
     urdf_sha256: str | None = None,
     features: FeatureSpec | None = None,
+    target: str | None = None,
 ) -> tuple[SufMLP, CheckpointMeta]:
     """Rebuild the model; raise :class:`CheckpointMismatch` if it was made for something else."""
     path = Path(folder) / "model.pt" if Path(folder).is_dir() else Path(folder)
@@ -128,6 +139,8 @@ def load_checkpoint(
         differences.append(f"URDF sha256 is {meta.urdf_sha256[:12]}…, expected {urdf_sha256[:12]}…")
     if features is not None and features != meta.features:
         differences.append(f"features are {meta.features}, expected {features}")
+    if target is not None and target != meta.target:
+        differences.append(f"target is {meta.target!r}, expected {target!r}")
     if differences:
         raise CheckpointMismatch(path, differences)
     model = SufMLP(meta.config).double()

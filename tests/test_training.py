@@ -1,5 +1,6 @@
 import casadi as ca
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
@@ -138,3 +139,21 @@ def test_lifted_surrogate_objective_equals_the_network_at_consistent_points(pand
     g = np.array(ca.Function("g", [problem.x], [problem.g])(x)).ravel()
     layers = [b for b in problem.blocks if b.name.startswith("surrogate layer")]
     assert layers and max(np.abs(g[b.start : b.stop]).max() for b in layers) < 1e-9
+
+
+def test_target_true_learns_rho_true_and_says_so(tmp_path, panda):
+    data_dir = tmp_path / "both"
+    generate(DatagenConfig("panda", "stances", 60, shard_size=30, label="both"), data_dir, progress=False)
+    affine_only = tmp_path / "affine"
+    generate(DatagenConfig("panda", "stances", 4, shard_size=4), affine_only, progress=False)
+    data = load_training_data([str(data_dir)], target="true")
+    table = pd.read_parquet(data_dir / "data")
+    assert data.target == "true" and np.allclose(np.sort(data.y), np.sort(table.rho_true_lower))
+    out = tmp_path / "ck"
+    cfg = FitConfig(epochs=5, batch=16, patience=5)
+    _, meta = train_surrogate([str(data_dir)], out, hidden=(8,), fit_cfg=cfg, progress=False, target="true")
+    assert meta.target == "true" and "target: `true`" in (out / "card.md").read_text()
+    with pytest.raises(CheckpointMismatch, match="target is 'true', expected 'affine'"):
+        load_checkpoint(out, target="affine")
+    assert main(["train", "--data", str(affine_only), "--target", "true", "--quiet", "--out",
+                 str(tmp_path / "x")]) == 2  # fmt: skip

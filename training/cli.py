@@ -27,7 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmarks that write Markdown tables")
     bench_sub = bench.add_subparsers(dest="bench", required=True)
     trajopt_cli.register(sub, bench_sub)
-    datagen_cli.register(sub)
+    datagen_cli.register(sub, bench_sub)
     training_cli.register(sub, bench_sub)
     return parser
 

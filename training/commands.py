@@ -21,9 +21,11 @@ def cmd_train(args: argparse.Namespace) -> int:
     cfg = FitConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, patience=args.patience,
                     seed=args.seed, device=device)  # fmt: skip
     _, meta = train_surrogate(args.data, args.out, tuple(args.hidden), args.activation, cfg, args.seed,
-                              args.init, progress=not args.quiet)  # fmt: skip
+                              args.init, progress=not args.quiet, target=args.target)  # fmt: skip
     m = meta.metrics["test"]
-    print(f"\n{meta.robot} surrogate, {meta.training['rows']} rows, device {device}\n")
+    print(
+        f"\n{meta.robot} surrogate of the {meta.target} SUF, {meta.training['rows']} rows, device {device}\n"
+    )
     rows = [
         (
             "all",
@@ -87,6 +89,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--data", nargs="+", required=True, help="dataset folders (one robot)")
     p.add_argument("--out", required=True, help="checkpoint folder, e.g. checkpoints/NAME")
     p.add_argument("--init", help="fine-tune this checkpoint (keeps its architecture and normalisation)")
+    p.add_argument("--target", choices=("affine", "true"), default="affine",
+                   help="label to learn: affine SUF rho, or true SUF rho_true_lower (SPEC §3.2)")  # fmt: skip
     p.add_argument("--hidden", type=int, nargs="+", default=[128, 128, 128])
     p.add_argument("--activation", default="silu", choices=("silu", "tanh", "softplus"))
     p.add_argument("--epochs", type=int, default=400)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.schema import LABELLED
+from datagen.schema import LABELLED, TRUE_LABELLED
 from datagen.storage import CorruptDataset, manifest_sha256, read_dataset
 from surrogate.features import FeatureSpec, features_numpy
 
@@ -35,11 +35,26 @@ class TrainingData:
     dataset_sha256: str
     """SHA-256 over the manifests' SHA-256 (in the order given)."""
     dropped: dict
-    """Rows left out, by SUF status."""
+    """Rows left out, by the status of the target's label."""
+    target: str = "affine"
 
 
-def load_training_data(folders: list[str | Path]) -> TrainingData:
-    """Read, check and featurise dataset folders; all must be of the same robot and URDF."""
+TARGET_COLUMNS = {
+    "affine": ("rho", "status", LABELLED),
+    "true": ("rho_true_lower", "true_status", TRUE_LABELLED),
+}
+"""Target → (label column, status column, statuses kept)."""
+
+
+def load_training_data(folders: list[str | Path], target: str = "affine") -> TrainingData:
+    """Read, check and featurise dataset folders; all must be of the same robot and URDF.
+
+    ``target`` ``affine`` learns ``rho`` (SPEC §3.1); ``true`` learns ``rho_true_lower``
+    (SPEC §3.2), which needs datasets labelled with ``--label true`` or ``both``.
+    """
+    if target not in TARGET_COLUMNS:
+        raise ValueError(f"target must be one of {tuple(TARGET_COLUMNS)}, got {target!r}")
+    label, status_column, kept = TARGET_COLUMNS[target]
     if not folders:
         raise ValueError("give at least one dataset folder")
     tables, manifests = zip(*(read_dataset(Path(f)) for f in folders))
@@ -59,23 +74,26 @@ def load_training_data(folders: list[str | Path]) -> TrainingData:
     X, y, groups, sources, objectives, dropped = [], [], [], [], [], {}
     for table in tables:
         cols = table.to_pydict()
-        for i, status in enumerate(cols["status"]):
-            if status not in LABELLED or not np.isfinite(cols["rho"][i]):
+        for i, status in enumerate(cols[status_column]):
+            if status not in kept or not np.isfinite(cols[label][i]):
                 dropped[status] = dropped.get(status, 0) + 1
                 continue
             state = (cols[c][i] for c in ("q", "tau", "lam", "contact_mask", "normals", "mu"))
             X.append(features_numpy(spec, *state))
-            y.append(cols["rho"][i])
+            y.append(cols[label][i])
             groups.append(cols["instance_id"][i])
             sources.append(cols["source"][i])
             objectives.append(cols["objective"][i] or "-")
     if not y:
-        raise CorruptDataset(f"no labelled rows in {', '.join(map(str, folders))}")
+        hint = " (label them with suf datagen --label true or both)" if target == "true" else ""
+        raise CorruptDataset(
+            f"no rows labelled for target {target!r} in {', '.join(map(str, folders))}{hint}"
+        )
     digest = hashlib.sha256("".join(manifest_sha256(Path(f)) for f in folders).encode()).hexdigest()
     return TrainingData(
         X=np.array(X), y=np.array(y), groups=np.array(groups), sources=np.array(sources),
         objectives=np.array(objectives), spec=spec, robot=first["robot"], urdf_sha256=first["urdf_sha256"],
-        robot_spec=first["robot_spec"], dataset_sha256=digest, dropped=dropped,
+        robot_spec=first["robot_spec"], dataset_sha256=digest, dropped=dropped, target=target,
     )  # fmt: skip
 
 

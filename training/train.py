@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from surrogate.checkpoint import CheckpointMeta, load_checkpoint, save_checkpoint
+from surrogate.checkpoint import TARGETS, CheckpointMeta, load_checkpoint, save_checkpoint
 from surrogate.mlp import MLPConfig, SufMLP
 from training.data import load_training_data, split_by_instance
 from training.fit import FitConfig, fit
@@ -31,15 +31,20 @@ def train_surrogate(
     split_seed: int = 0,
     init: str | None = None,
     progress: bool = True,
+    target: str = "affine",
 ) -> tuple[SufMLP, CheckpointMeta]:
-    """Train (or, with ``init``, fine-tune) a surrogate and write its checkpoint folder ``out``."""
+    """Train (or, with ``init``, fine-tune) a surrogate of ``target`` and write its checkpoint ``out``.
+
+    Fine-tuning keeps the initial model's target: an ``affine`` model does not become a
+    ``true`` one by ``--init`` (its normalisation was fitted to the other label).
+    """
     fit_cfg = fit_cfg or FitConfig()
-    data = load_training_data(folders)
+    data = load_training_data(folders, target)
     split = split_by_instance(data.groups, split_seed)
     if min(split.train.size, split.val.size, split.test.size) == 0:
         raise ValueError(f"too few task instances ({np.unique(data.groups).size}) for a train/val/test split")
     if init is not None:
-        model, _ = load_checkpoint(init, robot=data.robot, urdf_sha256=data.urdf_sha256, features=data.spec)
+        model, _ = load_checkpoint(init, data.robot, data.urdf_sha256, data.spec, target)
         model.train()
     else:
         model = SufMLP(MLPConfig(in_dim=data.spec.dim, hidden=tuple(hidden), activation=activation)).double()
@@ -60,7 +65,8 @@ def train_surrogate(
         "datasets": [str(f) for f in folders],
         "rows": {"train": int(split.train.size), "val": int(val.size), "test": int(test.size)},
         "instances": int(np.unique(data.groups).size),
-        "dropped rows by SUF status": data.dropped,
+        "target": f"{target}: {TARGETS[target]}",
+        "dropped rows by label status": data.dropped,
         "split": f"by task instance, 80/10/10, seed {split_seed}",
         "fit": asdict(fit_cfg),
         "epochs run": len(history.train),
@@ -72,8 +78,9 @@ def train_surrogate(
     meta = CheckpointMeta(
         robot=data.robot, urdf_sha256=data.urdf_sha256, robot_spec=data.robot_spec, features=data.spec,
         config=model.config, dataset_sha256=data.dataset_sha256, metrics=metrics, training=training,
+        target=target,
     )  # fmt: skip
     save_checkpoint(out, model, meta)
     parity_plot(data.y[test], pred_test, data.sources[test], Path(out) / "parity.png",
-                f"{data.robot}: test split, RMSE {metrics['test']['rmse']:.2f} N")  # fmt: skip
+                f"{data.robot} ({target}): test split, RMSE {metrics['test']['rmse']:.2f} N")  # fmt: skip
     return model, meta

@@ -233,6 +233,17 @@ def cmd_bench_suf(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_true(args: argparse.Namespace) -> int:
+    """Benchmark ρ* on random stances and write a Markdown table."""
+    from trajopt.bench_true import bench_true_suf, write_bench_true
+
+    robot = load_robot(args.robot)
+    out = Path(args.out or f"bench/true_suf-{robot.name}.md")
+    print(write_bench_true(bench_true_suf(robot, args.states, args.seed, args.tol), out))
+    print(f"written: {out} and {out.with_suffix('.json')}")
+    return 0
+
+
 def cmd_bench_trajopt(args: argparse.Namespace) -> int:
     """Benchmark the transcription on pick-place and write Markdown tables."""
     from trajopt.bench_trajopt import bench_trajopt, tables, write_bench_trajopt
@@ -296,6 +307,13 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--repeats", type=int, default=3, help="timed passes over the states; the best is kept")
     p.add_argument("--out", default="bench/suf.md")
     p.set_defaults(func=cmd_bench_suf)
+    p = bench_sub.add_parser("true-suf", help="LPs and time of the certified true SUF ρ* (SPEC §3.2)")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
+    p.add_argument("--states", type=int, default=500)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--tol", type=float, default=0.05, help="certified gap upper − lower [N]")
+    p.add_argument("--out", help="default: bench/true_suf-ROBOT.md")
+    p.set_defaults(func=cmd_bench_true)
     p = bench_sub.add_parser("trajopt", help="trajectory optimisation timings on pick-place")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
     p.add_argument("--knots", type=int, nargs="+", default=[11, 21, 41])
