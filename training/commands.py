@@ -62,6 +62,11 @@ def cmd_bench_compare(args: argparse.Namespace) -> int:
     for spec in args.checkpoint or []:
         robot, _, path = spec.partition("=")
         cfg.checkpoints[robot] = path
+    for spec in args.true_checkpoint or []:
+        robot, _, path = spec.partition("=")
+        cfg.true_checkpoints[robot] = path
+    if args.no_true:
+        cfg.true_checkpoints = {}
     result = run_compare(cfg, progress=not args.quiet)
     write_compare(result, Path(args.out))
     print(tables(result))
@@ -109,6 +114,9 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--robot", action="append", choices=("anymal_kinova", "panda"), help="default: both")
     p.add_argument("--task", action="append", help="override the tasks (default: SPEC §5 set per robot)")
     p.add_argument("--checkpoint", action="append", help="ROBOT=PATH (default: checkpoints/ROBOT)")
+    p.add_argument("--true-checkpoint", action="append",
+                   help="ROBOT=PATH of the ρ* surrogate (default: checkpoints/ROBOT-true)")  # fmt: skip
+    p.add_argument("--no-true", action="store_true", help="skip the suf-surrogate-true objective")
     p.add_argument("--instances", type=int, default=3, help="held-out instances per task")
     p.add_argument("--knots", type=int, default=21)
     p.add_argument("--out", default="bench/compare.md")

@@ -2,9 +2,10 @@
 
 For each robot and task, on held-out task instances (drawn from
 :data:`datagen.instances.COMPARE_STREAM`, a random stream no dataset uses), it solves
-feasible → torque once, then warm-starts ``suf-exact`` and ``suf-surrogate`` from the
-torque solution. Every trajectory is judged by the exact SUF at every knot (SPEC §4),
-computed after the solve, never by the network. It also times surrogate inference
+feasible → torque once, then warm-starts ``suf-exact``, ``suf-surrogate`` (affine-SUF
+network) and ``suf-surrogate-true`` (ρ* network) from the torque solution. Every
+trajectory is judged at every knot by the exact affine SUF and by certified ρ* bounds
+(SPEC §3.1–3.2, §4), computed after the solve, never by the network. It also times surrogate inference
 against the exact SUF solve.
 """
 
@@ -24,9 +25,11 @@ from trajopt.report import markdown_table
 from trajopt.robots import Robot, load_robot
 from trajopt.surrogate_cost import SurrogateCost, load_surrogate
 from trajopt.transcription import PlanFailed, SolveOptions, TrajOptResult, solve_stage
+from trajopt.true_suf import true_suf_many
 from trajopt.validation import validate
 
-OBJECTIVES = ("torque", "suf-exact", "suf-surrogate")
+OBJECTIVES = ("torque", "suf-exact", "suf-surrogate", "suf-surrogate-true")
+"""``suf-surrogate-true`` is the ``suf-surrogate`` objective with the ρ* checkpoint."""
 
 
 @dataclass
@@ -51,6 +54,10 @@ class SolveRecord:
     """Mean of ρ̂ − ρ over the knots (positive: the network is optimistic)."""
     pred_error_abs: float = float("nan")
     """Mean |ρ̂ − ρ| over the knots."""
+    true_mean: float = float("nan")
+    """Mean over the knots of the certified lower bound of ρ* (SPEC §3.2)."""
+    true_min: float = float("nan")
+    true_failed_knots: int = 0
 
 
 @dataclass
@@ -63,18 +70,33 @@ class CompareConfig:
     checkpoints: dict[str, str] = field(
         default_factory=lambda: {"anymal_kinova": "checkpoints/anymal_kinova", "panda": "checkpoints/panda"}
     )
+    true_checkpoints: dict[str, str] = field(
+        default_factory=lambda: {
+            "anymal_kinova": "checkpoints/anymal_kinova-true",
+            "panda": "checkpoints/panda-true",
+        }
+    )
+    """ρ* surrogates (``suf-surrogate-true``); a robot without one skips that objective."""
     instances: int = 3
     knots: int = 21
     inference_states: int = 10_000
 
 
-def _record(robot, task_name, i, result: TrajOptResult, chain_time: float, surrogate) -> SolveRecord:
+def _record(
+    robot, task_name, i, objective, result: TrajOptResult, chain_time: float, surrogate
+) -> SolveRecord:
+    """Judge one solution by both exact metrics; the network's error against the label it learned."""
     check = validate(result.problem, result.trajectory)
-    rec = SolveRecord(robot.name, task_name, i, result.objective, result.status, result.wall_time, chain_time,
+    rec = SolveRecord(robot.name, task_name, i, objective, result.status, result.wall_time, chain_time,
                       result.setup_time, result.iterations, check.suf_stats["mean"], check.suf_stats["min"],
                       check.dynamics_defect)  # fmt: skip
+    true = np.array([r.lower if r.ok else np.nan for r in true_suf_many(robot, check.states)])
+    if np.isfinite(true).any():
+        rec.true_mean, rec.true_min = float(np.nanmean(true)), float(np.nanmin(true))
+    rec.true_failed_knots = int(np.sum(~np.isfinite(true)))
     if surrogate is not None:
-        err = surrogate.predict_trajectory(result.problem, result.trajectory) - check.suf
+        exact = true if surrogate.meta.target == "true" else check.suf
+        err = surrogate.predict_trajectory(result.problem, result.trajectory) - exact
         rec.pred_error_mean, rec.pred_error_abs = float(np.nanmean(err)), float(np.nanmean(np.abs(err)))
     return rec
 
@@ -85,21 +107,23 @@ def _failed(robot, task_name, i, objective, exc: PlanFailed, chain_time: float) 
                        r.setup_time, r.iterations)  # fmt: skip
 
 
-def compare_instance(robot: Robot, task, i: int, surrogate: SurrogateCost, options: SolveOptions):
-    """Records of the three objectives on one instance."""
+def compare_instance(robot: Robot, task, i: int, surrogates: dict[str, SurrogateCost], options: SolveOptions):
+    """Records of every objective on one instance; ``surrogates`` maps an objective name to its network."""
     try:
         feasible = solve_stage(robot, task, "feasible", None, options=options)
         torque = solve_stage(robot, task, "torque", feasible, options=options)
     except PlanFailed as exc:
         return [_failed(robot, task.name, i, "torque", exc, 0.0)]
     base = feasible.wall_time + torque.wall_time
-    records = [_record(robot, task.name, i, torque, base, surrogate)]
-    for objective in ("suf-exact", "suf-surrogate"):
+    records = [_record(robot, task.name, i, "torque", torque, base, surrogates.get("suf-surrogate"))]
+    for name in ("suf-exact", *surrogates):
+        surrogate = surrogates.get(name)
+        objective = "suf-exact" if surrogate is None else "suf-surrogate"
         try:
             r = solve_stage(robot, task, objective, torque, options=options, surrogate=surrogate)
-            records.append(_record(robot, task.name, i, r, base + r.wall_time, surrogate))
+            records.append(_record(robot, task.name, i, name, r, base + r.wall_time, surrogate))
         except PlanFailed as exc:
-            records.append(_failed(robot, task.name, i, objective, exc, base))
+            records.append(_failed(robot, task.name, i, name, exc, base))
     return records
 
 
@@ -141,10 +165,17 @@ def run_compare(cfg: CompareConfig, progress: bool = True) -> dict:
                  "python": platform.python_version()}  # fmt: skip
     jobs = [(r, t, i) for r, tasks in cfg.tasks.items() for t in tasks for i in range(cfg.instances)]
     robots = {name: load_robot(name) for name in cfg.tasks}
-    surrogates = {name: load_surrogate(robots[name], cfg.checkpoints[name]) for name in cfg.tasks}
-    for name, s in surrogates.items():
-        out["checkpoints"][name] = {"path": s.path, "dataset_sha256": s.meta.dataset_sha256,
-                                    "test_rmse": s.meta.metrics["test"]["rmse"]}  # fmt: skip
+    surrogates = {
+        name: {"suf-surrogate": load_surrogate(robots[name], cfg.checkpoints[name])} for name in cfg.tasks
+    }
+    for name in cfg.tasks:
+        if name in cfg.true_checkpoints:
+            surrogates[name]["suf-surrogate-true"] = load_surrogate(robots[name], cfg.true_checkpoints[name])
+        out["checkpoints"][name] = {
+            objective: {"path": s.path, "target": s.meta.target, "dataset_sha256": s.meta.dataset_sha256,
+                        "test_rmse": s.meta.metrics["test"]["rmse"]}
+            for objective, s in surrogates[name].items()
+        }  # fmt: skip
     for robot_name, task_name, i in tqdm(jobs, desc="compare", unit="instance", disable=not progress):
         robot = robots[robot_name]
         inst = InstanceSamplerConfig(tasks=(task_name,), knots=(cfg.knots,))
@@ -156,7 +187,8 @@ def run_compare(cfg: CompareConfig, progress: bool = True) -> dict:
         from trajopt.stances import sample_stances
 
         states = [s.state for s in sample_stances(robot, 200, np.random.default_rng(COMPARE_STREAM))[0]]
-        out["inference"][name] = inference_timing(robot, surrogates[name], states, cfg.inference_states)
+        out["inference"][name] = inference_timing(robot, surrogates[name]["suf-surrogate"], states,
+                                                  cfg.inference_states)  # fmt: skip
     return out
 
 
@@ -179,19 +211,23 @@ def summarise(result: dict) -> list[dict]:
     keys = sorted({(r["robot"], r["task"]) for r in recs}, key=lambda k: (k[0] != "anymal_kinova", k))
     for robot, task in keys:
         group = [r for r in recs if r["robot"] == robot and r["task"] == task]
-        by = {o: [r for r in group if r["objective"] == o] for o in OBJECTIVES}
-        ok = {o: [r for r in by[o] if r["status"] in SOLVED] for o in OBJECTIVES}
-        common = set.intersection(*({r["instance"] for r in ok[o]} for o in OBJECTIVES))
-        torque = _mean(ok["torque"], "suf_mean", common)
-        gain_exact = _mean(ok["suf-exact"], "suf_mean", common) - torque
-        for o in OBJECTIVES:
+        present = [o for o in OBJECTIVES if any(r["objective"] == o for r in group)]
+        by = {o: [r for r in group if r["objective"] == o] for o in present}
+        ok = {o: [r for r in by[o] if r["status"] in SOLVED] for o in present}
+        common = set.intersection(*({r["instance"] for r in ok[o]} for o in present))
+        torque = {m: _mean(ok["torque"], m, common) for m in ("suf_mean", "true_mean")}
+        exact = {m: _mean(ok["suf-exact"], m, common) for m in ("suf_mean", "true_mean", "ipopt_time")}
+        for o in present:
             row = {"robot": robot, "task": task, "objective": o, "solved": f"{len(ok[o])}/{len(by[o])}",
                    "instances_compared": len(common)}  # fmt: skip
             for key in ("ipopt_time", "chain_time", "setup_time", "iterations", "suf_mean", "suf_min",
-                        "pred_error_mean", "pred_error_abs"):  # fmt: skip
+                        "true_mean", "true_min", "pred_error_mean", "pred_error_abs"):  # fmt: skip
                 row[key] = _mean(ok[o], key, common)
-            gain = row["suf_mean"] - torque
-            row["gain_share"] = gain / gain_exact if gain_exact > 0 else float("nan")
+            for m, share in (("suf_mean", "gain_share"), ("true_mean", "true_gain_share")):
+                gain_exact = exact[m] - torque[m]
+                row[share] = (row[m] - torque[m]) / gain_exact if gain_exact > 0 else float("nan")
+            row["true_vs_exact"] = row["true_mean"] - exact["true_mean"]
+            row["time_vs_exact"] = row["ipopt_time"] / exact["ipopt_time"]
             rows.append(row)
     return rows
 
@@ -202,14 +238,17 @@ def _percent(value: float) -> str:
 
 def tables(result: dict) -> str:
     """Markdown report."""
-    header = ("robot", "task", "objective", "solved", "IPOPT time [s]", "chain time [s]", "set-up [s]",
-              "iterations",
-              "exact SUF mean [N]", "exact SUF min [N]", "share of exact gain", "ρ̂−ρ mean [N]",
-              "|ρ̂−ρ| [N]")  # fmt: skip
+    header = ("robot", "task", "objective", "solved", "IPOPT time [s]", "× suf-exact time", "chain time [s]",
+              "set-up [s]", "iterations", "affine SUF mean [N]", "affine SUF min [N]", "share of exact gain",
+              "ρ* mean [N]", "ρ* min [N]", "ρ* − suf-exact's ρ* [N]", "share of exact ρ* gain",
+              "ρ̂ − label mean [N]", "|ρ̂ − label| [N]")  # fmt: skip
     body = [
-        (r["robot"], r["task"], r["objective"], r["solved"], r["ipopt_time"], r["chain_time"],
+        (r["robot"], r["task"], r["objective"], r["solved"], r["ipopt_time"],
+         f"{r['time_vs_exact']:.2f}" if r["objective"] != "torque" else "-", r["chain_time"],
          r["setup_time"], r["iterations"], r["suf_mean"], r["suf_min"],
          _percent(r["gain_share"]) if r["objective"] != "torque" else "-",
+         r["true_mean"], r["true_min"], r["true_vs_exact"],
+         _percent(r["true_gain_share"]) if r["objective"] != "torque" else "-",
          r["pred_error_mean"], r["pred_error_abs"])
         for r in summarise(result)
     ]  # fmt: skip
@@ -221,12 +260,15 @@ def tables(result: dict) -> str:
     cfg = result["config"]
     text = (
         f"Held-out instances: {cfg['instances']} per task, {cfg['knots']} knots, stream {COMPARE_STREAM}. "
-        "SUF columns are the exact affine SUF (SPEC §3.1) at every knot of the returned trajectory. "
-        "'share of exact gain' = (mean SUF − torque's) / (suf-exact's − torque's). Means are over the "
-        "instances all three objectives solved. IPOPT time is the objective's own solve, warm-started "
-        "from torque; chain time adds feasible and torque; set-up is building the problem and the solver "
-        "(symbolic, once per problem). ρ̂−ρ: the network's prediction minus the "
-        "exact SUF on the same trajectory.\n\n"
+        "Both metrics are exact and post hoc, at every knot of the returned trajectory: the affine SUF "
+        "(SPEC §3.1, Clarabel) and the certified lower bound of the true SUF ρ* (SPEC §3.2, tolerance "
+        "0.05 N). suf-surrogate plans with the affine-SUF checkpoint, suf-surrogate-true with the ρ* "
+        "checkpoint. 'share of exact gain' = (mean − torque's) / (suf-exact's − torque's), per metric. "
+        "Means are over the instances every objective solved. IPOPT time is the objective's own solve, "
+        "warm-started from torque; × suf-exact time is its ratio to suf-exact's; chain time adds feasible "
+        "and torque; set-up is building the problem and the solver (symbolic, once per problem). "
+        "ρ̂ − label: the network's prediction minus the exact value of the label it learned, on the same "
+        "trajectory (torque and suf-exact rows: the affine network's).\n\n"
     )
     text += markdown_table(header, body) + "\n\n## Inference (CPU, one thread)\n\n"
     speed_header = ("robot", "exact SUF [ms/state]", "ρ̂ single [µs]", "ρ̂ batched [µs/state]", "batch",

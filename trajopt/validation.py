@@ -42,6 +42,8 @@ class Validation:
     suf_status: list[str] = field(default_factory=list)
     suf_results: list = field(default_factory=list, repr=False)
     """The :class:`~trajopt.suf.AffineSufResult` of every knot (iterations, residuals, ...)."""
+    states: list = field(default_factory=list, repr=False)
+    """The :class:`~trajopt.state.StanceState` of knots 0 … M−2 (e.g. for ρ*, SPEC §3.2)."""
 
     @property
     def suf_stats(self) -> dict[str, float]:
@@ -118,5 +120,5 @@ def validate(problem: TrajOptProblem, traj: dict[str, np.ndarray]) -> Validation
         dynamics_defect=float(dyn), configuration_defect=float(cfg), resimulation_gap=float(gap),
         limit_violation=limits, pyramid_violation=pyr, foot_drift=drift, ee_error=ee,
         suf=np.array([r.rho for r in results]), suf_status=[r.status for r in results],
-        suf_results=results,
+        suf_results=results, states=states,
     )  # fmt: skip
