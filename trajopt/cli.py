@@ -145,6 +145,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from trajopt.plan_output import write_outputs
     from trajopt.tasks import get_task
     from trajopt.transcription import PlanFailed, SolveOptions, plan
+    from trajopt.true_suf import true_suf_bounds
     from trajopt.validation import validate
 
     task = get_task(args.task)
@@ -171,12 +172,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
     checks = [validate(r.problem, r.trajectory) for r in chain]
     validation = checks[-1]
     chain_suf = [c.suf_stats["mean"] for c in checks]
+    true_bounds = true_suf_bounds(robot, validation.states)
     paths = write_outputs(
         result.problem,
         chain,
         validation,
         Path(args.out),
         chain_suf,
+        true_bounds,
         html=not args.no_html,
         meshes=args.meshes,
     )
@@ -206,15 +209,17 @@ def cmd_plan(args: argparse.Namespace) -> int:
         ("max EE task error [m]", validation.ee_error),
         ("limit violations (q, v, τ)", ", ".join(f"{v:.2g}" for v in validation.limit_violation.values())),
         ("exact SUF min / mean / max [N]", f"{stats['min']:.2f} / {stats['mean']:.2f} / {stats['max']:.2f}"),
-    ]
+        ("true SUF ρ* min / mean / max [N] (certified lower bound)",
+         " / ".join(f"{f(true_bounds[:, 0]):.2f}" for f in (np.nanmin, np.nanmean, np.nanmax))),
+    ]  # fmt: skip
     if surrogate is not None:
         predicted = surrogate.predict_trajectory(result.problem, result.trajectory)
-        error = predicted - validation.suf
+        error = predicted - (true_bounds[:, 0] if surrogate.meta.target == "true" else validation.suf)
         checks.append(
             ("surrogate prediction mean [N] (not the SUF)", f"{np.nanmean(predicted):.2f}"),
         )
         checks.append(
-            ("surrogate prediction error ρ̂ − ρ mean / max |·| [N]",
+            (f"surrogate ({surrogate.meta.target} SUF) error ρ̂ − exact mean / max |·| [N]",
              f"{np.nanmean(error):+.2f} / {np.nanmax(np.abs(error)):.2f}"),
         )  # fmt: skip
     print("\n" + markdown_table(("check", "value"), checks))
@@ -230,6 +235,36 @@ def cmd_bench_suf(args: argparse.Namespace) -> int:
     write_bench(result, Path(args.out))
     print(result.table())
     print(f"\nwritten: {args.out} and {Path(args.out).with_suffix('.json')}")
+    return 0
+
+
+def cmd_analyze(args: argparse.Namespace) -> int:
+    """Robustness views of a saved trajectory: PNGs, JSON and an HTML 3-D view."""
+    from trajopt.analysis import analyse, load_trajectory
+    from trajopt.analysis_views import write_analysis
+
+    traj = load_trajectory(args.trajectory)
+    a = analyse(traj, tuple(args.frame or ()), args.knot)
+    paths = write_analysis(traj, a, Path(args.out))
+    p = a.polytope
+    rows = [
+        ("knots", len(a.t)),
+        ("affine SUF min / mean [N]", f"{np.nanmin(a.affine):.2f} / {np.nanmean(a.affine):.2f}"),
+        (
+            "ρ* lower min / mean [N]",
+            f"{np.nanmin(a.true_bounds[:, 0]):.2f} / {np.nanmean(a.true_bounds[:, 0]):.2f}",
+        ),
+    ]
+    rows += [(f"limb lock {c}: mean drop", f"{100 * np.nanmean(d):.1f} %") for c, d in a.limb_drop.items()
+             if np.isfinite(d).any()]  # fmt: skip
+    rows += [(f"affine SUF at {f}: min / mean [N]", f"{np.nanmin(s):.2f} / {np.nanmean(s):.2f}")
+             for f, s in a.frame_suf.items() if np.isfinite(s).any()]  # fmt: skip
+    smallest = np.linalg.norm(p.points, axis=1).min()
+    rows.append((f"F at knot {p.knot}: affine / ρ* / smallest sampled radius [N]",
+                 f"{p.rho_affine:.2f} / {p.rho_true:.2f} / {smallest:.2f}"))  # fmt: skip
+    print(f"{traj.robot.name} · {traj.task} · {traj.objective}\n")
+    print(markdown_table(("quantity", "value"), rows))
+    print("\nwritten: " + ", ".join(str(x) for x in paths.values()))
     return 0
 
 
@@ -299,6 +334,13 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--meshes", action="store_true", help="embed the visual meshes in the HTML (~100 MB)")
     p.add_argument("--out", default="out/plan", help="output folder")
     p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("analyze", help="robustness views of a saved trajectory (PNG, JSON, HTML)")
+    p.add_argument("trajectory", help="trajectory.npz written by suf plan (or its folder)")
+    p.add_argument("--frame", action="append", help="frame for the SUF-along-the-body view (repeatable)")
+    p.add_argument("--knot", type=int, help="knot of the force-polytope view (default: smallest affine SUF)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(func=cmd_analyze)
 
     p = bench_sub.add_parser("suf", help="SUF solve time and batch throughput")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)

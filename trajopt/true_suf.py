@@ -54,7 +54,7 @@ class TrueSufResult:
         return self.status == "converged"
 
 
-class _RadialLP:
+class RadialLP:
     """``h_F(u)`` for one state: one HiGHS model, only the ``t`` column changes with ``u``.
 
     Variables ``z = (t, Δλ)``, maximise ``t``. Rows: joint torques
@@ -139,7 +139,7 @@ def true_suf_of_state(
         nan3 = np.full(3, np.nan)
         return TrueSufResult(np.nan, np.nan, "invalid_state", 0, np.zeros((0, 3)), nan3,
                              time.perf_counter() - start, violations=violations)  # fmt: skip
-    lp = _RadialLP(robot, state, frame)
+    lp = RadialLP(robot, state, frame)
     dirs, radii, capped, binding = [], [], 0, ()
 
     def query(u):
@@ -198,3 +198,9 @@ def true_suf(
 def true_suf_many(robot: Robot, states, tol: float = 0.05, max_lps: int = 200) -> list[TrueSufResult]:
     """:func:`true_suf_of_state` of each state, in order."""
     return [true_suf_of_state(robot, s, tol, max_lps) for s in states]
+
+
+def true_suf_bounds(robot: Robot, states, tol: float = 0.05) -> np.ndarray:
+    """(n, 2) certified ``lower, upper`` of each state; NaN where ρ* did not converge."""
+    res = true_suf_many(robot, states, tol)
+    return np.array([(r.lower, r.upper) if r.ok else (np.nan, np.nan) for r in res]).reshape(-1, 2)

@@ -1,0 +1,55 @@
+import json
+
+import numpy as np
+import pytest
+
+from training.cli import main
+
+
+@pytest.fixture(scope="module")
+def arm_line_plan(tmp_path_factory):
+    out = tmp_path_factory.mktemp("plan")
+    assert main(["plan", "--task", "arm-line", "--knots", "6", "--no-html", "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def anymal_plan(tmp_path_factory):
+    out = tmp_path_factory.mktemp("anymal-plan")
+    assert main(["plan", "--task", "pick-place", "--knots", "6", "--no-html", "--out", str(out)]) == 0
+    return out
+
+
+def test_plan_stores_the_true_suf_band(arm_line_plan):
+    npz = np.load(arm_line_plan / "trajectory.npz")
+    lower, upper = npz["suf_true"].T
+    assert np.all(upper - lower <= 0.05 + 1e-9)
+    assert np.allclose(lower, npz["suf"], atol=0.05)  # fixed base: ρ* = ρ_affine (SPEC §3.1–3.2)
+    assert str(npz["robot"]) == "panda" and json.loads((arm_line_plan / "summary.json").read_text())["true_suf"]
+
+
+def test_analyze_writes_every_view_and_its_numbers_are_consistent(anymal_plan, tmp_path, capsys):
+    out = tmp_path / "an"
+    assert main(["analyze", str(anymal_plan), "--knot", "2", "--out", str(out)]) == 0
+    for name in ("suf_true.png", "limb_lock.png", "frames.png", "polytope.png", "polytope.html"):
+        assert (out / name).stat().st_size > 1000, name
+    a = json.loads((out / "analysis.json").read_text())
+    affine, lower = np.array(a["affine"]), np.array(a["true_lower"])
+    assert np.all(affine <= lower + 1e-6)
+    assert np.allclose(a["frame_suf"]["j2s6s200_end_effector"], affine)
+    drops = np.array([d for d in a["limb_drop"].values()], dtype=float)
+    assert np.all((drops[np.isfinite(drops)] > 0) & (drops[np.isfinite(drops)] < 1))
+    p = a["polytope"]
+    radii = np.linalg.norm(np.array(p["points"]), axis=1)
+    assert p["knot"] == 2 and p["rho_affine"] == pytest.approx(affine[2])
+    assert radii.min() >= p["rho_true"] - 1e-6  # every sampled boundary point lies outside the ρ* ball
+    assert radii.min() <= p["rho_true"] + 0.15 * p["rho_true"]
+
+
+def test_analyze_refuses_old_or_foreign_files(tmp_path, capsys):
+    old = tmp_path / "trajectory.npz"
+    np.savez(old, t=np.zeros(3), q=np.zeros((3, 7)))
+    assert main(["analyze", str(old), "--out", str(tmp_path / "x")]) == 2
+    assert "lacks" in capsys.readouterr().err
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    assert main(["analyze", str(tmp_path / "junk.npz"), "--out", str(tmp_path / "y")]) == 2
