@@ -52,3 +52,17 @@ def test_invalid_state_has_a_clear_status(panda):
     tau = panda.tau_max * 1.5
     res = true_suf_of_state(panda, make_state(panda, panda.q_nominal, tau))
     assert res.status == "invalid_state" and not res.ok and np.isnan(res.lower) and res.violations
+
+
+def test_a_stalled_warm_start_is_solved_from_scratch(anymal):
+    import json
+    from pathlib import Path
+
+    from datagen.labels import state_from_row
+
+    row = json.loads((Path(__file__).parent / "data" / "hard_true_suf_state.json").read_text())
+    state = state_from_row(anymal, row)
+    res = true_suf_of_state(anymal, state)
+    assert res.ok and res.cold_restarts >= 1
+    brute = min(support_lp(anymal, state, u) for u in _directions(2000, 3))
+    assert res.lower <= brute + 1e-6 and res.upper <= brute + 0.05

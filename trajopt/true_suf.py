@@ -47,6 +47,8 @@ class TrueSufResult:
     violations: tuple[str, ...] = ()
     binding: tuple[str, ...] = ()
     """Rows (``torque JOINT``, ``friction CONTACT FACE``) that limit ``h_F`` in the worst direction."""
+    cold_restarts: int = 0
+    """LPs whose warm start failed and that were solved again from scratch."""
 
     @property
     def ok(self) -> bool:
@@ -60,7 +62,8 @@ class RadialLP:
     Variables ``z = (t, Δλ)``, maximise ``t``. Rows: joint torques
     ``Δτ = −(J_s,jᵀ Δλ + t J_e,jᵀ u) ∈ [τ_L − τ, τ_U − τ]``, the pyramids of the perturbed
     forces ``P (λ + Δλ) ≤ 0`` and the base balance ``J_s,bᵀ Δλ + t J_e,bᵀ u = 0``. Each
-    query re-solves warm from the last basis (dual simplex).
+    query re-solves warm from the last basis (dual simplex); a query whose warm start ends
+    in another status than optimal is solved once more from scratch (``cold_restarts``).
     """
 
     def __init__(self, robot: Robot, state: StanceState, frame: str):
@@ -86,6 +89,7 @@ class RadialLP:
             + [f"friction {c} {FACE_NAMES[k]}" for c in state.contacts for k in range(P.shape[1])]
         )
         self.highs = _highs_model(A, lower, upper, np.r_[-1.0, np.zeros(n_lam)], RADIUS_CAP)
+        self.cold_restarts = 0
 
     def radius(self, u: np.ndarray) -> tuple[float, str]:
         """``h_F(u)`` (capped at :data:`RADIUS_CAP`) and the LP status; then :meth:`binding` is valid."""
@@ -94,6 +98,11 @@ class RadialLP:
             self.highs.changeCoeff(int(i), 0, float(v))
         self.highs.run()
         status = self.highs.getModelStatus()
+        if status != highspy.HighsModelStatus.kOptimal:  # the warm start stalled: once more from scratch
+            self.cold_restarts += 1
+            self.highs.clearSolver()
+            self.highs.run()
+            status = self.highs.getModelStatus()
         if status != highspy.HighsModelStatus.kOptimal:
             return float("nan"), self.highs.modelStatusToString(status)
         return float(self.highs.getSolution().col_value[0]), "optimal"
@@ -178,7 +187,7 @@ def true_suf_of_state(
     upper = float(min(radii))
     return TrueSufResult(lower, upper, status, len(radii), np.array(dirs) * np.array(radii)[:, None],
                          np.array(dirs[int(np.argmin(radii))]), time.perf_counter() - start,
-                         capped=int(capped), binding=binding)  # fmt: skip
+                         capped=int(capped), binding=binding, cold_restarts=lp.cold_restarts)  # fmt: skip
 
 
 def _failed(message: str, lps: int, start: float) -> TrueSufResult:
