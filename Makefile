@@ -9,7 +9,7 @@ export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: demo test bench compare datasets checkpoints install lint clean
+.PHONY: demo test bench compare datasets checkpoints true-datasets true-checkpoints gap install lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -75,6 +75,39 @@ checkpoints: datasets
 	  done; \
 	  rm -rf checkpoints/$$robot && cp -r out/ck/$$robot-round$(lastword $(ROUNDS)) checkpoints/$$robot; \
 	done
+
+# The true SUF ρ* (SPEC §3.2): the datasets above re-labelled with both labels (their
+# states unchanged), a ρ* surrogate trained on all of them, then TRUE_ROUNDS rounds of
+# its own suf-surrogate plans (labelled both) and fine-tuning, as for the affine surrogate.
+TRUE_ROUNDS := 1
+LABELLED_anymal_kinova := $(foreach d,$(BASE_anymal_kinova) $(ROUNDS_anymal_kinova),$(d)-both)
+LABELLED_panda := $(foreach d,$(BASE_panda) $(ROUNDS_panda),$(d)-both)
+
+true-datasets: checkpoints
+	for d in $(BASE_anymal_kinova) $(ROUNDS_anymal_kinova) $(BASE_panda) $(ROUNDS_panda); do \
+	  robot=$$(basename $$d); robot=$${robot%%-*}; \
+	  $(DATAGEN) --robot $$robot --source dataset --from $$d --label both --out $$d-both; \
+	done
+
+true-checkpoints: true-datasets
+	for robot in anymal_kinova panda; do \
+	  if [ $$robot = panda ]; then data="$(LABELLED_panda)"; else data="$(LABELLED_anymal_kinova)"; fi; \
+	  test -f out/ck/$$robot-true-round0/model.pt || \
+	    $(BIN)/suf train --quiet --target true --data $$data --hidden 128 128 --out out/ck/$$robot-true-round0; \
+	  for r in $(TRUE_ROUNDS); do \
+	    prev=out/ck/$$robot-true-round$$((r - 1)); \
+	    $(DATAGEN) --robot $$robot --source plans --objective suf-surrogate --checkpoint $$prev --label both \
+	      --samples $(ROUND_SAMPLES) --seed 11 --out $(DATA)/$$robot-true-round$$r; \
+	    data="$$data $(DATA)/$$robot-true-round$$r"; \
+	    test -f out/ck/$$robot-true-round$$r/model.pt || \
+	      $(BIN)/suf train --quiet --target true --data $$data --init $$prev --out out/ck/$$robot-true-round$$r; \
+	  done; \
+	  rm -rf checkpoints/$$robot-true && cp -r out/ck/$$robot-true-round$(lastword $(TRUE_ROUNDS)) checkpoints/$$robot-true; \
+	done
+
+gap: install
+	$(BIN)/suf bench gap --data $(LABELLED_anymal_kinova) $(LABELLED_panda) --out bench/gap.md
+	$(BIN)/suf bench true-suf --robot anymal_kinova --states 500 --out bench/true_suf-anymal_kinova.md
 
 lint: install
 	$(BIN)/ruff check .

@@ -96,3 +96,22 @@ def mlp_arrays(model: SufMLP) -> MLPArrays:
         y_mean=float(model.y_mean),
         y_std=float(model.y_std),
     )
+
+
+def _activation_np(name: str, z: np.ndarray) -> np.ndarray:
+    if name == "silu":
+        return z / (1.0 + np.exp(-z))
+    if name == "tanh":
+        return np.tanh(z)
+    return np.where(z > 20, z, np.log1p(np.exp(np.minimum(z, 20))))  # softplus, as torch's
+
+
+def mlp_numpy(arrays: MLPArrays, X: np.ndarray) -> np.ndarray:
+    """``ρ̂`` of the rows of ``X`` in plain NumPy (no framework overhead: a few µs per state)."""
+    h = (np.atleast_2d(X) - arrays.x_mean) / arrays.x_std
+    last = len(arrays.weights) - 1
+    for i, (W, b) in enumerate(zip(arrays.weights, arrays.biases, strict=True)):
+        h = h @ W.T + b
+        if i < last:
+            h = _activation_np(arrays.config.activation, h)
+    return arrays.y_mean + arrays.y_std * h[:, 0]

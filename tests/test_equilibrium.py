@@ -52,3 +52,15 @@ def test_sloped_normals_keep_forces_in_pyramids(anymal):
 def test_two_feet_on_one_side_cannot_stand(anymal):
     with pytest.raises(EquilibriumInfeasible, match="LF_FOOT"):
         static_equilibrium(anymal, anymal.q_nominal, contacts=("LF_FOOT", "LH_FOOT"))
+
+
+def test_closed_form_path_equals_the_qp(anymal):
+    from trajopt.equilibrium import contact_equilibrium
+    from trajopt.stances import StanceSamplerConfig, sample_stances
+
+    stances, _ = sample_stances(anymal, 20, np.random.default_rng(4), StanceSamplerConfig(lifted_fraction=0.3))
+    for s in stances:
+        st = s.state
+        fast = contact_equilibrium(anymal, st.q, None, None, st.contacts, st.mu, st.normals)
+        qp = contact_equilibrium(anymal, st.q, None, None, st.contacts, st.mu, st.normals, method="qp")
+        assert np.allclose(fast.lam, qp.lam, atol=1e-5) and np.allclose(fast.tau, qp.tau, atol=1e-5)

@@ -141,19 +141,44 @@ def test_lifted_surrogate_objective_equals_the_network_at_consistent_points(pand
     assert layers and max(np.abs(g[b.start : b.stop]).max() for b in layers) < 1e-9
 
 
-def test_target_true_learns_rho_true_and_says_so(tmp_path, panda):
-    data_dir = tmp_path / "both"
+@pytest.fixture(scope="module")
+def panda_true(tmp_path_factory):
+    data_dir = tmp_path_factory.mktemp("panda-both")
     generate(DatagenConfig("panda", "stances", 60, shard_size=30, label="both"), data_dir, progress=False)
+    out = tmp_path_factory.mktemp("ck") / "panda-true"
+    cfg = FitConfig(epochs=5, batch=16, patience=5)
+    _, meta = train_surrogate([str(data_dir)], out, hidden=(8,), fit_cfg=cfg, progress=False, target="true")
+    return data_dir, out, meta
+
+
+def test_target_true_learns_rho_true_and_says_so(tmp_path, panda_true):
+    data_dir, out, meta = panda_true
     affine_only = tmp_path / "affine"
     generate(DatagenConfig("panda", "stances", 4, shard_size=4), affine_only, progress=False)
     data = load_training_data([str(data_dir)], target="true")
     table = pd.read_parquet(data_dir / "data")
     assert data.target == "true" and np.allclose(np.sort(data.y), np.sort(table.rho_true_lower))
-    out = tmp_path / "ck"
-    cfg = FitConfig(epochs=5, batch=16, patience=5)
-    _, meta = train_surrogate([str(data_dir)], out, hidden=(8,), fit_cfg=cfg, progress=False, target="true")
     assert meta.target == "true" and "target: `true`" in (out / "card.md").read_text()
     with pytest.raises(CheckpointMismatch, match="target is 'true', expected 'affine'"):
         load_checkpoint(out, target="affine")
     assert main(["train", "--data", str(affine_only), "--target", "true", "--quiet", "--out",
                  str(tmp_path / "x")]) == 2  # fmt: skip
+
+
+def test_compare_judges_every_objective_by_both_exact_metrics(panda_checkpoint, panda_true):
+    from training.compare import CompareConfig, run_compare, summarise, tables
+
+    cfg = CompareConfig(tasks={"panda": ("arm-line",)}, checkpoints={"panda": str(panda_checkpoint[0])},
+                        true_checkpoints={"panda": str(panda_true[1])}, instances=1, knots=6,
+                        inference_states=100)  # fmt: skip
+    result = run_compare(cfg, progress=False)
+    objectives = [r["objective"] for r in result["records"]]
+    assert objectives == ["torque", "suf-exact", "suf-surrogate", "suf-surrogate-true"]
+    for r in result["records"]:
+        assert r["true_failed_knots"] == 0
+        assert r["true_mean"] == pytest.approx(r["suf_mean"], abs=0.05)  # fixed base: ρ* = ρ_affine
+    assert result["checkpoints"]["panda"]["suf-surrogate-true"]["target"] == "true"
+    rows = summarise(result)
+    exact = next(r for r in rows if r["objective"] == "suf-exact")
+    assert exact["time_vs_exact"] == 1.0 and exact["true_vs_exact"] == 0.0
+    assert "ρ* mean [N]" in tables(result)

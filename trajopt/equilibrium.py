@@ -43,11 +43,17 @@ def contact_equilibrium(
     mu: float | None = None,
     normals=None,
     margin: float = 1e-6,
+    method: str = "auto",
 ) -> StanceState:
     """Minimum-norm contact forces and the torques that realise ``(q, v, v̇)``; zeros by default.
 
     Every pyramid row holds with ``a·λ_c ≤ −margin`` [N], so that solver round-off never
     leaves a force on the wrong side of a face.
+
+    ``method='auto'`` first takes the closed-form minimum-norm solution of the base rows
+    alone; when it lies strictly inside every pyramid it *is* the QP's solution (no
+    inequality is active), so the QP is skipped. Otherwise, or with ``method='qp'``,
+    Clarabel solves the QP.
 
     Raises :class:`EquilibriumInfeasible` when no forces inside the pyramids balance
     gravity and inertia (for example, the centre of mass outside the support polygon).
@@ -66,8 +72,15 @@ def contact_equilibrium(
     J_s = stance_jacobians(robot, data, blank.q, blank.contacts, robot.spec.ee_frame).J_s
     nb = robot.n_base
     lam = np.zeros(3 * nc)
+    if method not in ("auto", "qp"):
+        raise ValueError(f"method must be 'auto' or 'qp', got {method!r}")
+    inside = False
     if nc:
-        pyramids = list(contact_pyramids(blank.q, robot.spec.floating_base, blank.normals, blank.mu))
+        P = contact_pyramids(blank.q, robot.spec.floating_base, blank.normals, blank.mu)
+        if method == "auto" and nb:
+            lam, inside = _free_minimum_norm(J_s[:, :nb].T, bias[:nb], P, margin)
+    if nc and not inside:
+        pyramids = list(P)
         G = sp.block_diag(pyramids, format="csc")
         A = sp.vstack([sp.csc_matrix(J_s[:, :nb].T), G], format="csc")
         b = np.concatenate([bias[:nb], np.full(5 * nc, -margin)])
@@ -81,3 +94,11 @@ def contact_equilibrium(
         lam = sol.x
     tau = inverse_dynamics(robot, data, blank.q, v, a, J_s, lam)[nb:]
     return make_state(robot, blank.q, tau, lam, blank.contacts, blank.mu, blank.normals)
+
+
+def _free_minimum_norm(A: np.ndarray, b: np.ndarray, P: np.ndarray, margin: float) -> tuple[np.ndarray, bool]:
+    """``argmin ‖λ‖ s.t. A λ = b`` and whether it satisfies the equality and every pyramid row with margin."""
+    lam = np.linalg.pinv(A) @ b
+    balanced = np.abs(A @ lam - b).max() <= 1e-9 * max(1.0, np.abs(b).max())
+    inside = float(np.einsum("cfk,ck->cf", P, lam.reshape(-1, 3)).max()) <= -margin
+    return lam, bool(balanced and inside)

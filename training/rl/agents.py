@@ -1,0 +1,151 @@
+"""Training and evaluating stable-baselines3 policies on ``suf/RobustStance-v0``.
+
+A run folder holds ``model.zip``, ``run.json`` (the environment's params, the algorithm,
+timesteps, seed, wall time, versions), ``monitor/*.monitor.csv`` (one per environment:
+return, length and wall time of every episode), ``progress.csv`` (SB3's logger),
+``learning_curve.png`` and ``card.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.metadata
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from training.rl.stance import StanceEnvParams
+
+ALGOS = ("PPO", "SAC")
+
+
+def _algo(name: str):
+    import stable_baselines3 as sb3
+
+    if name not in ALGOS:
+        raise ValueError(f"algo must be one of {ALGOS}, got {name!r}")
+    return getattr(sb3, name)
+
+
+def make_env(params: StanceEnvParams, monitor_file: str | None = None):
+    """A monitored :class:`~training.rl.env.RobustStanceEnv` (a picklable factory for vector envs)."""
+    from stable_baselines3.common.monitor import Monitor
+
+    from training.rl.env import RobustStanceEnv
+
+    def factory():
+        return Monitor(RobustStanceEnv(params), monitor_file)
+
+    return factory
+
+
+def _progress_callback(total: int, disable: bool):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class TqdmCallback(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.bar = tqdm(total=total, unit="step", desc="rl train", disable=disable)
+
+        def _on_step(self) -> bool:
+            self.bar.update(self.training_env.num_envs)
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    return TqdmCallback()
+
+
+def train_policy(
+    params: StanceEnvParams,
+    out: str | Path,
+    algo: str = "PPO",
+    timesteps: int = 20_000,
+    n_envs: int = 0,
+    seed: int = 0,
+    progress: bool = True,
+) -> dict:
+    """Train and save a policy; returns the run record (also written as ``run.json``)."""
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    out = Path(out)
+    (out / "monitor").mkdir(parents=True, exist_ok=True)
+    n_envs = n_envs or max(1, os.cpu_count() or 1)
+    factories = [make_env(params, str(out / "monitor" / f"env{i}")) for i in range(n_envs)]
+    venv = SubprocVecEnv(factories) if n_envs > 1 else DummyVecEnv(factories)
+    venv.seed(seed)
+    kwargs = (
+        {"n_steps": max(64, 512 // n_envs), "batch_size": 64} if algo == "PPO" else {"learning_starts": 500}
+    )
+    model = _algo(algo)("MlpPolicy", venv, seed=seed, verbose=0, device="cpu", **kwargs)
+    model.set_logger(configure(str(out), ["csv"]))
+    start = time.perf_counter()
+    model.learn(total_timesteps=timesteps, callback=_progress_callback(timesteps, not progress))
+    wall = time.perf_counter() - start
+    venv.close()
+    model.save(out / "model.zip")
+    record = {
+        "env_id": "suf/RobustStance-v0", "params": dataclasses.asdict(params), "algo": algo,
+        "timesteps": timesteps, "n_envs": n_envs, "seed": seed, "algo_kwargs": kwargs, "wall_time": wall,
+        "versions": {n: importlib.metadata.version(n) for n in ("stable-baselines3", "gymnasium", "torch")},
+        "command": " ".join(sys.argv),
+    }  # fmt: skip
+    (out / "run.json").write_text(json.dumps(record, indent=2) + "\n")
+    learning_curve_png(out, out / "learning_curve.png")
+    return record
+
+
+def episodes(run: str | Path):
+    """Every monitored episode of a run, in wall-time order: (wall time [s], return, length)."""
+    import pandas as pd
+
+    frames = [pd.read_csv(f, skiprows=1) for f in sorted(Path(run, "monitor").glob("*.monitor.csv"))]
+    frames = [f for f in frames if len(f)]
+    if not frames:
+        raise FileNotFoundError(f"{run} has no monitored episodes")
+    df = pd.concat(frames).sort_values("t")
+    return df.t.to_numpy(), df.r.to_numpy(), df.l.to_numpy()
+
+
+def smoothed(values: np.ndarray, window: int = 50) -> np.ndarray:
+    """Trailing mean over ``window`` episodes."""
+    c = np.cumsum(np.r_[0.0, values])
+    k = np.arange(1, values.size + 1)
+    lo = np.maximum(0, k - window)
+    return (c[k] - c[lo]) / (k - lo)
+
+
+def learning_curve_png(run: Path, path: Path) -> Path:
+    """Episode return against environment steps and wall time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t, r, length = episodes(run)
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4), dpi=120)
+    for ax, x, label in ((axes[0], np.cumsum(length), "environment steps"), (axes[1], t, "wall time [s]")):
+        ax.plot(x, r, ".", ms=2, alpha=0.3)
+        ax.plot(x, smoothed(r), "-")
+        ax.set_xlabel(label)
+        ax.set_ylabel("episode return")
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"{run.name}: return = ΔSUF/scale − penalties")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def load_run(run: str | Path):
+    """The policy and environment params of a run folder."""
+    record = json.loads(Path(run, "run.json").read_text())
+    raw = record["params"]
+    params = StanceEnvParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in raw.items()})
+    return _algo(record["algo"]).load(Path(run, "model.zip"), device="cpu"), params, record

@@ -1,0 +1,114 @@
+"""``suf/RobustStance-v0``: a thin gymnasium shell around :mod:`training.rl.stance`.
+
+Observation (float32): base offset (6), joint positions (n_j), gripper target minus its
+nominal position (3), slope [rad], μ, predicted SUF / ``suf_scale``. Action: base offset
+change in [−1, 1]⁶, scaled by the step sizes. Reward: :func:`~training.rl.stance.reward`.
+Episodes end by truncation after ``episode_steps``; ``info['exact_suf']`` is the exact
+affine SUF (SPEC §3.1) on the last step, whatever the reward. All randomness comes from
+``self.np_random`` (seeded by ``reset(seed=...)``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from training.rl.stance import (
+    StanceEnvParams,
+    StanceOutcome,
+    action_step,
+    clip_offset,
+    exact_suf,
+    move,
+    reward,
+    sample_episode,
+)
+from trajopt.robots import load_robot
+from trajopt.suf import SufBatchSolver
+from trajopt.surrogate_cost import load_surrogate
+
+
+class RobustStanceEnv(gym.Env):
+    """Move the base of a standing quadruped-with-arm to make it robust (see the module docstring)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, params: StanceEnvParams | None = None, render_mode: str | None = None, **overrides):
+        self.params = dataclasses.replace(params or StanceEnvParams(), **overrides)
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self.robot = load_robot(self.params.robot)
+        if not self.robot.spec.floating_base:
+            raise ValueError(f"RobustStance needs a legged robot; {self.robot.name} has a fixed base")
+        self.surrogate = load_surrogate(self.robot, self.params.checkpoint)
+        self.solver = SufBatchSolver(self.robot)
+        self._data = self.robot.model.createData()
+        n_obs = 6 + self.robot.nj + 3 + 3
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (6,), np.float32)
+        self.episode = None
+        self.now: StanceOutcome | None = None
+        self.steps = 0
+        self.history: list[np.ndarray] = []
+
+    def _obs(self) -> np.ndarray:
+        p, e, now = self.params, self.episode, self.now
+        extra = [np.deg2rad(e.slope_deg), e.mu, now.suf_pred / p.suf_scale]
+        return np.concatenate([now.offset, now.q[7:], e.target_offset, extra]).astype(np.float32)
+
+    def _info(self, final: bool) -> dict:
+        info = {"suf_pred": self.now.suf_pred, "ik_residual": self.now.ik_residual,
+                "violations": len(self.now.violations), "slope_deg": self.episode.slope_deg}  # fmt: skip
+        if final:
+            info["exact_suf"] = exact_suf(self.solver, self.now.state) if not self.now.violations else 0.0
+        return info
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Draw an episode; the robot starts at the nominal base pose with the gripper on target."""
+        super().reset(seed=seed)
+        self.episode = sample_episode(self.params, self.robot, self.np_random)
+        e = self.episode
+        self.now = move(self.robot, self._data, e, np.zeros(6), e.q_nominal, self.params, self.surrogate,
+                        self.solver)  # fmt: skip
+        self.steps = 0
+        self.history = [self.now.q.copy()]
+        return self._obs(), self._info(final=False)
+
+    def step(self, action):
+        """Move the base by the scaled action, re-solve IK and equilibrium, reward the SUF change."""
+        if self.now is None:
+            raise RuntimeError("call reset() before step()")
+        offset = clip_offset(self.now.offset + action_step(action, self.params), self.params)
+        prev = self.now
+        self.now = move(self.robot, self._data, self.episode, offset, prev.q, self.params, self.surrogate,
+                        self.solver)  # fmt: skip
+        self.steps += 1
+        self.history.append(self.now.q.copy())
+        truncated = self.steps >= self.params.episode_steps
+        return (
+            self._obs(),
+            float(reward(prev, self.now, self.params)),
+            False,
+            truncated,
+            self._info(truncated),
+        )
+
+    def render(self):
+        """An RGB image of the stick figure at the current configuration (``render_mode='rgb_array'``)."""
+        if self.render_mode != "rgb_array" or self.now is None:
+            return None
+        from training.rl.render import stick_figure_rgb
+
+        return stick_figure_rgb(self.robot, self.now.q, self.episode.target)
+
+    def export_html(self, path: str | Path) -> Path:
+        """The configurations of the episode so far as a self-contained meshcat HTML animation."""
+        from trajopt.viewer import write_animation_html
+
+        Q = np.array(self.history)
+        suf = np.full(len(Q), np.nan)
+        return write_animation_html(self.robot, Q, suf, 1.0 / self.metadata["render_fps"], Path(path))

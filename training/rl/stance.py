@@ -1,0 +1,212 @@
+"""The robust-stance problem as pure functions: episodes, base moves, IK, equilibrium, reward.
+
+The quadruped with an arm stands with its feet fixed on flat or sloped ground; its gripper
+holds a target drawn per episode. An action moves the base pose by a bounded step; damped
+least-squares IK on Pinocchio re-solves the joints so that the feet stay put and the
+gripper stays on target; static equilibrium with minimum-norm forces (SPEC §1–2, issue 2)
+gives the forces and torques; the SUF (SPEC §3.1) of that state, predicted or exact, is
+the robustness. :class:`training.rl.env.RobustStanceEnv` is a thin gymnasium shell.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from surrogate.mlp import mlp_numpy
+from trajopt.equilibrium import static_equilibrium
+from trajopt.errors import EquilibriumInfeasible
+from trajopt.friction import slope_normal
+from trajopt.kinematics import frame_positions
+from trajopt.robots import Robot
+from trajopt.stances import nominal_on_slope
+from trajopt.state import StanceState
+from trajopt.suf import SufBatchSolver, state_violations
+from trajopt.surrogate_cost import SurrogateCost
+
+REWARDS = ("surrogate", "exact")
+CHECKPOINTS = Path(__file__).resolve().parents[2] / "checkpoints"
+
+
+@dataclass(frozen=True)
+class StanceEnvParams:
+    """Everything that defines the environment (saved with a trained policy)."""
+
+    robot: str = "anymal_kinova"
+    checkpoint: str = str(CHECKPOINTS / "anymal_kinova")
+    """Surrogate of the observation's predicted SUF and of ``reward='surrogate'``."""
+    reward: str = "surrogate"
+    episode_steps: int = 25
+    step_translation: float = 0.01
+    """[m] Largest base translation per step along each axis."""
+    step_rotation: float = 0.03
+    """[rad] Largest base roll / pitch / yaw change per step."""
+    pose_limit: tuple[float, ...] = (0.12, 0.12, 0.10, 0.3, 0.3, 0.4)
+    """Bounds of the base offset (x, y, z [m], roll, pitch, yaw [rad]) from the nominal pose."""
+    target_range: float = 0.06
+    """[m] Half-range of the gripper target around the nominal gripper position, per axis."""
+    sloped_fraction: float = 0.5
+    max_slope_deg: float = 15.0
+    mu_range: tuple[float, float] = (0.5, 1.0)
+    ik_iterations: int = 20
+    suf_scale: float = 10.0
+    """[N] SUF per unit of reward."""
+    ik_penalty: float = 100.0
+    """Reward lost per metre of IK residual (feet and gripper)."""
+    limit_penalty: float = 1.0
+    """Reward lost on a step whose state has no valid equilibrium or violates a limit."""
+
+    def __post_init__(self) -> None:
+        if self.reward not in REWARDS:
+            raise ValueError(f"reward must be one of {REWARDS}, got {self.reward!r}")
+        if self.episode_steps < 1 or len(self.pose_limit) != 6:
+            raise ValueError("episode_steps must be >= 1 and pose_limit has 6 entries")
+
+
+@dataclass(frozen=True)
+class Episode:
+    """What is drawn at reset: the ground, friction, the gripper target, the nominal pose."""
+
+    slope_deg: float
+    mu: float
+    normal: np.ndarray
+    q_nominal: np.ndarray
+    feet: np.ndarray
+    """(n_c, 3) fixed foot positions."""
+    target: np.ndarray
+    """(3,) gripper target [m], world frame."""
+    target_offset: np.ndarray
+    """(3,) target minus the nominal gripper position."""
+
+
+@dataclass(frozen=True)
+class StanceOutcome:
+    """The robot after one move: configuration, IK residual, equilibrium state, SUF."""
+
+    offset: np.ndarray
+    q: np.ndarray
+    ik_residual: float
+    state: StanceState | None
+    """None when no equilibrium exists (forces outside the pyramids)."""
+    violations: tuple[str, ...]
+    suf: float
+    """SUF used by the reward (predicted or exact); 0 for an invalid state."""
+    suf_pred: float
+
+
+def sample_episode(params: StanceEnvParams, robot: Robot, rng: np.random.Generator) -> Episode:
+    """Draw slope, μ and target; the nominal stance is rotated onto the slope (feet on it)."""
+    slope = float(rng.uniform(0, params.max_slope_deg)) if rng.random() < params.sloped_fraction else 0.0
+    mu = float(rng.uniform(*params.mu_range))
+    q0 = nominal_on_slope(robot, slope)
+    data = robot.model.createData()
+    feet = frame_positions(robot, data, q0, robot.spec.contact_frames)
+    ee0 = frame_positions(robot, data, q0, (robot.spec.ee_frame,))[0]
+    offset = rng.uniform(-params.target_range, params.target_range, 3)
+    return Episode(slope, mu, slope_normal(np.deg2rad(slope)), q0, feet, ee0 + offset, offset)
+
+
+def _rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    return pin.rpy.rpyToMatrix(roll, pitch, yaw)
+
+
+def base_configuration(episode: Episode, offset: np.ndarray, q_joints_from: np.ndarray) -> np.ndarray:
+    """``q`` with the base at the nominal pose moved by ``offset`` (world translation, local rpy)."""
+    nominal = pin.XYZQUATToSE3(episode.q_nominal[:7])
+    base = pin.SE3(nominal.rotation @ _rpy(*offset[3:]), nominal.translation + offset[:3])
+    q = q_joints_from.copy()
+    q[:7] = pin.SE3ToXYZQUAT(base)
+    return q
+
+
+def solve_ik(
+    robot: Robot, data, q: np.ndarray, episode: Episode, iterations: int
+) -> tuple[np.ndarray, float]:
+    """Joints (base fixed) putting the feet on their footholds and the gripper on target, by DLS.
+
+    Returns the configuration and the largest remaining position error [m].
+    """
+    model = robot.model
+    frames = [robot.frame_id(f) for f in (*robot.spec.contact_frames, robot.spec.ee_frame)]
+    targets = np.vstack([episode.feet, episode.target[None]])
+    lo, hi = model.lowerPositionLimit[7:], model.upperPositionLimit[7:]
+    ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    q = q.copy()
+    err = np.inf
+    for _ in range(iterations + 1):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        e = np.concatenate([t - data.oMf[f].translation for f, t in zip(frames, targets, strict=True)])
+        err = float(np.abs(e).max())
+        if err < 1e-7:
+            break
+        J = np.vstack([pin.getFrameJacobian(model, data, f, ref)[:3, 6:] for f in frames])
+        dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(J.shape[0]), e)
+        q[7:] = np.clip(q[7:] + dq, lo, hi)
+    return q, err
+
+
+def stance_state(robot: Robot, q: np.ndarray, episode: Episode) -> StanceState | None:
+    """Static equilibrium with minimum-norm forces, or None if the pyramids cannot hold it."""
+    normals = np.tile(episode.normal, (len(robot.spec.contact_frames), 1))
+    try:
+        return static_equilibrium(robot, q, robot.spec.contact_frames, episode.mu, normals)
+    except EquilibriumInfeasible:
+        return None
+
+
+def predicted_suf(surrogate: SurrogateCost, state: StanceState) -> float:
+    """The surrogate's SUF of a state (NumPy forward pass)."""
+    return float(mlp_numpy(surrogate.arrays, surrogate.state_features([state]))[0])
+
+
+def exact_suf(solver: SufBatchSolver, state: StanceState | None) -> float:
+    """Exact affine SUF (SPEC §3.1); 0 for no equilibrium, an invalid state or a failed solve."""
+    if state is None:
+        return 0.0
+    res = solver.solve(state, explain=False)
+    return float(res.rho) if res.ok else 0.0
+
+
+def move(
+    robot: Robot,
+    data,
+    episode: Episode,
+    offset: np.ndarray,
+    q_prev: np.ndarray,
+    params: StanceEnvParams,
+    surrogate: SurrogateCost,
+    solver: SufBatchSolver,
+) -> StanceOutcome:
+    """The robot at base ``offset``: IK warm-started at ``q_prev``, equilibrium, SUF of the reward kind."""
+    q, residual = solve_ik(robot, data, base_configuration(episode, offset, q_prev), episode,
+                           params.ik_iterations)  # fmt: skip
+    state = stance_state(robot, q, episode)
+    violations = (
+        ("no equilibrium forces in the pyramids",) if state is None else state_violations(robot, state)
+    )
+    valid = state is not None and not violations
+    pred = predicted_suf(surrogate, state) if valid else 0.0
+    suf = (pred if params.reward == "surrogate" else exact_suf(solver, state)) if valid else 0.0
+    return StanceOutcome(offset, q, residual, state, violations, suf, pred)
+
+
+def reward(prev: StanceOutcome, now: StanceOutcome, params: StanceEnvParams) -> float:
+    """Change of SUF (in ``suf_scale`` units) minus the IK-residual and limit penalties."""
+    penalty = params.ik_penalty * now.ik_residual + (params.limit_penalty if now.violations else 0.0)
+    return (now.suf - prev.suf) / params.suf_scale - penalty
+
+
+def clip_offset(offset: np.ndarray, params: StanceEnvParams) -> np.ndarray:
+    """The offset within :attr:`StanceEnvParams.pose_limit`."""
+    limit = np.asarray(params.pose_limit)
+    return np.clip(offset, -limit, limit)
+
+
+def action_step(action: np.ndarray, params: StanceEnvParams) -> np.ndarray:
+    """Offset change of an action in [−1, 1]⁶."""
+    a = np.clip(np.asarray(action, float), -1.0, 1.0)
+    return a * np.r_[np.full(3, params.step_translation), np.full(3, params.step_rotation)]
