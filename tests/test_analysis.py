@@ -25,7 +25,8 @@ def test_plan_stores_the_true_suf_band(arm_line_plan):
     lower, upper = npz["suf_true"].T
     assert np.all(upper - lower <= 0.05 + 1e-9)
     assert np.allclose(lower, npz["suf"], atol=0.05)  # fixed base: ρ* = ρ_affine (SPEC §3.1–3.2)
-    assert str(npz["robot"]) == "panda" and json.loads((arm_line_plan / "summary.json").read_text())["true_suf"]
+    summary = json.loads((arm_line_plan / "summary.json").read_text())
+    assert str(npz["robot"]) == "panda" and summary["true_suf"]["failed_knots"] == 0
 
 
 def test_analyze_writes_every_view_and_its_numbers_are_consistent(anymal_plan, tmp_path, capsys):

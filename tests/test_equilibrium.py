@@ -58,7 +58,8 @@ def test_closed_form_path_equals_the_qp(anymal):
     from trajopt.equilibrium import contact_equilibrium
     from trajopt.stances import StanceSamplerConfig, sample_stances
 
-    stances, _ = sample_stances(anymal, 20, np.random.default_rng(4), StanceSamplerConfig(lifted_fraction=0.3))
+    cfg = StanceSamplerConfig(lifted_fraction=0.3)
+    stances, _ = sample_stances(anymal, 20, np.random.default_rng(4), cfg)
     for s in stances:
         st = s.state
         fast = contact_equilibrium(anymal, st.q, None, None, st.contacts, st.mu, st.normals)
