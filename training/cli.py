@@ -21,6 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     """Argument parser of the ``suf`` command."""
     from datagen import cli as datagen_cli
     from training import commands as training_cli
+    from training.rl import commands as rl_cli
 
     parser = argparse.ArgumentParser(prog="suf", description="Smallest unrejectable force tools.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -29,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     trajopt_cli.register(sub, bench_sub)
     datagen_cli.register(sub, bench_sub)
     training_cli.register(sub, bench_sub)
+    rl_cli.register(sub)
     return parser
 
 

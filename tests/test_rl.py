@@ -1,0 +1,89 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import training  # noqa: F401  (registers suf/RobustStance-v0)
+from training.cli import main
+from training.rl.env import RobustStanceEnv
+from training.rl.stance import StanceEnvParams, action_step, reward, solve_ik
+
+
+@pytest.fixture(scope="module")
+def env():
+    return RobustStanceEnv()
+
+
+def test_gymnasium_and_sb3_checkers_pass():
+    from gymnasium.utils.env_checker import check_env as gym_check
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+
+    e = gym.make("suf/RobustStance-v0")
+    gym_check(e.unwrapped, skip_render_check=True)
+    sb3_check(RobustStanceEnv(), warn=True)
+
+
+def test_same_seed_same_rollout():
+    def rollout(seed):
+        e = RobustStanceEnv()
+        obs, _ = e.reset(seed=seed)
+        e.action_space.seed(seed)
+        out = [obs]
+        for _ in range(e.params.episode_steps):
+            obs, r, term, trunc, info = e.step(e.action_space.sample())
+            out += [obs, np.array([r])]
+        return np.concatenate(out), info
+
+    (a, ia), (b, ib) = rollout(3), rollout(3)
+    assert np.array_equal(a, b) and ia["exact_suf"] == ib["exact_suf"]
+    assert not np.array_equal(a, rollout(4)[0])
+
+
+def test_feet_and_gripper_stay_put_and_the_reward_is_the_suf_change(env):
+    obs, _ = env.reset(seed=1)
+    first = env.now
+    assert first.ik_residual < 1e-6 and not first.violations
+    obs, r, term, trunc, info = env.step(np.array([0.5, -0.5, 0.2, 0.3, -0.3, 0.1], np.float32))
+    assert env.now.ik_residual < 1e-6 and not term and not trunc
+    assert np.allclose(env.now.offset, action_step([0.5, -0.5, 0.2, 0.3, -0.3, 0.1], env.params))
+    p = env.params
+    expected = (env.now.suf - first.suf) / p.suf_scale - p.ik_penalty * env.now.ik_residual
+    assert r == pytest.approx(reward(first, env.now, p)) == pytest.approx(expected)
+    # IK is a real solve: from a perturbed start it returns to the footholds and the target
+    q, err = solve_ik(env.robot, env.robot.model.createData(), env.now.q + 0.05, env.episode, 50)
+    assert err < 1e-6
+
+
+def test_last_step_carries_the_exact_suf_and_the_exact_reward_uses_it():
+    e = RobustStanceEnv(reward="exact")
+    e.reset(seed=2)
+    for _ in range(e.params.episode_steps):
+        *_, trunc, info = e.step(np.zeros(6, np.float32))
+    assert trunc and info["exact_suf"] == pytest.approx(e.now.suf) and info["exact_suf"] > 0
+
+
+def test_render_and_html(env, tmp_path):
+    e = RobustStanceEnv(render_mode="rgb_array")
+    e.reset(seed=0)
+    e.step(np.ones(6, np.float32))
+    img = e.render()
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3 and img.std() > 0
+    assert e.export_html(tmp_path / "episode.html").stat().st_size > 10_000
+
+
+def test_bad_params_are_refused():
+    with pytest.raises(ValueError, match="reward"):
+        StanceEnvParams(reward="dense")
+    with pytest.raises(ValueError, match="fixed base"):
+        RobustStanceEnv(robot="panda", checkpoint="checkpoints/panda")
+
+
+def test_training_smoke_saves_a_model_that_eval_reads(tmp_path):
+    out = tmp_path / "run"
+    assert main(["rl", "train", "--timesteps", "256", "--envs", "1", "--quiet", "--out", str(out)]) == 0
+    for name in ("model.zip", "run.json", "progress.csv", "learning_curve.png"):
+        assert (out / name).is_file(), name
+    assert main(["rl", "eval", str(out), "--episodes", "2", "--reference-episodes", "0", "--quiet"]) == 0
+    import json
+
+    ev = json.loads((out / "eval.json").read_text())
+    assert len(ev["episodes"]) == 2 and all(r["policy"] > 0 for r in ev["episodes"])

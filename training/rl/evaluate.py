@@ -1,0 +1,140 @@
+"""``suf rl eval``: a policy's exact final SUF against three references, and step times.
+
+The references are the nominal pose (no action), a random policy, and a one-knot
+``suf-exact`` optimisation of the same stance. Step times compare both rewards.
+
+Every SUF reported here is exact (SPEC §3.1, Clarabel), computed at the final state of
+each seeded episode, never the network's prediction.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from tqdm import tqdm
+
+from training.rl.env import RobustStanceEnv
+from training.rl.stance import Episode, StanceEnvParams, exact_suf, stance_state
+from trajopt.robots import Robot
+
+
+def rollout(env: RobustStanceEnv, seed: int, policy) -> tuple[float, float]:
+    """(exact final SUF, return) of one episode; ``policy(obs) -> action``."""
+    obs, _ = env.reset(seed=seed)
+    total, done, info = 0.0, False, {}
+    while not done:
+        obs, r, terminated, truncated, info = env.step(policy(obs))
+        total += r
+        done = terminated or truncated
+    return float(info["exact_suf"]), total
+
+
+def reference_optimum(robot: Robot, episode: Episode, duration: float = 2.0) -> dict:
+    """``suf-exact`` on a 3-knot task holding the episode's target at knot 1 (feet fixed).
+
+    Returns the exact SUF at knot 1 with the optimiser's own forces (``own_forces``) and
+    with the environment's minimum-norm static forces at the same configuration
+    (``min_norm_forces``), and the wall time.
+    """
+    from trajopt.tasks import EETarget, Task
+    from trajopt.transcription import PlanFailed, plan
+    from trajopt.validation import validate
+
+    task = Task(name="robust-stance", robot=robot.name, duration=duration, knots=3,
+                targets=(EETarget(0.5, tuple(float(x) for x in episode.target_offset)),),
+                slope_deg=episode.slope_deg, mu=episode.mu)  # fmt: skip
+    start = time.perf_counter()
+    try:
+        result = plan(robot, task, "suf-exact")[-1]
+    except PlanFailed as exc:
+        return {"status": exc.result.status, "own_forces": np.nan, "min_norm_forces": np.nan,
+                "seconds": time.perf_counter() - start}  # fmt: skip
+    check = validate(result.problem, result.trajectory)
+    from trajopt.suf import SufBatchSolver
+
+    state = stance_state(robot, result.trajectory["q"][:, 1], episode)
+    min_norm = exact_suf(SufBatchSolver(robot), state)
+    return {"status": result.status, "own_forces": float(check.suf[1]), "min_norm_forces": min_norm,
+            "seconds": time.perf_counter() - start}  # fmt: skip
+
+
+def step_time(params: StanceEnvParams, reward: str, steps: int = 300, seed: int = 0) -> float:
+    """Median seconds per ``env.step`` with random actions (resets excluded)."""
+    import dataclasses
+
+    env = RobustStanceEnv(dataclasses.replace(params, reward=reward))
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    times = []
+    for _ in range(steps):
+        a = env.action_space.sample()
+        t0 = time.perf_counter()
+        _, _, term, trunc, _ = env.step(a)
+        times.append(time.perf_counter() - t0)
+        if term or trunc:
+            env.reset(seed=seed + len(times))
+    return float(np.median(times))
+
+
+def suf_time(params: StanceEnvParams, states: int = 200, seed: int = 0) -> dict:
+    """Median seconds of the SUF alone on states the environment visits: surrogate vs exact solve."""
+    from training.rl.stance import predicted_suf
+
+    env = RobustStanceEnv(params)
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    visited = []
+    while len(visited) < states:
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        if env.now.state is not None and not env.now.violations:
+            visited.append(env.now.state)
+        if term or trunc:
+            env.reset(seed=seed + len(visited))
+    timed = {}
+    for name, fn in (("surrogate", lambda s: predicted_suf(env.surrogate, s)),
+                     ("exact", lambda s: exact_suf(env.solver, s))):  # fmt: skip
+        times = []
+        for s in visited:
+            t0 = time.perf_counter()
+            fn(s)
+            times.append(time.perf_counter() - t0)
+        timed[name] = float(np.median(times))
+    return timed
+
+
+def evaluate(model, params: StanceEnvParams, episodes: int, seed: int, reference_episodes: int,
+             progress: bool = True) -> dict:  # fmt: skip
+    """Per-episode exact final SUF of policy, nominal and random; the reference on the first episodes."""
+    env = RobustStanceEnv(params)
+    rng = np.random.default_rng(seed)
+    rows = []
+    for i in tqdm(range(episodes), desc="rl eval", unit="episode", disable=not progress):
+        s = seed + i
+        trained, ret = rollout(env, s, lambda o: model.predict(o, deterministic=True)[0])
+        nominal, _ = rollout(env, s, lambda o: np.zeros(6, np.float32))
+        randomly, _ = rollout(env, s, lambda o: rng.uniform(-1, 1, 6).astype(np.float32))
+        row = {"seed": s, "policy": trained, "return": ret, "nominal": nominal, "random": randomly,
+               "slope_deg": env.episode.slope_deg, "mu": env.episode.mu}  # fmt: skip
+        if i < reference_episodes:
+            env.reset(seed=s)
+            row["reference"] = reference_optimum(env.robot, env.episode)
+        rows.append(row)
+    return {"episodes": rows, "step_time_surrogate": step_time(params, "surrogate"),
+            "step_time_exact": step_time(params, "exact"), "suf_time": suf_time(params)}  # fmt: skip
+
+
+def time_to_return(run_a, run_b) -> dict:
+    """Wall time at which each run's smoothed return first reaches the lower of their final levels."""
+    from training.rl.agents import episodes, smoothed
+
+    curves = {}
+    for name, run in (("a", run_a), ("b", run_b)):
+        t, r, _ = episodes(run)
+        curves[name] = (t, smoothed(r))
+    level = min(c[1][-1] for c in curves.values())
+    out = {"level": float(level)}
+    for name, (t, s) in curves.items():
+        hit = np.flatnonzero(s >= level)
+        out[name] = float(t[hit[0]]) if hit.size else float("nan")
+    return out
