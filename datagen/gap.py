@@ -17,10 +17,14 @@ import numpy as np
 import pandas as pd
 
 from datagen.schema import LABELLED, TRUE_LABELLED
-from datagen.storage import read_dataset
+from datagen.storage import CorruptDataset, read_dataset
 from trajopt.report import markdown_table
 
 QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)
+
+
+class UnlabelledDataset(CorruptDataset):
+    """Datasets without the labels a command needs (here: both the affine SUF and ρ*)."""
 
 
 def gap_rows(folders: list[str | Path]) -> pd.DataFrame:
@@ -32,7 +36,7 @@ def gap_rows(folders: list[str | Path]) -> pd.DataFrame:
         both = df[df.status.isin(LABELLED) & df.true_status.isin(TRUE_LABELLED) & (df.rho_true_lower > 0)]
         frames.append(both.assign(dataset=str(folder)))
     if not frames or sum(len(f) for f in frames) == 0:
-        raise ValueError("no row has both labels: label the datasets with suf datagen --label both")
+        raise UnlabelledDataset("no row has both labels: label the datasets with suf datagen --label both")
     out = pd.concat(frames, ignore_index=True)
     return out.assign(gap=(out.rho_true_lower - out.rho) / out.rho_true_lower)
 
@@ -49,7 +53,7 @@ def distribution(df: pd.DataFrame) -> pd.DataFrame:
             "LPs median": g.true_lps.median(), "LPs p90": g.true_lps.quantile(0.9),
             "ρ* ms median": 1e3 * g.true_time.median(),
         })  # fmt: skip
-    return pd.DataFrame(rows).round(2)
+    return _rounded(pd.DataFrame(rows))
 
 
 def attribution(df: pd.DataFrame) -> pd.DataFrame:
@@ -59,7 +63,13 @@ def attribution(df: pd.DataFrame) -> pd.DataFrame:
         share = 100 * len(g) / (df.robot == robot).sum()
         rows.append({"robot": robot, "affine binds": a, "ρ* binds": t, "states": len(g), "share %": share,
                      "gap median %": 100 * g.gap.median()})  # fmt: skip
-    return pd.DataFrame(rows).sort_values(["robot", "states"], ascending=[True, False]).round(2)
+    return _rounded(pd.DataFrame(rows).sort_values(["robot", "states"], ascending=[True, False]))
+
+
+def _rounded(df: pd.DataFrame) -> pd.DataFrame:
+    """Numbers to 2 decimals, without a negative zero."""
+    numeric = df.select_dtypes("number").columns
+    return df.assign(**{c: df[c].round(2) + 0.0 for c in numeric})
 
 
 def histogram(df: pd.DataFrame, path: Path) -> None:

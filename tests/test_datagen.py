@@ -195,3 +195,18 @@ def test_a_dataset_of_the_first_format_reads_with_rho_true_not_labelled(tmp_path
     table, _ = read_dataset(tmp_path)
     assert table.column("true_status").to_pylist() == ["not_labelled"] * 3
     assert table.column("rho").to_pylist() == old.column("rho").to_pylist()
+
+
+def test_bench_gap_reports_quantiles_attribution_and_a_histogram(tmp_path):
+    data = tmp_path / "both"
+    generate(tiny("anymal_kinova", samples=6, shard=3, label="both"), data, progress=False)
+    out = tmp_path / "gap.md"
+    assert main(["bench", "gap", "--data", str(data), "--out", str(out)]) == 0
+    report = json.loads(out.with_suffix(".json").read_text())
+    (row,) = report["distribution"]
+    assert row["states"] == 6 and row["q10"] <= row["q50"] <= row["q90"] and row["q10"] >= -1
+    assert sum(r["share %"] for r in report["attribution"]) == pytest.approx(100, abs=0.05)
+    assert out.with_suffix(".png").stat().st_size > 5000 and "friction" in out.read_text()
+    affine_only = tmp_path / "affine"
+    generate(tiny("anymal_kinova", samples=2, shard=2), affine_only, progress=False)
+    assert main(["bench", "gap", "--data", str(affine_only), "--out", str(tmp_path / "x.md")]) == 2

@@ -133,10 +133,11 @@ def learning_curve_png(run: Path, path: Path) -> Path:
     for ax, x, label in ((axes[0], np.cumsum(length), "environment steps"), (axes[1], t, "wall time [s]")):
         ax.plot(x, r, ".", ms=2, alpha=0.3)
         ax.plot(x, smoothed(r), "-")
+        ax.set_ylim(np.percentile(r, 2) - 0.1, r.max() + 0.1)
         ax.set_xlabel(label)
         ax.set_ylabel("episode return")
         ax.grid(alpha=0.3)
-    fig.suptitle(f"{run.name}: return = ΔSUF/scale − penalties")
+    fig.suptitle(f"{run.name}: return = ΔSUF/scale − penalties (lowest 2 % of episodes off the scale)")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

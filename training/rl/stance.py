@@ -55,7 +55,7 @@ class StanceEnvParams:
     suf_scale: float = 10.0
     """[N] SUF per unit of reward."""
     ik_penalty: float = 100.0
-    """Reward lost per metre of IK residual (feet and gripper)."""
+    """Reward lost per metre of IK residual (feet and gripper), at most ``limit_penalty`` a step."""
     limit_penalty: float = 1.0
     """Reward lost on a step whose state has no valid equilibrium or violates a limit."""
 
@@ -196,7 +196,8 @@ def move(
 
 def reward(prev: StanceOutcome, now: StanceOutcome, params: StanceEnvParams) -> float:
     """Change of SUF (in ``suf_scale`` units) minus the IK-residual and limit penalties."""
-    penalty = params.ik_penalty * now.ik_residual + (params.limit_penalty if now.violations else 0.0)
+    ik = min(params.ik_penalty * now.ik_residual, params.limit_penalty)
+    penalty = ik + (params.limit_penalty if now.violations else 0.0)
     return (now.suf - prev.suf) / params.suf_scale - penalty
 
 
