@@ -68,7 +68,7 @@ def attribution(df: pd.DataFrame) -> pd.DataFrame:
 
 def _rounded(df: pd.DataFrame) -> pd.DataFrame:
     """Numbers to 2 decimals, without a negative zero."""
-    numeric = df.select_dtypes("number").columns
+    numeric = df.select_dtypes("float").columns
     return df.assign(**{c: df[c].round(2) + 0.0 for c in numeric})
 
 
