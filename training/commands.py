@@ -80,7 +80,7 @@ def cmd_bench_rounds(args: argparse.Namespace) -> int:
 
     from training.rounds import rounds_table
 
-    text = rounds_table(args.data)
+    text = rounds_table(args.data, args.target)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text("# Exploitation gap by round (`suf bench rounds`)\n\n" + text + "\n")
     print(text)
@@ -125,5 +125,7 @@ def register(sub, bench_sub) -> None:
 
     p = bench_sub.add_parser("rounds", help="exploitation gap of suf-surrogate plan datasets, one per round")
     p.add_argument("--data", nargs="+", required=True, help="datasets of suf-surrogate plans, in round order")
+    p.add_argument("--target", choices=("affine", "true"), default="affine",
+                   help="the label the planning checkpoints learned (the error is against it)")  # fmt: skip
     p.add_argument("--out", default="bench/rounds.md")
     p.set_defaults(func=cmd_bench_rounds)

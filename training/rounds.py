@@ -12,17 +12,23 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.schema import LABELLED
 from datagen.storage import read_dataset
+from training.data import TARGET_COLUMNS
 from trajopt.report import markdown_table
 
 
-def round_row(folder: str | Path) -> dict:
-    """Realised SUF and prediction error of the surrogate plans in one dataset."""
+def round_row(folder: str | Path, target: str = "affine") -> dict:
+    """Realised exact label and prediction error of the surrogate plans in one dataset.
+
+    ``target`` names the label the planning network learned: ``affine`` (``rho``) or
+    ``true`` (``rho_true_lower``; the dataset must be labelled ``true`` or ``both``).
+    """
+    label, status, kept = TARGET_COLUMNS[target]
     table, manifest = read_dataset(Path(folder))
     df = table.to_pandas()
-    sur = df[(df.objective == "suf-surrogate") & df.status.isin(LABELLED)]
-    solved = sur[sur.plan_status.isin(("Solve_Succeeded", "Solved_To_Acceptable_Level"))]
+    sur = df[(df.objective == "suf-surrogate") & df[status].isin(kept)]
+    solved = sur[sur.plan_status.isin(("Solve_Succeeded", "Solved_To_Acceptable_Level"))].copy()
+    solved["rho"] = solved[label]
     err = solved.rho_pred - solved.rho
     plans = manifest["counts"]["plan_status"]
     return {
@@ -31,7 +37,7 @@ def round_row(folder: str | Path) -> dict:
         "instances": int(df.instance_id.nunique()),
         "solved plans": sum(v for k, v in plans.items() if k.startswith("suf-surrogate: Solve")),
         "knots": int(len(solved)),
-        "exact SUF mean [N]": float(solved.rho.mean()),
+        "exact label mean [N]": float(solved.rho.mean()),
         "predicted mean [N]": float(solved.rho_pred.mean()),
         "ρ̂−ρ mean [N]": float(err.mean()),
         "|ρ̂−ρ| mean [N]": float(np.abs(err).mean()),
@@ -39,8 +45,8 @@ def round_row(folder: str | Path) -> dict:
     }
 
 
-def rounds_table(folders: list[str]) -> str:
+def rounds_table(folders: list[str], target: str = "affine") -> str:
     """Markdown table, one row per round."""
-    rows = [round_row(f) for f in folders]
+    rows = [round_row(f, target) for f in folders]
     header = ("round", *rows[0].keys())
     return markdown_table(header, [(i + 1, *r.values()) for i, r in enumerate(rows)])
