@@ -36,9 +36,14 @@ bench: install
 	$(BIN)/suf bench trajopt --out bench/trajopt.md
 
 compare: install
-	$(BIN)/suf bench compare --out bench/compare.md
+	$(BIN)/suf bench compare --robot anymal_kinova --out bench/compare-anymal_kinova.md
+	$(BIN)/suf bench compare --robot panda --out bench/compare-panda.md
 	$(BIN)/suf bench rounds --data $(ROUNDS_anymal_kinova) --out bench/rounds-anymal_kinova.md
 	$(BIN)/suf bench rounds --data $(ROUNDS_panda) --out bench/rounds-panda.md
+	$(BIN)/suf bench rounds --target true --out bench/rounds-anymal_kinova-true.md \
+	  --data $(foreach r,$(TRUE_ROUNDS_anymal_kinova),$(DATA)/anymal_kinova-true-round$(r))
+	$(BIN)/suf bench rounds --target true --out bench/rounds-panda-true.md \
+	  --data $(foreach r,$(TRUE_ROUNDS_panda),$(DATA)/panda-true-round$(r))
 
 # Datasets and shipped checkpoints, from nothing (about an hour on 2 cores). Re-running
 # resumes: datasets continue from their finished shards, trained rounds are kept.
@@ -78,8 +83,10 @@ checkpoints: datasets
 
 # The true SUF ρ* (SPEC §3.2): the datasets above re-labelled with both labels (their
 # states unchanged), a ρ* surrogate trained on all of them, then TRUE_ROUNDS rounds of
-# its own suf-surrogate plans (labelled both) and fine-tuning, as for the affine surrogate.
-TRUE_ROUNDS := 1
+# its own suf-surrogate plans (labelled both) and fine-tuning, as for the affine surrogate
+# (two rounds for anymal_kinova, one for panda, where ρ* equals the affine SUF).
+TRUE_ROUNDS_anymal_kinova := 1 2
+TRUE_ROUNDS_panda := 1
 LABELLED_anymal_kinova := $(foreach d,$(BASE_anymal_kinova) $(ROUNDS_anymal_kinova),$(d)-both)
 LABELLED_panda := $(foreach d,$(BASE_panda) $(ROUNDS_panda),$(d)-both)
 
@@ -91,10 +98,11 @@ true-datasets: checkpoints
 
 true-checkpoints: true-datasets
 	for robot in anymal_kinova panda; do \
-	  if [ $$robot = panda ]; then data="$(LABELLED_panda)"; else data="$(LABELLED_anymal_kinova)"; fi; \
+	  if [ $$robot = panda ]; then data="$(LABELLED_panda)"; rounds="$(TRUE_ROUNDS_panda)"; \
+	  else data="$(LABELLED_anymal_kinova)"; rounds="$(TRUE_ROUNDS_anymal_kinova)"; fi; \
 	  test -f out/ck/$$robot-true-round0/model.pt || \
 	    $(BIN)/suf train --quiet --target true --data $$data --hidden 128 128 --out out/ck/$$robot-true-round0; \
-	  for r in $(TRUE_ROUNDS); do \
+	  for r in $$rounds; do \
 	    prev=out/ck/$$robot-true-round$$((r - 1)); \
 	    $(DATAGEN) --robot $$robot --source plans --objective suf-surrogate --checkpoint $$prev --label both \
 	      --samples $(ROUND_SAMPLES) --seed 11 --out $(DATA)/$$robot-true-round$$r; \
@@ -102,7 +110,7 @@ true-checkpoints: true-datasets
 	    test -f out/ck/$$robot-true-round$$r/model.pt || \
 	      $(BIN)/suf train --quiet --target true --data $$data --init $$prev --out out/ck/$$robot-true-round$$r; \
 	  done; \
-	  rm -rf checkpoints/$$robot-true && cp -r out/ck/$$robot-true-round$(lastword $(TRUE_ROUNDS)) checkpoints/$$robot-true; \
+	  rm -rf checkpoints/$$robot-true && cp -r out/ck/$$robot-true-round$$r checkpoints/$$robot-true; \
 	done
 
 gap: install
