@@ -3,7 +3,7 @@
 A run folder holds ``model.zip``, ``run.json`` (the environment's params, the algorithm,
 timesteps, seed, wall time, versions), ``monitor/*.monitor.csv`` (one per environment:
 return, length and wall time of every episode), ``progress.csv`` (SB3's logger),
-``learning_curve.png`` and ``card.md``.
+``learning_curve.png`` and ``card.md`` (with the evaluation once ``suf rl eval`` ran).
 """
 
 from __future__ import annotations
@@ -98,6 +98,7 @@ def train_policy(
     }  # fmt: skip
     (out / "run.json").write_text(json.dumps(record, indent=2) + "\n")
     learning_curve_png(out, out / "learning_curve.png")
+    write_card(out)
     return record
 
 
@@ -150,3 +151,26 @@ def load_run(run: str | Path):
     raw = record["params"]
     params = StanceEnvParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in raw.items()})
     return _algo(record["algo"]).load(Path(run, "model.zip"), device="cpu"), params, record
+
+
+def write_card(run: str | Path) -> Path:
+    """``card.md`` of a run folder from ``run.json`` and, when present, ``eval.json``."""
+    run = Path(run)
+    record = json.loads((run / "run.json").read_text())
+    p = record["params"]
+    source = f"the surrogate {p['checkpoint']}" if p["reward"] == "surrogate" else "the exact solver"
+    lines = [
+        f"# {record['algo']} policy for `{record['env_id']}` ({p['robot']})\n",
+        f"- reward: `{p['reward']}` (SUF from {source})",
+        f"- timesteps: {record['timesteps']}, environments: {record['n_envs']}, seed {record['seed']}",
+        f"- wall time: {record['wall_time']:.0f} s; versions: {record['versions']}",
+        f"- algorithm options: `{record['algo_kwargs']}`; command: `{record['command']}`",
+        f"- environment params: `{p}`",
+        "",
+        "![learning curve](learning_curve.png)",
+    ]  # fmt: skip
+    if (run / "eval.md").exists():
+        lines += ["", "## Evaluation", "", (run / "eval.md").read_text().split("\n", 2)[2]]
+    path = run / "card.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path

@@ -41,7 +41,7 @@ def _summary(result: dict) -> list[tuple]:
 
 def cmd_rl_eval(args: argparse.Namespace) -> int:
     """Evaluate a run on seeded episodes; write eval.md and eval.json into the run folder (or --out)."""
-    from training.rl.agents import load_run
+    from training.rl.agents import load_run, write_card
     from training.rl.evaluate import evaluate, time_to_return
 
     model, params, record = load_run(args.model)
@@ -78,6 +78,8 @@ def cmd_rl_eval(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     (out / "eval.md").write_text(text)
     (out / "eval.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
+    if out == Path(args.model):
+        write_card(out)
     print(text)
     print(f"written: {out}/eval.md and eval.json")
     return 0

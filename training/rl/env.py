@@ -23,6 +23,7 @@ from training.rl.stance import (
     clip_offset,
     exact_suf,
     move,
+    resolve_checkpoint,
     reward,
     sample_episode,
 )
@@ -44,7 +45,7 @@ class RobustStanceEnv(gym.Env):
         self.robot = load_robot(self.params.robot)
         if not self.robot.spec.floating_base:
             raise ValueError(f"RobustStance needs a legged robot; {self.robot.name} has a fixed base")
-        self.surrogate = load_surrogate(self.robot, self.params.checkpoint)
+        self.surrogate = load_surrogate(self.robot, resolve_checkpoint(self.params.checkpoint))
         self.solver = SufBatchSolver(self.robot)
         self._data = self.robot.model.createData()
         n_obs = 6 + self.robot.nj + 3 + 3

@@ -28,7 +28,14 @@ from trajopt.suf import SufBatchSolver, state_violations
 from trajopt.surrogate_cost import SurrogateCost
 
 REWARDS = ("surrogate", "exact")
-CHECKPOINTS = Path(__file__).resolve().parents[2] / "checkpoints"
+ROOT = Path(__file__).resolve().parents[2]
+"""The project folder: a relative checkpoint path not found from the working directory is looked up here."""
+
+
+def resolve_checkpoint(path: str) -> Path:
+    """``path`` as given if it exists (or is absolute), else relative to the project folder."""
+    given = Path(path)
+    return given if given.is_absolute() or given.exists() else ROOT / given
 
 
 @dataclass(frozen=True)
@@ -36,7 +43,7 @@ class StanceEnvParams:
     """Everything that defines the environment (saved with a trained policy)."""
 
     robot: str = "anymal_kinova"
-    checkpoint: str = str(CHECKPOINTS / "anymal_kinova")
+    checkpoint: str = "checkpoints/anymal_kinova"
     """Surrogate of the observation's predicted SUF and of ``reward='surrogate'``."""
     reward: str = "surrogate"
     episode_steps: int = 25
