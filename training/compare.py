@@ -119,9 +119,10 @@ def compare_instance(robot: Robot, task, i: int, surrogates: dict[str, Surrogate
     for name in ("suf-exact", *surrogates):
         surrogate = surrogates.get(name)
         objective = "suf-exact" if surrogate is None else "suf-surrogate"
+        judge = surrogate or surrogates.get("suf-surrogate")  # suf-exact: the affine network's error
         try:
             r = solve_stage(robot, task, objective, torque, options=options, surrogate=surrogate)
-            records.append(_record(robot, task.name, i, name, r, base + r.wall_time, surrogate))
+            records.append(_record(robot, task.name, i, name, r, base + r.wall_time, judge))
         except PlanFailed as exc:
             records.append(_failed(robot, task.name, i, name, exc, base))
     return records

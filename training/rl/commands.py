@@ -28,7 +28,8 @@ def cmd_rl_train(args: argparse.Namespace) -> int:
 
 def _summary(result: dict) -> list[tuple]:
     rows = result["episodes"]
-    cols = {k: np.array([r[k] for r in rows]) for k in ("policy", "nominal", "random")}
+    keys = [k for k in ("policy", "nominal", "random", "best random pose") if k in rows[0]]
+    cols = {k: np.array([r[k] for r in rows]) for k in keys}
     out = [(k, len(v), float(v.mean()), float(np.median(v)), float(v.min())) for k, v in cols.items()]
     refs = [r["reference"] for r in rows if "reference" in r]
     for key in ("own_forces", "min_norm_forces"):
@@ -45,7 +46,8 @@ def cmd_rl_eval(args: argparse.Namespace) -> int:
     from training.rl.evaluate import evaluate, time_to_return
 
     model, params, record = load_run(args.model)
-    result = evaluate(model, params, args.episodes, args.seed, args.reference_episodes, not args.quiet)
+    result = evaluate(model, params, args.episodes, args.seed, args.reference_episodes, not args.quiet,
+                      args.search_samples)  # fmt: skip
     result["run"] = record
     rows = result["episodes"]
     pol, nom = np.array([r["policy"] for r in rows]), np.array([r["nominal"] for r in rows])
@@ -56,7 +58,11 @@ def cmd_rl_eval(args: argparse.Namespace) -> int:
     if args.exact_run:
         result["time_to_return"] = time_to_return(args.model, args.exact_run)
     text = f"# `suf rl eval {args.model}`: {args.episodes} seeded episodes from seed {args.seed}\n\n"
-    text += "Exact final SUF [N] (SPEC §3.1) of each episode's last state.\n\n"
+    text += ("Exact final SUF [N] (SPEC §3.1) of each episode's last state. 'best random pose': the "
+             f"best of {args.search_samples} base poses drawn in the pose limits (exact SUF, the "
+             "environment's IK and minimum-norm forces). The suf-exact reference also chooses the "
+             "contact forces; 'min norm forces' re-evaluates its configuration with the environment's "
+             "forces.\n\n")  # fmt: skip
     text += markdown_table(("controller", "episodes", "mean [N]", "median [N]", "min [N]"), _summary(result))
     text += f"\n\n- policy − nominal, mean: {pol.mean() - nom.mean():+.2f} N "
     text += f"(policy better on {int((pol > nom).sum())}/{len(pol)} episodes)\n"
@@ -106,6 +112,8 @@ def register(sub) -> None:
     p.add_argument(
         "--reference-episodes", type=int, default=10, help="episodes that also get a suf-exact solve"
     )
+    p.add_argument("--search-samples", type=int, default=100,
+                   help="baseline: best exact SUF of N random base poses per episode (0: skip)")  # fmt: skip
     p.add_argument(
         "--exact-run", help="a run trained with the exact reward, for the wall time to the same return"
     )

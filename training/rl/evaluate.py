@@ -30,6 +30,25 @@ def rollout(env: RobustStanceEnv, seed: int, policy) -> tuple[float, float]:
     return float(info["exact_suf"]), total
 
 
+def best_random_pose(env: RobustStanceEnv, seed: int, samples: int, rng: np.random.Generator) -> float:
+    """Exact SUF of the best of ``samples`` base offsets drawn in the pose limits (and the nominal).
+
+    A search baseline with the environment's own IK and minimum-norm forces: how much the
+    base pose alone can buy in this episode.
+    """
+    from training.rl.stance import move
+
+    env.reset(seed=seed)
+    e, limit = env.episode, np.asarray(env.params.pose_limit)
+    best = exact_suf(env.solver, env.now.state) if not env.now.violations else 0.0
+    for _ in range(samples):
+        o = move(env.robot, env._data, e, rng.uniform(-1, 1, 6) * limit, e.q_nominal, env.params,
+                 env.surrogate, env.solver)  # fmt: skip
+        if o.ik_residual < 1e-6 and not o.violations:
+            best = max(best, exact_suf(env.solver, o.state))
+    return best
+
+
 def reference_optimum(robot: Robot, episode: Episode, duration: float = 2.0) -> dict:
     """``suf-exact`` on a 3-knot task holding the episode's target at knot 1 (feet fixed).
 
@@ -104,7 +123,7 @@ def suf_time(params: StanceEnvParams, states: int = 200, seed: int = 0) -> dict:
 
 
 def evaluate(model, params: StanceEnvParams, episodes: int, seed: int, reference_episodes: int,
-             progress: bool = True) -> dict:  # fmt: skip
+             progress: bool = True, search_samples: int = 100) -> dict:  # fmt: skip
     """Per-episode exact final SUF of policy, nominal and random; the reference on the first episodes."""
     env = RobustStanceEnv(params)
     rng = np.random.default_rng(seed)
@@ -116,6 +135,8 @@ def evaluate(model, params: StanceEnvParams, episodes: int, seed: int, reference
         randomly, _ = rollout(env, s, lambda o: rng.uniform(-1, 1, 6).astype(np.float32))
         row = {"seed": s, "policy": trained, "return": ret, "nominal": nominal, "random": randomly,
                "slope_deg": env.episode.slope_deg, "mu": env.episode.mu}  # fmt: skip
+        if search_samples:
+            row["best random pose"] = best_random_pose(env, s, search_samples, rng)
         if i < reference_episodes:
             env.reset(seed=s)
             row["reference"] = reference_optimum(env.robot, env.episode)
