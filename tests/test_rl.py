@@ -87,3 +87,14 @@ def test_training_smoke_saves_a_model_that_eval_reads(tmp_path):
 
     ev = json.loads((out / "eval.json").read_text())
     assert len(ev["episodes"]) == 2 and all(r["policy"] > 0 for r in ev["episodes"])
+
+
+def test_the_shipped_policy_loads_and_acts_within_bounds():
+    from training.rl.agents import load_run
+
+    model, params, record = load_run("checkpoints/rl-ppo-anymal_kinova")
+    assert record["algo"] == "PPO" and params.reward == "surrogate"
+    env = RobustStanceEnv(params)
+    obs, _ = env.reset(seed=10_000)
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (6,) and np.all(np.abs(action) <= 1 + 1e-6)

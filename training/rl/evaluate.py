@@ -126,6 +126,10 @@ def evaluate(model, params: StanceEnvParams, episodes: int, seed: int, reference
              progress: bool = True, search_samples: int = 100) -> dict:  # fmt: skip
     """Per-episode exact final SUF of policy, nominal and random; the reference on the first episodes."""
     env = RobustStanceEnv(params)
+    for name in ("observation_space", "action_space"):
+        if getattr(model, name).shape != getattr(env, name).shape:
+            raise ValueError(f"the policy's {name} {getattr(model, name).shape} does not match the "
+                             f"environment's {getattr(env, name).shape}: a policy for another robot?")  # fmt: skip
     rng = np.random.default_rng(seed)
     rows = []
     for i in tqdm(range(episodes), desc="rl eval", unit="episode", disable=not progress):
