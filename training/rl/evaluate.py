@@ -127,9 +127,9 @@ def evaluate(model, params: StanceEnvParams, episodes: int, seed: int, reference
     """Per-episode exact final SUF of policy, nominal and random; the reference on the first episodes."""
     env = RobustStanceEnv(params)
     for name in ("observation_space", "action_space"):
-        if getattr(model, name).shape != getattr(env, name).shape:
-            raise ValueError(f"the policy's {name} {getattr(model, name).shape} does not match the "
-                             f"environment's {getattr(env, name).shape}: a policy for another robot?")  # fmt: skip
+        ours, theirs = getattr(env, name).shape, getattr(model, name).shape
+        if ours != theirs:
+            raise ValueError(f"the policy's {name} {theirs} does not match the environment's {ours}")
     rng = np.random.default_rng(seed)
     rows = []
     for i in tqdm(range(episodes), desc="rl eval", unit="episode", disable=not progress):
