@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 
 from datagen.instances import InstanceSamplerConfig
@@ -15,6 +16,12 @@ from trajopt.robots import DEFAULT_ROBOT
 
 def cmd_datagen(args: argparse.Namespace) -> int:
     """Generate (or resume) a dataset and print its counts."""
+    if args.source != "dataset" and args.samples < 1:
+        print(f"error: --source {args.source} needs --samples N (N >= 1)", file=sys.stderr)
+        return 2
+    if (args.source == "dataset") != (args.parent is not None):
+        print("error: --source dataset needs --from DIR, and --from needs --source dataset", file=sys.stderr)
+        return 2
     cfg = DatagenConfig(
         robot=args.robot, source=args.source, samples=args.samples, seed=args.seed,
         shard_size=args.shard_size, objectives=tuple(args.objective), checkpoint=args.checkpoint,

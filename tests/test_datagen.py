@@ -210,3 +210,9 @@ def test_bench_gap_reports_quantiles_attribution_and_a_histogram(tmp_path):
     affine_only = tmp_path / "affine"
     generate(tiny("anymal_kinova", samples=2, shard=2), affine_only, progress=False)
     assert main(["bench", "gap", "--data", str(affine_only), "--out", str(tmp_path / "x.md")]) == 2
+
+
+def test_datagen_cli_refuses_missing_samples_or_parent(tmp_path, capsys):
+    assert main(["datagen", "--out", str(tmp_path / "a")]) == 2
+    assert main(["datagen", "--source", "dataset", "--out", str(tmp_path / "b")]) == 2
+    assert "needs --from" in capsys.readouterr().err
