@@ -20,11 +20,11 @@ def _pyplot():
     return plt
 
 
-def _line_plot(t, series: dict[str, np.ndarray], ylabel: str, title: str, path: Path) -> Path:
+def _time_plot(draw, ylabel: str, title: str, path: Path) -> Path:
+    """A PNG of quantities over time; ``draw(ax)`` adds the curves."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=120)
-    for name, y in series.items():
-        ax.plot(t, y, "o-", ms=3, label=name)
+    draw(ax)
     ax.set_xlabel("time [s]")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
@@ -36,22 +36,23 @@ def _line_plot(t, series: dict[str, np.ndarray], ylabel: str, title: str, path: 
     return path
 
 
+def _line_plot(t, series: dict[str, np.ndarray], ylabel: str, title: str, path: Path) -> Path:
+    def draw(ax):
+        for name, y in series.items():
+            ax.plot(t, y, "o-", ms=3, label=name)
+
+    return _time_plot(draw, ylabel, title, path)
+
+
 def plot_suf_band(a: Analysis, title: str, path: Path) -> Path:
     """Affine SUF and the certified ρ* band over time."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=120)
-    ax.plot(a.t, a.affine, "o-", ms=3, label="affine SUF ρ (SPEC §3.1)")
-    ax.fill_between(a.t, a.true_bounds[:, 0], a.true_bounds[:, 1], color="C2", alpha=0.4)
-    ax.plot(a.t, a.true_bounds[:, 0], "s-", ms=3, color="C2", label="true SUF ρ*, certified band (§3.2)")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("SUF [N]")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+
+    def draw(ax):
+        ax.plot(a.t, a.affine, "o-", ms=3, label="affine SUF ρ (SPEC §3.1)")
+        ax.fill_between(a.t, a.true_bounds[:, 0], a.true_bounds[:, 1], color="C2", alpha=0.4)
+        ax.plot(a.t, a.true_bounds[:, 0], "s-", ms=3, color="C2", label="true SUF ρ*, certified band (§3.2)")
+
+    return _time_plot(draw, "SUF [N]", title, path)
 
 
 def plot_polytope(a: Analysis, path: Path) -> Path:
