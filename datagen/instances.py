@@ -1,6 +1,6 @@
 """Random instances of the benchmark tasks (SPEC §5) for datasets and held-out comparisons.
 
-An instance is a registered :class:`~trajopt.tasks.Task` with its EE targets, circle
+An instance is a registered :class:`~trajopt.transcription.tasks.Task` with its EE targets, circle
 radius, slope, friction, lift-off time and knot count drawn around the registered values.
 It is a pure function of its random generator, so ``(seed, index)`` names it.
 """
@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from trajopt.robots import Robot
-from trajopt.tasks import TASKS, EETarget, Task
+from trajopt.model.robots import Robot
+from trajopt.transcription.tasks import TASKS, EETarget, Task
 
 COMPARE_STREAM = 7_000_001
 """First entropy word of held-out (comparison) instances; datasets use their own seed words."""

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from trajopt.robots import Robot
-from trajopt.state import StanceState, make_state
-from trajopt.suf import AffineSufResult
-from trajopt.true_suf import TrueSufResult, true_suf_of_state
+from trajopt.model.contacts import AllContacts
+from trajopt.model.robots import Robot
+from trajopt.model.state import StanceState, make_state
+from trajopt.suf.affine import AffineSufResult
+from trajopt.suf.rho_star import TrueSufResult, true_suf_of_state
 
 LABELS = ("affine", "true", "both")
 NOT_LABELLED = "not_labelled"
@@ -57,8 +58,8 @@ def label_true(robot: Robot, state: StanceState, label: str, tol: float) -> dict
 def state_from_row(robot: Robot, row: dict) -> StanceState:
     """The stance state stored in a dataset row (``docs/DATASET.md``); validated by ``make_state``."""
     frames = robot.spec.contact_frames
-    contacts = tuple(f for f, m in zip(frames, row["contact_mask"], strict=True) if m)
-    lam, normals = np.asarray(row["lam"], float), np.asarray(row["normals"], float).reshape(-1, 3)
-    rows = [3 * frames.index(c) + r for c in contacts for r in range(3)]
-    picked = normals[[frames.index(c) for c in contacts]] if contacts else None
-    return make_state(robot, row["q"], row["tau"], lam[rows], contacts, row["mu"], picked)
+    full = AllContacts(np.asarray(row["lam"], float), np.asarray(row["contact_mask"], bool),
+                       np.asarray(row["normals"], float).reshape(-1, 3))  # fmt: skip
+    contacts = full.stance(frames)
+    normals = full.stance_normals(frames) if contacts else None
+    return make_state(robot, row["q"], row["tau"], full.stance_forces(frames), contacts, row["mu"], normals)

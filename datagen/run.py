@@ -38,9 +38,10 @@ from datagen.storage import (
     write_manifest,
     write_shard,
 )
-from trajopt.robots import Robot, load_robot
-from trajopt.stances import StanceSamplerConfig
-from trajopt.transcription import SolveOptions
+from trajopt.defaults import DEFAULTS
+from trajopt.model.robots import Robot, load_robot
+from trajopt.model.stances import StanceSamplerConfig
+from trajopt.transcription.solve import SolveOptions
 
 SOURCES = ("stances", "plans", "dataset")
 DEFAULT_SHARD_SIZE = {"stances": 250, "plans": 2, "dataset": 0}
@@ -63,7 +64,7 @@ class DatagenConfig:
     """Plans only: the solutions whose knots are labelled."""
     checkpoint: str | None = None
     """Plans with ``suf-surrogate``: the surrogate checkpoint that plans."""
-    max_iter: int = 1500
+    max_iter: int = DEFAULTS.datagen_max_iter
     """Plans only: IPOPT iteration limit per solve."""
     stance_sampler: StanceSamplerConfig = field(
         default_factory=lambda: StanceSamplerConfig(lifted_fraction=0.25)
@@ -72,7 +73,7 @@ class DatagenConfig:
     instances: InstanceSamplerConfig = field(default_factory=InstanceSamplerConfig)
     label: str = "affine"
     """Which SUF labels are computed: ``affine``, ``true`` (ρ*) or ``both`` (:mod:`datagen.labels`)."""
-    tol: float = 0.05
+    tol: float = DEFAULTS.rho_star_tol
     """[N] Certified gap ``upper − lower`` at which ρ* stops (SPEC §3.2)."""
     parent: str | None = None
     """Source ``dataset``: the dataset folder whose rows are re-labelled, shard by shard."""
@@ -129,7 +130,7 @@ def run_shard(job: ShardJob) -> dict:
     else:
         surrogate = None
         if cfg.checkpoint is not None:
-            from trajopt.surrogate_cost import load_surrogate
+            from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
             surrogate = load_surrogate(robot, cfg.checkpoint)
         options = SolveOptions(max_iter=cfg.max_iter)
@@ -153,7 +154,7 @@ def _versions() -> dict:
 
 
 def _provenance(robot: Robot, cfg: DatagenConfig) -> dict:
-    from trajopt.suf import suf_settings
+    from trajopt.suf.affine import suf_settings
 
     settings = suf_settings()
     clarabel = {k: getattr(settings, k) for k in dir(settings) if not k.startswith("_")

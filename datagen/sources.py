@@ -13,17 +13,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from datagen.instances import InstanceSamplerConfig, instance_rng, sample_instance
-from datagen.labels import affine_columns, label_true, state_from_row
+from datagen.labels import affine_columns, label_true, state_from_row, true_columns
 from datagen.storage import read_shard
-from trajopt.equilibrium import contact_equilibrium
-from trajopt.errors import EquilibriumInfeasible
-from trajopt.kinematics import stance_jacobians
-from trajopt.robots import Robot
-from trajopt.stances import StanceSamplerConfig, sample_stances
-from trajopt.state import StanceState
-from trajopt.suf import SufBatchSolver
-from trajopt.transcription import PlanFailed, SolveOptions, TrajOptResult, plan
-from trajopt.validation import validate
+from surrogate.errors import EquilibriumInfeasible, PlanFailed
+from trajopt.defaults import DEFAULTS
+from trajopt.model.contacts import AllContacts
+from trajopt.model.equilibrium import contact_equilibrium
+from trajopt.model.kinematics import stance_jacobians
+from trajopt.model.robots import Robot
+from trajopt.model.stances import StanceSamplerConfig, sample_stances
+from trajopt.model.state import StanceState
+from trajopt.suf.affine import SufBatchSolver
+from trajopt.transcription.judge import judge_result
+from trajopt.transcription.objectives import get_objective
+from trajopt.transcription.solve import SolveOptions, TrajOptResult, plan
 
 
 @dataclass(frozen=True)
@@ -47,20 +50,12 @@ class ShardStats:
 
 
 def _row(robot: Robot, state: StanceState, v, labels: dict, **provenance) -> dict:
-    frames = robot.spec.contact_frames
-    lam = np.zeros(3 * len(frames))
-    normals = np.tile([0.0, 0.0, 1.0], (len(frames), 1))
-    if len(state.contacts):  # lifted feet get the ground's normal
-        normals[:] = state.normals[0]
-    for i, c in enumerate(state.contacts):
-        j = frames.index(c)
-        lam[3 * j : 3 * j + 3] = state.lam[3 * i : 3 * i + 3]
-        normals[j] = state.normals[i]
+    full = AllContacts.of_state(robot.spec.contact_frames, state)
     return {
         "robot": robot.name,
         "q": state.q.tolist(), "v": np.asarray(v, float).tolist(), "tau": state.tau.tolist(),
-        "lam": lam.tolist(), "contact_mask": [c in state.contacts for c in frames],
-        "normals": normals.ravel().tolist(), "mu": float(state.mu), **labels, **provenance,
+        "lam": full.lam.tolist(), "contact_mask": full.mask.tolist(), "normals": full.normals.ravel().tolist(),
+        "mu": float(state.mu), **labels, **provenance,
     }  # fmt: skip
 
 
@@ -84,7 +79,7 @@ def stance_rows(
     sampler: StanceSamplerConfig,
     motion: MotionConfig,
     label: str = "affine",
-    tol: float = 0.05,
+    tol: float = DEFAULTS.rho_star_tol,
 ) -> tuple[list[dict], ShardStats]:
     """``size`` labelled random stances; a share of them moving (see :class:`MotionConfig`).
 
@@ -127,30 +122,21 @@ def stance_rows(
     return rows, stats
 
 
-def _knot_rows(
-    result: TrajOptResult, instance_id: str, seed: int, shard: int, predictor, label: str, tol: float
-) -> list[dict]:
+def _knot_rows(result: TrajOptResult, instance_id: str, seed: int, shard: int, surrogate, label: str,
+               tol: float) -> list[dict]:  # fmt: skip
+    """One row per knot of a solve, labelled by :func:`~trajopt.transcription.judge.judge`."""
     problem, traj = result.problem, result.trajectory
-    robot = problem.robot
-    check = validate(problem, traj)
-    predicted = predictor(problem, traj) if predictor is not None else None
+    j = judge_result(result, surrogate, rho_star=label in ("true", "both"), tol=tol)
     rows = []
-    for k, suf in enumerate(check.suf_results):
-        stance = problem.stance(k)
-        frames = robot.spec.contact_frames
-        rows_k = [3 * frames.index(c) + r for c in stance for r in range(3)]
-        state = StanceState(
-            q=traj["q"][:, k], tau=traj["tau"][:, k], lam=traj["lam"][rows_k, k], contacts=stance,
-            mu=problem.mu, normals=problem.normals[: len(stance)],
-        )  # fmt: skip
-        labels = {**affine_columns(suf if label in ("affine", "both") else None),
-                  **label_true(robot, state, label, tol)}  # fmt: skip
+    for k, state in enumerate(j.states):
+        labels = {**affine_columns(j.affine_results[k] if label in ("affine", "both") else None),
+                  **true_columns(j.rho_star_results[k] if j.rho_star_results else None)}  # fmt: skip
         rows.append(
             _row(
-                robot, state, traj["v"][:, k], labels, source="plans", instance_id=instance_id,
+                problem.robot, state, traj.v[k], labels, source="plans", instance_id=instance_id,
                 task=problem.task.name, objective=result.objective, seed=seed, shard=shard, knot=k,
                 slope_deg=float(problem.task.slope_deg), plan_status=result.status,
-                rho_pred=float(predicted[k]) if predicted is not None else float("nan"),
+                rho_pred=float(j.prediction[k]) if j.prediction is not None else float("nan"),
             )
         )  # fmt: skip
     return rows
@@ -166,7 +152,7 @@ def plan_rows(
     surrogate=None,
     options: SolveOptions | None = None,
     label: str = "affine",
-    tol: float = 0.05,
+    tol: float = DEFAULTS.rho_star_tol,
 ) -> tuple[list[dict], ShardStats]:
     """Every knot of the ``objectives`` solutions of ``size`` random task instances.
 
@@ -176,8 +162,8 @@ def plan_rows(
     with IPOPT's status in ``plan_status``; the chain stops there.
     """
     stats = ShardStats()
-    options = options or SolveOptions(max_iter=1500)
-    chains = [o for o in ("suf-exact", "suf-surrogate") if o in objectives] or [objectives[-1]]
+    options = options or SolveOptions(max_iter=DEFAULTS.datagen_max_iter)
+    chains = [o for o in objectives if not any(o in get_objective(other).chain for other in objectives)]
     rows: list[dict] = []
     for i in range(size):
         index = shard * size + i
@@ -191,8 +177,8 @@ def plan_rows(
             for result in chain:
                 if result.objective in objectives or result is failed:
                     stats.plans[f"{result.objective}: {result.status}"] += 1
-                    predictor = surrogate.predict_trajectory if result.objective == "suf-surrogate" else None
-                    rows += _knot_rows(result, instance_id, seed, shard, predictor, label, tol)
+                    planner = surrogate if get_objective(result.objective).needs_checkpoint else None
+                    rows += _knot_rows(result, instance_id, seed, shard, planner, label, tol)
     return rows, stats
 
 

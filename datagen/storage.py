@@ -25,13 +25,10 @@ import pyarrow.parquet as pq
 
 from datagen.labels import true_columns
 from datagen.schema import SCHEMA
+from surrogate.errors import CorruptDataset
 
 MANIFEST = "manifest.json"
 DATA = "data"
-
-
-class CorruptDataset(ValueError):
-    """A dataset folder whose manifest or shards cannot be trusted; the message says which file."""
 
 
 def shard_path(folder: Path, shard: int) -> Path:

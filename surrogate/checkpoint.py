@@ -13,24 +13,11 @@ import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
-import torch
-
+from surrogate.errors import CheckpointError, CheckpointMismatch
 from surrogate.features import FeatureSpec
-from surrogate.mlp import MLPConfig, SufMLP
+from surrogate.network.arrays import MLPArrays, MLPConfig
 
 FORMAT = "robust-suf-surrogate/1"
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that cannot be read (missing, corrupt, or of another format)."""
-
-
-class CheckpointMismatch(CheckpointError):
-    """A checkpoint made for another robot, URDF or feature spec; the message lists what differs."""
-
-    def __init__(self, path: Path, differences: list[str]):
-        self.differences = differences
-        super().__init__(f"checkpoint {path} does not match: " + "; ".join(differences))
 
 
 @dataclass(frozen=True)
@@ -52,8 +39,10 @@ class CheckpointMeta:
     """What the model predicts: ``affine`` (ρ, SPEC §3.1) or ``true`` (ρ* lower bound, SPEC §3.2)."""
 
 
-def save_checkpoint(folder: str | Path, model: SufMLP, meta: CheckpointMeta) -> Path:
-    """Write ``model.pt`` and ``card.md`` into ``folder``; returns the folder."""
+def save_checkpoint(folder: str | Path, model, meta: CheckpointMeta) -> Path:
+    """Write ``model.pt`` and ``card.md`` of a :class:`~surrogate.network.torch_module.SufMLP`; returns the folder."""
+    import torch
+
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     if meta.config != model.config:
@@ -116,8 +105,12 @@ def load_checkpoint(
     urdf_sha256: str | None = None,
     features: FeatureSpec | None = None,
     target: str | None = None,
-) -> tuple[SufMLP, CheckpointMeta]:
-    """Rebuild the model; raise :class:`CheckpointMismatch` if it was made for something else."""
+) -> tuple:
+    """Rebuild the PyTorch model and its meta; raise :class:`CheckpointMismatch` if it was made for something else."""
+    import torch
+
+    from surrogate.network.torch_module import SufMLP
+
     path = Path(folder) / "model.pt" if Path(folder).is_dir() else Path(folder)
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path} (expected a folder with model.pt)")
@@ -146,3 +139,17 @@ def load_checkpoint(
     model = SufMLP(meta.config).double()
     model.load_state_dict(payload["state_dict"])
     return model.eval(), meta
+
+
+def load_checkpoint_arrays(
+    folder: str | Path,
+    robot: str | None = None,
+    urdf_sha256: str | None = None,
+    features: FeatureSpec | None = None,
+    target: str | None = None,
+) -> tuple[MLPArrays, CheckpointMeta]:
+    """The network's arrays and meta (checked as :func:`load_checkpoint`); torch is needed only to read."""
+    from surrogate.network.torch_module import mlp_arrays
+
+    model, meta = load_checkpoint(folder, robot, urdf_sha256, features, target)
+    return mlp_arrays(model), meta

@@ -5,8 +5,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from trajopt.robots import load_robot  # noqa: E402
-from trajopt.stances import StanceSamplerConfig, sample_stances  # noqa: E402
+from trajopt.model.robots import load_robot  # noqa: E402
+from trajopt.model.stances import StanceSamplerConfig, sample_stances  # noqa: E402
 
 try:  # one thread: multi-threaded torch is far slower on these 2-core machines
     import torch

@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from training.cli import main
+from training.cli.main import main
 
 
 @pytest.fixture(scope="module")

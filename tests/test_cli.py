@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from training.cli import main
+from training.cli.main import main
 
 
 def run(capsys, *argv):
@@ -72,6 +72,6 @@ def test_bench_writes_table(capsys, tmp_path):
 
 def test_console_script_is_installed():
     out = subprocess.run(
-        [sys.executable, "-m", "training.cli", "robots"], capture_output=True, text=True, check=True
+        [sys.executable, "-m", "training.cli.main", "robots"], capture_output=True, text=True, check=True
     )
     assert "panda" in out.stdout

@@ -13,7 +13,7 @@ import pytest
 from datagen.run import DatagenConfig, generate
 from datagen.schema import COLUMNS
 from datagen.storage import CorruptDataset, read_dataset, shard_path
-from training.cli import main
+from training.cli.main import main
 
 
 def tiny(robot="panda", samples=6, shard=3, **kw):
@@ -42,8 +42,8 @@ def test_stances_dataset_reads_with_pandas_pyarrow_and_hf(tmp_path, anymal):
 
 
 def test_rows_are_exact_sufs_of_the_stored_states(tmp_path, anymal):
-    from trajopt.state import make_state
-    from trajopt.suf import SufBatchSolver
+    from trajopt.model.state import make_state
+    from trajopt.suf.affine import SufBatchSolver
 
     generate(tiny("anymal_kinova", samples=4, shard=4), tmp_path, progress=False)
     df = pd.read_parquet(tmp_path / "data")
@@ -60,7 +60,7 @@ def test_rows_are_exact_sufs_of_the_stored_states(tmp_path, anymal):
 
 def test_killed_and_resumed_run_loses_and_duplicates_nothing(tmp_path):
     out = tmp_path / "ds"
-    argv = [sys.executable, "-m", "training.cli", "datagen", "--robot", "anymal_kinova", "--samples", "40",
+    argv = [sys.executable, "-m", "training.cli.main", "datagen", "--robot", "anymal_kinova", "--samples", "40",
             "--shard-size", "5", "--workers", "1", "--quiet", "--out", str(out)]  # fmt: skip
     proc = subprocess.Popen(
         argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
@@ -141,7 +141,7 @@ def test_ray_backend_in_local_mode(tmp_path):
 
 def test_true_labels_bound_the_affine_suf_and_match_a_direct_solve(tmp_path, anymal):
     from datagen.labels import state_from_row
-    from trajopt.true_suf import true_suf_of_state
+    from trajopt.suf.rho_star import true_suf_of_state
 
     manifest = generate(tiny("anymal_kinova", samples=4, shard=2, label="both"), tmp_path, progress=False)
     assert manifest["counts"]["true_suf_status"] == {"converged": 4}

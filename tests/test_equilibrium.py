@@ -4,8 +4,8 @@ import pinocchio as pin
 import pytest
 from reference import jacobians, pyramid
 
-from trajopt.equilibrium import static_equilibrium
-from trajopt.errors import EquilibriumInfeasible
+from surrogate.errors import EquilibriumInfeasible
+from trajopt.model.equilibrium import static_equilibrium
 
 
 def test_forces_balance_gravity_wrench(anymal):
@@ -55,8 +55,8 @@ def test_two_feet_on_one_side_cannot_stand(anymal):
 
 
 def test_closed_form_path_equals_the_qp(anymal):
-    from trajopt.equilibrium import contact_equilibrium
-    from trajopt.stances import StanceSamplerConfig, sample_stances
+    from trajopt.model.equilibrium import contact_equilibrium
+    from trajopt.model.stances import StanceSamplerConfig, sample_stances
 
     cfg = StanceSamplerConfig(lifted_fraction=0.3)
     stances, _ = sample_stances(anymal, 20, np.random.default_rng(4), cfg)

@@ -4,7 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from trajopt.kinematics import frame_positions, generalized_gravity, inverse_dynamics, stance_jacobians
+from trajopt.model.kinematics import frame_positions, generalized_gravity, inverse_dynamics, stance_jacobians
 
 
 def random_q(robot, rng):

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import training  # noqa: F401  (registers suf/RobustStance-v0)
-from training.cli import main
+from training.cli.main import main
 from training.rl.env import RobustStanceEnv
 from training.rl.stance import StanceEnvParams, action_step, reward, solve_ik
 

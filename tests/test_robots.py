@@ -3,8 +3,8 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from trajopt.errors import FrameNotFound, InvalidRobotSpec, UnknownRobot
-from trajopt.robots import REGISTERED, RobotSpec, load_robot, robots_dir, spec_from_toml
+from surrogate.errors import FrameNotFound, InvalidRobotSpec, UnknownRobot
+from trajopt.model.robots import REGISTERED, RobotSpec, load_robot, robots_dir, spec_from_toml
 
 EXAMPLE_TOML = "docs/robot_spec_example.toml"
 

@@ -2,7 +2,7 @@ import numpy as np
 import pinocchio as pin
 from reference import heading, jacobians, pyramid
 
-from trajopt.stances import StanceSamplerConfig, sample_stances
+from trajopt.model.stances import StanceSamplerConfig, sample_stances
 
 
 def test_stances_are_valid_equilibria(anymal, anymal_stances):

@@ -6,12 +6,12 @@ import pinocchio as pin
 import pytest
 from reference import cvxpy_suf, heading, jacobians, pyramid, support_lp
 
-from trajopt.equilibrium import static_equilibrium
-from trajopt.errors import FrameNotFound, InvalidState
-from trajopt.friction import pyramid_rows, tangent_basis
-from trajopt.state import make_state
-from trajopt.suf import SufBatchSolver, affine_suf, fixed_base_closed_form, limb_lock_analysis
-from trajopt.suf_problem import assemble_matrix, compile_structure, make_structure
+from surrogate.errors import FrameNotFound, InvalidState
+from trajopt.model.equilibrium import static_equilibrium
+from trajopt.model.friction import pyramid_rows, tangent_basis
+from trajopt.model.state import make_state
+from trajopt.suf.affine import SufBatchSolver, affine_suf, fixed_base_closed_form, limb_lock_analysis
+from trajopt.suf.program import assemble_matrix, compile_structure, make_structure
 
 
 def test_nominal_anymal_suf_is_43_8_newtons(anymal):
@@ -208,7 +208,7 @@ def test_tangent_basis_is_right_handed():
 
 
 def test_vectorised_pyramids_match_single_rows():
-    from trajopt.friction import contact_pyramids
+    from trajopt.model.friction import contact_pyramids
 
     rng = np.random.default_rng(9)
     normals = np.vstack([rng.normal(size=(4, 3)) + [0, 0, 2], [[1.0, 0, 0]]])
@@ -220,8 +220,8 @@ def test_vectorised_pyramids_match_single_rows():
 
 def test_states_with_zero_margin_cones_solve(anymal):
     """Unloaded feet and forces on a pyramid face give cones with no interior (PIN_TOL)."""
-    from trajopt.stances import sample_stances
-    from trajopt.suf import PIN_TOL, state_pyramids
+    from trajopt.model.stances import sample_stances
+    from trajopt.suf.affine import PIN_TOL, state_pyramids
 
     stances, _ = sample_stances(anymal, 40, np.random.default_rng(0))
     solver = SufBatchSolver(anymal)

@@ -9,8 +9,9 @@ import pytest
 import torch
 from torch.func import grad, hessian
 
-from surrogate.casadi_export import batch_predict, mlp_function
-from surrogate.mlp import MLPConfig, SufMLP, mlp_arrays
+from surrogate.network.arrays import MLPConfig
+from surrogate.network.casadi_export import batch_predict, mlp_function
+from surrogate.network.torch_module import SufMLP, mlp_arrays
 
 
 def make_model(activation, in_dim=7, seed=0):

@@ -5,7 +5,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from trajopt.symbolic import SymbolicRobot
+from trajopt.model.symbolic import SymbolicRobot
 
 
 @pytest.fixture(scope="module")

@@ -6,11 +6,11 @@ import torch
 
 from datagen.run import DatagenConfig, generate
 from surrogate.checkpoint import CheckpointMismatch, load_checkpoint
-from training.cli import main
+from training.cli.main import main
 from training.data import load_training_data, split_by_instance
 from training.fit import FitConfig
 from training.train import predict, train_surrogate
-from trajopt.surrogate_cost import load_surrogate
+from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
 
 @pytest.fixture(scope="module")
@@ -123,9 +123,9 @@ def test_surrogate_objective_needs_a_checkpoint_of_the_same_robot(panda_checkpoi
 
 
 def test_lifted_surrogate_objective_equals_the_network_at_consistent_points(panda_checkpoint, panda):
-    from trajopt.problem import TORQUE_REGULARISER, build_problem
-    from trajopt.tasks import get_task
-    from trajopt.transcription import initial_guess, lift
+    from trajopt.transcription.problem import TORQUE_REGULARISER, build_problem
+    from trajopt.transcription.solve import initial_guess, lift
+    from trajopt.transcription.tasks import get_task
 
     out, _, _ = panda_checkpoint
     cost = load_surrogate(panda, out)
@@ -166,7 +166,7 @@ def test_target_true_learns_rho_true_and_says_so(tmp_path, panda_true):
 
 
 def test_compare_judges_every_objective_by_both_exact_metrics(panda_checkpoint, panda_true):
-    from training.compare import CompareConfig, run_compare, summarise, tables
+    from training.benchmarks.compare import CompareConfig, run_compare, summarise, tables
 
     cfg = CompareConfig(tasks={"panda": ("arm-line",)}, checkpoints={"panda": str(panda_checkpoint[0])},
                         true_checkpoints={"panda": str(panda_true[1])}, instances=1, knots=6,

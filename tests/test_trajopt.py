@@ -5,11 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from training.cli import main
-from trajopt.problem import InvalidTask, build_problem
-from trajopt.tasks import TASKS, EETarget, UnknownTask, get_task
-from trajopt.transcription import PlanFailed, SolveOptions, plan
-from trajopt.validation import validate
+from training.cli.main import main
+from trajopt.transcription.problem import InvalidTask, build_problem
+from trajopt.transcription.solve import PlanFailed, SolveOptions, plan
+from trajopt.transcription.tasks import TASKS, EETarget, UnknownTask, get_task
+from trajopt.transcription.validation import validate
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +63,7 @@ def test_suf_exact_raises_mean_suf_over_torque(pick_place_chain):
 
 @pytest.mark.parametrize("name", sorted(TASKS))
 def test_every_task_solves_with_torque(name):
-    from trajopt.robots import load_robot
+    from trajopt.model.robots import load_robot
 
     task = get_task(name)
     robot = load_robot(task.robot)
@@ -108,7 +108,7 @@ def test_plan_cli_fails_clearly(tmp_path, capsys):
 
 
 def test_interpolated_ee_targets():
-    from trajopt.kinematic_guess import interpolated_ee_targets
+    from trajopt.transcription.initial_guess import interpolated_ee_targets
 
     p0 = np.zeros(3)
     out = interpolated_ee_targets({4: np.array([0.4, 0, 0]), 6: np.array([0.4, 0.2, 0])}, p0, 8)
@@ -117,8 +117,8 @@ def test_interpolated_ee_targets():
 
 
 def test_initial_guess_tracks_the_targets(anymal):
-    from trajopt.kinematics import frame_positions
-    from trajopt.transcription import initial_guess
+    from trajopt.model.kinematics import frame_positions
+    from trajopt.transcription.solve import initial_guess
 
     problem = build_problem(anymal, get_task("pick-place"), "feasible", knots=6)
     Q = problem.unpack(initial_guess(problem), "q")

@@ -2,11 +2,11 @@ import numpy as np
 import pytest
 from reference import support_lp
 
-from trajopt.equilibrium import static_equilibrium
-from trajopt.stances import StanceSamplerConfig, sample_stances
-from trajopt.state import make_state
-from trajopt.suf import SufBatchSolver, fixed_base_closed_form
-from trajopt.true_suf import true_suf, true_suf_of_state
+from trajopt.model.equilibrium import static_equilibrium
+from trajopt.model.stances import StanceSamplerConfig, sample_stances
+from trajopt.model.state import make_state
+from trajopt.suf.affine import SufBatchSolver, fixed_base_closed_form
+from trajopt.suf.rho_star import true_suf, true_suf_of_state
 
 
 def _directions(n, seed):

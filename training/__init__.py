@@ -1,10 +1,5 @@
-"""Training layer: surrogate training, comparison, and the RL environment.
+"""Training layer: surrogate training, the benchmarks, the ``suf`` CLI and the RL environment.
 
-Importing it registers ``suf/RobustStance-v0`` with gymnasium
-(``gymnasium.make("suf/RobustStance-v0")``).
+Importing it imports neither torch nor gymnasium; ``import training.rl`` registers
+``suf/RobustStance-v0`` with gymnasium (or ``gymnasium.make("training.rl:suf/RobustStance-v0")``).
 """
-
-from gymnasium.envs.registration import register, registry
-
-if "suf/RobustStance-v0" not in registry:
-    register(id="suf/RobustStance-v0", entry_point="training.rl.env:RobustStanceEnv")

@@ -1,4 +1,4 @@
-"""Fitting a :class:`~surrogate.mlp.SufMLP`: Adam on standardised targets, early stopping."""
+"""Fitting a :class:`~surrogate.network.torch_module.SufMLP`: Adam on standardised targets, early stopping."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from surrogate.mlp import SufMLP
+from surrogate.network.torch_module import SufMLP
 
 
 @dataclass(frozen=True)

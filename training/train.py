@@ -7,19 +7,13 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from surrogate.checkpoint import TARGETS, CheckpointMeta, load_checkpoint, save_checkpoint
-from surrogate.mlp import MLPConfig, SufMLP
+from surrogate.network.arrays import MLPConfig
+from surrogate.network.torch_module import SufMLP, predict
 from training.data import load_training_data, split_by_instance
 from training.fit import FitConfig, fit
 from training.metrics import metrics_by, parity_plot, regression_metrics
-
-
-def predict(model: SufMLP, X: np.ndarray) -> np.ndarray:
-    """``ρ̂`` of the rows of ``X`` (float64, CPU)."""
-    with torch.no_grad():
-        return model(torch.as_tensor(X, dtype=torch.float64)).numpy()
 
 
 def train_surrogate(

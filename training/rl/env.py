@@ -27,9 +27,9 @@ from training.rl.stance import (
     reward,
     sample_episode,
 )
-from trajopt.robots import load_robot
-from trajopt.suf import SufBatchSolver
-from trajopt.surrogate_cost import load_surrogate
+from trajopt.model.robots import load_robot
+from trajopt.suf.affine import SufBatchSolver
+from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
 
 class RobustStanceEnv(gym.Env):
@@ -108,7 +108,7 @@ class RobustStanceEnv(gym.Env):
 
     def export_html(self, path: str | Path) -> Path:
         """The configurations of the episode so far as a self-contained meshcat HTML animation."""
-        from trajopt.viewer import write_animation_html
+        from trajopt.reports.viewer import write_animation_html
 
         Q = np.array(self.history)
         suf = np.full(len(Q), np.nan)

@@ -16,7 +16,7 @@ from tqdm import tqdm
 
 from training.rl.env import RobustStanceEnv
 from training.rl.stance import Episode, StanceEnvParams, exact_suf, stance_state
-from trajopt.robots import Robot
+from trajopt.model.robots import Robot
 
 
 def rollout(env: RobustStanceEnv, seed: int, policy) -> tuple[float, float]:
@@ -56,9 +56,9 @@ def reference_optimum(robot: Robot, episode: Episode, duration: float = 2.0) -> 
     with the environment's minimum-norm static forces at the same configuration
     (``min_norm_forces``), and the wall time.
     """
-    from trajopt.tasks import EETarget, Task
-    from trajopt.transcription import PlanFailed, plan
-    from trajopt.validation import validate
+    from trajopt.transcription.solve import PlanFailed, plan
+    from trajopt.transcription.tasks import EETarget, Task
+    from trajopt.transcription.validation import validate
 
     task = Task(name="robust-stance", robot=robot.name, duration=duration, knots=3,
                 targets=(EETarget(0.5, tuple(float(x) for x in episode.target_offset)),),
@@ -70,7 +70,7 @@ def reference_optimum(robot: Robot, episode: Episode, duration: float = 2.0) -> 
         return {"status": exc.result.status, "own_forces": np.nan, "min_norm_forces": np.nan,
                 "seconds": time.perf_counter() - start}  # fmt: skip
     check = validate(result.problem, result.trajectory)
-    from trajopt.suf import SufBatchSolver
+    from trajopt.suf.affine import SufBatchSolver
 
     state = stance_state(robot, result.trajectory["q"][:, 1], episode)
     min_norm = exact_suf(SufBatchSolver(robot), state)
@@ -111,7 +111,7 @@ def suf_time(params: StanceEnvParams, states: int = 200, seed: int = 0) -> dict:
         if term or trunc:
             env.reset(seed=seed + len(visited))
     timed = {}
-    for name, fn in (("surrogate", lambda s: predicted_suf(env.surrogate, s)),
+    for name, fn in (("surrogate", lambda s: predicted_suf(env.surrogate, env.robot, s)),
                      ("exact", lambda s: exact_suf(env.solver, s))):  # fmt: skip
         times = []
         for s in visited:

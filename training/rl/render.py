@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from trajopt.robots import Robot
-from trajopt.viewer import _segments
+from trajopt.model.robots import Robot
+from trajopt.reports.viewer import _segments
 
 
 def stick_figure_rgb(robot: Robot, q: np.ndarray, target: np.ndarray, size: int = 320) -> np.ndarray:

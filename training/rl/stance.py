@@ -3,7 +3,7 @@
 The quadruped with an arm stands with its feet fixed on flat or sloped ground; its gripper
 holds a target drawn per episode. An action moves the base pose by a bounded step; damped
 least-squares IK on Pinocchio re-solves the joints so that the feet stay put and the
-gripper stays on target; static equilibrium with minimum-norm forces (SPEC §1–2, issue 2)
+gripper stays on target; static equilibrium with minimum-norm forces (docs/DESIGN.md §1–2)
 gives the forces and torques; the SUF (SPEC §3.1) of that state, predicted or exact, is
 the robustness. :class:`training.rl.env.RobustStanceEnv` is a thin gymnasium shell.
 """
@@ -16,16 +16,16 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from surrogate.mlp import mlp_numpy
-from trajopt.equilibrium import static_equilibrium
-from trajopt.errors import EquilibriumInfeasible
-from trajopt.friction import slope_normal
-from trajopt.kinematics import frame_positions
-from trajopt.robots import Robot
-from trajopt.stances import nominal_on_slope
-from trajopt.state import StanceState
-from trajopt.suf import SufBatchSolver, state_violations
-from trajopt.surrogate_cost import SurrogateCost
+from surrogate.cost import SurrogateCost
+from surrogate.errors import EquilibriumInfeasible
+from trajopt.model.equilibrium import static_equilibrium
+from trajopt.model.friction import slope_normal
+from trajopt.model.kinematics import frame_positions
+from trajopt.model.robots import Robot
+from trajopt.model.stances import nominal_on_slope
+from trajopt.model.state import StanceState
+from trajopt.suf.affine import SufBatchSolver, state_violations
+from trajopt.transcription.objectives.suf_surrogate import state_features
 
 REWARDS = ("surrogate", "exact")
 ROOT = Path(__file__).resolve().parents[2]
@@ -165,9 +165,9 @@ def stance_state(robot: Robot, q: np.ndarray, episode: Episode) -> StanceState |
         return None
 
 
-def predicted_suf(surrogate: SurrogateCost, state: StanceState) -> float:
+def predicted_suf(surrogate: SurrogateCost, robot: Robot, state: StanceState) -> float:
     """The surrogate's SUF of a state (NumPy forward pass)."""
-    return float(mlp_numpy(surrogate.arrays, surrogate.state_features([state]))[0])
+    return float(surrogate.predict(state_features(surrogate, robot, [state]))[0])
 
 
 def exact_suf(solver: SufBatchSolver, state: StanceState | None) -> float:
@@ -196,7 +196,7 @@ def move(
         ("no equilibrium forces in the pyramids",) if state is None else state_violations(robot, state)
     )
     valid = state is not None and not violations
-    pred = predicted_suf(surrogate, state) if valid else 0.0
+    pred = predicted_suf(surrogate, robot, state) if valid else 0.0
     suf = (pred if params.reward == "surrogate" else exact_suf(solver, state)) if valid else 0.0
     return StanceOutcome(offset, q, residual, state, violations, suf, pred)
 

@@ -1,0 +1,68 @@
+"""The surrogate's architecture and weights as plain arrays, and its NumPy forward pass.
+
+``ρ̂(x) = μ_y + σ_y · net((x − μ_x) / σ_x)`` with smooth activations only (IPOPT needs
+second derivatives of the embedded network). Torch-free.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+ACTIVATIONS = ("silu", "tanh", "softplus")
+
+
+@dataclass(frozen=True)
+class MLPConfig:
+    """Architecture of the surrogate."""
+
+    in_dim: int
+    """Number of input features."""
+    hidden: tuple[int, ...] = (128, 128, 128)
+    """Width of each hidden layer."""
+    activation: str = "silu"
+    """Smooth activation: silu, tanh or softplus."""
+
+    def __post_init__(self) -> None:
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(
+                f"activation {self.activation!r} is not smooth or not supported; use {ACTIVATIONS}"
+            )
+        if self.in_dim < 1 or not self.hidden or min(self.hidden) < 1:
+            raise ValueError("in_dim and every hidden width must be >= 1")
+
+
+@dataclass(frozen=True)
+class MLPArrays:
+    """Plain float64 arrays of a trained network: enough to rebuild it anywhere."""
+
+    config: MLPConfig
+    weights: list[np.ndarray] = field(default_factory=list)
+    biases: list[np.ndarray] = field(default_factory=list)
+    x_mean: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    x_std: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    y_mean: float = 0.0
+    y_std: float = 1.0
+
+
+def activation_numpy(name: str, z: np.ndarray) -> np.ndarray:
+    """The smooth activation ``name`` on an array (softplus as torch's: linear above 20)."""
+    if name == "silu":
+        return z / (1.0 + np.exp(-z))
+    if name == "tanh":
+        return np.tanh(z)
+    if name == "softplus":
+        return np.where(z > 20, z, np.log1p(np.exp(np.minimum(z, 20))))
+    raise ValueError(f"unsupported activation {name!r}; use {ACTIVATIONS}")
+
+
+def mlp_numpy(arrays: MLPArrays, X: np.ndarray) -> np.ndarray:
+    """``ρ̂`` of the rows of ``X`` in plain NumPy (no framework overhead: a few µs per state)."""
+    h = (np.atleast_2d(X) - arrays.x_mean) / arrays.x_std
+    last = len(arrays.weights) - 1
+    for i, (W, b) in enumerate(zip(arrays.weights, arrays.biases, strict=True)):
+        h = h @ W.T + b
+        if i < last:
+            h = activation_numpy(arrays.config.activation, h)
+    return arrays.y_mean + arrays.y_std * h[:, 0]

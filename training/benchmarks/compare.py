@@ -1,0 +1,299 @@
+"""``suf bench compare``: the surrogate-cost planner against the exact bilevel formulation.
+
+For each robot and task, on held-out task instances (drawn from
+:data:`datagen.instances.COMPARE_STREAM`, a random stream no dataset uses), it solves
+feasible → torque once, then warm-starts ``suf-exact``, ``suf-surrogate`` (affine-SUF
+network) and ``suf-surrogate-true`` (ρ* network) from the torque solution. Every
+trajectory is judged at every knot by the exact affine SUF and by certified ρ* bounds
+(SPEC §3.1–3.2, §4), computed after the solve, never by the network. It also times surrogate inference
+against the exact SUF solve.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rng, sample_instance
+from surrogate.checkpoint import load_checkpoint
+from surrogate.cost import SurrogateCost
+from surrogate.errors import PlanFailed
+from trajopt.defaults import DEFAULTS
+from trajopt.model.robots import Robot, load_robot
+from trajopt.reports.tables import markdown_table
+from trajopt.transcription.judge import judge_result
+from trajopt.transcription.objectives import registry
+from trajopt.transcription.objectives.suf_surrogate import load_surrogate, state_features
+from trajopt.transcription.solve import SolveOptions, TrajOptResult, solve_stage
+
+TARGETS = ("affine", "true")
+"""Labels a surrogate may have learned; each gives its own rows (``suf-surrogate-true``: the ρ* one)."""
+
+
+def objective_labels() -> tuple[str, ...]:
+    """Row labels in table order: the baselines, then each checkpoint objective with each target."""
+    with_checkpoint = [o.name for o in registry().values() if o.needs_checkpoint]
+    return ("torque", "suf-exact", *(label_of(o, t) for o in with_checkpoint for t in TARGETS))
+
+
+@dataclass
+class SolveRecord:
+    """One objective on one instance, judged by the exact SUF."""
+
+    robot: str
+    task: str
+    instance: int
+    objective: str
+    status: str
+    ipopt_time: float
+    """Seconds in IPOPT for this objective's own solve."""
+    chain_time: float
+    """Seconds in IPOPT for the whole chain (feasible + torque [+ this objective])."""
+    setup_time: float
+    iterations: int
+    suf_mean: float = float("nan")
+    suf_min: float = float("nan")
+    max_dynamics_defect: float = float("nan")
+    pred_error_mean: float = float("nan")
+    """Mean of ρ̂ − ρ over the knots (positive: the network is optimistic)."""
+    pred_error_abs: float = float("nan")
+    """Mean |ρ̂ − ρ| over the knots."""
+    true_mean: float = float("nan")
+    """Mean over the knots of the certified lower bound of ρ* (SPEC §3.2)."""
+    true_min: float = float("nan")
+    true_failed_knots: int = 0
+
+
+@dataclass
+class CompareConfig:
+    """What ``suf bench compare`` runs."""
+
+    tasks: dict[str, tuple[str, ...]] = field(
+        default_factory=lambda: {"anymal_kinova": ("pick-place", "hand-wheel"), "panda": ("arm-line",)}
+    )
+    checkpoints: dict[str, str] = field(
+        default_factory=lambda: {"anymal_kinova": "checkpoints/anymal_kinova", "panda": "checkpoints/panda"}
+    )
+    true_checkpoints: dict[str, str] = field(
+        default_factory=lambda: {
+            "anymal_kinova": "checkpoints/anymal_kinova-true",
+            "panda": "checkpoints/panda-true",
+        }
+    )
+    """ρ* surrogates (``suf-surrogate-true``); a robot without one skips that objective."""
+    instances: int = DEFAULTS.compare_instances
+    knots: int = DEFAULTS.compare_knots
+    inference_states: int = 10_000
+
+
+def _record(robot, task_name, i, objective, result: TrajOptResult, chain_time: float, surrogate) -> SolveRecord:
+    """Judge one solution by both exact metrics; the network's error against the label it learned."""
+    j = judge_result(result, surrogate)
+    rec = SolveRecord(robot.name, task_name, i, objective, result.status, result.wall_time, chain_time,
+                      result.setup_time, result.iterations, j.affine_stats["mean"], j.affine_stats["min"],
+                      j.validation.dynamics_defect)  # fmt: skip
+    true = j.rho_star[:, 0]
+    if np.isfinite(true).any():
+        rec.true_mean, rec.true_min = float(np.nanmean(true)), float(np.nanmin(true))
+    rec.true_failed_knots = int(np.sum(~np.isfinite(true)))
+    if surrogate is not None:
+        err = j.prediction_error
+        rec.pred_error_mean, rec.pred_error_abs = float(np.nanmean(err)), float(np.nanmean(np.abs(err)))
+    return rec
+
+
+def _failed(robot, task_name, i, objective, exc: PlanFailed, chain_time: float) -> SolveRecord:
+    r = exc.result
+    return SolveRecord(robot.name, task_name, i, objective, r.status, r.wall_time, chain_time + r.wall_time,
+                       r.setup_time, r.iterations)  # fmt: skip
+
+
+def label_of(objective: str, target: str) -> str:
+    """Row label of an objective planning with a surrogate of ``target`` (``suf-surrogate-true``)."""
+    return objective if target == "affine" else f"{objective}-{target}"
+
+
+def compare_instance(robot: Robot, task, i: int, surrogates: list[SurrogateCost], options: SolveOptions):
+    """Records of torque, suf-exact and every checkpoint objective with each surrogate, on one instance.
+
+    The first surrogate (the affine one) also reports its error on the torque and suf-exact plans.
+    """
+    try:
+        feasible = solve_stage(robot, task, "feasible", None, options=options)
+        torque = solve_stage(robot, task, "torque", feasible, options=options)
+    except PlanFailed as exc:
+        return [_failed(robot, task.name, i, "torque", exc, 0.0)]
+    base = feasible.wall_time + torque.wall_time
+    reference = surrogates[0] if surrogates else None
+    records = [_record(robot, task.name, i, "torque", torque, base, reference)]
+    runs = [("suf-exact", None)] + [(o.name, s) for o in registry().values() if o.needs_checkpoint for s in surrogates]
+    for objective, surrogate in runs:
+        name = objective if surrogate is None else label_of(objective, surrogate.target)
+        try:
+            r = solve_stage(robot, task, objective, torque, options=options, surrogate=surrogate)
+            records.append(_record(robot, task.name, i, name, r, base + r.wall_time, surrogate or reference))
+        except PlanFailed as exc:
+            records.append(_failed(robot, task.name, i, name, exc, base))
+    return records
+
+
+def inference_timing(robot: Robot, surrogate: SurrogateCost, records_states: list, n: int) -> dict:
+    """Per-state seconds: exact SUF solve, single surrogate call, batched surrogate call (CPU)."""
+    import torch
+
+    from trajopt.suf.affine import SufBatchSolver
+
+    solver = SufBatchSolver(robot)
+    exact = [solver.solve(s, explain=False) for s in records_states]  # with kinematics and assembly
+    exact_s = float(np.median([r.wall_time for r in exact]))
+    features = state_features(surrogate, robot, records_states)
+    X = np.tile(features, (n // len(records_states) + 1, 1))[:n]
+    Xt = torch.as_tensor(X)
+    model, _ = load_checkpoint(surrogate.path)  # the PyTorch form, timed as a user would call it
+    with torch.no_grad():
+        model(Xt[:1])
+        single = []
+        for k in range(200):
+            t0 = time.perf_counter()
+            model(Xt[k : k + 1])
+            single.append(time.perf_counter() - t0)
+        batched = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            model(Xt)
+            batched.append(time.perf_counter() - t0)
+    single_s, batch_s = float(np.median(single)), float(min(batched)) / n
+    return {"exact_suf_s": exact_s, "surrogate_single_s": single_s, "surrogate_batched_s": batch_s,
+            "batch": n, "speedup_batched": exact_s / batch_s, "speedup_single": exact_s / single_s,
+            "torch_threads": torch.get_num_threads()}  # fmt: skip
+
+
+def run_compare(cfg: CompareConfig, progress: bool = True) -> dict:
+    """All records and inference timings, per robot."""
+    options = SolveOptions()
+    out: dict = {"config": asdict(cfg), "records": [], "inference": {}, "checkpoints": {},
+                 "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}",
+                 "python": platform.python_version()}  # fmt: skip
+    jobs = [(r, t, i) for r, tasks in cfg.tasks.items() for t in tasks for i in range(cfg.instances)]
+    robots = {name: load_robot(name) for name in cfg.tasks}
+    surrogates = {name: [load_surrogate(robots[name], cfg.checkpoints[name])] for name in cfg.tasks}
+    for name in cfg.tasks:
+        if name in cfg.true_checkpoints:
+            surrogates[name].append(load_surrogate(robots[name], cfg.true_checkpoints[name]))
+        out["checkpoints"][name] = {
+            label_of("suf-surrogate", s.target): {"path": s.path, "target": s.target,
+                                                  "dataset_sha256": s.meta.dataset_sha256,
+                                                  "test_rmse": s.meta.metrics["test"]["rmse"]}
+            for s in surrogates[name]
+        }  # fmt: skip
+    for robot_name, task_name, i in tqdm(jobs, desc="compare", unit="instance", disable=not progress):
+        robot = robots[robot_name]
+        inst = InstanceSamplerConfig(tasks=(task_name,), knots=(cfg.knots,))
+        task = sample_instance(robot, instance_rng(COMPARE_STREAM, i), inst)
+        out["records"] += [
+            asdict(r) for r in compare_instance(robot, task, i, surrogates[robot_name], options)
+        ]
+    for name, robot in robots.items():
+        from trajopt.model.stances import sample_stances
+
+        states = [s.state for s in sample_stances(robot, 200, np.random.default_rng(COMPARE_STREAM))[0]]
+        out["inference"][name] = inference_timing(robot, surrogates[name][0], states,
+                                                  cfg.inference_states)  # fmt: skip
+    return out
+
+
+SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+def _mean(records: list[dict], key: str, instances: set[int]) -> float:
+    values = [r[key] for r in records if r["instance"] in instances]
+    return float(np.mean(values)) if values else float("nan")
+
+
+def summarise(result: dict) -> list[dict]:
+    """Per robot, task and objective: means over instances, and the share of the exact gain.
+
+    Means are over the instances that all three objectives solved, so they compare like
+    with like.
+    """
+    recs = result["records"]
+    rows = []
+    keys = sorted({(r["robot"], r["task"]) for r in recs}, key=lambda k: (k[0] != "anymal_kinova", k))
+    for robot, task in keys:
+        group = [r for r in recs if r["robot"] == robot and r["task"] == task]
+        present = [o for o in objective_labels() if any(r["objective"] == o for r in group)]
+        by = {o: [r for r in group if r["objective"] == o] for o in present}
+        ok = {o: [r for r in by[o] if r["status"] in SOLVED] for o in present}
+        common = set.intersection(*({r["instance"] for r in ok[o]} for o in present))
+        torque = {m: _mean(ok["torque"], m, common) for m in ("suf_mean", "true_mean")}
+        exact = {m: _mean(ok["suf-exact"], m, common) for m in ("suf_mean", "true_mean", "ipopt_time")}
+        for o in present:
+            row = {"robot": robot, "task": task, "objective": o, "solved": f"{len(ok[o])}/{len(by[o])}",
+                   "instances_compared": len(common)}  # fmt: skip
+            for key in ("ipopt_time", "chain_time", "setup_time", "iterations", "suf_mean", "suf_min",
+                        "true_mean", "true_min", "pred_error_mean", "pred_error_abs"):  # fmt: skip
+                row[key] = _mean(ok[o], key, common)
+            for m, share in (("suf_mean", "gain_share"), ("true_mean", "true_gain_share")):
+                gain_exact = exact[m] - torque[m]
+                row[share] = (row[m] - torque[m]) / gain_exact if gain_exact > 0 else float("nan")
+            row["true_vs_exact"] = row["true_mean"] - exact["true_mean"]
+            row["time_vs_exact"] = row["ipopt_time"] / exact["ipopt_time"]
+            rows.append(row)
+    return rows
+
+
+def _percent(value: float) -> str:
+    return f"{100 * value:.0f} %" if np.isfinite(value) else "-"
+
+
+def tables(result: dict) -> str:
+    """Markdown report."""
+    header = ("robot", "task", "objective", "solved", "IPOPT time [s]", "× suf-exact time", "chain time [s]",
+              "set-up [s]", "iterations", "affine SUF mean [N]", "affine SUF min [N]", "share of exact gain",
+              "ρ* mean [N]", "ρ* min [N]", "ρ* − suf-exact's ρ* [N]", "share of exact ρ* gain",
+              "ρ̂ − label mean [N]", "|ρ̂ − label| [N]")  # fmt: skip
+    body = [
+        (r["robot"], r["task"], r["objective"], r["solved"], r["ipopt_time"],
+         f"{r['time_vs_exact']:.2f}" if r["objective"] != "torque" else "-", r["chain_time"],
+         r["setup_time"], r["iterations"], r["suf_mean"], r["suf_min"],
+         _percent(r["gain_share"]) if r["objective"] != "torque" else "-",
+         r["true_mean"], r["true_min"], r["true_vs_exact"],
+         _percent(r["true_gain_share"]) if r["objective"] != "torque" else "-",
+         r["pred_error_mean"], r["pred_error_abs"])
+        for r in summarise(result)
+    ]  # fmt: skip
+    speed = [
+        (name, 1e3 * t["exact_suf_s"], 1e6 * t["surrogate_single_s"], 1e6 * t["surrogate_batched_s"],
+         t["batch"], f"{t['speedup_single']:.0f}×", f"{t['speedup_batched']:.0f}×")
+        for name, t in result["inference"].items()
+    ]  # fmt: skip
+    cfg = result["config"]
+    text = (
+        f"Held-out instances: {cfg['instances']} per task, {cfg['knots']} knots, stream {COMPARE_STREAM}. "
+        "Both metrics are exact and post hoc, at every knot of the returned trajectory: the affine SUF "
+        "(SPEC §3.1, Clarabel) and the certified lower bound of the true SUF ρ* (SPEC §3.2, tolerance "
+        "0.05 N). suf-surrogate plans with the affine-SUF checkpoint, suf-surrogate-true with the ρ* "
+        "checkpoint. 'share of exact gain' = (mean − torque's) / (suf-exact's − torque's), per metric. "
+        "Means are over the instances every objective solved. IPOPT time is the objective's own solve, "
+        "warm-started from torque; × suf-exact time is its ratio to suf-exact's; chain time adds feasible "
+        "and torque; set-up is building the problem and the solver (symbolic, once per problem). "
+        "ρ̂ − label: the network's prediction minus the exact value of the label it learned, on the same "
+        "trajectory (torque and suf-exact rows: the affine network's).\n\n"
+    )
+    text += markdown_table(header, body) + "\n\n## Inference (CPU, one thread)\n\n"
+    speed_header = ("robot", "exact SUF [ms/state]", "ρ̂ single [µs]", "ρ̂ batched [µs/state]", "batch",
+                    "speed-up single", "speed-up batched")  # fmt: skip
+    return text + markdown_table(speed_header, speed) + "\n"
+
+
+def write_compare(result: dict, out: Path) -> None:
+    """Write ``out`` (Markdown) and ``out`` with ``.json``."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("# Surrogate vs exact bilevel formulation (`suf bench compare`)\n\n" + tables(result))
+    out.with_suffix(".json").write_text(json.dumps({**result, "summary": summarise(result)}, indent=2) + "\n")

@@ -1,0 +1,50 @@
+"""``suf analyze``: robustness views of a saved trajectory (PNG, JSON, HTML)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from trajopt.reports.tables import markdown_table
+
+
+def cmd_analyze(args: argparse.Namespace) -> int:
+    """Robustness views of a saved trajectory: PNGs, JSON and an HTML 3-D view."""
+    from trajopt.reports.analysis import analyse, load_trajectory
+    from trajopt.reports.analysis_views import write_analysis
+
+    robot, traj = load_trajectory(args.trajectory)
+    a = analyse(robot, traj, tuple(args.frame or ()), args.knot)
+    paths = write_analysis(robot, traj, a, Path(args.out))
+    p = a.polytope
+    rows = [
+        ("knots", len(a.t)),
+        ("affine SUF min / mean [N]", f"{np.nanmin(a.affine):.2f} / {np.nanmean(a.affine):.2f}"),
+        (
+            "ρ* lower min / mean [N]",
+            f"{np.nanmin(a.true_bounds[:, 0]):.2f} / {np.nanmean(a.true_bounds[:, 0]):.2f}",
+        ),
+    ]
+    rows += [(f"limb lock {c}: mean drop", f"{100 * np.nanmean(d):.1f} %") for c, d in a.limb_drop.items()
+             if np.isfinite(d).any()]  # fmt: skip
+    rows += [(f"affine SUF at {f}: min / mean [N]", f"{np.nanmin(s):.2f} / {np.nanmean(s):.2f}")
+             for f, s in a.frame_suf.items() if np.isfinite(s).any()]  # fmt: skip
+    smallest = np.linalg.norm(p.points, axis=1).min()
+    rows.append((f"F at knot {p.knot}: affine / ρ* / smallest sampled radius [N]",
+                 f"{p.rho_affine:.2f} / {p.rho_true:.2f} / {smallest:.2f}"))  # fmt: skip
+    print(f"{robot.name} · {traj.task} · {traj.objective}\n")
+    print(markdown_table(("quantity", "value"), rows))
+    print("\nwritten: " + ", ".join(str(x) for x in paths.values()))
+    return 0
+
+
+def register(sub, bench_sub) -> None:
+    """Add ``suf analyze``."""
+    p = sub.add_parser("analyze", help="robustness views of a saved trajectory (PNG, JSON, HTML)")
+    p.add_argument("trajectory", help="trajectory.npz written by suf plan (or its folder)")
+    p.add_argument("--frame", action="append", help="frame for the SUF-along-the-body view (repeatable)")
+    p.add_argument("--knot", type=int, help="knot of the force-polytope view (default: smallest affine SUF)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(func=cmd_analyze)

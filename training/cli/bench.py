@@ -1,0 +1,145 @@
+"""``suf bench ...``: every benchmark command; each writes a Markdown table and its JSON.
+
+The benchmarks themselves live in :mod:`training.benchmarks`, one module each.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from training.cli.common import DEFAULT_ROBOT, ROBOT_HELP
+from trajopt.defaults import DEFAULTS
+from trajopt.model.robots import load_robot
+
+
+def cmd_bench_suf(args: argparse.Namespace) -> int:
+    """Benchmark the SUF solver and write a Markdown table."""
+    from training.benchmarks.suf_solver import bench_suf, write_bench
+
+    result = bench_suf(load_robot(args.robot), args.states, args.seed, repeats=args.repeats)
+    write_bench(result, Path(args.out))
+    print(result.table())
+    print(f"\nwritten: {args.out} and {Path(args.out).with_suffix('.json')}")
+    return 0
+
+
+def cmd_bench_true(args: argparse.Namespace) -> int:
+    """Benchmark ρ* on random stances and write a Markdown table."""
+    from training.benchmarks.rho_star import bench_true_suf, write_bench_true
+
+    robot = load_robot(args.robot)
+    out = Path(args.out or f"bench/true_suf-{robot.name}.md")
+    print(write_bench_true(bench_true_suf(robot, args.states, args.seed, args.tol), out))
+    print(f"written: {out} and {out.with_suffix('.json')}")
+    return 0
+
+
+def cmd_bench_trajopt(args: argparse.Namespace) -> int:
+    """Benchmark the transcription on pick-place and write Markdown tables."""
+    from training.benchmarks.transcription import bench_trajopt, tables, write_bench_trajopt
+
+    result = bench_trajopt(load_robot(args.robot), tuple(args.knots))
+    write_bench_trajopt(result, Path(args.out))
+    print(tables(result))
+    print(f"written: {args.out} and {Path(args.out).with_suffix('.json')}")
+    return 0
+
+
+def cmd_bench_gap(args: argparse.Namespace) -> int:
+    """Write the ρ* vs affine gap report of datasets labelled with both."""
+    from training.benchmarks.gap import write_gap
+
+    print(write_gap(args.data, Path(args.out)))
+    print(f"written: {args.out}, its .json and .png")
+    return 0
+
+
+def cmd_bench_compare(args: argparse.Namespace) -> int:
+    """Run the comparison and write bench/compare.md and .json."""
+    from pathlib import Path
+
+    from training.benchmarks.compare import CompareConfig, run_compare, tables, write_compare
+
+    cfg = CompareConfig(instances=args.instances, knots=args.knots)
+    if args.robot:
+        cfg.tasks = {r: cfg.tasks[r] for r in args.robot}
+    if args.task:
+        cfg.tasks = {r: tuple(args.task) for r in cfg.tasks}
+    for spec in args.checkpoint or []:
+        robot, _, path = spec.partition("=")
+        cfg.checkpoints[robot] = path
+    for spec in args.true_checkpoint or []:
+        robot, _, path = spec.partition("=")
+        cfg.true_checkpoints[robot] = path
+    if args.no_true:
+        cfg.true_checkpoints = {}
+    result = run_compare(cfg, progress=not args.quiet)
+    write_compare(result, Path(args.out))
+    print(tables(result))
+    print(f"written: {args.out} and {Path(args.out).with_suffix('.json')}")
+    return 0
+
+
+def cmd_bench_rounds(args: argparse.Namespace) -> int:
+    """Summarise exploitation-gap rounds and write a Markdown table."""
+    from pathlib import Path
+
+    from training.benchmarks.rounds import rounds_table
+
+    text = rounds_table(args.data, args.target)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text("# Exploitation gap by round (`suf bench rounds`)\n\n" + text + "\n")
+    print(text)
+    print(f"\nwritten: {args.out}")
+    return 0
+
+
+def register(sub, bench_sub) -> None:
+    """Add ``suf bench suf|true-suf|trajopt|gap|compare|rounds``."""
+    p = bench_sub.add_parser("suf", help="SUF solve time and batch throughput")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
+    p.add_argument("--states", type=int, default=1000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--repeats", type=int, default=3, help="timed passes over the states; the best is kept")
+    p.add_argument("--out", default="bench/suf.md")
+    p.set_defaults(func=cmd_bench_suf)
+
+    p = bench_sub.add_parser("true-suf", help="LPs and time of the certified true SUF ρ* (docs/DESIGN.md §3.2)")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
+    p.add_argument("--states", type=int, default=500)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--tol", type=float, default=DEFAULTS.rho_star_tol, help="certified gap upper − lower [N]")
+    p.add_argument("--out", help="default: bench/true_suf-ROBOT.md")
+    p.set_defaults(func=cmd_bench_true)
+
+    p = bench_sub.add_parser("trajopt", help="trajectory optimisation timings on pick-place")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
+    p.add_argument("--knots", type=int, nargs="+", default=[11, 21, 41])
+    p.add_argument("--out", default="bench/trajopt.md")
+    p.set_defaults(func=cmd_bench_trajopt)
+
+    p = bench_sub.add_parser("gap", help="gap (ρ* − ρ_affine)/ρ* of datasets labelled --label both")
+    p.add_argument("--data", nargs="+", required=True, help="dataset folders (stances and plans, any robots)")
+    p.add_argument("--out", default="bench/gap.md")
+    p.set_defaults(func=cmd_bench_gap)
+
+    p = bench_sub.add_parser("compare", help="surrogate planner vs exact bilevel formulation (held-out tasks)")
+    p.add_argument("--robot", action="append", choices=("anymal_kinova", "panda"), help="default: both")
+    p.add_argument("--task", action="append", help="override the tasks (default: the §5 set per robot)")
+    p.add_argument("--checkpoint", action="append", help="ROBOT=PATH (default: checkpoints/ROBOT)")
+    p.add_argument("--true-checkpoint", action="append",
+                   help="ROBOT=PATH of the ρ* surrogate (default: checkpoints/ROBOT-true)")  # fmt: skip
+    p.add_argument("--no-true", action="store_true", help="skip the suf-surrogate-true objective")
+    p.add_argument("--instances", type=int, default=DEFAULTS.compare_instances, help="held-out instances per task")
+    p.add_argument("--knots", type=int, default=DEFAULTS.compare_knots)
+    p.add_argument("--out", default="bench/compare.md")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_bench_compare)
+
+    p = bench_sub.add_parser("rounds", help="exploitation gap of suf-surrogate plan datasets, one per round")
+    p.add_argument("--data", nargs="+", required=True, help="datasets of suf-surrogate plans, in round order")
+    p.add_argument("--target", choices=("affine", "true"), default="affine",
+                   help="the label the planning checkpoints learned (the error is against it)")  # fmt: skip
+    p.add_argument("--out", default="bench/rounds.md")
+    p.set_defaults(func=cmd_bench_rounds)

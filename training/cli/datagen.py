@@ -1,0 +1,70 @@
+"""``suf datagen``: label stances or optimised plans with the exact SUF, into a dataset folder."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from datagen.instances import InstanceSamplerConfig
+from datagen.labels import LABELS
+from datagen.run import DatagenConfig, generate
+from training.cli.common import DEFAULT_ROBOT, ROBOT_HELP
+from trajopt.defaults import DEFAULTS
+from trajopt.reports.tables import markdown_table
+from trajopt.transcription.objectives import objective_names
+
+
+def cmd_datagen(args: argparse.Namespace) -> int:
+    """Generate (or resume) a dataset and print its counts."""
+    if args.source != "dataset" and args.samples < 1:
+        print(f"error: --source {args.source} needs --samples N (N >= 1)", file=sys.stderr)
+        return 2
+    if (args.source == "dataset") != (args.parent is not None):
+        print("error: --source dataset needs --from DIR, and --from needs --source dataset", file=sys.stderr)
+        return 2
+    cfg = DatagenConfig(
+        robot=args.robot, source=args.source, samples=args.samples, seed=args.seed,
+        shard_size=args.shard_size, objectives=tuple(args.objective), checkpoint=args.checkpoint,
+        max_iter=args.max_iter, instances=InstanceSamplerConfig(tasks=tuple(args.task or ())),
+        label=args.label, tol=args.tol, parent=args.parent,
+    )  # fmt: skip
+    workers = args.workers or max(1, os.cpu_count() or 1)
+    manifest = generate(cfg, args.out, workers, args.backend, args.address, progress=not args.quiet)
+    counts = manifest["counts"]
+    print(
+        f"\n{manifest['robot']} · {args.source} · {counts['rows']} rows in {len(manifest['shards'])} shards"
+    )
+    rows = [("SUF " + k, v) for k, v in sorted(counts["suf_status"].items())]
+    rows += [("ρ* " + k, v) for k, v in sorted(counts["true_suf_status"].items())]
+    rows += [("plan " + k, v) for k, v in sorted(counts["plan_status"].items())]
+    rows += [("sampler rejected: " + k, v) for k, v in sorted(counts["sampler_rejections"].items())]
+    print(markdown_table(("count", "n"), rows))
+    print(f"\nwritten: {args.out}/manifest.json and shards")
+    return 0
+
+
+def register(sub, bench_sub) -> None:
+    """Add ``suf datagen``."""
+    p = sub.add_parser("datagen", help="generate a dataset of exact SUF labels (Parquet + manifest)")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
+    p.add_argument("--source", choices=("stances", "plans", "dataset"), default="stances",
+                   help="dataset: re-label the rows of the dataset --from")  # fmt: skip
+    p.add_argument("--from", dest="parent", help="dataset source: the dataset folder to re-label")
+    p.add_argument("--samples", type=int, default=0, help="stances, or task instances for plans")
+    p.add_argument("--label", choices=LABELS, default="affine",
+                   help="SUF labels: affine (docs/DESIGN.md §3.1), true ρ* bounds (§3.2), or both")  # fmt: skip
+    p.add_argument("--tol", type=float, default=DEFAULTS.rho_star_tol, help="ρ*: certified gap upper − lower [N]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--shard-size", type=int, default=0, help="work units per shard (default 250 / 2)")
+    p.add_argument("--objective", nargs="+", default=["torque", "suf-exact"], choices=objective_names(),
+                   help="plans: which solutions to label")  # fmt: skip
+    p.add_argument("--checkpoint", help="plans with suf-surrogate: the surrogate that plans")
+    p.add_argument("--task", action="append", help="plans: task to draw instances of (repeatable)")
+    p.add_argument("--max-iter", type=int, default=DEFAULTS.datagen_max_iter, help="plans: IPOPT iteration limit per solve")
+    p.add_argument("--workers", type=int, default=0, help="parallel workers (default: all cores)")
+    p.add_argument("--backend", choices=("process", "ray"), default="process")
+    p.add_argument("--address", help="ray: cluster address (default: start a local one)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--out", required=True, help="dataset folder (created; re-run to resume)")
+    p.set_defaults(func=cmd_datagen)

@@ -1,0 +1,110 @@
+"""``suf plan``: optimise a task, judge the trajectory exactly, write its files."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from surrogate.errors import PlanFailed
+from training.cli.common import ROBOT_HELP
+from trajopt.defaults import DEFAULTS
+from trajopt.model.robots import load_robot
+from trajopt.reports.tables import markdown_table
+from trajopt.transcription.constraints.dynamics import DYNAMICS
+from trajopt.transcription.objectives import get_objective, objective_names
+from trajopt.transcription.tasks import TASKS, get_task
+
+
+def _load_surrogate(robot, objective: str, checkpoint: str | None):
+    """The checkpoint an objective needs (``InvalidTask`` without one), else None."""
+    from surrogate.errors import InvalidTask
+
+    if not get_objective(objective).needs_checkpoint:
+        return None
+    if not checkpoint:
+        raise InvalidTask(f"the {objective} objective needs --checkpoint PATH (see checkpoints/)")
+    from trajopt.transcription.objectives.suf_surrogate import load_surrogate
+
+    return load_surrogate(robot, checkpoint)
+
+
+def _check_rows(j) -> list[tuple]:
+    v, stats, stars = j.validation, j.affine_stats, j.rho_star[:, 0]
+    rows = [
+        ("max dynamics defect (Pinocchio RNEA) [N, N·m]", v.dynamics_defect),
+        ("max configuration defect", v.configuration_defect),
+        ("one-step re-simulation gap (Pinocchio ABA) [m/s]", v.resimulation_gap),
+        ("max pyramid row a·λ [N]", v.pyramid_violation),
+        ("max stance-foot drift [m]", v.foot_drift),
+        ("max EE task error [m]", v.ee_error),
+        ("limit violations (q, v, τ)", ", ".join(f"{x:.2g}" for x in v.limit_violation.values())),
+        ("exact SUF min / mean / max [N]", f"{stats['min']:.2f} / {stats['mean']:.2f} / {stats['max']:.2f}"),
+        ("true SUF ρ* min / mean / max [N] (certified lower bound)",
+         " / ".join(f"{f(stars):.2f}" for f in (np.nanmin, np.nanmean, np.nanmax))),
+    ]  # fmt: skip
+    if j.prediction is not None:
+        err = j.prediction_error
+        rows.append(("surrogate prediction mean [N] (not the SUF)", f"{np.nanmean(j.prediction):.2f}"))
+        rows.append((f"surrogate ({j.target} SUF) error ρ̂ − exact mean / max |·| [N]",
+                     f"{np.nanmean(err):+.2f} / {np.nanmax(np.abs(err)):.2f}"))  # fmt: skip
+    return rows
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    """Plan a task, judge it (Pinocchio, exact SUF, ρ*), write trajectory, summary, plot and 3-D view."""
+    from trajopt.reports.plan_files import write_outputs
+    from trajopt.transcription.judge import judge_result
+    from trajopt.transcription.solve import SolveOptions, plan
+
+    task = get_task(args.task)
+    if args.slope is not None:
+        task = task.with_options(slope_deg=args.slope)
+    if args.duration is not None:
+        task = task.with_options(duration=args.duration)
+    robot = load_robot(args.robot or task.robot)
+    options = SolveOptions(max_iter=args.max_iter, print_level=args.ipopt_print_level)
+    surrogate = _load_surrogate(robot, args.objective, args.checkpoint)
+    try:
+        chain = plan(robot, task, args.objective, args.knots, args.dynamics, options, surrogate)
+    except PlanFailed as exc:  # exit 3: the solver ran and failed, unlike a bad input (2)
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
+    result = chain[-1]
+    chain_suf = [judge_result(r, rho_star=False).affine_stats["mean"] for r in chain[:-1]]
+    judgement = judge_result(result, surrogate)
+    chain_suf.append(judgement.affine_stats["mean"])
+    paths = write_outputs(chain, judgement, Path(args.out), chain_suf, html=not args.no_html, meshes=args.meshes)
+    print(f"{robot.name} · {task.name} · {args.objective} · {result.problem.knots} knots ({args.dynamics} dynamics)\n")
+    rows = [(r.objective, r.status, r.iterations, r.wall_time, r.setup_time, m) for r, m in zip(chain, chain_suf)]
+    print(markdown_table(("solve", "status", "iterations", "IPOPT time [s]", "set-up [s]", "exact SUF mean [N]"),
+                         rows))  # fmt: skip
+    torque = [m for r, m in zip(chain, chain_suf) if r.objective == "torque"]
+    if args.objective.startswith("suf-") and torque:
+        gain = chain_suf[-1] - torque[0]
+        print(f"\n{args.objective} vs torque, exact SUF mean along the trajectory: {chain_suf[-1]:.2f} N vs "
+              f"{torque[0]:.2f} N ({gain:+.2f} N, {100 * gain / torque[0]:+.1f} %)")  # fmt: skip
+    print("\n" + markdown_table(("check", "value"), _check_rows(judgement)))
+    print("\nwritten: " + ", ".join(str(p) for p in paths.values()))
+    return 0
+
+
+def register(sub, bench_sub) -> None:
+    """Add ``suf plan``."""
+    p = sub.add_parser("plan", help="optimise a task's trajectory and judge it (docs/DESIGN.md §4–5)")
+    p.add_argument("--robot", help=ROBOT_HELP + " (default: the task's robot)")
+    p.add_argument("--task", default="pick-place", help=", ".join(TASKS))
+    p.add_argument("--objective", default="torque", choices=objective_names())
+    p.add_argument("--checkpoint", help="objectives with a surrogate: checkpoint folder (e.g. checkpoints/anymal_kinova)")
+    p.add_argument("--knots", type=int, help="number of knots M (default: the task's)")
+    p.add_argument("--duration", type=float, help="motion duration [s] (default: the task's)")
+    p.add_argument("--slope", type=float, help="ground slope [deg] (pick-place-ramp)")
+    p.add_argument("--dynamics", default="inverse", choices=DYNAMICS)
+    p.add_argument("--max-iter", type=int, default=DEFAULTS.plan_max_iter, help="IPOPT iteration limit per solve")
+    p.add_argument("--ipopt-print-level", type=int, default=0)
+    p.add_argument("--no-html", action="store_true", help="skip the 3-D HTML animation")
+    p.add_argument("--meshes", action="store_true", help="embed the visual meshes in the HTML (~100 MB)")
+    p.add_argument("--out", default="out/plan", help="output folder")
+    p.set_defaults(func=cmd_plan)

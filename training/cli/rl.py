@@ -1,0 +1,122 @@
+"""``suf rl train`` and ``suf rl eval``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from trajopt.reports.tables import markdown_table
+
+
+def cmd_rl_train(args: argparse.Namespace) -> int:
+    """Train a policy on suf/RobustStance-v0 and write the run folder."""
+    from training.rl.agents import train_policy
+    from training.rl.stance import StanceEnvParams
+
+    params = StanceEnvParams(
+        reward=args.reward, **({"checkpoint": args.checkpoint} if args.checkpoint else {})
+    )
+    record = train_policy(params, args.out, args.algo, args.timesteps, args.envs, args.seed, not args.quiet)
+    print(f"{record['algo']} on suf/RobustStance-v0 ({args.reward} reward): {record['timesteps']} steps, "
+          f"{record['n_envs']} envs, {record['wall_time']:.0f} s")  # fmt: skip
+    print(f"written: {args.out}/model.zip, run.json, progress.csv, monitor/, learning_curve.png")
+    return 0
+
+
+def _summary(result: dict) -> list[tuple]:
+    rows = result["episodes"]
+    keys = [k for k in ("policy", "nominal", "random", "best random pose") if k in rows[0]]
+    cols = {k: np.array([r[k] for r in rows]) for k in keys}
+    out = [(k, len(v), float(v.mean()), float(np.median(v)), float(v.min())) for k, v in cols.items()]
+    refs = [r["reference"] for r in rows if "reference" in r]
+    for key in ("own_forces", "min_norm_forces"):
+        v = np.array([x[key] for x in refs], float)
+        if v.size:
+            out.append((f"suf-exact reference ({key.replace('_', ' ')})", int(np.isfinite(v).sum()),
+                        float(np.nanmean(v)), float(np.nanmedian(v)), float(np.nanmin(v))))  # fmt: skip
+    return out
+
+
+def cmd_rl_eval(args: argparse.Namespace) -> int:
+    """Evaluate a run on seeded episodes; write eval.md and eval.json into the run folder (or --out)."""
+    from training.rl.agents import load_run, write_card
+    from training.rl.evaluate import evaluate, time_to_return
+
+    model, params, record = load_run(args.model)
+    result = evaluate(model, params, args.episodes, args.seed, args.reference_episodes, not args.quiet,
+                      args.search_samples)  # fmt: skip
+    result["run"] = record
+    rows = result["episodes"]
+    pol, nom = np.array([r["policy"] for r in rows]), np.array([r["nominal"] for r in rows])
+    refs = [(r["policy"], r["reference"]["own_forces"]) for r in rows if "reference" in r]
+    share = float(np.nanmean([p / o for p, o in refs])) if refs else float("nan")
+    result["share_of_reference"] = share
+    result["beats_nominal_on_average"] = bool(pol.mean() > nom.mean())
+    if args.exact_run:
+        result["time_to_return"] = time_to_return(args.model, args.exact_run)
+    text = f"# `suf rl eval {args.model}`: {args.episodes} seeded episodes from seed {args.seed}\n\n"
+    text += ("Exact final SUF [N] (SPEC §3.1) of each episode's last state. 'best random pose': the "
+             f"best of {args.search_samples} base poses drawn in the pose limits (exact SUF, the "
+             "environment's IK and minimum-norm forces). The suf-exact reference also chooses the "
+             "contact forces; 'min norm forces' re-evaluates its configuration with the environment's "
+             "forces.\n\n")  # fmt: skip
+    text += markdown_table(("controller", "episodes", "mean [N]", "median [N]", "min [N]"), _summary(result))
+    text += f"\n\n- policy − nominal, mean: {pol.mean() - nom.mean():+.2f} N "
+    text += f"(policy better on {int((pol > nom).sum())}/{len(pol)} episodes)\n"
+    text += (
+        f"- policy / suf-exact reference (own forces), mean over {len(refs)} episodes: {100 * share:.1f} %\n"
+    )
+    st, ex = result["step_time_surrogate"], result["step_time_exact"]
+    text += f"- env step, median: surrogate reward {1e3 * st:.2f} ms, exact reward {1e3 * ex:.2f} ms "
+    text += f"({ex / st:.1f}× faster with the surrogate)\n"
+    sufs = result["suf_time"]
+    text += (f"- the SUF alone, median per state: surrogate {1e6 * sufs['surrogate']:.0f} µs, exact "
+             f"{1e6 * sufs['exact']:.0f} µs ({sufs['exact'] / sufs['surrogate']:.0f}×); the rest of a step "
+             "(IK, equilibrium) is shared by both rewards\n")  # fmt: skip
+    if "time_to_return" in result:
+        ttr = result["time_to_return"]
+        text += (f"- wall time to a smoothed return of {ttr['level']:.2f}: this run {ttr['a']:.0f} s, "
+                 f"{args.exact_run} {ttr['b']:.0f} s\n")  # fmt: skip
+    out = Path(args.out or args.model)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "eval.md").write_text(text)
+    (out / "eval.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
+    if out == Path(args.model):
+        write_card(out)
+    print(text)
+    print(f"written: {out}/eval.md and eval.json")
+    return 0
+
+
+def register(sub, bench_sub) -> None:
+    """Add ``suf rl``."""
+    rl = sub.add_parser("rl", help="reinforcement learning on suf/RobustStance-v0 (stable-baselines3)")
+    rl_sub = rl.add_subparsers(dest="rl", required=True)
+    p = rl_sub.add_parser("train", help="train a policy")
+    p.add_argument("--algo", choices=("PPO", "SAC"), default="PPO")
+    p.add_argument("--timesteps", type=int, default=20_000)
+    p.add_argument("--reward", choices=("surrogate", "exact"), default="surrogate")
+    p.add_argument("--checkpoint", help="surrogate checkpoint (default: checkpoints/anymal_kinova)")
+    p.add_argument("--envs", type=int, default=0, help="vectorised environments (default: all cores)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--out", required=True, help="run folder")
+    p.set_defaults(func=cmd_rl_train)
+    p = rl_sub.add_parser("eval", help="evaluate a trained policy by the exact final SUF")
+    p.add_argument("model", help="run folder written by suf rl train")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--seed", type=int, default=10_000, help="first evaluation seed (training uses others)")
+    p.add_argument(
+        "--reference-episodes", type=int, default=10, help="episodes that also get a suf-exact solve"
+    )
+    p.add_argument("--search-samples", type=int, default=100,
+                   help="baseline: best exact SUF of N random base poses per episode (0: skip)")  # fmt: skip
+    p.add_argument(
+        "--exact-run", help="a run trained with the exact reward, for the wall time to the same return"
+    )
+    p.add_argument("--out", help="default: the run folder")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_rl_eval)

@@ -1,0 +1,119 @@
+"""``suf suf``: the affine SUF of a state (and, with ``--true``, certified bounds of ρ*)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from training.cli.common import DEFAULT_ROBOT, ROBOT_HELP
+from trajopt.defaults import DEFAULTS
+from trajopt.model.robots import load_robot
+from trajopt.reports.tables import markdown_table
+
+
+def _state_from_args(robot, args):
+    from trajopt.model.equilibrium import static_equilibrium
+    from trajopt.model.friction import slope_normal
+    from trajopt.model.state import load_state_json, make_state
+
+    raw = load_state_json(robot, args.state) if args.state else {"q": robot.q_nominal}
+    contacts = args.contacts.split(",") if args.contacts else raw.get("contacts")
+    mu = args.mu if args.mu is not None else raw.get("mu")
+    normals = raw.get("normals")
+    if args.slope:
+        n_c = len(contacts if contacts is not None else robot.spec.contact_frames)
+        normals = np.tile(slope_normal(np.deg2rad(args.slope)), (n_c, 1))
+    if "tau" in raw:
+        state = make_state(robot, raw["q"], raw["tau"], raw.get("lam"), contacts, mu, normals)
+        return state, "given state"
+    return static_equilibrium(
+        robot, raw["q"], contacts, mu, normals
+    ), "static equilibrium, minimum-norm forces"
+
+
+def cmd_suf(args: argparse.Namespace) -> int:
+    """Print the affine SUF of the nominal stance or of a state file."""
+    from trajopt.suf.affine import SufBatchSolver, limb_lock_analysis
+
+    robot = load_robot(args.robot)
+    state, origin = _state_from_args(robot, args)
+    solver = SufBatchSolver(robot, args.frame)
+    result = solver.solve(state)
+    where = Path(args.state).name if args.state else "nominal stance"
+    print(f"Affine SUF (docs/DESIGN.md §3.1) of {robot.name}, {where} ({origin})\n")
+    rows = [
+        ("rho [N]", result.rho),
+        ("status", result.status),
+        ("frame", result.frame),
+        ("contacts", " ".join(result.contacts) or "-"),
+        ("mu", state.mu),
+        ("iterations", result.iterations),
+        ("primal / dual residual", f"{result.primal_residual:.2e} / {result.dual_residual:.2e}"),
+        ("Clarabel solve time [ms]", result.solve_time * 1e3),
+        ("total time [ms]", result.wall_time * 1e3),
+    ]
+    true = None
+    if args.true and result.ok:
+        from trajopt.suf.rho_star import true_suf_of_state
+
+        true = true_suf_of_state(robot, state, args.tol, frame=args.frame)
+        rows += [
+            ("true SUF ρ* lower / upper [N] (§3.2)", f"{true.lower:.3f} / {true.upper:.3f}"),
+            ("ρ* status, LPs, time [ms]", f"{true.status}, {true.lps}, {1e3 * true.wall_time:.1f}"),
+            ("worst direction", " ".join(f"{x:+.3f}" for x in true.worst_direction)),
+        ]
+    print(markdown_table(("quantity", "value"), rows))
+    if result.violations:
+        print("\nThe state violates:\n" + "\n".join(f"- {v}" for v in result.violations))
+    if result.binding:
+        print("\nBinding constraints (dρ/d margin: N of SUF per N·m of torque or N of force margin):\n")
+        print(
+            markdown_table(("constraint", "dρ/d margin"), [(b.name, b.sensitivity) for b in result.binding])
+        )
+    locks = limb_lock_analysis(solver, state) if args.limb_lock and result.ok else []
+    if locks:
+        print("\nLimb lock (thesis 5.4.4): SUF with one contact limb unable to react:\n")
+        print(
+            markdown_table(
+                ("locked limb", "rho [N]", "drop"),
+                [(lk.contact, lk.rho, f"{100 * lk.drop(result.rho):.1f} %") for lk in locks],
+            )
+        )
+    if args.json:
+        payload = {
+            "robot": robot.name,
+            "rho": result.rho,
+            "status": result.status,
+            "iterations": result.iterations,
+            "solve_time": result.solve_time,
+            "binding": [b.__dict__ for b in result.binding],
+            "violations": list(result.violations),
+            "limb_lock": [lk.__dict__ for lk in locks],
+            "true_suf": None
+            if true is None
+            else {"lower": true.lower, "upper": true.upper, "status": true.status, "lps": true.lps},
+            "state": state.to_dict(),
+        }
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(payload, indent=2) + "\n")
+    return 0 if result.ok else 1
+
+
+def register(sub, bench_sub) -> None:
+    """Add ``suf suf``."""
+    p = sub.add_parser("suf", help="affine SUF of the nominal stance or of a state JSON")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
+    p.add_argument("--state", help="JSON with q and optional tau, lam, contacts, mu, normals; "
+                   "without tau, forces and torques come from static equilibrium")  # fmt: skip
+    p.add_argument("--contacts", help="comma-separated contact frames (default: all)")
+    p.add_argument("--mu", type=float, help="friction coefficient (default: the robot's)")
+    p.add_argument("--slope", type=float, default=0.0, help="ground slope [deg] for every contact")
+    p.add_argument("--frame", help="frame where the force acts (default: the EE)")
+    p.add_argument("--limb-lock", action="store_true", help="also lock each contact limb in turn")
+    p.add_argument("--true", action="store_true", help="also certify bounds of the true SUF ρ* (docs/DESIGN.md §3.2)")
+    p.add_argument("--tol", type=float, default=DEFAULTS.rho_star_tol, help="--true: gap upper − lower to stop at [N]")
+    p.add_argument("--json", help="also write the result to this JSON file")
+    p.set_defaults(func=cmd_suf)

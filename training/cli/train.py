@@ -1,0 +1,70 @@
+"""``suf train``: train a SUF surrogate on dataset folders into a self-describing checkpoint."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from surrogate.network.arrays import ACTIVATIONS
+from trajopt.reports.tables import markdown_table
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    """Train a surrogate and print its test metrics."""
+    from training.fit import FitConfig
+    from training.train import train_surrogate
+
+    device = args.device
+    if device == "auto":
+        import torch
+
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    cfg = FitConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, patience=args.patience,
+                    seed=args.seed, device=device)  # fmt: skip
+    _, meta = train_surrogate(args.data, args.out, tuple(args.hidden), args.activation, cfg, args.seed,
+                              args.init, progress=not args.quiet, target=args.target)  # fmt: skip
+    m = meta.metrics["test"]
+    print(
+        f"\n{meta.robot} surrogate of the {meta.target} SUF, {meta.training['rows']} rows, device {device}\n"
+    )
+    rows = [
+        (
+            "all",
+            m["rows"],
+            m["mae"],
+            m["rmse"],
+            m["max_error"],
+            m["r2"],
+            f"{100 * m['rmse_over_range']:.2f} %",
+        )
+    ]
+    for name, part in meta.metrics["test by source"].items():
+        rows.append((name, part["rows"], part["mae"], part["rmse"], part["max_error"], part["r2"],
+                     f"{100 * part['rmse_over_range']:.2f} %"))  # fmt: skip
+    print(markdown_table(("test split", "rows", "MAE [N]", "RMSE [N]", "max [N]", "R²", "RMSE/range"), rows))
+    print(f"\nwritten: {args.out}/model.pt, card.md, parity.png")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"metrics": meta.metrics, "training": meta.training}, fh, indent=2)
+    return 0
+
+
+def register(sub, bench_sub) -> None:
+    """Add ``suf train``."""
+    p = sub.add_parser("train", help="train a SUF surrogate on dataset folders")
+    p.add_argument("--data", nargs="+", required=True, help="dataset folders (one robot)")
+    p.add_argument("--out", required=True, help="checkpoint folder, e.g. checkpoints/NAME")
+    p.add_argument("--init", help="fine-tune this checkpoint (keeps its architecture and normalisation)")
+    p.add_argument("--target", choices=("affine", "true"), default="affine",
+                   help="label to learn: affine SUF rho, or true SUF rho_true_lower (docs/DESIGN.md §3.2)")  # fmt: skip
+    p.add_argument("--hidden", type=int, nargs="+", default=[128, 128, 128])
+    p.add_argument("--activation", default="silu", choices=ACTIVATIONS)
+    p.add_argument("--epochs", type=int, default=400)
+    p.add_argument("--batch", type=int, default=256)
+    p.add_argument("--lr", type=float, default=2e-3)
+    p.add_argument("--patience", type=int, default=40, help="early stopping: epochs without improvement")
+    p.add_argument("--seed", type=int, default=0, help="split and initialisation seed")
+    p.add_argument("--device", default="auto", help="cpu, cuda, or auto")
+    p.add_argument("--json", help="also write the metrics here")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_train)

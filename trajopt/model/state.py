@@ -1,0 +1,110 @@
+"""A robot state for SUF evaluation: configuration, torques, contact forces and terrain."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from surrogate.errors import InvalidState
+from trajopt.model.robots import Robot
+
+
+@dataclass(frozen=True)
+class StanceState:
+    """``(q, τ, λ)`` with the contact set, friction and per-contact normals (SPEC §1–2)."""
+
+    q: np.ndarray
+    tau: np.ndarray
+    lam: np.ndarray
+    """(3 n_c,) world-frame contact forces, in ``contacts`` order."""
+    contacts: tuple[str, ...] = ()
+    mu: float = 0.7
+    normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    """(n_c, 3) unit contact normals."""
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (the format read by ``suf suf --state``)."""
+        return {
+            "q": self.q.tolist(),
+            "tau": self.tau.tolist(),
+            "lam": self.lam.tolist(),
+            "contacts": list(self.contacts),
+            "mu": self.mu,
+            "normals": self.normals.tolist(),
+        }
+
+
+def flat_normals(n_contacts: int) -> np.ndarray:
+    """Normals of flat ground, ``(0, 0, 1)`` for each contact."""
+    return np.tile([0.0, 0.0, 1.0], (n_contacts, 1))
+
+
+def make_state(
+    robot: Robot,
+    q,
+    tau,
+    lam=None,
+    contacts: tuple[str, ...] | None = None,
+    mu: float | None = None,
+    normals=None,
+) -> StanceState:
+    """Validate shapes and finiteness and fill defaults from the robot spec.
+
+    Defaults: all of the spec's contact frames, the spec's friction coefficient, flat ground.
+    Raises :class:`InvalidState` naming the offending field.
+    """
+    contacts = robot.spec.contact_frames if contacts is None else robot.check_contacts(tuple(contacts))
+    nc = len(contacts)
+    mu = robot.spec.friction if mu is None else float(mu)
+    lam = np.zeros(0) if lam is None and nc == 0 else lam
+    normals = flat_normals(nc) if normals is None else normals
+    shapes = {
+        "q": (q, (robot.model.nq,)),
+        "tau": (tau, (robot.nj,)),
+        "lam": (lam, (3 * nc,)),
+        "normals": (normals, (nc, 3)),
+    }
+    arrays = {}
+    for name, (value, shape) in shapes.items():
+        if value is None:
+            raise InvalidState(f"{name} is required for a state with {nc} contacts")
+        arr = np.asarray(value, dtype=float)
+        if name == "lam" and arr.shape == (nc, 3):
+            arr = arr.reshape(-1)
+        if arr.shape != shape:
+            raise InvalidState(f"{name} has shape {arr.shape}, expected {shape} for {robot.name}")
+        if not np.all(np.isfinite(arr)):
+            raise InvalidState(f"{name} has non-finite entries: {arr}")
+        arrays[name] = arr
+    if not (np.isfinite(mu) and mu > 0):
+        raise InvalidState(f"friction coefficient mu must be finite and > 0, got {mu}")
+    norms = np.linalg.norm(arrays["normals"], axis=1)
+    if np.any(norms < 1e-9):
+        raise InvalidState("contact normals must be non-zero")
+    if robot.spec.floating_base:
+        qn = np.linalg.norm(arrays["q"][3:7])
+        if abs(qn - 1.0) > 1e-6:
+            raise InvalidState(f"base quaternion q[3:7] must be unit, has norm {qn}")
+    return StanceState(
+        q=arrays["q"],
+        tau=arrays["tau"],
+        lam=arrays["lam"],
+        contacts=contacts,
+        mu=mu,
+        normals=arrays["normals"] / norms[:, None],
+    )
+
+
+def load_state_json(robot: Robot, path: str | Path) -> dict:
+    """Read a state JSON file: keys ``q`` (required), ``tau``, ``lam``, ``contacts``, ``mu``, ``normals``."""
+    try:
+        raw = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InvalidState(f"cannot read state file {path}: {exc}") from exc
+    allowed = {"q", "tau", "lam", "contacts", "mu", "normals"}
+    if not isinstance(raw, dict) or "q" not in raw or set(raw) - allowed:
+        raise InvalidState(f"{path}: a JSON object with 'q' and optional keys {sorted(allowed)}")
+    return raw

@@ -1,0 +1,129 @@
+"""What a saved trajectory's robustness looks like, knot by knot (``suf analyze``).
+
+From a :class:`~trajopt.transcription.trajectory.Trajectory` (a ``trajectory.npz`` of ``suf plan``) it computes, with the exact solvers:
+the affine SUF and the certified ρ* band (SPEC §3.1–3.2), the limb-lock drop of each
+contact limb (thesis 5.4.4, SPEC §3.1), the affine SUF at other frames of the body
+(SPEC §3.3), and the force polytope ``F`` at one knot (radial LPs over a sphere of
+directions, SPEC §3.2). :mod:`trajopt.reports.analysis_views` draws them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from surrogate.errors import BadTrajectory
+from trajopt.model.robots import Robot, load_robot
+from trajopt.model.state import StanceState
+from trajopt.suf.affine import SufBatchSolver, limb_lock_analysis
+from trajopt.suf.rho_star import RadialLP, true_suf_of_state
+from trajopt.transcription.trajectory import Trajectory
+
+
+def load_trajectory(path: str | Path) -> tuple[Robot, Trajectory]:
+    """A ``trajectory.npz`` of ``suf plan`` and its robot; :class:`BadTrajectory` if they do not fit."""
+    traj = Trajectory.from_npz(path)
+    robot = load_robot(traj.robot)
+    if traj.contacts != robot.spec.contact_frames:
+        raise BadTrajectory(f"{path}: contact frames {list(traj.contacts)} are not those of {robot.name}")
+    return robot, traj
+
+
+def default_frames(robot: Robot) -> tuple[str, ...]:
+    """Frames along the EE's chain: a third, two thirds and the EE (and the base if floating)."""
+    model = robot.model
+    joint = model.frames[model.getFrameId(robot.spec.ee_frame)].parentJoint
+    chain = []
+    while joint > 0:
+        chain.append(joint)
+        joint = model.parents[joint]
+    chain = chain[::-1][1 if robot.spec.floating_base else 0 :]  # drop the free flyer
+    picks = [chain[len(chain) // 3], chain[(2 * len(chain)) // 3]]
+    bodies = {f.parentJoint: f.name for f in model.frames if f.type.name == "BODY"}
+    out = ["base"] if robot.spec.floating_base and model.existFrame("base") else []
+    out += [bodies[j] for j in picks if j in bodies]
+    return (*dict.fromkeys(out), robot.spec.ee_frame)
+
+
+@dataclass(frozen=True)
+class Polytope:
+    """``F`` at one knot: boundary points over a sphere of directions, and its hull."""
+
+    knot: int
+    points: np.ndarray
+    """(n, 3) ``h_F(u) u`` [N]"""
+    faces: np.ndarray
+    """(f, 3) triangles of the convex hull of ``points``"""
+    rho_affine: float
+    rho_true: float
+
+
+def fibonacci_sphere(n: int) -> np.ndarray:
+    """``n`` near-uniform unit directions."""
+    i = np.arange(n) + 0.5
+    z = 1 - 2 * i / n
+    phi = np.pi * (1 + 5**0.5) * i
+    r = np.sqrt(1 - z**2)
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+def force_polytope(robot: Robot, state: StanceState, knot: int, directions: int = 400) -> Polytope:
+    """Sample ``F`` by radial LPs (SPEC §3.2); raises :class:`BadTrajectory` if the state is invalid."""
+    lp = RadialLP(robot, state, robot.spec.ee_frame)
+    points = []
+    for u in fibonacci_sphere(directions):
+        r, status = lp.radius(u)
+        if not np.isfinite(r):
+            raise BadTrajectory(f"knot {knot}: radial LP failed ({status})")
+        points.append(r * u)
+    points = np.array(points)
+    affine = SufBatchSolver(robot).solve(state).rho
+    true = true_suf_of_state(robot, state)
+    return Polytope(knot, points, ConvexHull(points).simplices, float(affine), float(true.lower))
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Every profile over the knots 0 … M−2 of one trajectory."""
+
+    t: np.ndarray
+    affine: np.ndarray
+    true_bounds: np.ndarray
+    """(K, 2) certified ρ* lower, upper."""
+    limb_drop: dict[str, np.ndarray]
+    """Contact → relative SUF drop when that limb is locked (NaN where it swings)."""
+    frame_suf: dict[str, np.ndarray]
+    """Frame → affine SUF of a force at that frame."""
+    polytope: Polytope
+
+
+def analyse(robot: Robot, traj: Trajectory, frames: tuple[str, ...] = (), knot: int | None = None) -> Analysis:
+    """Compute :class:`Analysis`; ``knot`` defaults to the knot of smallest affine SUF."""
+    states = traj.states(robot)
+    frames = frames or default_frames(robot)
+    unknown = [f for f in frames if not robot.model.existFrame(f)]
+    if unknown:
+        raise BadTrajectory(f"{robot.name} has no frame {', '.join(unknown)}")
+    solver = SufBatchSolver(robot)
+    affine_results = solver.solve_many(states)
+    affine = np.array([r.rho for r in affine_results])
+    true = [true_suf_of_state(robot, s) for s in states]
+    bounds = np.array([(r.lower, r.upper) if r.ok else (np.nan, np.nan) for r in true])
+    drop = {c: np.full(len(states), np.nan) for c in robot.spec.contact_frames}
+    for k, state in enumerate(states):
+        if affine_results[k].ok:
+            for lock in limb_lock_analysis(solver, state):
+                drop[lock.contact][k] = lock.drop(affine[k])
+    frame_suf = {}
+    for f in frames:
+        frame_solver = SufBatchSolver(robot, frame=f)
+        frame_suf[f] = np.array([r.rho for r in frame_solver.solve_many(states)])
+    if knot is None:
+        knot = int(np.nanargmin(affine)) if np.isfinite(affine).any() else 0
+    if not 0 <= knot < len(states):
+        raise BadTrajectory(f"--knot {knot} is outside 0 … {len(states) - 1}")
+    polytope = force_polytope(robot, states[knot], knot)
+    return Analysis(traj.t[: len(states)], affine, bounds, drop, frame_suf, polytope)

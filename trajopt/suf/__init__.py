@@ -1,0 +1,33 @@
+"""The SUF of one state (``docs/DESIGN.md`` §3): the affine SUF and certified bounds of the true SUF ρ*.
+
+- :mod:`~trajopt.suf.program`: the affine-SUF cone program, built (not solved);
+- :mod:`~trajopt.suf.conic`: the Clarabel wrapper;
+- :mod:`~trajopt.suf.affine`: solving it for one or many states, limb lock, the closed form;
+- :mod:`~trajopt.suf.rho_star`: ρ* by radial LPs and inner-hull refinement.
+"""
+
+from trajopt.suf.affine import (
+    AffineSufResult,
+    Binding,
+    LimbLock,
+    SufBatchSolver,
+    affine_suf,
+    fixed_base_closed_form,
+    limb_lock_analysis,
+)
+from trajopt.suf.rho_star import TrueSufResult, true_suf, true_suf_bounds, true_suf_many, true_suf_of_state
+
+__all__ = [
+    "AffineSufResult",
+    "Binding",
+    "LimbLock",
+    "SufBatchSolver",
+    "TrueSufResult",
+    "affine_suf",
+    "fixed_base_closed_form",
+    "limb_lock_analysis",
+    "true_suf",
+    "true_suf_bounds",
+    "true_suf_many",
+    "true_suf_of_state",
+]

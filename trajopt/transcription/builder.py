@@ -1,0 +1,86 @@
+"""The mutable builder of the NLP and the context its constraint and objective adders share.
+
+Used only while :func:`~trajopt.transcription.problem.build_problem` runs; the result is the
+immutable-by-convention :class:`~trajopt.transcription.problem.TrajOptProblem`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from trajopt.model.robots import Robot
+from trajopt.model.symbolic import SymbolicRobot
+from trajopt.transcription.tasks import Task
+
+
+@dataclass
+class Block:
+    """A named range of constraint rows."""
+
+    name: str
+    start: int
+    stop: int
+
+
+class Builder:
+    """Accumulates variables, constraints and their bounds, in order."""
+
+    def __init__(self):
+        self.vars, self.layout, self.offset = [], {}, 0
+        self.g, self.lbg, self.ubg, self.blocks, self.rows = [], [], [], [], 0
+
+    def variable(self, name: str, rows: int, cols: int) -> ca.MX:
+        """A new ``rows × cols`` variable block (stored column-major)."""
+        sym = ca.MX.sym(name, rows, cols)
+        self.vars.append(ca.vec(sym))
+        self.layout[name] = (self.offset, (rows, cols))
+        self.offset += rows * cols
+        return sym
+
+    def constrain(self, name: str, expr: ca.MX, lb: float | np.ndarray, ub: float | np.ndarray) -> None:
+        """``lb ≤ expr ≤ ub`` as a named block (skipped when empty)."""
+        expr = ca.vec(expr)
+        n = expr.shape[0]
+        if n == 0:
+            return
+        self.g.append(expr)
+        self.lbg.append(np.broadcast_to(lb, (n,)).astype(float))
+        self.ubg.append(np.broadcast_to(ub, (n,)).astype(float))
+        self.blocks.append(Block(name, self.rows, self.rows + n))
+        self.rows += n
+
+
+def stance_groups(knots: range, stance_of: Callable[[int], tuple[str, ...]]) -> dict[tuple[str, ...], list[int]]:
+    """Knots grouped by their stance, in order of first appearance."""
+    groups: dict[tuple[str, ...], list[int]] = {}
+    for k in knots:
+        groups.setdefault(stance_of(k), []).append(k)
+    return groups
+
+
+@dataclass
+class Context:
+    """What the constraint and objective adders of ``build_problem`` share."""
+
+    robot: Robot
+    task: Task
+    sym: SymbolicRobot
+    b: Builder
+    Q: ca.MX
+    V: ca.MX
+    T: ca.MX
+    L: ca.MX
+    mu: float
+    dynamics: str
+    surrogate: object = None
+    """The :class:`~surrogate.cost.SurrogateCost` of an objective that needs a checkpoint."""
+    extra: dict = field(default_factory=dict)
+    """Variables an objective adds (for example ``rho`` and ``K``), by name."""
+
+    def stance_of(self, k: int) -> tuple[str, ...]:
+        """Feet in contact at knot ``k``."""
+        return self.task.stance(self.robot, k)

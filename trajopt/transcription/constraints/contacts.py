@@ -1,0 +1,83 @@
+"""Contact constraints: friction pyramids of the stance forces, stance feet at their footholds,
+swing-foot clearance (``docs/DESIGN.md`` §2, §4)."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from trajopt.model.symbolic import SymbolicRobot
+from trajopt.transcription.builder import Context, stance_groups
+
+
+def base_heading_sym(q):
+    """Base x-axis in the world from the quaternion (the pyramid reference, §2)."""
+    x, y, z, w = q[3], q[4], q[5], q[6]
+    return ca.vertcat(1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y))
+
+
+def pyramid_rows_sym(q, normal: np.ndarray, mu: float, floating_base: bool):
+    """(5, 3) pyramid rows whose tangent follows the base heading (as ``friction.contact_pyramids``)."""
+    n = ca.DM(normal / np.linalg.norm(normal))
+    ref = base_heading_sym(q) if floating_base else ca.DM([1.0, 0.0, 0.0])
+    t = ref - ca.dot(ref, n) * n
+    t = t / ca.norm_2(t)
+    b = ca.cross(n, t)
+    c = mu / np.sqrt(2.0)
+    return ca.horzcat(t - c * n, -t - c * n, b - c * n, -b - c * n, -n).T
+
+
+def contact_constraints(sym: SymbolicRobot, contacts, normals: np.ndarray, mu: float) -> ca.Function:
+    """Pyramid rows ``A_c λ_c`` (≤ 0) of every contact, 5 each."""
+    q, lam = ca.SX.sym("q", sym.nq), ca.SX.sym("lam", 3 * len(contacts))
+    rows = [
+        pyramid_rows_sym(q, normals[c], mu, sym.robot.spec.floating_base) @ lam[3 * c : 3 * c + 3]
+        for c in range(len(contacts))
+    ]
+    return ca.Function("pyramids", [q, lam], [ca.vertcat(*rows)])
+
+
+def frame_positions(sym: SymbolicRobot, frames: tuple[str, ...]) -> ca.Function:
+    """World positions of several frames, stacked."""
+    q = ca.SX.sym("q", sym.nq)
+    placements = sym.placements(q)
+    out = []
+    for f in frames:
+        frame = sym.robot.model.frames[sym.robot.frame_id(f)]
+        R_j, p_j = placements[frame.parentJoint]
+        out.append(p_j + R_j @ ca.DM(np.array(frame.placement.translation)))
+    return ca.Function("positions", [q], [ca.vertcat(*out)])
+
+
+def constrain_friction(c: Context, stance: tuple[str, ...], ks: list[int], lam: ca.MX, normals: np.ndarray) -> None:
+    """Stance forces of the intervals ``ks`` inside their pyramids."""
+    if stance:
+        pyr = contact_constraints(c.sym, stance, normals, c.mu).map(len(ks))
+        c.b.constrain(f"friction {'+'.join(stance)}", pyr(c.Q[:, ks], lam), -np.inf, 0.0)
+
+
+def constrain_feet(c: Context, feet0: np.ndarray, footholds: ca.MX | None) -> None:
+    """Stance feet at their footholds (fixed, or the ``footholds`` variables), swing clearance."""
+    robot, task, M, F = c.robot, c.task, c.task.knots, footholds
+    contacts = robot.spec.contact_frames
+    foot_knots = range(0 if F is not None else 1, M - 1)
+    for stance, ks in stance_groups(foot_knots, c.stance_of).items():
+        if not stance:
+            continue
+        pos = frame_positions(c.sym, stance).map(len(ks))(c.Q[:, ks])
+        if F is None:
+            target = np.concatenate([feet0[contacts.index(f)] for f in stance])
+            c.b.constrain("stance feet", pos - np.tile(target[:, None], (1, len(ks))), 0.0, 0.0)
+            continue
+        rows = []
+        for i, foot in enumerate(stance):
+            ci = contacts.index(foot)
+            rows += [pos[3 * i, :] - F[0, ci], pos[3 * i + 1, :] - F[1, ci], pos[3 * i + 2, :] - feet0[ci, 2]]
+        c.b.constrain("stance feet", ca.vertcat(*rows), 0.0, 0.0)
+    for foot, _ in task.swing:
+        lifted = frame_positions(c.sym, (foot,))(c.Q[:, M - 2]) - feet0[contacts.index(foot)]
+        c.b.constrain(
+            f"swing clearance {foot}", ca.dot(ca.DM(task.normal()), lifted), task.swing_clearance, np.inf
+        )
+    if F is not None:
+        c.b.constrain("base quaternion norm", ca.sumsqr(c.Q[3:7, 0]), 1.0, 1.0)

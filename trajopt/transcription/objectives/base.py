@@ -1,0 +1,57 @@
+"""The contract of an objective: how it adds itself to the NLP and how it is warm-started."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import casadi as ca
+import numpy as np
+
+from trajopt.transcription.builder import Context
+
+TORQUE_REGULARISER = 1e-3
+"""Weight of the torque cost inside the SUF objectives (``docs/DESIGN.md`` §6): the max-SUF
+optimum is not unique once ρ reaches a cap no motion can move, and this picks the
+least-effort one. Measured on pick-place (21 / 41 knots): 1e-3 took 69 / 78 IPOPT iterations
+for a mean SUF of 62.1 / 63.7 N; 3e-4 took 97 / 221 for 64.0 / 65.8 N; 1e-5 took 1012
+iterations at 21 knots."""
+
+
+def torque_cost(c: Context) -> ca.MX:
+    """``Σ (τ_kᵀτ_k + λ_kᵀλ_k)/(M−1)``, the baseline of §4."""
+    return (ca.sumsqr(c.T) + ca.sumsqr(c.L)) / (c.task.knots - 1)
+
+
+class Objective:
+    """One objective of ``suf plan --objective``; subclasses override the hooks they need.
+
+    ``chain`` names the objectives solved before it, each warm-starting the next
+    (§4). ``needs_checkpoint``: the objective plans with a trained surrogate.
+    """
+
+    name: ClassVar[str]
+    chain: ClassVar[tuple[str, ...]] = ()
+    needs_checkpoint: ClassVar[bool] = False
+    summary: ClassVar[str] = ""
+
+    def declare(self, c: Context) -> None:
+        """Add variables placed right after ``Q, V, T, L`` (none by default)."""
+
+    def constrain_interval(self, c: Context, stance: tuple[str, ...], ks: list[int], lam: ca.MX,
+                           normals: np.ndarray) -> None:  # fmt: skip
+        """Add constraints on the intervals ``ks`` of one stance (none by default)."""
+
+    def cost(self, c: Context) -> tuple[ca.MX, dict]:
+        """The cost to minimise and what the warm start needs later (stored in ``problem.info``)."""
+        raise NotImplementedError
+
+    def set_bounds(self, problem) -> None:
+        """Bounds of the objective's own variables (none by default)."""
+
+    def warm_start(self, problem, previous, x0: np.ndarray) -> np.ndarray:
+        """``x0`` completed for this objective's own variables from a previous solve."""
+        return x0
+
+    def complete(self, problem, x0: np.ndarray) -> np.ndarray:
+        """Set variables that follow from the others at ``x0`` (for example lifted layers)."""
+        return x0

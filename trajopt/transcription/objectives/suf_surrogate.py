@@ -1,0 +1,89 @@
+"""``suf-surrogate``: maximise the trained network's ρ̂ at every knot (``docs/DESIGN.md`` §4, §6).
+
+The network enters lifted (:func:`~surrogate.network.casadi_export.lifted_mlp`): each hidden
+layer is a block of variables tied by equalities. This module also binds a checkpoint to a
+loaded robot and evaluates it numerically on states and trajectories.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from surrogate.cost import SurrogateCost, load_surrogate_cost
+from surrogate.features import FeatureSpec
+from surrogate.network.casadi_export import hidden_widths, lifted_mlp
+from trajopt.model.contacts import AllContacts
+from trajopt.model.robots import Robot
+from trajopt.transcription.objectives.base import TORQUE_REGULARISER, Objective, torque_cost
+
+
+def feature_spec(robot: Robot) -> FeatureSpec:
+    """The feature spec of ``robot`` (what a checkpoint for it must have been trained on)."""
+    return FeatureSpec(robot.nj, len(robot.spec.contact_frames), robot.spec.floating_base)
+
+
+def load_surrogate(robot: Robot, path: str | Path) -> SurrogateCost:
+    """Load a checkpoint for ``robot``; ``CheckpointMismatch`` if it was made for another robot or URDF."""
+    return load_surrogate_cost(path, robot.name, robot.urdf_sha256, feature_spec(robot))
+
+
+def state_features(surrogate: SurrogateCost, robot: Robot, states) -> np.ndarray:
+    """Feature rows of :class:`~trajopt.model.state.StanceState` values (the dataset layout)."""
+    rows = []
+    for st in states:
+        full = AllContacts.of_state(robot.spec.contact_frames, st)
+        rows.append(surrogate.features(st.q, st.tau, full.lam, full.mask, full.normals, st.mu))
+    return np.array(rows)
+
+
+def trajectory_features(surrogate: SurrogateCost, traj) -> np.ndarray:
+    """Feature rows of knots 0 … M−2 of a :class:`~trajopt.transcription.trajectory.Trajectory`."""
+    return np.array([surrogate.features(traj.q[k], traj.tau[k], traj.lam[k], traj.stance[k], traj.normals[k],
+                                        traj.mu) for k in range(traj.knots - 1)])  # fmt: skip
+
+
+def predict_trajectory(surrogate: SurrogateCost, traj) -> np.ndarray:
+    """``ρ̂`` at knots 0 … M−2 (the network's own view, never reported as the SUF)."""
+    return surrogate.predict(trajectory_features(surrogate, traj))
+
+
+class SufSurrogate(Objective):
+    """Maximise ``Σ_k ρ̂(q_k, τ_k, λ_k)/(M−1)`` plus the torque regulariser."""
+
+    name = "suf-surrogate"
+    chain = ("feasible", "torque")
+    needs_checkpoint = True
+    summary = "maximise the trained surrogate's SUF (needs --checkpoint)"
+
+    def cost(self, c):
+        """The lifted network's sum over knots 0 … M−2; ``info['lift']``: the consistent layer values."""
+        surrogate: SurrogateCost = c.surrogate
+        features = surrogate.feature_function()
+        frames = c.robot.spec.contact_frames
+        normals = np.tile(c.task.normal(), len(frames))
+        K = c.task.knots - 1
+        columns = [features(c.Q[:, k], c.T[:, k], c.L[:, k], [float(f in c.stance_of(k)) for f in frames],
+                            normals, c.mu) for k in range(K)]  # fmt: skip
+        Z = []
+        for layer, width in enumerate(hidden_widths(surrogate.arrays)):
+            Z.append(c.b.variable(f"surrogate_z{layer}", width, K))
+        rho, residuals, nested = lifted_mlp(surrogate.arrays, ca.horzcat(*columns), Z)
+        for layer, r in enumerate(residuals):
+            c.b.constrain(f"surrogate layer {layer}", r, 0.0, 0.0)
+        f = -ca.sum2(rho) / K + TORQUE_REGULARISER * torque_cost(c)
+        return f, {"lift": nested}
+
+    def complete(self, problem, x0):
+        """Set the lifted layer variables to their values at ``x0``."""
+        lift = ca.Function("surrogate_lift", [problem.x], problem.info["lift"])
+        x0 = x0.copy()
+        values = lift(x0) if lift.n_out() > 1 else [lift(x0)]
+        for layer, value in enumerate(values):
+            problem.pack(x0, f"surrogate_z{layer}", np.array(value))
+        return x0
+
+
+OBJECTIVE = SufSurrogate()

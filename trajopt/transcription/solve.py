@@ -1,0 +1,170 @@
+"""Solving a :class:`~trajopt.transcription.problem.TrajOptProblem` with IPOPT, and the warm-start chain.
+
+``solve(problem, options)`` returns a :class:`TrajOptResult`; ``plan`` runs the chain of the
+objective (for example feasible → torque → suf-exact) from a quasi-static initial guess
+(``docs/DESIGN.md`` §4).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from surrogate.errors import PlanFailed
+from trajopt.defaults import DEFAULTS
+from trajopt.model.contacts import stance_mask
+from trajopt.model.robots import Robot
+from trajopt.transcription.initial_guess import cold_start, warm_start
+from trajopt.transcription.objectives import get_objective
+from trajopt.transcription.problem import TrajOptProblem, build_problem
+from trajopt.transcription.tasks import Task
+from trajopt.transcription.trajectory import Trajectory
+
+SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+@dataclass(frozen=True)
+class SolveOptions:
+    """IPOPT settings (exact Hessian, MUMPS)."""
+
+    max_iter: int = DEFAULTS.plan_max_iter
+    tol: float = 1e-6
+    constr_viol_tol: float = 1e-8
+    linear_solver: str = "mumps"
+    print_level: int = 0
+    expand: bool = True
+    """Expand the MX graph to SX before solving (much faster evaluation)."""
+
+
+@dataclass
+class TrajOptResult:
+    """One IPOPT solve: status, cost, timing, the trajectory and the raw variable blocks."""
+
+    task: str
+    objective: str
+    status: str
+    success: bool
+    iterations: int
+    wall_time: float
+    """Seconds in ``solver(...)``, i.e. IPOPT including function evaluations."""
+    setup_time: float
+    """Seconds to build the problem and the solver (symbolic set-up)."""
+    cost: float
+    max_violation: float
+    worst_constraints: list[tuple[str, float]]
+    x: np.ndarray
+    trajectory: Trajectory
+    blocks: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    """Every variable block of the solution as its (column-major) matrix, for warm starts."""
+    timings: dict = field(default_factory=dict)
+    problem: TrajOptProblem | None = field(default=None, repr=False)
+
+    @property
+    def time_per_iteration(self) -> float:
+        """Wall time per IPOPT iteration."""
+        return self.wall_time / max(self.iterations, 1)
+
+
+def trajectory_of(problem: TrajOptProblem, blocks: dict[str, np.ndarray]) -> Trajectory:
+    """The :class:`Trajectory` of a solution's blocks (knot-major)."""
+    robot, M = problem.robot, problem.knots
+    contacts = robot.spec.contact_frames
+    stance = np.array([stance_mask(contacts, problem.stance(k)) for k in range(M - 1)]).reshape(M - 1, len(contacts))
+    normals = np.tile(problem.normals[:1], (M - 1, len(contacts), 1)) if contacts else np.zeros((M - 1, 0, 3))
+    rho_opt = blocks["rho"].ravel() if "rho" in blocks else np.full(M - 1, np.nan)
+    return Trajectory(
+        robot=robot.name, contacts=contacts, step=problem.task.step, q=blocks["q"].T, v=blocks["v"].T,
+        tau=blocks["tau"].T, lam=blocks["lam"].T, stance=stance, normals=normals, mu=problem.mu,
+        task=problem.task.name, objective=problem.objective, results={"rho_opt": rho_opt},
+    )  # fmt: skip
+
+
+def _solver(problem: TrajOptProblem, options: SolveOptions) -> ca.Function:
+    opts = {
+        "ipopt.max_iter": options.max_iter,
+        "ipopt.tol": options.tol,
+        "ipopt.constr_viol_tol": options.constr_viol_tol,
+        "ipopt.linear_solver": options.linear_solver,
+        "ipopt.print_level": options.print_level,
+        "ipopt.sb": "yes",
+        "ipopt.hessian_approximation": "exact",
+        "ipopt.mu_strategy": "adaptive",
+        "print_time": False,
+        "expand": options.expand,
+    }
+    return ca.nlpsol("trajopt", "ipopt", {"x": problem.x, "f": problem.f, "g": problem.g}, opts)
+
+
+def solve(
+    problem: TrajOptProblem, options: SolveOptions | None = None, x0: np.ndarray | None = None
+) -> TrajOptResult:
+    """Solve with IPOPT from ``x0`` (default: the quasi-static guess)."""
+    options = options or SolveOptions()
+    start = time.perf_counter()
+    solver = _solver(problem, options)
+    setup = time.perf_counter() - start + problem.build_time
+    x0 = cold_start(problem) if x0 is None else x0
+    start = time.perf_counter()
+    sol = solver(x0=x0, lbx=problem.lbx, ubx=problem.ubx, lbg=problem.lbg, ubg=problem.ubg)
+    wall = time.perf_counter() - start
+    stats = solver.stats()
+    x = np.array(sol["x"]).ravel()
+    g = np.array(sol["g"]).ravel()
+    viol = np.maximum(problem.lbg - g, 0) + np.maximum(g - problem.ubg, 0)
+    worst = sorted(
+        ((blk.name, float(viol[blk.start : blk.stop].max())) for blk in problem.blocks if blk.stop > blk.start),
+        key=lambda item: -item[1],
+    )
+    blocks = {name: problem.unpack(x, name) for name in problem.layout}
+    timings = {k: v for k, v in stats.items() if k.startswith("t_wall_") or k.startswith("n_call_")}
+    return TrajOptResult(
+        task=problem.task.name, objective=problem.objective, status=stats["return_status"],
+        success=stats["return_status"] in SUCCESS, iterations=int(stats["iter_count"]), wall_time=wall,
+        setup_time=setup, cost=float(sol["f"]), max_violation=float(viol.max(initial=0.0)),
+        worst_constraints=[w for w in worst if w[1] > 0], x=x, trajectory=trajectory_of(problem, blocks),
+        blocks=blocks, timings=timings, problem=problem,
+    )  # fmt: skip
+
+
+def plan(
+    robot: Robot,
+    task: Task,
+    objective: str,
+    knots: int | None = None,
+    dynamics: str = "inverse",
+    options: SolveOptions | None = None,
+    surrogate=None,
+) -> list[TrajOptResult]:
+    """The warm-start chain ending in ``objective``; raises :class:`~surrogate.errors.PlanFailed`.
+
+    ``surrogate`` (a :class:`~surrogate.cost.SurrogateCost`) is used by the final solve only,
+    when its objective needs a checkpoint.
+    """
+    final = get_objective(objective)
+    results: list[TrajOptResult] = []
+    for name in (*final.chain, objective):
+        results.append(solve_stage(robot, task, name, results[-1] if results else None, knots, dynamics,
+                                   options, surrogate))  # fmt: skip
+    return results
+
+
+def solve_stage(
+    robot: Robot,
+    task: Task,
+    objective: str,
+    previous: TrajOptResult | None,
+    knots: int | None = None,
+    dynamics: str = "inverse",
+    options: SolveOptions | None = None,
+    surrogate=None,
+) -> TrajOptResult:
+    """One solve of the chain, warm-started from ``previous``; raises :class:`~surrogate.errors.PlanFailed`."""
+    model = surrogate if get_objective(objective).needs_checkpoint else None
+    problem = build_problem(robot, task, objective, knots, dynamics, model)
+    result = solve(problem, options, warm_start(problem, previous) if previous is not None else None)
+    if not result.success:
+        raise PlanFailed(result)
+    return result
