@@ -9,7 +9,7 @@ export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: demo test bench compare datasets checkpoints true-datasets true-checkpoints gap install lint clean
+.PHONY: demo test test-fast bench results compare datasets checkpoints true-datasets true-checkpoints gap install lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -30,6 +30,11 @@ demo: install
 test: install
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
+
+# Everything but the slow chains (full IPOPT plans, brute-force LP sweeps): under a minute.
+test-fast: install
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest -q -m "not slow"
 
 bench: install
 	$(BIN)/suf bench suf --out bench/suf.md
@@ -81,7 +86,7 @@ checkpoints: datasets
 	  rm -rf checkpoints/$$robot && cp -r out/ck/$$robot-round$(lastword $(ROUNDS)) checkpoints/$$robot; \
 	done
 
-# The true SUF ρ* (SPEC §3.2): the datasets above re-labelled with both labels (their
+# The true SUF ρ* (DESIGN §3.2): the datasets above re-labelled with both labels (their
 # states unchanged), a ρ* surrogate trained on all of them, then TRUE_ROUNDS rounds of
 # its own suf-surrogate plans (labelled both) and fine-tuning, as for the affine surrogate
 # (two rounds for anymal_kinova, one for panda, where ρ* equals the affine SUF).

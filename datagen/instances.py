@@ -1,4 +1,4 @@
-"""Random instances of the benchmark tasks (SPEC §5) for datasets and held-out comparisons.
+"""Random instances of the benchmark tasks (DESIGN §5) for datasets and held-out comparisons.
 
 An instance is a registered :class:`~trajopt.transcription.tasks.Task` with its EE targets, circle
 radius, slope, friction, lift-off time and knot count drawn around the registered values.

@@ -1,4 +1,4 @@
-"""What a row's labels are: the affine SUF (SPEC §3.1), the true SUF ρ* (SPEC §3.2), or both.
+"""What a row's labels are: the affine SUF (DESIGN §3.1), the true SUF ρ* (DESIGN §3.2), or both.
 
 ``--label`` picks which are computed. Columns of a label that is not computed are NaN
 with status ``not_labelled`` in a fresh dataset; a relabelled dataset keeps its parent's.

@@ -74,7 +74,7 @@ class DatagenConfig:
     label: str = "affine"
     """Which SUF labels are computed: ``affine``, ``true`` (ρ*) or ``both`` (:mod:`datagen.labels`)."""
     tol: float = DEFAULTS.rho_star_tol
-    """[N] Certified gap ``upper − lower`` at which ρ* stops (SPEC §3.2)."""
+    """[N] Certified gap ``upper − lower`` at which ρ* stops (DESIGN §3.2)."""
     parent: str | None = None
     """Source ``dataset``: the dataset folder whose rows are re-labelled, shard by shard."""
 
@@ -162,11 +162,11 @@ def _provenance(robot: Robot, cfg: DatagenConfig) -> dict:
     return {
         "robot_spec": json.loads(json.dumps(dataclasses.asdict(robot.spec), default=str)),
         "urdf_sha256": robot.urdf_sha256,
-        "suf_solver": {"name": "clarabel", "settings": clarabel, "program": "affine SUF, SPEC §3.1"},
+        "suf_solver": {"name": "clarabel", "settings": clarabel, "program": "affine SUF, DESIGN §3.1"},
         "true_suf_solver": {
             "name": "highs (dual simplex, warm-started radial LPs)",
             "tol": cfg.tol,
-            "program": "true SUF ρ*, iterative inner-hull refinement, SPEC §3.2",
+            "program": "true SUF ρ*, iterative inner-hull refinement, DESIGN §3.2",
         }
         if cfg.label in ("true", "both")
         else None,

@@ -1,7 +1,7 @@
 """The row schema of a SUF dataset (documented in ``docs/DATASET.md``).
 
-One row is one labelled state: the state itself (SPEC §1–2), its affine SUF (SPEC §3.1)
-with the solver's status and residuals, the certified bounds of its true SUF ρ* (SPEC
+One row is one labelled state: the state itself (DESIGN §1–2), its affine SUF (DESIGN §3.1)
+with the solver's status and residuals, the certified bounds of its true SUF ρ* (DESIGN
 §3.2), the kinds of constraints binding in each, and where it came from.
 """
 

@@ -54,7 +54,8 @@ def _row(robot: Robot, state: StanceState, v, labels: dict, **provenance) -> dic
     return {
         "robot": robot.name,
         "q": state.q.tolist(), "v": np.asarray(v, float).tolist(), "tau": state.tau.tolist(),
-        "lam": full.lam.tolist(), "contact_mask": full.mask.tolist(), "normals": full.normals.ravel().tolist(),
+        "lam": full.lam.tolist(), "contact_mask": full.mask.tolist(),
+        "normals": full.normals.ravel().tolist(),
         "mu": float(state.mu), **labels, **provenance,
     }  # fmt: skip
 

@@ -36,11 +36,11 @@ class CheckpointMeta:
     """How it was trained: datasets, split, optimiser, epochs, the command."""
     format: str = FORMAT
     target: str = "affine"
-    """What the model predicts: ``affine`` (ρ, SPEC §3.1) or ``true`` (ρ* lower bound, SPEC §3.2)."""
+    """What the model predicts: ``affine`` (ρ, DESIGN §3.1) or ``true`` (ρ* lower bound, DESIGN §3.2)."""
 
 
 def save_checkpoint(folder: str | Path, model, meta: CheckpointMeta) -> Path:
-    """Write ``model.pt`` and ``card.md`` of a :class:`~surrogate.network.torch_module.SufMLP`; returns the folder."""
+    """Write ``model.pt`` and ``card.md`` of a :class:`~surrogate.network.torch_module.SufMLP`."""
     import torch
 
     folder = Path(folder)
@@ -76,8 +76,8 @@ def _metric_rows(metrics: dict, prefix: str = "") -> list[str]:
 
 
 TARGETS = {
-    "affine": "the affine SUF ρ (SPEC §3.1)",
-    "true": "the true SUF ρ*, its certified lower bound (SPEC §3.2)",
+    "affine": "the affine SUF ρ (DESIGN §3.1)",
+    "true": "the true SUF ρ*, its certified lower bound (DESIGN §3.2)",
 }
 
 
@@ -106,7 +106,7 @@ def load_checkpoint(
     features: FeatureSpec | None = None,
     target: str | None = None,
 ) -> tuple:
-    """Rebuild the PyTorch model and its meta; raise :class:`CheckpointMismatch` if it was made for something else."""
+    """Rebuild the PyTorch model and its meta; :class:`CheckpointMismatch` if made for something else."""
     import torch
 
     from surrogate.network.torch_module import SufMLP

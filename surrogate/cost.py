@@ -47,7 +47,8 @@ class SurrogateCost:
         s = self.spec
         nq = s.n_joints + (7 if s.floating_base else 0)
         args = [ca.SX.sym("q", nq), ca.SX.sym("tau", s.n_joints), ca.SX.sym("lam", 3 * s.n_contacts),
-                ca.SX.sym("mask", s.n_contacts), ca.SX.sym("normals", 3 * s.n_contacts), ca.SX.sym("mu")]  # fmt: skip
+                ca.SX.sym("mask", s.n_contacts), ca.SX.sym("normals", 3 * s.n_contacts),
+                ca.SX.sym("mu")]  # fmt: skip
         return ca.Function("suf_surrogate_features", args, [features_casadi(s, *args)])
 
     def knot_function(self) -> ca.Function:
@@ -66,7 +67,10 @@ class SurrogateCost:
 
 
 def load_surrogate_cost(
-    path: str | Path, robot: str | None = None, urdf_sha256: str | None = None, features: FeatureSpec | None = None
+    path: str | Path,
+    robot: str | None = None,
+    urdf_sha256: str | None = None,
+    features: FeatureSpec | None = None,
 ) -> SurrogateCost:
     """Read a checkpoint; :class:`~surrogate.errors.CheckpointMismatch` if it was made for another robot."""
     arrays, meta = load_checkpoint_arrays(path, robot, urdf_sha256, features)

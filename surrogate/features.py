@@ -1,6 +1,6 @@
 """Input features of the SUF surrogate, twice: NumPy (datasets) and CasADi (trajectory optimisation).
 
-``base-frame-v1`` (SPEC §1 conventions): joint positions, joint torques, gravity's direction
+``base-frame-v1`` (DESIGN §1 conventions): joint positions, joint torques, gravity's direction
 in the base frame, then per contact its stance flag, its force and its normal in the base
 frame, and μ. No position and no yaw enters, so the features (and the SUF, with pyramids
 that follow the base heading) do not change with a world translation or a base yaw on

@@ -1,6 +1,6 @@
 """Independent reference implementations used only by the tests.
 
-They read Pinocchio directly and re-derive SPEC §2–3 with their own code, so that a bug
+They read Pinocchio directly and re-derive DESIGN §2–3 with their own code, so that a bug
 in the package's assembly does not cancel out.
 """
 
@@ -42,7 +42,7 @@ def pyramid(normal, mu, ref=(1.0, 0, 0)):
 
 
 def cvxpy_suf(robot, state, frame=None, solver=cp.CLARABEL, **solver_opts):
-    """SPEC §3.1 written with cvxpy expressions."""
+    """DESIGN §3.1 written with cvxpy expressions."""
     frame = frame or robot.spec.ee_frame
     J_s, J_e = jacobians(robot, state.q, state.contacts, frame)
     nb, nc = robot.n_base, len(state.contacts)
@@ -67,7 +67,7 @@ def cvxpy_suf(robot, state, frame=None, solver=cp.CLARABEL, **solver_opts):
 
 
 def support_lp(robot, state, u, frame=None):
-    """SPEC §3.2: largest t such that the force t·u is rejectable (one LP)."""
+    """DESIGN §3.2: largest t such that the force t·u is rejectable (one LP)."""
     frame = frame or robot.spec.ee_frame
     J_s, J_e = jacobians(robot, state.q, state.contacts, frame)
     nb, nj, m = robot.n_base, robot.nj, 3 * len(state.contacts)
@@ -98,3 +98,17 @@ def support_lp(robot, state, u, frame=None):
         return np.inf
     assert res.status == 0, res.message
     return float(res.x[0])
+
+
+def sphere_directions(n):
+    """``n`` near-uniform unit directions (a Fibonacci sphere, written here independently)."""
+    k = np.arange(n) + 0.5
+    z = 1 - 2 * k / n
+    phi = np.pi * (1 + np.sqrt(5)) * k
+    r = np.sqrt(1 - z * z)
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+def sampled_rho_star(robot, state, directions=200):
+    """``min_u h_F(u)`` over sampled directions: an upper estimate of ρ* (DESIGN §3.2) by brute force."""
+    return min(support_lp(robot, state, u) for u in sphere_directions(directions))

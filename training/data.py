@@ -49,8 +49,8 @@ TARGET_COLUMNS = {
 def load_training_data(folders: list[str | Path], target: str = "affine") -> TrainingData:
     """Read, check and featurise dataset folders; all must be of the same robot and URDF.
 
-    ``target`` ``affine`` learns ``rho`` (SPEC §3.1); ``true`` learns ``rho_true_lower``
-    (SPEC §3.2), which needs datasets labelled with ``--label true`` or ``both``.
+    ``target`` ``affine`` learns ``rho`` (DESIGN §3.1); ``true`` learns ``rho_true_lower``
+    (DESIGN §3.2), which needs datasets labelled with ``--label true`` or ``both``.
     """
     if target not in TARGET_COLUMNS:
         raise ValueError(f"target must be one of {tuple(TARGET_COLUMNS)}, got {target!r}")

@@ -1,4 +1,4 @@
-"""Robot models, the exact SUF of a state (SPEC §3) and, later, trajectory optimisation (SPEC §4).
+"""Robot models, the exact SUF of a state (DESIGN §3) and, later, trajectory optimisation (DESIGN §4).
 
 Data flows one way: ``trajopt`` core <- ``datagen`` <- ``training``.
 """

@@ -1,0 +1,1 @@
+"""Every benchmark behind ``suf bench``, one module each; each writes a Markdown table and its JSON."""

@@ -5,7 +5,7 @@ For each robot and task, on held-out task instances (drawn from
 feasible → torque once, then warm-starts ``suf-exact``, ``suf-surrogate`` (affine-SUF
 network) and ``suf-surrogate-true`` (ρ* network) from the torque solution. Every
 trajectory is judged at every knot by the exact affine SUF and by certified ρ* bounds
-(SPEC §3.1–3.2, §4), computed after the solve, never by the network. It also times surrogate inference
+(DESIGN §3.1–3.2, §4), computed after the solve, never by the network. It also times surrogate inference
 against the exact SUF solve.
 """
 
@@ -65,7 +65,7 @@ class SolveRecord:
     pred_error_abs: float = float("nan")
     """Mean |ρ̂ − ρ| over the knots."""
     true_mean: float = float("nan")
-    """Mean over the knots of the certified lower bound of ρ* (SPEC §3.2)."""
+    """Mean over the knots of the certified lower bound of ρ* (DESIGN §3.2)."""
     true_min: float = float("nan")
     true_failed_knots: int = 0
 
@@ -92,7 +92,9 @@ class CompareConfig:
     inference_states: int = 10_000
 
 
-def _record(robot, task_name, i, objective, result: TrajOptResult, chain_time: float, surrogate) -> SolveRecord:
+def _record(
+    robot, task_name, i, objective, result: TrajOptResult, chain_time: float, surrogate
+) -> SolveRecord:
     """Judge one solution by both exact metrics; the network's error against the label it learned."""
     j = judge_result(result, surrogate)
     rec = SolveRecord(robot.name, task_name, i, objective, result.status, result.wall_time, chain_time,
@@ -132,7 +134,9 @@ def compare_instance(robot: Robot, task, i: int, surrogates: list[SurrogateCost]
     base = feasible.wall_time + torque.wall_time
     reference = surrogates[0] if surrogates else None
     records = [_record(robot, task.name, i, "torque", torque, base, reference)]
-    runs = [("suf-exact", None)] + [(o.name, s) for o in registry().values() if o.needs_checkpoint for s in surrogates]
+    runs = [("suf-exact", None)] + [
+        (o.name, s) for o in registry().values() if o.needs_checkpoint for s in surrogates
+    ]
     for objective, surrogate in runs:
         name = objective if surrogate is None else label_of(objective, surrogate.target)
         try:
@@ -277,7 +281,7 @@ def tables(result: dict) -> str:
     text = (
         f"Held-out instances: {cfg['instances']} per task, {cfg['knots']} knots, stream {COMPARE_STREAM}. "
         "Both metrics are exact and post hoc, at every knot of the returned trajectory: the affine SUF "
-        "(SPEC §3.1, Clarabel) and the certified lower bound of the true SUF ρ* (SPEC §3.2, tolerance "
+        "(DESIGN §3.1, Clarabel) and the certified lower bound of the true SUF ρ* (DESIGN §3.2, tolerance "
         "0.05 N). suf-surrogate plans with the affine-SUF checkpoint, suf-surrogate-true with the ρ* "
         "checkpoint. 'share of exact gain' = (mean − torque's) / (suf-exact's − torque's), per metric. "
         "Means are over the instances every objective solved. IPOPT time is the objective's own solve, "

@@ -1,6 +1,6 @@
 """How conservative the affine SUF is: the gap ``(ρ* − ρ_affine)/ρ*`` (``suf bench gap``).
 
-The rows come from datasets labelled with ``--label both`` (SPEC §3.1 and §3.2 at the
+The rows come from datasets labelled with ``--label both`` (DESIGN §3.1 and §3.2 at the
 same state). ρ* is its certified lower bound, so every reported gap is itself a lower
 bound (within the labelling tolerance). The attribution crosses the kinds of constraints
 binding in the affine SOCP with those limiting the worst radial LP of ρ*: where the
@@ -105,8 +105,8 @@ def write_gap(folders: list[str | Path], out: Path) -> str:
         "over rows where both labels converged. LPs and ms are those of the labelling run.\n\n"
         + _table(dist)
         + "\n\n## Which constraints make the affine rule conservative\n\n"
-        "Binding kinds of the affine SOCP (SPEC §3.1) against those limiting ρ*'s worst radial LP "
-        "(SPEC §3.2).\n\n" + _table(attr) + f"\n\n![gap histogram]({out.with_suffix('.png').name})\n"
+        "Binding kinds of the affine SOCP (DESIGN §3.1) against those limiting ρ*'s worst radial LP "
+        "(DESIGN §3.2).\n\n" + _table(attr) + f"\n\n![gap histogram]({out.with_suffix('.png').name})\n"
     )
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)

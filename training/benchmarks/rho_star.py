@@ -1,4 +1,4 @@
-"""``suf bench true-suf``: LPs and time of the certified true SUF ρ* (SPEC §3.2) on random stances."""
+"""``suf bench true-suf``: LPs and time of the certified true SUF ρ* (DESIGN §3.2) on random stances."""
 
 from __future__ import annotations
 
@@ -46,6 +46,6 @@ def write_bench_true(result: dict, out: Path) -> str:
     """Write the Markdown table and its JSON beside it; returns the table."""
     table = markdown_table(("metric", "value"), [(k, v) for k, v in result.items()])
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("# True SUF ρ* benchmark (SPEC §3.2)\n\n" + table + "\n")
+    out.write_text("# True SUF ρ* benchmark (DESIGN §3.2)\n\n" + table + "\n")
     out.with_suffix(".json").write_text(json.dumps(result, indent=2) + "\n")
     return table

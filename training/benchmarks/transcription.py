@@ -1,4 +1,4 @@
-"""``suf bench trajopt``: timings of the transcription on pick-place (SPEC §4–5).
+"""``suf bench trajopt``: timings of the transcription on pick-place (DESIGN §4–5).
 
 For 11, 21 and 41 knots it runs the warm-start chain feasible → torque → suf-exact and
 reports, per solve, IPOPT wall time, iterations, time per iteration, set-up time and the
@@ -57,9 +57,7 @@ def jacobian_timings(robot: Robot, h: float = 0.1) -> dict[str, float]:
     funcs = {
         "inverse dynamics defect": dynamics_defect(sym, contacts, h, "inverse"),
         "forward dynamics defect": dynamics_defect(sym, contacts, h, "forward"),
-        "SUF constraints": suf_constraints(
-            sym, contacts, normals, robot.spec.friction, robot.spec.ee_frame
-        ),
+        "SUF constraints": suf_constraints(sym, contacts, normals, robot.spec.friction, robot.spec.ee_frame),
     }
     rng = np.random.default_rng(0)
     out = {}

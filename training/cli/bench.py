@@ -105,7 +105,9 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--out", default="bench/suf.md")
     p.set_defaults(func=cmd_bench_suf)
 
-    p = bench_sub.add_parser("true-suf", help="LPs and time of the certified true SUF ρ* (docs/DESIGN.md §3.2)")
+    p = bench_sub.add_parser(
+        "true-suf", help="LPs and time of the certified true SUF ρ* (docs/DESIGN.md §3.2)"
+    )
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
     p.add_argument("--states", type=int, default=500)
     p.add_argument("--seed", type=int, default=0)
@@ -124,14 +126,18 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--out", default="bench/gap.md")
     p.set_defaults(func=cmd_bench_gap)
 
-    p = bench_sub.add_parser("compare", help="surrogate planner vs exact bilevel formulation (held-out tasks)")
+    p = bench_sub.add_parser(
+        "compare", help="surrogate planner vs exact bilevel formulation (held-out tasks)"
+    )
     p.add_argument("--robot", action="append", choices=("anymal_kinova", "panda"), help="default: both")
     p.add_argument("--task", action="append", help="override the tasks (default: the §5 set per robot)")
     p.add_argument("--checkpoint", action="append", help="ROBOT=PATH (default: checkpoints/ROBOT)")
     p.add_argument("--true-checkpoint", action="append",
                    help="ROBOT=PATH of the ρ* surrogate (default: checkpoints/ROBOT-true)")  # fmt: skip
     p.add_argument("--no-true", action="store_true", help="skip the suf-surrogate-true objective")
-    p.add_argument("--instances", type=int, default=DEFAULTS.compare_instances, help="held-out instances per task")
+    p.add_argument(
+        "--instances", type=int, default=DEFAULTS.compare_instances, help="held-out instances per task"
+    )
     p.add_argument("--knots", type=int, default=DEFAULTS.compare_knots)
     p.add_argument("--out", default="bench/compare.md")
     p.add_argument("--quiet", action="store_true")

@@ -53,15 +53,22 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--from", dest="parent", help="dataset source: the dataset folder to re-label")
     p.add_argument("--samples", type=int, default=0, help="stances, or task instances for plans")
     p.add_argument("--label", choices=LABELS, default="affine",
-                   help="SUF labels: affine (docs/DESIGN.md §3.1), true ρ* bounds (§3.2), or both")  # fmt: skip
-    p.add_argument("--tol", type=float, default=DEFAULTS.rho_star_tol, help="ρ*: certified gap upper − lower [N]")
+                   help="SUF labels: affine (DESIGN §3.1), true ρ* bounds (§3.2), or both")  # fmt: skip
+    p.add_argument(
+        "--tol", type=float, default=DEFAULTS.rho_star_tol, help="ρ*: certified gap upper − lower [N]"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--shard-size", type=int, default=0, help="work units per shard (default 250 / 2)")
     p.add_argument("--objective", nargs="+", default=["torque", "suf-exact"], choices=objective_names(),
                    help="plans: which solutions to label")  # fmt: skip
     p.add_argument("--checkpoint", help="plans with suf-surrogate: the surrogate that plans")
     p.add_argument("--task", action="append", help="plans: task to draw instances of (repeatable)")
-    p.add_argument("--max-iter", type=int, default=DEFAULTS.datagen_max_iter, help="plans: IPOPT iteration limit per solve")
+    p.add_argument(
+        "--max-iter",
+        type=int,
+        default=DEFAULTS.datagen_max_iter,
+        help="plans: IPOPT iteration limit per solve",
+    )
     p.add_argument("--workers", type=int, default=0, help="parallel workers (default: all cores)")
     p.add_argument("--backend", choices=("process", "ray"), default="process")
     p.add_argument("--address", help="ray: cluster address (default: start a local one)")

@@ -76,10 +76,18 @@ def cmd_plan(args: argparse.Namespace) -> int:
     chain_suf = [judge_result(r, rho_star=False).affine_stats["mean"] for r in chain[:-1]]
     judgement = judge_result(result, surrogate)
     chain_suf.append(judgement.affine_stats["mean"])
-    paths = write_outputs(chain, judgement, Path(args.out), chain_suf, html=not args.no_html, meshes=args.meshes)
-    print(f"{robot.name} · {task.name} · {args.objective} · {result.problem.knots} knots ({args.dynamics} dynamics)\n")
-    rows = [(r.objective, r.status, r.iterations, r.wall_time, r.setup_time, m) for r, m in zip(chain, chain_suf)]
-    print(markdown_table(("solve", "status", "iterations", "IPOPT time [s]", "set-up [s]", "exact SUF mean [N]"),
+    paths = write_outputs(
+        chain, judgement, Path(args.out), chain_suf, html=not args.no_html, meshes=args.meshes
+    )
+    print(
+        f"{robot.name} · {task.name} · {args.objective} · {result.problem.knots} knots "
+        f"({args.dynamics} dynamics)\n"
+    )
+    rows = [
+        (r.objective, r.status, r.iterations, r.wall_time, r.setup_time, m) for r, m in zip(chain, chain_suf)
+    ]
+    header = ("solve", "status", "iterations", "IPOPT time [s]", "set-up [s]", "exact SUF mean [N]")
+    print(markdown_table(header,
                          rows))  # fmt: skip
     torque = [m for r, m in zip(chain, chain_suf) if r.objective == "torque"]
     if args.objective.startswith("suf-") and torque:
@@ -97,12 +105,16 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--robot", help=ROBOT_HELP + " (default: the task's robot)")
     p.add_argument("--task", default="pick-place", help=", ".join(TASKS))
     p.add_argument("--objective", default="torque", choices=objective_names())
-    p.add_argument("--checkpoint", help="objectives with a surrogate: checkpoint folder (e.g. checkpoints/anymal_kinova)")
+    p.add_argument(
+        "--checkpoint", help="objectives with a surrogate: checkpoint folder (e.g. checkpoints/anymal_kinova)"
+    )
     p.add_argument("--knots", type=int, help="number of knots M (default: the task's)")
     p.add_argument("--duration", type=float, help="motion duration [s] (default: the task's)")
     p.add_argument("--slope", type=float, help="ground slope [deg] (pick-place-ramp)")
     p.add_argument("--dynamics", default="inverse", choices=DYNAMICS)
-    p.add_argument("--max-iter", type=int, default=DEFAULTS.plan_max_iter, help="IPOPT iteration limit per solve")
+    p.add_argument(
+        "--max-iter", type=int, default=DEFAULTS.plan_max_iter, help="IPOPT iteration limit per solve"
+    )
     p.add_argument("--ipopt-print-level", type=int, default=0)
     p.add_argument("--no-html", action="store_true", help="skip the 3-D HTML animation")
     p.add_argument("--meshes", action="store_true", help="embed the visual meshes in the HTML (~100 MB)")

@@ -58,7 +58,7 @@ def cmd_rl_eval(args: argparse.Namespace) -> int:
     if args.exact_run:
         result["time_to_return"] = time_to_return(args.model, args.exact_run)
     text = f"# `suf rl eval {args.model}`: {args.episodes} seeded episodes from seed {args.seed}\n\n"
-    text += ("Exact final SUF [N] (SPEC §3.1) of each episode's last state. 'best random pose': the "
+    text += ("Exact final SUF [N] (DESIGN §3.1) of each episode's last state. 'best random pose': the "
              f"best of {args.search_samples} base poses drawn in the pose limits (exact SUF, the "
              "environment's IK and minimum-norm forces). The suf-exact reference also chooses the "
              "contact forces; 'min norm forces' re-evaluates its configuration with the environment's "

@@ -18,7 +18,16 @@ def cmd_robots(args: argparse.Namespace) -> int:
         rows.append((robot.name, "floating" if robot.spec.floating_base else "fixed", robot.nj,
                      " ".join(robot.spec.contact_frames) or "-", robot.spec.ee_frame, robot.total_mass,
                      f"{limits.min():g}–{limits.max():g}", robot.spec.friction))  # fmt: skip
-    header = ("robot", "base", "actuated DoF", "contacts", "EE frame", "mass [kg]", "torque limits [N·m]", "mu")
+    header = (
+        "robot",
+        "base",
+        "actuated DoF",
+        "contacts",
+        "EE frame",
+        "mass [kg]",
+        "torque limits [N·m]",
+        "mu",
+    )
     print(markdown_table(header, rows))
     return 0
 

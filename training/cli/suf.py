@@ -113,7 +113,11 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--slope", type=float, default=0.0, help="ground slope [deg] for every contact")
     p.add_argument("--frame", help="frame where the force acts (default: the EE)")
     p.add_argument("--limb-lock", action="store_true", help="also lock each contact limb in turn")
-    p.add_argument("--true", action="store_true", help="also certify bounds of the true SUF ρ* (docs/DESIGN.md §3.2)")
-    p.add_argument("--tol", type=float, default=DEFAULTS.rho_star_tol, help="--true: gap upper − lower to stop at [N]")
+    p.add_argument(
+        "--true", action="store_true", help="also certify bounds of the true SUF ρ* (docs/DESIGN.md §3.2)"
+    )
+    p.add_argument(
+        "--tol", type=float, default=DEFAULTS.rho_star_tol, help="--true: gap upper − lower to stop at [N]"
+    )
     p.add_argument("--json", help="also write the result to this JSON file")
     p.set_defaults(func=cmd_suf)

@@ -56,7 +56,7 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--out", required=True, help="checkpoint folder, e.g. checkpoints/NAME")
     p.add_argument("--init", help="fine-tune this checkpoint (keeps its architecture and normalisation)")
     p.add_argument("--target", choices=("affine", "true"), default="affine",
-                   help="label to learn: affine SUF rho, or true SUF rho_true_lower (docs/DESIGN.md §3.2)")  # fmt: skip
+                   help="label to learn: affine SUF rho, or true SUF rho_true_lower (§3.2)")  # fmt: skip
     p.add_argument("--hidden", type=int, nargs="+", default=[128, 128, 128])
     p.add_argument("--activation", default="silu", choices=ACTIVATIONS)
     p.add_argument("--epochs", type=int, default=400)

@@ -4,7 +4,7 @@ Observation (float32): base offset (6), joint positions (n_j), gripper target mi
 nominal position (3), slope [rad], μ, predicted SUF / ``suf_scale``. Action: base offset
 change in [−1, 1]⁶, scaled by the step sizes. Reward: :func:`~training.rl.stance.reward`.
 Episodes end by truncation after ``episode_steps``; ``info['exact_suf']`` is the exact
-affine SUF (SPEC §3.1) on the last step, whatever the reward. All randomness comes from
+affine SUF (DESIGN §3.1) on the last step, whatever the reward. All randomness comes from
 ``self.np_random`` (seeded by ``reset(seed=...)``).
 """
 
@@ -31,6 +31,20 @@ from trajopt.model.robots import load_robot
 from trajopt.suf.affine import SufBatchSolver
 from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
+SUF_OBSERVATION_CAP = 1000.0
+"""[N] The predicted SUF enters the observation clipped to ± this (a network can extrapolate)."""
+
+
+def observation_box(params: StanceEnvParams, robot) -> gym.spaces.Box:
+    """Finite bounds of every observation entry, from the params and the joint limits."""
+    limit = np.asarray(params.pose_limit, float)
+    lo_q, hi_q = robot.model.lowerPositionLimit[7:], robot.model.upperPositionLimit[7:]
+    target = np.full(3, params.target_range)
+    cap = SUF_OBSERVATION_CAP / params.suf_scale
+    low = np.r_[-limit, lo_q, -target, 0.0, params.mu_range[0], -cap]
+    high = np.r_[limit, hi_q, target, np.deg2rad(params.max_slope_deg), params.mu_range[1], cap]
+    return gym.spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+
 
 class RobustStanceEnv(gym.Env):
     """Move the base of a standing quadruped-with-arm to make it robust (see the module docstring)."""
@@ -48,8 +62,7 @@ class RobustStanceEnv(gym.Env):
         self.surrogate = load_surrogate(self.robot, resolve_checkpoint(self.params.checkpoint))
         self.solver = SufBatchSolver(self.robot)
         self._data = self.robot.model.createData()
-        n_obs = 6 + self.robot.nj + 3 + 3
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
+        self.observation_space = observation_box(self.params, self.robot)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (6,), np.float32)
         self.episode = None
         self.now: StanceOutcome | None = None
@@ -59,7 +72,8 @@ class RobustStanceEnv(gym.Env):
     def _obs(self) -> np.ndarray:
         p, e, now = self.params, self.episode, self.now
         extra = [np.deg2rad(e.slope_deg), e.mu, now.suf_pred / p.suf_scale]
-        return np.concatenate([now.offset, now.q[7:], e.target_offset, extra]).astype(np.float32)
+        obs = np.concatenate([now.offset, now.q[7:], e.target_offset, extra]).astype(np.float32)
+        return np.clip(obs, self.observation_space.low, self.observation_space.high)
 
     def _info(self, final: bool) -> dict:
         info = {"suf_pred": self.now.suf_pred, "ik_residual": self.now.ik_residual,

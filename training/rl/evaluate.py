@@ -3,7 +3,7 @@
 The references are the nominal pose (no action), a random policy, and a one-knot
 ``suf-exact`` optimisation of the same stance. Step times compare both rewards.
 
-Every SUF reported here is exact (SPEC §3.1, Clarabel), computed at the final state of
+Every SUF reported here is exact (DESIGN §3.1, Clarabel), computed at the final state of
 each seeded episode, never the network's prediction.
 """
 

@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 from trajopt.model.robots import Robot
-from trajopt.reports.viewer import _segments
+from trajopt.reports.viewer import stick_segments
 
 
 def stick_figure_rgb(robot: Robot, q: np.ndarray, target: np.ndarray, size: int = 320) -> np.ndarray:
@@ -23,7 +23,7 @@ def stick_figure_rgb(robot: Robot, q: np.ndarray, target: np.ndarray, size: int 
     fig = Figure(figsize=(size / 80, size / 80), dpi=80)
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_subplot(projection="3d")
-    for a, b in _segments(model, data, frames):
+    for a, b in stick_segments(model, data, frames):
         ax.plot(*np.c_[a, b], color="0.3", lw=2)
     ax.scatter(*np.asarray(target)[:, None], color="tab:red", s=20)
     centre = data.oMi[1].translation

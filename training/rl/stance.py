@@ -4,7 +4,7 @@ The quadruped with an arm stands with its feet fixed on flat or sloped ground; i
 holds a target drawn per episode. An action moves the base pose by a bounded step; damped
 least-squares IK on Pinocchio re-solves the joints so that the feet stay put and the
 gripper stays on target; static equilibrium with minimum-norm forces (docs/DESIGN.md §1–2)
-gives the forces and torques; the SUF (SPEC §3.1) of that state, predicted or exact, is
+gives the forces and torques; the SUF (DESIGN §3.1) of that state, predicted or exact, is
 the robustness. :class:`training.rl.env.RobustStanceEnv` is a thin gymnasium shell.
 """
 
@@ -171,7 +171,7 @@ def predicted_suf(surrogate: SurrogateCost, robot: Robot, state: StanceState) ->
 
 
 def exact_suf(solver: SufBatchSolver, state: StanceState | None) -> float:
-    """Exact affine SUF (SPEC §3.1); 0 for no equilibrium, an invalid state or a failed solve."""
+    """Exact affine SUF (DESIGN §3.1); 0 for no equilibrium, an invalid state or a failed solve."""
     if state is None:
         return 0.0
     res = solver.solve(state, explain=False)

@@ -1,11 +1,11 @@
-"""Static-equilibrium states: contact forces that balance gravity, then torques (SPEC §1–2).
+"""Static-equilibrium states: contact forces that balance gravity, then torques (DESIGN §1–2).
 
 With ``v = v̇ = 0`` the equations of motion read ``g(q) = Sᵀτ + J_sᵀλ``. The base rows fix
 ``λ`` up to the internal forces; the default picks the minimum-norm ``λ`` inside the
 pyramids (a small QP), then ``τ = g_j(q) − J_s,jᵀ λ`` by inverse dynamics.
 
 :func:`contact_equilibrium` does the same for a moving state: the base rows of
-``M(q)v̇ + h(q, v) = Sᵀτ + J_sᵀλ`` (SPEC §1) fix ``λ``, the joint rows give ``τ``.
+``M(q)v̇ + h(q, v) = Sᵀτ + J_sᵀλ`` (DESIGN §1) fix ``λ``, the joint rows give ``τ``.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
-"""Friction pyramids (SPEC §2).
+"""Friction pyramids (DESIGN §2).
 
-SPEC §2 leaves the orientation of the tangents ``t, b`` open. Here ``t`` is a reference
+DESIGN §2 leaves the orientation of the tangents ``t, b`` open. Here ``t`` is a reference
 direction projected on the contact plane; :func:`base_heading` gives the reference used
 everywhere in the package: the floating base's x-axis. The pyramid thus turns with the
 robot, and the SUF on flat ground does not change with a base yaw (nor a translation).
@@ -32,7 +32,7 @@ def tangent_basis(normal: np.ndarray, reference: np.ndarray = WORLD_X) -> np.nda
 
 
 def pyramid_rows(normal: np.ndarray, mu: float, reference: np.ndarray = WORLD_X) -> np.ndarray:
-    """Rows ``A`` (5, 3) with ``A f <= 0`` iff ``f`` is in the pyramid (SPEC §2)."""
+    """Rows ``A`` (5, 3) with ``A f <= 0`` iff ``f`` is in the pyramid (DESIGN §2)."""
     t, b, n = tangent_basis(normal, reference)
     c = mu / np.sqrt(2.0)
     return np.array([t - c * n, -t - c * n, b - c * n, -b - c * n, -n])

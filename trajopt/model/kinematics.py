@@ -1,4 +1,4 @@
-"""Numeric kinematics and dynamics quantities from Pinocchio (SPEC §1).
+"""Numeric kinematics and dynamics quantities from Pinocchio (DESIGN §1).
 
 Pure functions of ``(robot, data, q, ...)``: the caller owns the Pinocchio ``Data``.
 Jacobians are the 3 linear rows in ``LOCAL_WORLD_ALIGNED``.
@@ -14,7 +14,7 @@ import pinocchio as pin
 from trajopt.model.robots import Robot
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
-"""SPEC §1: the reference gravity; Pinocchio's default model gravity."""
+"""DESIGN §1: the reference gravity; Pinocchio's default model gravity."""
 
 
 @dataclass(frozen=True)
@@ -64,7 +64,7 @@ def inverse_dynamics(
     J_s: np.ndarray,
     lam: np.ndarray,
 ) -> np.ndarray:
-    """Generalised forces ``M a + h - J_sᵀ λ`` (n_v); SPEC §1 with ``f = 0``.
+    """Generalised forces ``M a + h - J_sᵀ λ`` (n_v); DESIGN §1 with ``f = 0``.
 
     For a consistent state the base rows are zero and the joint rows are ``τ``.
     """

@@ -1,4 +1,4 @@
-"""Robot specs and models loaded from example-robot-data (SPEC §1).
+"""Robot specs and models loaded from example-robot-data (DESIGN §1).
 
 A :class:`RobotSpec` is plain data (registered here, or read from a user's TOML file);
 :func:`load_robot` turns it into a :class:`Robot`: the Pinocchio model plus the resolved
@@ -218,7 +218,8 @@ def _joint_id(model: pin.Model, name: str) -> int:
     return model.getJointId(name)
 
 
-def _nominal_configuration(spec: RobotSpec, model: pin.Model) -> np.ndarray:
+def nominal_configuration(spec: RobotSpec, model: pin.Model) -> np.ndarray:
+    """The configuration of the spec's SRDF state (or neutral), with its joint overrides and base pose."""
     q = pin.neutral(model)
     if spec.srdf is not None:
         pin.loadReferenceConfigurations(model, str(_resource(spec.srdf)), False)
@@ -247,7 +248,7 @@ def load_robot(name_or_path: str | Path | RobotSpec) -> Robot:
         model = pin.buildModelFromUrdf(str(urdf), root) if root else pin.buildModelFromUrdf(str(urdf))
     except (RuntimeError, ValueError) as exc:
         raise InvalidRobotSpec(f"Pinocchio cannot parse {urdf}: {exc}") from exc
-    q_full = _nominal_configuration(spec, model)
+    q_full = nominal_configuration(spec, model)
     if spec.locked_joints:
         lock = [_joint_id(model, name) for name in spec.locked_joints]
         reduced = pin.buildReducedModel(model, lock, q_full)

@@ -1,4 +1,4 @@
-"""Random static stances around the nominal one, on flat or sloped ground (SPEC §1–2).
+"""Random static stances around the nominal one, on flat or sloped ground (DESIGN §1–2).
 
 A floating-base stance is the nominal stance rotated onto a (possibly sloped) ground plane,
 with its base pose and arm joints perturbed; the legs are then solved by inverse kinematics

@@ -14,7 +14,7 @@ from trajopt.model.robots import Robot
 
 @dataclass(frozen=True)
 class StanceState:
-    """``(q, τ, λ)`` with the contact set, friction and per-contact normals (SPEC §1–2)."""
+    """``(q, τ, λ)`` with the contact set, friction and per-contact normals (DESIGN §1–2)."""
 
     q: np.ndarray
     tau: np.ndarray

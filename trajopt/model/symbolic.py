@@ -1,4 +1,4 @@
-"""Symbolic (CasADi SX) dynamics and kinematics translated from a Pinocchio model (SPEC §1).
+"""Symbolic (CasADi SX) dynamics and kinematics translated from a Pinocchio model (DESIGN §1).
 
 The PyPI ``pin`` wheel has no ``pinocchio.casadi``; this module re-implements, in CasADi
 expressions, the few algorithms the transcription needs: one-pass RNEA with accelerations
@@ -207,7 +207,7 @@ class SymbolicRobot:
         return self.frame_placement(q, frame)[1]
 
     def frame_jacobian(self, q, frame: str, placements=None):
-        """(3, n_v) linear Jacobian of a frame, ``LOCAL_WORLD_ALIGNED`` (SPEC §1)."""
+        """(3, n_v) linear Jacobian of a frame, ``LOCAL_WORLD_ALIGNED`` (DESIGN §1)."""
         model = self.robot.model
         f = model.frames[self.robot.frame_id(frame)]
         placements = placements or self.placements(q)

@@ -1,10 +1,11 @@
 """What a saved trajectory's robustness looks like, knot by knot (``suf analyze``).
 
-From a :class:`~trajopt.transcription.trajectory.Trajectory` (a ``trajectory.npz`` of ``suf plan``) it computes, with the exact solvers:
-the affine SUF and the certified ρ* band (SPEC §3.1–3.2), the limb-lock drop of each
-contact limb (thesis 5.4.4, SPEC §3.1), the affine SUF at other frames of the body
-(SPEC §3.3), and the force polytope ``F`` at one knot (radial LPs over a sphere of
-directions, SPEC §3.2). :mod:`trajopt.reports.analysis_views` draws them.
+From a :class:`~trajopt.transcription.trajectory.Trajectory` (a ``trajectory.npz`` of
+``suf plan``) it computes, with the exact solvers:
+the affine SUF and the certified ρ* band (DESIGN §3.1–3.2), the limb-lock drop of each
+contact limb (thesis 5.4.4, DESIGN §3.1), the affine SUF at other frames of the body
+(DESIGN §3.3), and the force polytope ``F`` at one knot (radial LPs over a sphere of
+directions, DESIGN §3.2). :mod:`trajopt.reports.analysis_views` draws them.
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ def fibonacci_sphere(n: int) -> np.ndarray:
 
 
 def force_polytope(robot: Robot, state: StanceState, knot: int, directions: int = 400) -> Polytope:
-    """Sample ``F`` by radial LPs (SPEC §3.2); raises :class:`BadTrajectory` if the state is invalid."""
+    """Sample ``F`` by radial LPs (DESIGN §3.2); raises :class:`BadTrajectory` if the state is invalid."""
     lp = RadialLP(robot, state, robot.spec.ee_frame)
     points = []
     for u in fibonacci_sphere(directions):
@@ -100,7 +101,9 @@ class Analysis:
     polytope: Polytope
 
 
-def analyse(robot: Robot, traj: Trajectory, frames: tuple[str, ...] = (), knot: int | None = None) -> Analysis:
+def analyse(
+    robot: Robot, traj: Trajectory, frames: tuple[str, ...] = (), knot: int | None = None
+) -> Analysis:
     """Compute :class:`Analysis`; ``knot`` defaults to the knot of smallest affine SUF."""
     states = traj.states(robot)
     frames = frames or default_frames(robot)

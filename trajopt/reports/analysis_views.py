@@ -50,7 +50,7 @@ def plot_suf_band(a: Analysis, title: str, path: Path) -> Path:
     """Affine SUF and the certified ρ* band over time."""
 
     def draw(ax):
-        ax.plot(a.t, a.affine, "o-", ms=3, label="affine SUF ρ (SPEC §3.1)")
+        ax.plot(a.t, a.affine, "o-", ms=3, label="affine SUF ρ (DESIGN §3.1)")
         ax.fill_between(a.t, a.true_bounds[:, 0], a.true_bounds[:, 1], color="C2", alpha=0.4)
         ax.plot(a.t, a.true_bounds[:, 0], "s-", ms=3, color="C2", label="true SUF ρ*, certified band (§3.2)")
 
@@ -90,7 +90,7 @@ def polytope_html(robot: Robot, traj: Trajectory, a: Analysis, path: Path) -> Pa
     import meshcat.transformations as tf
     import pinocchio as pin
 
-    from trajopt.reports.viewer import _segment_transform, _segments
+    from trajopt.reports.viewer import segment_transform, stick_segments
 
     p = a.polytope
     model, data = robot.model, robot.model.createData()
@@ -99,9 +99,9 @@ def polytope_html(robot: Robot, traj: Trajectory, a: Analysis, path: Path) -> Pa
     frames = [model.getFrameId(f) for f in (*robot.spec.contact_frames, robot.spec.ee_frame)]
     vis = meshcat.Visualizer()
     link = g.MeshLambertMaterial(color=0x555555)
-    for i, (x, y) in enumerate(_segments(model, data, frames)):
+    for i, (x, y) in enumerate(stick_segments(model, data, frames)):
         vis[f"robot/link{i}"].set_object(g.Cylinder(1.0, 0.02), link)
-        vis[f"robot/link{i}"].set_transform(_segment_transform(x, y))
+        vis[f"robot/link{i}"].set_transform(segment_transform(x, y))
     ee = data.oMf[model.getFrameId(robot.spec.ee_frame)].translation
     mesh = g.TriangularMeshGeometry(ee + SPHERE_M_PER_N * p.points, p.faces)
     vis["F"].set_object(mesh, g.MeshLambertMaterial(color=0x2E86DE, opacity=0.3, transparent=True))

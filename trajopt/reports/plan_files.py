@@ -48,8 +48,16 @@ def summary(chain: list[TrajOptResult], judgement: Judgement, chain_suf: list[fl
             "failed_knots": int(np.sum(~np.isfinite(lower))),
             "bound": "certified lower, docs/DESIGN.md §3.2",
         },
-        "chain": [{"objective": r.objective, "status": r.status, "iterations": r.iterations,
-                   "wall_time": r.wall_time, "exact_suf_mean": m} for r, m in zip(chain, chain_suf)],  # fmt: skip
+        "chain": [
+            {
+                "objective": r.objective,
+                "status": r.status,
+                "iterations": r.iterations,
+                "wall_time": r.wall_time,
+                "exact_suf_mean": m,
+            }
+            for r, m in zip(chain, chain_suf)
+        ],  # fmt: skip
         "version": __version__,
     }
 
@@ -92,7 +100,10 @@ def write_outputs(
     out.mkdir(parents=True, exist_ok=True)
     result = chain[-1]
     traj = result.trajectory.with_results(suf=judgement.affine, suf_true=judgement.rho_star)
-    paths = {"trajectory": traj.to_npz(out / "trajectory.npz"), "plot": plot_suf(result, judgement, out / "suf.png")}
+    paths = {
+        "trajectory": traj.to_npz(out / "trajectory.npz"),
+        "plot": plot_suf(result, judgement, out / "suf.png"),
+    }
     (out / "summary.json").write_text(json.dumps(summary(chain, judgement, chain_suf), indent=2) + "\n")
     paths["summary"] = out / "summary.json"
     if html:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from trajopt.model.robots import Robot, _nominal_configuration, robots_dir
+from trajopt.model.robots import Robot, nominal_configuration, robots_dir
 
 SPHERE_M_PER_N = 0.002
 """Sphere radius per newton of SUF (60 N → 12 cm)."""
@@ -26,13 +26,15 @@ def visual_model(robot: Robot) -> tuple[pin.Model, pin.GeometryModel]:
     else:
         model, _, visual = pin.buildModelsFromUrdf(str(robot.urdf_path), package_dirs, root)
     if robot.spec.locked_joints:
-        q_full = _nominal_configuration(robot.spec, model)
+        q_full = nominal_configuration(robot.spec, model)
         lock = [model.getJointId(n) for n in robot.spec.locked_joints]
         model, (visual,) = pin.buildReducedModel(model, [visual], lock, q_full)
     return model, visual
 
 
-def _segments(model: pin.Model, data: pin.Data, frames: list[int]) -> list[tuple[np.ndarray, np.ndarray]]:
+def stick_segments(
+    model: pin.Model, data: pin.Data, frames: list[int]
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """Stick-figure segments: parent joint → joint, and parent joint → each named frame."""
     segs = [
         (data.oMi[model.parents[j]].translation, data.oMi[j].translation) for j in range(2, model.njoints)
@@ -41,7 +43,7 @@ def _segments(model: pin.Model, data: pin.Data, frames: list[int]) -> list[tuple
     return segs
 
 
-def _segment_transform(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def segment_transform(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Transform of meshcat's unit cylinder (along y) onto the segment ``a → b``."""
     d = b - a
     length = float(np.linalg.norm(d))
@@ -86,7 +88,7 @@ def write_animation_html(
     else:
         pin.framesForwardKinematics(model, data, q[0])
         link = g.MeshLambertMaterial(color=0x555555)
-        for i in range(len(_segments(model, data, frames))):
+        for i in range(len(stick_segments(model, data, frames))):
             vis[f"robot/link{i}"].set_object(g.Cylinder(1.0, 0.02), link)
         for f in frames:
             vis[f"robot/{model.frames[f].name}"].set_object(
@@ -107,8 +109,8 @@ def write_animation_html(
             for i, obj in enumerate(visual.geometryObjects):
                 poses[viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)] = vdata.oMg[i].homogeneous
         else:
-            for i, (a, b) in enumerate(_segments(model, data, frames)):
-                poses[f"robot/link{i}"] = _segment_transform(a, b)
+            for i, (a, b) in enumerate(stick_segments(model, data, frames)):
+                poses[f"robot/link{i}"] = segment_transform(a, b)
             for f in frames:
                 poses[f"robot/{model.frames[f].name}"] = tf.translation_matrix(data.oMf[f].translation)
         if k == 0:  # the still scene shows the first knot

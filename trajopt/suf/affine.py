@@ -1,4 +1,4 @@
-"""The exact affine SUF of a state (SPEC §3.1), its limb-lock analysis and the closed form.
+"""The exact affine SUF of a state (DESIGN §3.1), its limb-lock analysis and the closed form.
 
 ``affine_suf`` solves one state; :class:`SufBatchSolver` labels many states and keeps one
 Clarabel solver per program structure (contact set, limb lock), updating only its numbers.
@@ -112,7 +112,7 @@ class AffineSufResult:
 
 
 def state_pyramids(robot: Robot, state: StanceState) -> np.ndarray:
-    """(n_c, 5, 3) pyramid rows of every contact of the state (SPEC §2)."""
+    """(n_c, 5, 3) pyramid rows of every contact of the state (DESIGN §2)."""
     return contact_pyramids(state.q, robot.spec.floating_base, state.normals, state.mu)
 
 
@@ -176,7 +176,7 @@ def _binding(s: SufStructure, sol: ConicSolution, b: np.ndarray) -> tuple[Bindin
 class SufBatchSolver:
     """Affine SUF of many states of one robot at one frame, reusing solver set-ups.
 
-    ``frame`` defaults to the EE (SPEC §3.3: any frame). ``shape`` is the 3×3 matrix ``E``
+    ``frame`` defaults to the EE (DESIGN §3.3: any frame). ``shape`` is the 3×3 matrix ``E``
     of a directional ellipsoid ``{E u : ‖u‖ ≤ ρ}`` (default: the ball).
     """
 
@@ -295,7 +295,7 @@ def affine_suf(
     shape: np.ndarray | None = None,
     locked: tuple[str, ...] = (),
 ) -> AffineSufResult:
-    """Affine SUF (SPEC §3.1) of the state ``(q, τ, λ)``.
+    """Affine SUF (DESIGN §3.1) of the state ``(q, τ, λ)``.
 
     ``contacts`` defaults to every contact frame of the spec, ``mu`` to the spec's friction,
     ``normals`` to flat ground. Raises :class:`~surrogate.errors.InvalidState` for wrong shapes
@@ -307,7 +307,7 @@ def affine_suf(
 
 @dataclass(frozen=True)
 class LimbLock:
-    """SUF with one contact limb locked (thesis 5.4.4, SPEC §3.1)."""
+    """SUF with one contact limb locked (thesis 5.4.4, DESIGN §3.1)."""
 
     contact: str
     rho: float
@@ -328,7 +328,7 @@ def limb_lock_analysis(solver: SufBatchSolver, state: StanceState) -> list[LimbL
 
 
 def fixed_base_closed_form(robot: Robot, q, tau, frame: str | None = None) -> float:
-    """``ρ = min_i slack_i / ‖J_e[:, i]‖`` for a fixed-base robot (SPEC §3.1)."""
+    """``ρ = min_i slack_i / ‖J_e[:, i]‖`` for a fixed-base robot (DESIGN §3.1)."""
     if robot.spec.floating_base:
         raise ValueError("the closed form holds for fixed-base robots only")
     data = robot.model.createData()
@@ -349,4 +349,3 @@ __all__ = [
     "fixed_base_closed_form",
     "limb_lock_analysis",
 ]
-

@@ -1,9 +1,9 @@
-"""The affine-SUF second-order-cone program of one state (SPEC §3.1), built, not solved.
+"""The affine-SUF second-order-cone program of one state (DESIGN §3.1), built, not solved.
 
 Variables ``x = [ρ, vec(K̄_λ)]`` with ``K̄_λ[k, j] = x[1 + j·3n_c + k]`` (column j is the
 response to the disturbance direction j). Clarabel form ``Ax + s = b, s ∈ K``, minimise ``-ρ``.
 
-Two exact simplifications of SPEC §3.1 keep the program small (the tests compare it with
+Two exact simplifications of DESIGN §3.1 keep the program small (the tests compare it with
 the literal form written in cvxpy):
 
 * a joint on no contact chain has ``K̄_τ[i, :] = −ρ J_e[:, i]``, so its cone is the linear
@@ -35,7 +35,7 @@ import numpy as np
 from trajopt.model.friction import FACE_NAMES
 
 SIDE_FACES = 4
-"""Faces ``+t, −t, +b, −b`` of SPEC §2 (rows 0–3 of a pyramid)."""
+"""Faces ``+t, −t, +b, −b`` of DESIGN §2 (rows 0–3 of a pyramid)."""
 
 
 @dataclass(frozen=True)
@@ -146,7 +146,7 @@ def frame_column_norms(s: SufStructure, J_e: np.ndarray) -> np.ndarray:
 def assemble_matrix(
     s: SufStructure, J_s: np.ndarray, J_e: np.ndarray, pyramids: np.ndarray, e_norms=None
 ) -> np.ndarray:
-    """Dense ``A`` of the program; ``pyramids`` is (n_c, 5, 3) rows of SPEC §2."""
+    """Dense ``A`` of the program; ``pyramids`` is (n_c, 5, 3) rows of DESIGN §2."""
     m, nb = 3 * s.n_contacts, s.n_base
     Jsb, Jsj = J_s[:, :nb], J_s[:, nb:]
     Jeb, Jej = J_e[:, :nb], J_e[:, nb:]

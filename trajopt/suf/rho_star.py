@@ -1,4 +1,4 @@
-"""The true SUF ρ* (SPEC §3.2): certified bounds by iterative polytope approximation.
+"""The true SUF ρ* (DESIGN §3.2): certified bounds by iterative polytope approximation.
 
 ``F`` is the set of EE forces the robot can reject at a state with *any* reaction
 ``(Δλ, Δτ)`` (not only a linear one): base rows balance, torques stay within limits and
@@ -139,7 +139,11 @@ _AXES = np.vstack([np.eye(3), -np.eye(3)])
 
 
 def true_suf_of_state(
-    robot: Robot, state: StanceState, tol: float = DEFAULTS.rho_star_tol, max_lps: int = DEFAULTS.rho_star_max_lps, frame: str | None = None
+    robot: Robot,
+    state: StanceState,
+    tol: float = DEFAULTS.rho_star_tol,
+    max_lps: int = DEFAULTS.rho_star_max_lps,
+    frame: str | None = None,
 ) -> TrueSufResult:
     """Certified bounds of ρ* at a validated state (see the module docstring)."""
     start = time.perf_counter()
@@ -197,15 +201,18 @@ def _failed(message: str, lps: int, start: float) -> TrueSufResult:
 
 
 def true_suf(
-    robot: Robot, q, tau, lam=None, contacts=None, mu=None, normals=None, frame=None, tol: float = DEFAULTS.rho_star_tol,
+    robot: Robot, q, tau, lam=None, contacts=None, mu=None, normals=None, frame=None,
+    tol: float = DEFAULTS.rho_star_tol,
     max_lps: int = DEFAULTS.rho_star_max_lps,
 ) -> TrueSufResult:  # fmt: skip
-    """ρ* bounds of the state ``(q, τ, λ)``, with the state arguments of :func:`~trajopt.suf.affine.affine_suf`."""
+    """ρ* bounds of the state ``(q, τ, λ)``; the state arguments of :func:`~trajopt.suf.affine.affine_suf`."""
     state = make_state(robot, q, tau, lam, contacts, mu, normals)
     return true_suf_of_state(robot, state, tol, max_lps, frame)
 
 
-def true_suf_many(robot: Robot, states, tol: float = DEFAULTS.rho_star_tol, max_lps: int = DEFAULTS.rho_star_max_lps) -> list[TrueSufResult]:
+def true_suf_many(
+    robot: Robot, states, tol: float = DEFAULTS.rho_star_tol, max_lps: int = DEFAULTS.rho_star_max_lps
+) -> list[TrueSufResult]:
     """:func:`true_suf_of_state` of each state, in order."""
     return [true_suf_of_state(robot, s, tol, max_lps) for s in states]
 

@@ -54,7 +54,9 @@ class Builder:
         self.rows += n
 
 
-def stance_groups(knots: range, stance_of: Callable[[int], tuple[str, ...]]) -> dict[tuple[str, ...], list[int]]:
+def stance_groups(
+    knots: range, stance_of: Callable[[int], tuple[str, ...]]
+) -> dict[tuple[str, ...], list[int]]:
     """Knots grouped by their stance, in order of first appearance."""
     groups: dict[tuple[str, ...], list[int]] = {}
     for k in knots:

@@ -80,11 +80,13 @@ class Judgement:
     def as_dict(self) -> dict:
         """JSON-ready summary."""
         out = {"validation": self.validation.as_dict(), "suf": self.affine_stats,
-               "suf_failed_knots": int(np.sum(~np.isfinite(self.affine))), "true_suf": self.rho_star_stats}  # fmt: skip
+               "suf_failed_knots": int(np.sum(~np.isfinite(self.affine))),
+               "true_suf": self.rho_star_stats}  # fmt: skip
         if self.prediction is not None:
             err = self.prediction_error
             out["surrogate"] = {"target": self.target, "prediction_mean": float(np.nanmean(self.prediction)),
-                                "error_mean": float(np.nanmean(err)), "error_abs_max": float(np.nanmax(np.abs(err)))}  # fmt: skip
+                                "error_mean": float(np.nanmean(err)),
+                                "error_abs_max": float(np.nanmax(np.abs(err)))}  # fmt: skip
         return out
 
 

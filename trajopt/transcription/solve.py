@@ -72,7 +72,9 @@ def trajectory_of(problem: TrajOptProblem, blocks: dict[str, np.ndarray]) -> Tra
     """The :class:`Trajectory` of a solution's blocks (knot-major)."""
     robot, M = problem.robot, problem.knots
     contacts = robot.spec.contact_frames
-    stance = np.array([stance_mask(contacts, problem.stance(k)) for k in range(M - 1)]).reshape(M - 1, len(contacts))
+    stance = np.array([stance_mask(contacts, problem.stance(k)) for k in range(M - 1)]).reshape(
+        M - 1, len(contacts)
+    )
     normals = np.tile(problem.normals[:1], (M - 1, len(contacts), 1)) if contacts else np.zeros((M - 1, 0, 3))
     rho_opt = blocks["rho"].ravel() if "rho" in blocks else np.full(M - 1, np.nan)
     return Trajectory(
@@ -115,7 +117,11 @@ def solve(
     g = np.array(sol["g"]).ravel()
     viol = np.maximum(problem.lbg - g, 0) + np.maximum(g - problem.ubg, 0)
     worst = sorted(
-        ((blk.name, float(viol[blk.start : blk.stop].max())) for blk in problem.blocks if blk.stop > blk.start),
+        (
+            (blk.name, float(viol[blk.start : blk.stop].max()))
+            for blk in problem.blocks
+            if blk.stop > blk.start
+        ),
         key=lambda item: -item[1],
     )
     blocks = {name: problem.unpack(x, name) for name in problem.layout}
@@ -161,7 +167,7 @@ def solve_stage(
     options: SolveOptions | None = None,
     surrogate=None,
 ) -> TrajOptResult:
-    """One solve of the chain, warm-started from ``previous``; raises :class:`~surrogate.errors.PlanFailed`."""
+    """One solve of the chain, warm-started from ``previous``; ``PlanFailed`` if it fails."""
     model = surrogate if get_objective(objective).needs_checkpoint else None
     problem = build_problem(robot, task, objective, knots, dynamics, model)
     result = solve(problem, options, warm_start(problem, previous) if previous is not None else None)

@@ -1,4 +1,4 @@
-"""Benchmark tasks of SPEC §5 as small declarative definitions.
+"""Benchmark tasks of DESIGN §5 as small declarative definitions.
 
 A :class:`Task` says what the EE must do (targets at fractions of the motion, an optional
 path), which feet swing when, and the terrain. The transcription reads it; a new task is a
@@ -31,7 +31,7 @@ class EETarget:
 
 @dataclass(frozen=True)
 class Task:
-    """One benchmark task (SPEC §5)."""
+    """One benchmark task (DESIGN §5)."""
 
     name: str
     robot: str

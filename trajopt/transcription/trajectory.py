@@ -79,7 +79,9 @@ class Trajectory:
         expected = {"v": M, "tau": M - 1, "lam": M - 1, "stance": M - 1, "normals": M - 1}
         for name, rows in expected.items():
             if getattr(self, name).shape[0] != rows:
-                raise BadTrajectory(f"trajectory {name} has {getattr(self, name).shape[0]} rows, expected {rows}")
+                raise BadTrajectory(
+                    f"trajectory {name} has {getattr(self, name).shape[0]} rows, expected {rows}"
+                )
         if self.lam.shape[1] != 3 * nc or self.stance.shape[1:] != (nc,) or self.normals.shape[1:] != (nc, 3):
             raise BadTrajectory(f"trajectory force, stance or normal arrays do not cover the {nc} contacts")
 
@@ -123,7 +125,8 @@ class Trajectory:
         path = Path(path)
         np.savez(
             path, format=FORMAT, t=self.t, q=self.q, v=self.v, tau=self.tau, lam=self.lam,
-            stance=self.stance.astype(np.int8), normals=self.normals, contacts=np.array(self.contacts, dtype=str),
+            stance=self.stance.astype(np.int8), normals=self.normals,
+            contacts=np.array(self.contacts, dtype=str),
             mu=np.float64(self.mu), step=np.float64(self.step), robot=self.robot, task=self.task,
             objective=self.objective, **self.results,
         )  # fmt: skip

@@ -1,5 +1,7 @@
-"""Contact constraints: friction pyramids of the stance forces, stance feet at their footholds,
-swing-foot clearance (``docs/DESIGN.md`` §2, §4)."""
+"""Contact constraints (``docs/DESIGN.md`` §2, §4).
+
+Friction pyramids of the stance forces, stance feet at their footholds, swing-foot clearance.
+"""
 
 from __future__ import annotations
 
@@ -49,7 +51,9 @@ def frame_positions(sym: SymbolicRobot, frames: tuple[str, ...]) -> ca.Function:
     return ca.Function("positions", [q], [ca.vertcat(*out)])
 
 
-def constrain_friction(c: Context, stance: tuple[str, ...], ks: list[int], lam: ca.MX, normals: np.ndarray) -> None:
+def constrain_friction(
+    c: Context, stance: tuple[str, ...], ks: list[int], lam: ca.MX, normals: np.ndarray
+) -> None:
     """Stance forces of the intervals ``ks`` inside their pyramids."""
     if stance:
         pyr = contact_constraints(c.sym, stance, normals, c.mu).map(len(ks))

@@ -16,7 +16,9 @@ def selection_T(sym: SymbolicRobot, tau):
     return ca.vertcat(ca.SX.zeros(nb), tau)
 
 
-def dynamics_defect(sym: SymbolicRobot, contacts: tuple[str, ...], h: float, kind: str = "inverse") -> ca.Function:
+def dynamics_defect(
+    sym: SymbolicRobot, contacts: tuple[str, ...], h: float, kind: str = "inverse"
+) -> ca.Function:
     """Dynamics and configuration defects of one interval.
 
     ``inverse``: ``ID(q_k, v_k, v̇_k, λ_k) − Sᵀτ_k`` with ``v̇_k = (v_{k+1} − v_k)/h``;

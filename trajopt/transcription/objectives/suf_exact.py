@@ -1,4 +1,4 @@
-"""``suf-exact``: the exact bilevel formulation, ``ρ_k, K̄_λ,k`` and §3.1 at every knot (``docs/DESIGN.md`` §4)."""
+"""``suf-exact``: the exact bilevel formulation, ``ρ_k, K̄_λ,k`` and §3.1 at every knot (DESIGN §4)."""
 
 from __future__ import annotations
 

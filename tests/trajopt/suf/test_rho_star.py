@@ -23,6 +23,7 @@ def test_nominal_anymal_true_suf_is_58_2(anymal):
     assert res.points.shape == (res.lps, 3) and np.linalg.norm(res.worst_direction) == pytest.approx(1.0)
 
 
+@pytest.mark.slow
 def test_bounds_are_certified_against_a_brute_force_lp(anymal):
     cfg = StanceSamplerConfig(lifted_fraction=0.5)
     stances, _ = sample_stances(anymal, 3, np.random.default_rng(5), cfg)
@@ -60,7 +61,7 @@ def test_a_stalled_warm_start_is_solved_from_scratch(anymal):
 
     from datagen.labels import state_from_row
 
-    row = json.loads((Path(__file__).parent / "data" / "hard_true_suf_state.json").read_text())
+    row = json.loads((Path(__file__).parents[2] / "data" / "hard_true_suf_state.json").read_text())
     state = state_from_row(anymal, row)
     res = true_suf_of_state(anymal, state)
     assert res.ok and res.cold_restarts >= 1

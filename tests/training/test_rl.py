@@ -1,8 +1,10 @@
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
 
-import training  # noqa: F401  (registers suf/RobustStance-v0)
+import training.rl  # noqa: F401  (registers suf/RobustStance-v0)
 from training.cli.main import main
 from training.rl.env import RobustStanceEnv
 from training.rl.stance import StanceEnvParams, action_step, reward, solve_ik
@@ -13,13 +15,29 @@ def env():
     return RobustStanceEnv()
 
 
-def test_gymnasium_and_sb3_checkers_pass():
+def test_gymnasium_and_sb3_checkers_pass_without_a_warning():
     from gymnasium.utils.env_checker import check_env as gym_check
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
     e = gym.make("suf/RobustStance-v0")
-    gym_check(e.unwrapped, skip_render_check=True)
-    sb3_check(RobustStanceEnv(), warn=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a checker's warning is a defect here
+        gym_check(e.unwrapped, skip_render_check=True)
+        sb3_check(RobustStanceEnv(), warn=True)
+    assert isinstance(e.unwrapped, RobustStanceEnv)
+
+
+def test_a_broken_environment_fails_the_checkers():
+    from gymnasium.utils.env_checker import check_env as gym_check
+
+    class WrongObservation(RobustStanceEnv):
+        def _obs(self):
+            return super()._obs().astype(np.float64)[:-1]  # wrong shape and dtype
+
+    with pytest.raises((AssertionError, ValueError)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            gym_check(WrongObservation(), skip_render_check=True)
 
 
 def test_same_seed_same_rollout():

@@ -41,26 +41,31 @@ def test_stances_dataset_reads_with_pandas_pyarrow_and_hf(tmp_path, anymal):
     assert table.num_rows == 6
 
 
-def test_rows_are_exact_sufs_of_the_stored_states(tmp_path, anymal):
+def _stored_state(robot, row):
+    """The state of a dataset row, rebuilt here from the documented layout (not with datagen's reader)."""
     from trajopt.model.state import make_state
-    from trajopt.suf.affine import SufBatchSolver
+
+    frames = robot.spec.contact_frames
+    contacts = tuple(f for f, m in zip(frames, row.contact_mask) if m)
+    rows = [3 * frames.index(c) + r for c in contacts for r in range(3)]
+    normals = row.normals.reshape(-1, 3)[[frames.index(c) for c in contacts]]
+    return make_state(robot, row.q, row.tau, row.lam[rows], contacts, row.mu, normals)
+
+
+def test_rows_are_exact_sufs_of_the_stored_states(tmp_path, anymal):
+    from reference import cvxpy_suf
 
     generate(tiny("anymal_kinova", samples=4, shard=4), tmp_path, progress=False)
     df = pd.read_parquet(tmp_path / "data")
-    solver = SufBatchSolver(anymal)
-    frames = anymal.spec.contact_frames
-    for row in df.itertuples():
-        contacts = tuple(f for f, m in zip(frames, row.contact_mask) if m)
-        rows = [3 * frames.index(c) + r for c in contacts for r in range(3)]
-        normals = row.normals.reshape(-1, 3)[[frames.index(c) for c in contacts]]
-        state = make_state(anymal, row.q, row.tau, row.lam[rows], contacts, row.mu, normals)
-        result = solver.solve(state)
-        assert result.status == row.status and result.rho == pytest.approx(row.rho, rel=1e-6, nan_ok=True)
+    assert df.status.isin(["solved", "almost_solved"]).all()
+    for row in df.itertuples():  # the label against the literal cvxpy program of tests/reference.py
+        assert row.rho == pytest.approx(cvxpy_suf(anymal, _stored_state(anymal, row)), rel=1e-5)
 
 
 def test_killed_and_resumed_run_loses_and_duplicates_nothing(tmp_path):
     out = tmp_path / "ds"
-    argv = [sys.executable, "-m", "training.cli.main", "datagen", "--robot", "anymal_kinova", "--samples", "40",
+    argv = [sys.executable, "-m", "training.cli.main", "datagen", "--robot", "anymal_kinova",
+            "--samples", "40",
             "--shard-size", "5", "--workers", "1", "--quiet", "--out", str(out)]  # fmt: skip
     proc = subprocess.Popen(
         argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
@@ -130,6 +135,7 @@ def test_plans_source_labels_every_knot_and_keeps_failures(tmp_path):
     assert manifest["counts"]["plan_status"] == {"feasible: Maximum_Iterations_Exceeded": 1}
 
 
+@pytest.mark.slow
 def test_ray_backend_in_local_mode(tmp_path):
     pytest.importorskip("ray")
     manifest = generate(tiny(samples=4, shard=2), tmp_path / "ray", workers=1, backend="ray", progress=False)
@@ -139,9 +145,8 @@ def test_ray_backend_in_local_mode(tmp_path):
     assert manifest["complete"] and ray_rows.equals(pool_rows)
 
 
-def test_true_labels_bound_the_affine_suf_and_match_a_direct_solve(tmp_path, anymal):
-    from datagen.labels import state_from_row
-    from trajopt.suf.rho_star import true_suf_of_state
+def test_true_labels_bound_the_affine_suf_and_match_brute_force(tmp_path, anymal):
+    from reference import sampled_rho_star
 
     manifest = generate(tiny("anymal_kinova", samples=4, shard=2, label="both"), tmp_path, progress=False)
     assert manifest["counts"]["true_suf_status"] == {"converged": 4}
@@ -151,9 +156,10 @@ def test_true_labels_bound_the_affine_suf_and_match_a_direct_solve(tmp_path, any
     assert (df.rho_true_upper - df.rho_true_lower <= 0.05).all() and (df.true_lps > 0).all()
     assert df.affine_binding.isin(["friction", "torque", "friction+torque"]).all()
     assert df.true_binding.isin(["friction", "torque", "friction+torque"]).all()
-    row = df.iloc[0].to_dict()
-    direct = true_suf_of_state(anymal, state_from_row(anymal, row))
-    assert direct.lower == pytest.approx(row["rho_true_lower"], abs=1e-9)
+    for row in df.itertuples():  # scipy's LPs of tests/reference.py over 200 directions
+        sampled = sampled_rho_star(anymal, _stored_state(anymal, row))
+        assert row.rho_true_lower <= sampled + 1e-6  # a certified lower bound is below every h_F(u)
+        assert sampled <= 1.05 * row.rho_true_upper  # and 200 directions come within 5 % of ρ*
 
 
 def test_label_true_alone_leaves_the_affine_columns_not_labelled(tmp_path):

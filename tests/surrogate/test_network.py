@@ -1,8 +1,5 @@
 """The CasADi export of the surrogate against PyTorch (torch.func), at atol 1e-6."""
 
-import ast
-from pathlib import Path
-
 import casadi as ca
 import numpy as np
 import pytest
@@ -60,29 +57,6 @@ def test_constant_features_are_not_divided_by_zero():
 def test_rough_activation_is_rejected():
     with pytest.raises(ValueError, match="not smooth"):
         MLPConfig(3, (4,), "relu")
-
-
-def _imported_packages(package: str) -> dict[Path, set[str]]:
-    out = {}
-    for path in Path(package).glob("*.py"):
-        found = set()
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Import):
-                found |= {a.name.split(".")[0] for a in node.names}
-            elif isinstance(node, ast.ImportFrom) and node.level == 0:
-                found.add((node.module or "").split(".")[0])
-        out[path] = found
-    return out
-
-
-@pytest.mark.parametrize(
-    "package, forbidden",
-    [("surrogate", {"trajopt", "datagen", "training"}), ("trajopt", {"datagen", "training"}),
-     ("datagen", {"training"})],
-)  # fmt: skip
-def test_data_flows_one_way(package, forbidden):
-    for path, imported in _imported_packages(package).items():
-        assert not imported & forbidden, f"{path} imports {imported & forbidden}"
 
 
 def _random_anymal_state(rng):

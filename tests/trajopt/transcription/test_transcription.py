@@ -1,15 +1,16 @@
-"""Trajectory optimisation (SPEC §4–5): build, solve, and re-check with Pinocchio."""
+"""Trajectory optimisation (docs/DESIGN.md §4–5): build, solve, and re-check with Pinocchio."""
 
 import json
 
 import numpy as np
 import pytest
 
+from surrogate.errors import InvalidTask, PlanFailed, UnknownTask
 from training.cli.main import main
-from trajopt.transcription.problem import InvalidTask, build_problem
-from trajopt.transcription.solve import PlanFailed, SolveOptions, plan
-from trajopt.transcription.tasks import TASKS, EETarget, UnknownTask, get_task
-from trajopt.transcription.validation import validate
+from trajopt.transcription.judge import judge_result
+from trajopt.transcription.problem import build_problem
+from trajopt.transcription.solve import SolveOptions, plan
+from trajopt.transcription.tasks import TASKS, EETarget, get_task
 
 
 @pytest.fixture(scope="module")
@@ -36,10 +37,11 @@ def test_bad_objective_and_task_are_rejected(anymal, panda):
         get_task("moonwalk")
 
 
+@pytest.mark.slow
 def test_torque_solution_has_small_pinocchio_defects(pick_place_chain):
     torque = pick_place_chain[1]
     assert torque.objective == "torque" and torque.success
-    check = validate(torque.problem, torque.trajectory)
+    check = judge_result(torque, rho_star=False).validation
     assert check.dynamics_defect <= 1e-6
     assert check.configuration_defect <= 1e-6
     assert check.resimulation_gap <= 1e-6
@@ -48,19 +50,22 @@ def test_torque_solution_has_small_pinocchio_defects(pick_place_chain):
     assert all(v <= 1e-6 for v in check.limit_violation.values())
 
 
+@pytest.mark.slow
 def test_suf_exact_internal_rho_equals_post_hoc_suf(pick_place_chain):
     exact = pick_place_chain[-1]
-    check = validate(exact.problem, exact.trajectory)
-    np.testing.assert_allclose(exact.trajectory["rho"].ravel(), check.suf, rtol=1e-4)
+    check = judge_result(exact, rho_star=False)
+    np.testing.assert_allclose(exact.blocks["rho"].ravel(), check.affine, rtol=1e-4)
 
 
+@pytest.mark.slow
 def test_suf_exact_raises_mean_suf_over_torque(pick_place_chain):
     torque, exact = pick_place_chain[1], pick_place_chain[2]
-    mean_torque = validate(torque.problem, torque.trajectory).suf_stats["mean"]
-    mean_exact = validate(exact.problem, exact.trajectory).suf_stats["mean"]
+    mean_torque = judge_result(torque, rho_star=False).affine_stats["mean"]
+    mean_exact = judge_result(exact, rho_star=False).affine_stats["mean"]
     assert mean_exact > 1.15 * mean_torque
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(TASKS))
 def test_every_task_solves_with_torque(name):
     from trajopt.model.robots import load_robot
@@ -69,15 +74,16 @@ def test_every_task_solves_with_torque(name):
     robot = load_robot(task.robot)
     result = plan(robot, task, "torque")[-1]
     assert result.success, result.status
-    check = validate(result.problem, result.trajectory)
-    assert check.dynamics_defect <= 1e-6 and check.ee_error <= 1e-6
-    assert np.all(np.isfinite(check.suf))
+    check = judge_result(result, rho_star=False)
+    assert check.validation.dynamics_defect <= 1e-6 and check.validation.ee_error <= 1e-6
+    assert np.all(np.isfinite(check.affine))
 
 
+@pytest.mark.slow
 def test_forward_dynamics_option(anymal):
     result = plan(anymal, get_task("pick-place"), "torque", knots=6, dynamics="forward")[-1]
     assert result.success
-    check = validate(result.problem, result.trajectory)
+    check = judge_result(result, rho_star=False).validation
     assert check.dynamics_defect <= 1e-6 and check.resimulation_gap <= 1e-6
 
 
@@ -118,7 +124,7 @@ def test_interpolated_ee_targets():
 
 def test_initial_guess_tracks_the_targets(anymal):
     from trajopt.model.kinematics import frame_positions
-    from trajopt.transcription.solve import initial_guess
+    from trajopt.transcription.initial_guess import initial_guess
 
     problem = build_problem(anymal, get_task("pick-place"), "feasible", knots=6)
     Q = problem.unpack(initial_guess(problem), "q")

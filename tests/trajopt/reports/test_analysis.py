@@ -24,7 +24,7 @@ def test_plan_stores_the_true_suf_band(arm_line_plan):
     npz = np.load(arm_line_plan / "trajectory.npz")
     lower, upper = npz["suf_true"].T
     assert np.all(upper - lower <= 0.05 + 1e-9)
-    assert np.allclose(lower, npz["suf"], atol=0.05)  # fixed base: ρ* = ρ_affine (SPEC §3.1–3.2)
+    assert np.allclose(lower, npz["suf"], atol=0.05)  # fixed base: ρ* = ρ_affine (DESIGN §3.1–3.2)
     summary = json.loads((arm_line_plan / "summary.json").read_text())
     assert str(npz["robot"]) == "panda" and summary["true_suf"]["failed_knots"] == 0
 
@@ -51,6 +51,6 @@ def test_analyze_refuses_old_or_foreign_files(tmp_path, capsys):
     old = tmp_path / "trajectory.npz"
     np.savez(old, t=np.zeros(3), q=np.zeros((3, 7)))
     assert main(["analyze", str(old), "--out", str(tmp_path / "x")]) == 2
-    assert "lacks" in capsys.readouterr().err
+    assert "trajectory format" in capsys.readouterr().err
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
     assert main(["analyze", str(tmp_path / "junk.npz"), "--out", str(tmp_path / "y")]) == 2

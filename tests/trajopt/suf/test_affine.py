@@ -1,4 +1,4 @@
-"""The affine SUF against its independent oracles (SPEC §3)."""
+"""The affine SUF against its independent oracles (DESIGN §3)."""
 
 import cvxpy as cp
 import numpy as np

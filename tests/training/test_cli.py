@@ -2,6 +2,7 @@ import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -71,7 +72,9 @@ def test_bench_writes_table(capsys, tmp_path):
 
 
 def test_console_script_is_installed():
-    out = subprocess.run(
-        [sys.executable, "-m", "training.cli.main", "robots"], capture_output=True, text=True, check=True
-    )
-    assert "panda" in out.stdout
+    suf = Path(sys.executable).parent / "suf"  # the script pip installed beside this interpreter
+    assert suf.is_file(), f"no console script at {suf}: pip install -e . first"
+    out = subprocess.run([str(suf), "robots"], capture_output=True, text=True, check=True)
+    assert "panda" in out.stdout and "anymal_kinova" in out.stdout
+    bad = subprocess.run([str(suf), "suf", "--robot", "atlas"], capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.startswith("error: unknown robot")

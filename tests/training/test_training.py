@@ -6,10 +6,11 @@ import torch
 
 from datagen.run import DatagenConfig, generate
 from surrogate.checkpoint import CheckpointMismatch, load_checkpoint
+from surrogate.network.torch_module import predict
 from training.cli.main import main
 from training.data import load_training_data, split_by_instance
 from training.fit import FitConfig
-from training.train import predict, train_surrogate
+from training.train import train_surrogate
 from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
 
@@ -123,18 +124,21 @@ def test_surrogate_objective_needs_a_checkpoint_of_the_same_robot(panda_checkpoi
 
 
 def test_lifted_surrogate_objective_equals_the_network_at_consistent_points(panda_checkpoint, panda):
-    from trajopt.transcription.problem import TORQUE_REGULARISER, build_problem
-    from trajopt.transcription.solve import initial_guess, lift
+    from trajopt.transcription.initial_guess import cold_start
+    from trajopt.transcription.objectives.base import TORQUE_REGULARISER
+    from trajopt.transcription.objectives.suf_surrogate import predict_trajectory
+    from trajopt.transcription.problem import build_problem
+    from trajopt.transcription.solve import trajectory_of
     from trajopt.transcription.tasks import get_task
 
     out, _, _ = panda_checkpoint
     cost = load_surrogate(panda, out)
     problem = build_problem(panda, get_task("arm-line"), "suf-surrogate", knots=6, surrogate=cost)
-    x = lift(problem, initial_guess(problem))
-    traj = {name: problem.unpack(x, name) for name in ("q", "tau", "lam")}
+    x = cold_start(problem)
+    traj = {name: problem.unpack(x, name) for name in problem.layout}
     f = float(ca.Function("f", [problem.x], [problem.f])(x))
     torque = (np.sum(traj["tau"] ** 2) + np.sum(traj["lam"] ** 2)) / 5
-    expected = -np.mean(cost.predict_trajectory(problem, traj)) + TORQUE_REGULARISER * torque
+    expected = -np.mean(predict_trajectory(cost, trajectory_of(problem, traj))) + TORQUE_REGULARISER * torque
     assert f == pytest.approx(expected, abs=1e-9)
     g = np.array(ca.Function("g", [problem.x], [problem.g])(x)).ravel()
     layers = [b for b in problem.blocks if b.name.startswith("surrogate layer")]
