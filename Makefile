@@ -4,6 +4,8 @@ VENV ?= .venv
 # PyPI's Linux torch is a multi-GB CUDA build; this pin resolves to the CPU wheel on disk here.
 TORCH_SPEC ?= torch==2.13.0
 BIN := $(VENV)/bin
+SHELL := /bin/bash
+.SHELLFLAGS := -o pipefail -c
 # One thread: on 2-core machines multi-threaded torch/BLAS is much slower for small problems.
 export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
@@ -25,7 +27,7 @@ install: $(VENV)/.installed
 # The main job: plan pick-place on anymal_kinova with the shipped surrogate, judged by the exact SUF.
 demo: install
 	$(BIN)/suf plan --task pick-place --knots 21 --objective suf-surrogate \
-	    --checkpoint checkpoints/anymal_kinova --out out/demo
+	    --checkpoint checkpoints/anymal_kinova --out out/demo | tee bench/demo.md
 
 test: install
 	$(BIN)/ruff check .
@@ -39,6 +41,11 @@ test-fast: install
 bench: install
 	$(BIN)/suf bench suf --out bench/suf.md
 	$(BIN)/suf bench trajopt --out bench/trajopt.md
+	$(BIN)/suf bench results
+
+# docs/RESULTS.md from every table under bench/ and the shipped cards (no measuring).
+results: install
+	$(BIN)/suf bench results
 
 compare: install
 	$(BIN)/suf bench compare --robot anymal_kinova --out bench/compare-anymal_kinova.md
@@ -49,6 +56,7 @@ compare: install
 	  --data $(foreach r,$(TRUE_ROUNDS_anymal_kinova),$(DATA)/anymal_kinova-true-round$(r))
 	$(BIN)/suf bench rounds --target true --out bench/rounds-panda-true.md \
 	  --data $(foreach r,$(TRUE_ROUNDS_panda),$(DATA)/panda-true-round$(r))
+	$(BIN)/suf bench results
 
 # Datasets and shipped checkpoints, from nothing (about an hour on 2 cores). Re-running
 # resumes: datasets continue from their finished shards, trained rounds are kept.
@@ -121,6 +129,7 @@ true-checkpoints: true-datasets
 gap: install
 	$(BIN)/suf bench gap --data $(LABELLED_anymal_kinova) $(LABELLED_panda) --out bench/gap.md
 	$(BIN)/suf bench true-suf --robot anymal_kinova --states 500 --out bench/true_suf-anymal_kinova.md
+	$(BIN)/suf bench results
 
 lint: install
 	$(BIN)/ruff check .

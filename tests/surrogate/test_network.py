@@ -142,3 +142,14 @@ def test_corrupt_checkpoint_is_reported(tmp_path):
         load_checkpoint(folder)
     with pytest.raises(CheckpointError, match="no checkpoint"):
         load_checkpoint(tmp_path / "missing")
+
+
+@pytest.mark.parametrize("activation", ["silu", "tanh", "softplus"])
+def test_numpy_forward_equals_torch(activation):
+    from surrogate.network.arrays import mlp_numpy
+
+    model = make_model(activation)
+    X = np.random.default_rng(3).normal(scale=4, size=(40, 7))  # softplus beyond its linear switch too
+    with torch.no_grad():
+        expected = model(torch.tensor(X)).numpy()
+    np.testing.assert_allclose(mlp_numpy(mlp_arrays(model), X), expected, rtol=0, atol=1e-10)

@@ -95,6 +95,14 @@ def cmd_bench_rounds(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_results(args: argparse.Namespace) -> int:
+    """Assemble docs/RESULTS.md from the benchmark tables on disk."""
+    from training.benchmarks.results import write_results
+
+    print(f"written: {write_results(Path(args.root), Path(args.out))}")
+    return 0
+
+
 def register(sub, bench_sub) -> None:
     """Add ``suf bench suf|true-suf|trajopt|gap|compare|rounds``."""
     p = bench_sub.add_parser("suf", help="SUF solve time and batch throughput")
@@ -149,3 +157,8 @@ def register(sub, bench_sub) -> None:
                    help="the label the planning checkpoints learned (the error is against it)")  # fmt: skip
     p.add_argument("--out", default="bench/rounds.md")
     p.set_defaults(func=cmd_bench_rounds)
+
+    p = bench_sub.add_parser("results", help="assemble docs/RESULTS.md from the tables the benchmarks wrote")
+    p.add_argument("--root", default=".", help="project folder holding bench/ and checkpoints/")
+    p.add_argument("--out", default="docs/RESULTS.md")
+    p.set_defaults(func=cmd_bench_results)

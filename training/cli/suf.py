@@ -34,16 +34,7 @@ def _state_from_args(robot, args):
     ), "static equilibrium, minimum-norm forces"
 
 
-def cmd_suf(args: argparse.Namespace) -> int:
-    """Print the affine SUF of the nominal stance or of a state file."""
-    from trajopt.suf.affine import SufBatchSolver, limb_lock_analysis
-
-    robot = load_robot(args.robot)
-    state, origin = _state_from_args(robot, args)
-    solver = SufBatchSolver(robot, args.frame)
-    result = solver.solve(state)
-    where = Path(args.state).name if args.state else "nominal stance"
-    print(f"Affine SUF (docs/DESIGN.md §3.1) of {robot.name}, {where} ({origin})\n")
+def _result_rows(state, result, true) -> list[tuple]:
     rows = [
         ("rho [N]", result.rho),
         ("status", result.status),
@@ -55,17 +46,16 @@ def cmd_suf(args: argparse.Namespace) -> int:
         ("Clarabel solve time [ms]", result.solve_time * 1e3),
         ("total time [ms]", result.wall_time * 1e3),
     ]
-    true = None
-    if args.true and result.ok:
-        from trajopt.suf.rho_star import true_suf_of_state
-
-        true = true_suf_of_state(robot, state, args.tol, frame=args.frame)
+    if true is not None:
         rows += [
             ("true SUF ρ* lower / upper [N] (§3.2)", f"{true.lower:.3f} / {true.upper:.3f}"),
             ("ρ* status, LPs, time [ms]", f"{true.status}, {true.lps}, {1e3 * true.wall_time:.1f}"),
             ("worst direction", " ".join(f"{x:+.3f}" for x in true.worst_direction)),
         ]
-    print(markdown_table(("quantity", "value"), rows))
+    return rows
+
+
+def _print_explanations(result, locks) -> None:
     if result.violations:
         print("\nThe state violates:\n" + "\n".join(f"- {v}" for v in result.violations))
     if result.binding:
@@ -73,32 +63,42 @@ def cmd_suf(args: argparse.Namespace) -> int:
         print(
             markdown_table(("constraint", "dρ/d margin"), [(b.name, b.sensitivity) for b in result.binding])
         )
-    locks = limb_lock_analysis(solver, state) if args.limb_lock and result.ok else []
     if locks:
         print("\nLimb lock (thesis 5.4.4): SUF with one contact limb unable to react:\n")
-        print(
-            markdown_table(
-                ("locked limb", "rho [N]", "drop"),
-                [(lk.contact, lk.rho, f"{100 * lk.drop(result.rho):.1f} %") for lk in locks],
-            )
-        )
+        rows = [(lk.contact, lk.rho, f"{100 * lk.drop(result.rho):.1f} %") for lk in locks]
+        print(markdown_table(("locked limb", "rho [N]", "drop"), rows))
+
+
+def _payload(robot, state, result, true, locks) -> dict:
+    stars = None if true is None else {"lower": true.lower, "upper": true.upper, "status": true.status,
+                                       "lps": true.lps}  # fmt: skip
+    return {
+        "robot": robot.name, "rho": result.rho, "status": result.status, "iterations": result.iterations,
+        "solve_time": result.solve_time, "binding": [b.__dict__ for b in result.binding],
+        "violations": list(result.violations), "limb_lock": [lk.__dict__ for lk in locks],
+        "true_suf": stars, "state": state.to_dict(),
+    }  # fmt: skip
+
+
+def cmd_suf(args: argparse.Namespace) -> int:
+    """Print the affine SUF of the nominal stance or of a state file (and ρ*, limb lock, JSON)."""
+    from trajopt.suf.affine import SufBatchSolver
+    from trajopt.suf.limb_lock import limb_lock_analysis
+    from trajopt.suf.rho_star import true_suf_of_state
+
+    robot = load_robot(args.robot)
+    state, origin = _state_from_args(robot, args)
+    solver = SufBatchSolver(robot, args.frame)
+    result = solver.solve(state)
+    true = true_suf_of_state(robot, state, args.tol, frame=args.frame) if args.true and result.ok else None
+    locks = limb_lock_analysis(solver, state) if args.limb_lock and result.ok else []
+    where = Path(args.state).name if args.state else "nominal stance"
+    print(f"Affine SUF (docs/DESIGN.md §3.1) of {robot.name}, {where} ({origin})\n")
+    print(markdown_table(("quantity", "value"), _result_rows(state, result, true)))
+    _print_explanations(result, locks)
     if args.json:
-        payload = {
-            "robot": robot.name,
-            "rho": result.rho,
-            "status": result.status,
-            "iterations": result.iterations,
-            "solve_time": result.solve_time,
-            "binding": [b.__dict__ for b in result.binding],
-            "violations": list(result.violations),
-            "limb_lock": [lk.__dict__ for lk in locks],
-            "true_suf": None
-            if true is None
-            else {"lower": true.lower, "upper": true.upper, "status": true.status, "lps": true.lps},
-            "state": state.to_dict(),
-        }
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(payload, indent=2) + "\n")
+        Path(args.json).write_text(json.dumps(_payload(robot, state, result, true, locks), indent=2) + "\n")
     return 0 if result.ok else 1
 
 

@@ -24,7 +24,8 @@ from trajopt.model.kinematics import frame_positions
 from trajopt.model.robots import Robot
 from trajopt.model.stances import nominal_on_slope
 from trajopt.model.state import StanceState
-from trajopt.suf.affine import SufBatchSolver, state_violations
+from trajopt.suf.affine import SufBatchSolver
+from trajopt.suf.validity import state_violations
 from trajopt.transcription.objectives.suf_surrogate import state_features
 
 REWARDS = ("surrogate", "exact")

@@ -17,6 +17,19 @@ import casadi as ca
 import numpy as np
 
 from trajopt.model.robots import Robot
+from trajopt.model.spatial_sym import (
+    act_force,
+    axis_rotation,
+    exp6_translation,
+    force_cross,
+    inv_act_motion,
+    motion_cross,
+    quat_exp,
+    quat_multiply,
+    quat_to_matrix,
+    skew,
+    skew_np,
+)
 
 _AXES = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
 
@@ -69,98 +82,9 @@ def _joints(robot: Robot) -> list[_Joint]:
     return out
 
 
-def _skew(w):
-    return ca.vertcat(
-        ca.horzcat(0, -w[2], w[1]),
-        ca.horzcat(w[2], 0, -w[0]),
-        ca.horzcat(-w[1], w[0], 0),
-    )
-
-
-def quat_to_matrix(quat):
-    """Rotation matrix of a unit quaternion ``(x, y, z, w)`` (Pinocchio's order)."""
-    x, y, z, w = quat[0], quat[1], quat[2], quat[3]
-    return ca.vertcat(
-        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
-        ca.horzcat(2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
-        ca.horzcat(2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
-    )
-
-
-def _axis_rotation(axis: np.ndarray, angle):
-    """Rodrigues' formula for a fixed unit axis."""
-    K = ca.DM(_skew_np(axis))
-    return ca.DM.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * (K @ K)
-
-
-def _skew_np(w: np.ndarray) -> np.ndarray:
-    return np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
-
-
-def _inv_act_motion(R, p, v, w):
-    """``M⁻¹ · (v, w)`` for ``M = (R, p)``."""
-    return R.T @ (v - ca.cross(p, w)), R.T @ w
-
-
-def _act_force(R, p, f, n):
-    """``M · (f, n)`` for ``M = (R, p)``."""
-    Rf = R @ f
-    return Rf, ca.cross(p, Rf) + R @ n
-
-
 def _inertia_times(j: _Joint, v, w):
     f = j.mass * (v - ca.cross(ca.DM(j.com), w))
     return f, ca.DM(j.inertia) @ w + ca.cross(ca.DM(j.com), f)
-
-
-def _motion_cross(m1, m2):
-    """``m1 × m2`` for 6-D motions ``(linear, angular)``."""
-    v1, w1, v2, w2 = m1[:3], m1[3:], m2[:3], m2[3:]
-    return ca.vertcat(ca.cross(w1, v2) + ca.cross(v1, w2), ca.cross(w1, w2))
-
-
-def _force_cross(m, f):
-    """``m ×* f`` for a 6-D motion and force ``(linear, angular)``."""
-    v, w, lin, ang = m[:3], m[3:], f[:3], f[3:]
-    return ca.vertcat(ca.cross(w, lin), ca.cross(w, ang) + ca.cross(v, lin))
-
-
-def _exp3(phi):
-    """Rotation ``exp([φ]×)``; Taylor-safe near ``φ = 0`` (same branch rule as Pinocchio)."""
-    t2 = ca.dot(phi, phi)
-    t = ca.sqrt(t2 + 1e-300)
-    small = t2 < 1e-8
-    a = ca.if_else(small, 1 - t2 / 6, ca.sin(t) / t)
-    b = ca.if_else(small, 0.5 - t2 / 24, (1 - ca.cos(t)) / t2)
-    K = _skew(phi)
-    return ca.DM.eye(3) + a * K + b * (K @ K)
-
-
-def _exp6_translation(v, w):
-    """Translation part ``V(ω) v`` of the SE(3) exponential of the twist ``(v, ω)``."""
-    t2 = ca.dot(w, w)
-    t = ca.sqrt(t2 + 1e-300)
-    small = t2 < 1e-8
-    b = ca.if_else(small, 0.5 - t2 / 24, (1 - ca.cos(t)) / t2)
-    c = ca.if_else(small, 1.0 / 6 - t2 / 120, (t - ca.sin(t)) / (t2 * t))
-    K = _skew(w)
-    return v + b * (K @ v) + c * (K @ (K @ v))
-
-
-def quat_multiply(a, b):
-    """Hamilton product of quaternions ``(x, y, z, w)``."""
-    av, aw, bv, bw = a[:3], a[3], b[:3], b[3]
-    return ca.vertcat(aw * bv + bw * av + ca.cross(av, bv), aw * bw - ca.dot(av, bv))
-
-
-def _quat_exp(phi):
-    """Unit quaternion of the rotation vector ``φ``; Taylor-safe near 0."""
-    t2 = ca.dot(phi, phi)
-    t = ca.sqrt(t2 + 1e-300)
-    small = t2 < 1e-8
-    s = ca.if_else(small, 0.5 - t2 / 48, ca.sin(t / 2) / t)
-    c = ca.if_else(small, 1 - t2 / 8, ca.cos(t / 2))
-    return ca.vertcat(s * phi, c)
 
 
 class SymbolicRobot:
@@ -181,7 +105,7 @@ class SymbolicRobot:
         if j.kind == "freeflyer":
             quat = q[j.idx_q + 3 : j.idx_q + 7]
             return quat_to_matrix(quat), q[j.idx_q : j.idx_q + 3]
-        return _axis_rotation(j.axis, q[j.idx_q]), ca.DM.zeros(3)
+        return axis_rotation(j.axis, q[j.idx_q]), ca.DM.zeros(3)
 
     def placements(self, q):
         """World placements ``(R, p)`` of every joint (index 0 is the universe)."""
@@ -219,7 +143,7 @@ class SymbolicRobot:
             R, p = placements[jid]
             if j.kind == "freeflyer":
                 lin = R
-                ang = -_skew(p_f - p) @ R
+                ang = -skew(p_f - p) @ R
                 for k in range(3):
                     cols[j.idx_v + k] = lin[:, k]
                     cols[j.idx_v + 3 + k] = ang[:, k]
@@ -253,8 +177,8 @@ class SymbolicRobot:
                 axis = ca.DM(j.axis)
                 vJ, wJ = ca.DM.zeros(3), axis * v[j.idx_v]
                 aJ, bJ = ca.DM.zeros(3), axis * a[j.idx_v]
-            pv, pw = _inv_act_motion(R_li[i], p_li[i], *vel[j.parent])
-            pa, pb = _inv_act_motion(R_li[i], p_li[i], *acc[j.parent])
+            pv, pw = inv_act_motion(R_li[i], p_li[i], *vel[j.parent])
+            pa, pb = inv_act_motion(R_li[i], p_li[i], *acc[j.parent])
             vi, wi = pv + vJ, pw + wJ
             # a_i = X a_parent + S q̈ + v_i × (S q̇)
             ai = pa + aJ + ca.cross(wi, vJ) + ca.cross(vi, wJ)
@@ -274,7 +198,7 @@ class SymbolicRobot:
             else:
                 tau[j.idx_v] = ca.dot(ca.DM(j.axis), m)
             if j.parent > 0:
-                pf, pm = _act_force(R_li[i], p_li[i], f, m)
+                pf, pm = act_force(R_li[i], p_li[i], f, m)
                 forces[j.parent] = (forces[j.parent][0] + pf, forces[j.parent][1] + pm)
         return ca.vertcat(*tau)
 
@@ -287,7 +211,7 @@ class SymbolicRobot:
             RJ, pJ = self._joint_transform(j, q)
             R = ca.DM(j.R0) @ RJ
             p = ca.DM(j.p0) + ca.DM(j.R0) @ pJ
-            X_inv[i] = ca.vertcat(ca.horzcat(R.T, -R.T @ _skew(p)), ca.horzcat(ca.DM.zeros(3, 3), R.T))
+            X_inv[i] = ca.vertcat(ca.horzcat(R.T, -R.T @ skew(p)), ca.horzcat(ca.DM.zeros(3, 3), R.T))
             if j.kind == "freeflyer":
                 S[i] = ca.DM.eye(6)
                 vJ = v[j.idx_v : j.idx_v + 6]
@@ -296,11 +220,11 @@ class SymbolicRobot:
                 vJ = S[i] * v[j.idx_v]
             vi = X_inv[i] @ vel[j.parent] + vJ
             vel[i] = vi
-            bias[i] = _motion_cross(vi, vJ)
-            c = _skew_np(j.com)
+            bias[i] = motion_cross(vi, vJ)
+            c = skew_np(j.com)
             I6 = np.block([[j.mass * np.eye(3), -j.mass * c], [j.mass * c, j.inertia - j.mass * c @ c]])
             IA[i] = ca.DM(I6)
-            pA[i] = _force_cross(vi, IA[i] @ vi)
+            pA[i] = force_cross(vi, IA[i] @ vi)
         U, D_inv, u = [None] * n, [None] * n, [None] * n
         for i in range(n - 1, 0, -1):
             j = self._joints[i - 1]
@@ -336,8 +260,8 @@ class SymbolicRobot:
                 p, quat = q[j.idx_q : j.idx_q + 3], q[j.idx_q + 3 : j.idx_q + 7]
                 lin, ang = v[j.idx_v : j.idx_v + 3], v[j.idx_v + 3 : j.idx_v + 6]
                 parts += [
-                    p + quat_to_matrix(quat) @ _exp6_translation(lin, ang),
-                    quat_multiply(quat, _quat_exp(ang)),
+                    p + quat_to_matrix(quat) @ exp6_translation(lin, ang),
+                    quat_multiply(quat, quat_exp(ang)),
                 ]
             else:
                 parts.append(q[j.idx_q] + v[j.idx_v])

@@ -19,7 +19,8 @@ from scipy.spatial import ConvexHull
 from surrogate.errors import BadTrajectory
 from trajopt.model.robots import Robot, load_robot
 from trajopt.model.state import StanceState
-from trajopt.suf.affine import SufBatchSolver, limb_lock_analysis
+from trajopt.suf.affine import SufBatchSolver
+from trajopt.suf.limb_lock import limb_lock_analysis
 from trajopt.suf.rho_star import RadialLP, true_suf_of_state
 from trajopt.transcription.trajectory import Trajectory
 

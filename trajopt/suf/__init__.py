@@ -9,12 +9,11 @@
 from trajopt.suf.affine import (
     AffineSufResult,
     Binding,
-    LimbLock,
     SufBatchSolver,
     affine_suf,
     fixed_base_closed_form,
-    limb_lock_analysis,
 )
+from trajopt.suf.limb_lock import LimbLock, limb_lock_analysis
 from trajopt.suf.rho_star import TrueSufResult, true_suf, true_suf_bounds, true_suf_many, true_suf_of_state
 
 __all__ = [

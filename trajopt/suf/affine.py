@@ -12,7 +12,6 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from trajopt.model.friction import FACE_NAMES, contact_pyramids
 from trajopt.model.kinematics import stance_jacobians
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState, make_state
@@ -25,9 +24,8 @@ from trajopt.suf.program import (
     face_margins,
     make_structure,
 )
+from trajopt.suf.validity import state_pyramids, state_violations, torque_slack
 
-VIOLATION_TOL = 1e-8
-"""A torque slack or pyramid margin below ``-VIOLATION_TOL`` makes a state invalid."""
 PIN_TOL = 1e-5
 """A cone whose margin (N·m of torque slack, N of face margin) is at most this is written as
 the equality it implies (``K̄_τ[i, :] = 0``, ``aᵀK̄_λ,c = 0``, or ``K̄_λ,c = 0`` for an
@@ -109,31 +107,6 @@ class AffineSufResult:
     def ok(self) -> bool:
         """True when ``rho`` is a converged SUF value."""
         return self.status in CONVERGED
-
-
-def state_pyramids(robot: Robot, state: StanceState) -> np.ndarray:
-    """(n_c, 5, 3) pyramid rows of every contact of the state (DESIGN §2)."""
-    return contact_pyramids(state.q, robot.spec.floating_base, state.normals, state.mu)
-
-
-def state_violations(robot: Robot, state: StanceState, margins=None) -> tuple[str, ...]:
-    """Limits and pyramids the state itself violates (empty for a valid state)."""
-    if margins is None:
-        margins = face_margins(state_pyramids(robot, state), state.lam)
-    out = []
-    for i in np.flatnonzero(np.abs(state.tau) > robot.tau_max + VIOLATION_TOL):
-        name, tau = robot.actuated_joint_names[i], abs(state.tau[i])
-        out.append(f"torque {name}: |tau| = {tau:.6g} > limit {robot.tau_max[i]:.6g}")
-    for c, k in zip(*np.nonzero(margins < -VIOLATION_TOL)):
-        name, face = state.contacts[c], FACE_NAMES[k]
-        out.append(f"friction {name} {face}: outside the pyramid by {-margins[c, k]:.6g} N")
-    return tuple(out)
-
-
-def torque_slack(robot: Robot, tau: np.ndarray) -> np.ndarray:
-    """``min(τ_U − τ, τ − τ_L)`` per joint, clipped at 0 within ``VIOLATION_TOL``."""
-    slack = robot.tau_max - np.abs(tau)
-    return np.where((slack < 0) & (slack >= -VIOLATION_TOL), 0.0, slack)
 
 
 def _invalid(state: StanceState, frame: str, violations: tuple[str, ...], nj: int) -> AffineSufResult:
@@ -305,28 +278,6 @@ def affine_suf(
     return SufBatchSolver(robot, frame, shape).solve(state, locked)
 
 
-@dataclass(frozen=True)
-class LimbLock:
-    """SUF with one contact limb locked (thesis 5.4.4, DESIGN §3.1)."""
-
-    contact: str
-    rho: float
-    status: str
-
-    def drop(self, rho_full: float) -> float:
-        """Relative loss of SUF when this limb cannot react."""
-        return 1.0 - self.rho / rho_full if rho_full > 0 else np.nan
-
-
-def limb_lock_analysis(solver: SufBatchSolver, state: StanceState) -> list[LimbLock]:
-    """Re-solve with each contact's ``K̄_λ`` rows and its leg's ``K̄_τ`` rows fixed to zero."""
-    out = []
-    for name in state.contacts:
-        res = solver.solve(state, locked=(name,))
-        out.append(LimbLock(name, res.rho, res.status))
-    return out
-
-
 def fixed_base_closed_form(robot: Robot, q, tau, frame: str | None = None) -> float:
     """``ρ = min_i slack_i / ‖J_e[:, i]‖`` for a fixed-base robot (DESIGN §3.1)."""
     if robot.spec.floating_base:
@@ -338,14 +289,3 @@ def fixed_base_closed_form(robot: Robot, q, tau, frame: str | None = None) -> fl
     with np.errstate(divide="ignore"):
         ratio = np.where(norms > 0, slack / np.where(norms > 0, norms, 1.0), np.inf)
     return float(ratio.min())
-
-
-__all__ = [
-    "AffineSufResult",
-    "Binding",
-    "LimbLock",
-    "SufBatchSolver",
-    "affine_suf",
-    "fixed_base_closed_form",
-    "limb_lock_analysis",
-]

@@ -24,7 +24,7 @@ from trajopt.model.friction import FACE_NAMES
 from trajopt.model.kinematics import stance_jacobians
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState, make_state
-from trajopt.suf.affine import state_pyramids, state_violations
+from trajopt.suf.validity import state_pyramids, state_violations
 
 RADIUS_CAP = 1e5
 """[N] A direction with no limit below this is capped here (reported in ``capped``)."""

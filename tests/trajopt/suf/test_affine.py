@@ -10,7 +10,8 @@ from surrogate.errors import FrameNotFound, InvalidState
 from trajopt.model.equilibrium import static_equilibrium
 from trajopt.model.friction import pyramid_rows, tangent_basis
 from trajopt.model.state import make_state
-from trajopt.suf.affine import SufBatchSolver, affine_suf, fixed_base_closed_form, limb_lock_analysis
+from trajopt.suf.affine import SufBatchSolver, affine_suf, fixed_base_closed_form
+from trajopt.suf.limb_lock import limb_lock_analysis
 from trajopt.suf.program import assemble_matrix, compile_structure, make_structure
 
 
@@ -221,7 +222,8 @@ def test_vectorised_pyramids_match_single_rows():
 def test_states_with_zero_margin_cones_solve(anymal):
     """Unloaded feet and forces on a pyramid face give cones with no interior (PIN_TOL)."""
     from trajopt.model.stances import sample_stances
-    from trajopt.suf.affine import PIN_TOL, state_pyramids
+    from trajopt.suf.affine import PIN_TOL
+    from trajopt.suf.validity import state_pyramids
 
     stances, _ = sample_stances(anymal, 40, np.random.default_rng(0))
     solver = SufBatchSolver(anymal)
