@@ -1,1 +1,4 @@
-"""Dataset generation from exact SUF solves (``suf datagen``); arrives with the dataset issue."""
+"""Datasets of exact SUF labels (``suf datagen``, ``docs/DATASET.md``).
+
+Sources, labels, schema, storage and the resumable runner.
+"""

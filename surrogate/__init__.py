@@ -1,4 +1,4 @@
-"""Neural SUF surrogate: feature maps, networks and their CasADi export (DESIGN §4, `suf-surrogate`).
+"""The lowest layer: errors, features, network, checkpoints and the surrogate cost (``docs/DESIGN.md`` §7–8).
 
-Does not import ``trajopt``. Its contents arrive with the surrogate-training issue.
+Imports no other layer of the package, and no torch unless a checkpoint is read or a model trained.
 """

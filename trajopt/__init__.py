@@ -1,6 +1,8 @@
-"""Robot models, the exact SUF of a state (DESIGN §3) and, later, trajectory optimisation (DESIGN §4).
+"""Robots and the exact SUF of a state, and trajectory optimisation (``docs/DESIGN.md`` §1–5).
 
-Data flows one way: ``trajopt`` core <- ``datagen`` <- ``training``.
+Subpackages: :mod:`trajopt.model` (the robot), :mod:`trajopt.suf` (the SUF of one state),
+:mod:`trajopt.transcription` (planning), :mod:`trajopt.reports` (what a user reads).
+Data flows one way: ``surrogate`` ← ``trajopt`` ← ``datagen`` ← ``training``.
 """
 
 __version__ = "0.1.0"

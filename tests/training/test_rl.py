@@ -100,11 +100,17 @@ def test_training_smoke_saves_a_model_that_eval_reads(tmp_path):
     assert main(["rl", "train", "--timesteps", "256", "--envs", "1", "--quiet", "--out", str(out)]) == 0
     for name in ("model.zip", "run.json", "progress.csv", "learning_curve.png"):
         assert (out / name).is_file(), name
-    assert main(["rl", "eval", str(out), "--episodes", "2", "--reference-episodes", "0", "--quiet"]) == 0
+    argv = ["rl", "eval", str(out), "--episodes", "2", "--reference-episodes", "1", "--search-samples", "3"]
+    assert main([*argv, "--quiet"]) == 0
     import json
 
     ev = json.loads((out / "eval.json").read_text())
     assert len(ev["episodes"]) == 2 and all(r["policy"] > 0 for r in ev["episodes"])
+    reference = ev["episodes"][0]["reference"]  # a 3-knot suf-exact plan of the same stance, judged exactly
+    assert (
+        reference["status"] == "Solve_Succeeded"
+        and reference["own_forces"] > reference["min_norm_forces"] > 0
+    )
 
 
 def test_the_shipped_policy_loads_and_acts_within_bounds():

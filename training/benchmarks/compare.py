@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import platform
-import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -21,15 +20,15 @@ import numpy as np
 from tqdm import tqdm
 
 from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rng, sample_instance
-from surrogate.checkpoint import load_checkpoint
 from surrogate.cost import SurrogateCost
 from surrogate.errors import PlanFailed
+from training.benchmarks.inference import inference_timing
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import Robot, load_robot
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.judge import judge_result
 from trajopt.transcription.objectives import registry
-from trajopt.transcription.objectives.suf_surrogate import load_surrogate, state_features
+from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 from trajopt.transcription.solve import SolveOptions, TrajOptResult, solve_stage
 
 TARGETS = ("affine", "true")
@@ -147,37 +146,6 @@ def compare_instance(robot: Robot, task, i: int, surrogates: list[SurrogateCost]
     return records
 
 
-def inference_timing(robot: Robot, surrogate: SurrogateCost, records_states: list, n: int) -> dict:
-    """Per-state seconds: exact SUF solve, single surrogate call, batched surrogate call (CPU)."""
-    import torch
-
-    from trajopt.suf.affine import SufBatchSolver
-
-    solver = SufBatchSolver(robot)
-    exact = [solver.solve(s, explain=False) for s in records_states]  # with kinematics and assembly
-    exact_s = float(np.median([r.wall_time for r in exact]))
-    features = state_features(surrogate, robot, records_states)
-    X = np.tile(features, (n // len(records_states) + 1, 1))[:n]
-    Xt = torch.as_tensor(X)
-    model, _ = load_checkpoint(surrogate.path)  # the PyTorch form, timed as a user would call it
-    with torch.no_grad():
-        model(Xt[:1])
-        single = []
-        for k in range(200):
-            t0 = time.perf_counter()
-            model(Xt[k : k + 1])
-            single.append(time.perf_counter() - t0)
-        batched = []
-        for _ in range(5):
-            t0 = time.perf_counter()
-            model(Xt)
-            batched.append(time.perf_counter() - t0)
-    single_s, batch_s = float(np.median(single)), float(min(batched)) / n
-    return {"exact_suf_s": exact_s, "surrogate_single_s": single_s, "surrogate_batched_s": batch_s,
-            "batch": n, "speedup_batched": exact_s / batch_s, "speedup_single": exact_s / single_s,
-            "torch_threads": torch.get_num_threads()}  # fmt: skip
-
-
 def run_compare(cfg: CompareConfig, progress: bool = True) -> dict:
     """All records and inference timings, per robot."""
     options = SolveOptions()
@@ -282,8 +250,9 @@ def tables(result: dict) -> str:
         f"Held-out instances: {cfg['instances']} per task, {cfg['knots']} knots, stream {COMPARE_STREAM}. "
         "Both metrics are exact and post hoc, at every knot of the returned trajectory: the affine SUF "
         "(DESIGN §3.1, Clarabel) and the certified lower bound of the true SUF ρ* (DESIGN §3.2, tolerance "
-        "0.05 N). suf-surrogate plans with the affine-SUF checkpoint, suf-surrogate-true with the ρ* "
-        "checkpoint. 'share of exact gain' = (mean − torque's) / (suf-exact's − torque's), per metric. "
+        f"{DEFAULTS.rho_star_tol} N). suf-surrogate plans with the affine-SUF checkpoint, "
+        "suf-surrogate-true with the ρ* checkpoint. "
+        "'share of exact gain' = (mean − torque's) / (suf-exact's − torque's), per metric. "
         "Means are over the instances every objective solved. IPOPT time is the objective's own solve, "
         "warm-started from torque; × suf-exact time is its ratio to suf-exact's; chain time adds feasible "
         "and torque; set-up is building the problem and the solver (symbolic, once per problem). "

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import Robot
 from trajopt.model.stances import StanceSamplerConfig, sample_stances
 from trajopt.reports.tables import markdown_table
@@ -17,7 +18,9 @@ from trajopt.suf.affine import SufBatchSolver
 from trajopt.suf.rho_star import true_suf_of_state
 
 
-def bench_true_suf(robot: Robot, n_states: int = 500, seed: int = 0, tol: float = 0.05) -> dict:
+def bench_true_suf(
+    robot: Robot, n_states: int = 500, seed: int = 0, tol: float = DEFAULTS.rho_star_tol
+) -> dict:
     """ρ* of ``n_states`` random stances (a quarter with a lifted foot): LPs, ms, gap to the affine."""
     sampler = StanceSamplerConfig(lifted_fraction=0.25)
     sampled, _ = sample_stances(robot, n_states, np.random.default_rng(seed), sampler)

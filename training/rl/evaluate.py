@@ -56,9 +56,9 @@ def reference_optimum(robot: Robot, episode: Episode, duration: float = 2.0) -> 
     with the environment's minimum-norm static forces at the same configuration
     (``min_norm_forces``), and the wall time.
     """
+    from trajopt.transcription.judge import judge_result
     from trajopt.transcription.solve import PlanFailed, plan
     from trajopt.transcription.tasks import EETarget, Task
-    from trajopt.transcription.validation import validate
 
     task = Task(name="robust-stance", robot=robot.name, duration=duration, knots=3,
                 targets=(EETarget(0.5, tuple(float(x) for x in episode.target_offset)),),
@@ -69,12 +69,12 @@ def reference_optimum(robot: Robot, episode: Episode, duration: float = 2.0) -> 
     except PlanFailed as exc:
         return {"status": exc.result.status, "own_forces": np.nan, "min_norm_forces": np.nan,
                 "seconds": time.perf_counter() - start}  # fmt: skip
-    check = validate(result.problem, result.trajectory)
+    check = judge_result(result, rho_star=False)
     from trajopt.suf.affine import SufBatchSolver
 
-    state = stance_state(robot, result.trajectory["q"][:, 1], episode)
+    state = stance_state(robot, result.trajectory.q[1], episode)
     min_norm = exact_suf(SufBatchSolver(robot), state)
-    return {"status": result.status, "own_forces": float(check.suf[1]), "min_norm_forces": min_norm,
+    return {"status": result.status, "own_forces": float(check.affine[1]), "min_norm_forces": min_norm,
             "seconds": time.perf_counter() - start}  # fmt: skip
 
 

@@ -85,19 +85,18 @@ def polytope_html(robot: Robot, traj: Trajectory, a: Analysis, path: Path) -> Pa
 
     Forces are drawn at :data:`~trajopt.reports.viewer.SPHERE_M_PER_N` metres per newton.
     """
-    import meshcat
     import meshcat.geometry as g
     import meshcat.transformations as tf
     import pinocchio as pin
 
-    from trajopt.reports.viewer import segment_transform, stick_segments
+    from trajopt.reports.viewer import segment_transform, static_visualizer, stick_segments
 
     p = a.polytope
     model, data = robot.model, robot.model.createData()
     q = traj.q[p.knot]
     pin.framesForwardKinematics(model, data, q)
     frames = [model.getFrameId(f) for f in (*robot.spec.contact_frames, robot.spec.ee_frame)]
-    vis = meshcat.Visualizer()
+    vis = static_visualizer()
     link = g.MeshLambertMaterial(color=0x555555)
     for i, (x, y) in enumerate(stick_segments(model, data, frames)):
         vis[f"robot/link{i}"].set_object(g.Cylinder(1.0, 0.02), link)

@@ -17,6 +17,17 @@ SPHERE_M_PER_N = 0.002
 """Sphere radius per newton of SUF (60 N → 12 cm)."""
 
 
+def static_visualizer():
+    """A meshcat visualizer used only for its static HTML export (its server's URL is not printed)."""
+    import contextlib
+    import io
+
+    import meshcat
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        return meshcat.Visualizer()
+
+
 def visual_model(robot: Robot) -> tuple[pin.Model, pin.GeometryModel]:
     """The robot's model and visual geometry, reduced like the robot's own model."""
     root = pin.JointModelFreeFlyer() if robot.spec.floating_base else None
@@ -68,14 +79,13 @@ def write_animation_html(
     By default the robot is a stick figure (joints and links, about 1 MB of HTML); with
     ``meshes=True`` its visual meshes are embedded (about 100 MB for anymal_kinova).
     """
-    import meshcat
     import meshcat.geometry as g
     import meshcat.transformations as tf
     from meshcat.animation import Animation
 
     model, visual = visual_model(robot) if meshes else (robot.model, None)
     data = model.createData()
-    vis = meshcat.Visualizer()
+    vis = static_visualizer()
     frames = [model.getFrameId(f) for f in (*robot.spec.contact_frames, robot.spec.ee_frame)]
     viz = None
     if meshes:

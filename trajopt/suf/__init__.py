@@ -2,7 +2,9 @@
 
 - :mod:`~trajopt.suf.program`: the affine-SUF cone program, built (not solved);
 - :mod:`~trajopt.suf.conic`: the Clarabel wrapper;
-- :mod:`~trajopt.suf.affine`: solving it for one or many states, limb lock, the closed form;
+- :mod:`~trajopt.suf.validity`: whether a state has a SUF at all (limits, pyramids);
+- :mod:`~trajopt.suf.affine`: solving it for one or many states, and the fixed-base closed form;
+- :mod:`~trajopt.suf.limb_lock`: the SUF with one contact limb locked;
 - :mod:`~trajopt.suf.rho_star`: ρ* by radial LPs and inner-hull refinement.
 """
 
