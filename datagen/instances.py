@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from surrogate.errors import InvalidConfig
 from trajopt.model.robots import Robot
 from trajopt.transcription.tasks import TASKS, EETarget, Task
 
@@ -41,7 +42,7 @@ class InstanceSamplerConfig:
         if self.tasks:
             unknown = [t for t in self.tasks if t not in TASKS]
             if unknown:
-                raise ValueError(f"unknown tasks {unknown}; registered: {', '.join(TASKS)}")
+                raise InvalidConfig(f"unknown tasks {unknown}; registered: {', '.join(TASKS)}")
             return self.tasks
         base = "floating" if robot.spec.floating_base else "fixed"
         own = [t for t in TASKS.values() if _base_of(t) == base and t.name != "footstep"]

@@ -38,6 +38,7 @@ from datagen.storage import (
     write_manifest,
     write_shard,
 )
+from surrogate.errors import InvalidConfig, MissingDependency
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import Robot, load_robot
 from trajopt.model.stances import StanceSamplerConfig
@@ -80,15 +81,15 @@ class DatagenConfig:
 
     def __post_init__(self) -> None:
         if self.source not in SOURCES:
-            raise ValueError(f"source must be one of {SOURCES}, got {self.source!r}")
+            raise InvalidConfig(f"source must be one of {SOURCES}, got {self.source!r}")
         if self.label not in LABELS:
-            raise ValueError(f"label must be one of {LABELS}, got {self.label!r}")
+            raise InvalidConfig(f"label must be one of {LABELS}, got {self.label!r}")
         if (self.source == "dataset") != (self.parent is not None):
-            raise ValueError("the dataset source needs --from DIR, and --from needs --source dataset")
+            raise InvalidConfig("the dataset source needs --from DIR, and --from needs --source dataset")
         if self.samples < 1 and self.source != "dataset":
-            raise ValueError("samples must be >= 1")
+            raise InvalidConfig("samples must be >= 1")
         if self.source == "plans" and ("suf-surrogate" in self.objectives) != (self.checkpoint is not None):
-            raise ValueError("the suf-surrogate objective needs --checkpoint, and --checkpoint needs it")
+            raise InvalidConfig("the suf-surrogate objective needs --checkpoint, and --checkpoint needs it")
 
     @property
     def size(self) -> int:
@@ -236,7 +237,7 @@ def _ray(jobs: list[ShardJob], workers: int, address: str | None) -> Iterator[di
     try:
         import ray
     except ImportError as exc:
-        raise RuntimeError("the ray backend needs Ray: pip install 'robust-suf[ray]'") from exc
+        raise MissingDependency("the ray backend needs Ray: pip install 'robust-suf[ray]'") from exc
     local = address in (None, "local")
     ray.init(address=address, num_cpus=workers if local else None, ignore_reinit_error=True,
              include_dashboard=False, log_to_driver=False)  # fmt: skip
@@ -287,7 +288,7 @@ def generate(
     elif backend == "ray":
         stream = _ray(jobs, workers, address)
     else:
-        raise ValueError(f"backend must be 'process' or 'ray', got {backend!r}")
+        raise InvalidConfig(f"backend must be 'process' or 'ray', got {backend!r}")
     bar = tqdm(total=len(cfg.shards()), initial=len(done), unit="shard", desc=f"datagen {cfg.source}",
                disable=not progress)  # fmt: skip
     for entry in stream:

@@ -15,7 +15,7 @@ import numpy as np
 from datagen.instances import InstanceSamplerConfig, instance_rng, sample_instance
 from datagen.labels import affine_columns, label_true, state_from_row, true_columns
 from datagen.storage import read_shard
-from surrogate.errors import EquilibriumInfeasible, PlanFailed
+from surrogate.errors import EquilibriumInfeasible, PlanFailed, SamplingFailed
 from trajopt.defaults import DEFAULTS
 from trajopt.model.contacts import AllContacts
 from trajopt.model.equilibrium import contact_equilibrium
@@ -93,7 +93,7 @@ def stance_rows(
     stances, sampled = sample_stances(robot, size, rng, sampler)
     stats = ShardStats(rejected=Counter(sampled.rejected))
     if len(stances) < size:
-        raise RuntimeError(f"the stance sampler kept {len(stances)} of {size} after {sampled.tried} draws")
+        raise SamplingFailed(f"the stance sampler kept {len(stances)} of {size} after {sampled.tried} draws")
     solver = SufBatchSolver(robot)
     data = robot.model.createData()
     rows = []

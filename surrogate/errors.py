@@ -110,3 +110,20 @@ class CheckpointMismatch(CheckpointError):
     def __init__(self, path: Path, differences: list[str]):
         self.differences = differences
         super().__init__(f"checkpoint {path} does not match: " + "; ".join(differences))
+
+
+# -- configuration and environment ------------------------------------------------------
+class InvalidConfig(SufError, ValueError):
+    """A configuration value or argument outside its documented range; the message names it."""
+
+
+class UnsupportedModel(SufError, NotImplementedError):
+    """A robot model with a joint type or structure the symbolic dynamics do not support."""
+
+
+class SamplingFailed(SufError, RuntimeError):
+    """A random sampler ran out of draws before it found enough valid samples."""
+
+
+class MissingDependency(SufError, RuntimeError):
+    """An optional package a command needs is not installed; the message says what to install."""

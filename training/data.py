@@ -15,6 +15,7 @@ import numpy as np
 
 from datagen.schema import LABELLED, TRUE_LABELLED
 from datagen.storage import CorruptDataset, manifest_sha256, read_dataset
+from surrogate.errors import InvalidConfig
 from surrogate.features import FeatureSpec, features_numpy
 
 
@@ -53,10 +54,10 @@ def load_training_data(folders: list[str | Path], target: str = "affine") -> Tra
     (DESIGN §3.2), which needs datasets labelled with ``--label true`` or ``both``.
     """
     if target not in TARGET_COLUMNS:
-        raise ValueError(f"target must be one of {tuple(TARGET_COLUMNS)}, got {target!r}")
+        raise InvalidConfig(f"target must be one of {tuple(TARGET_COLUMNS)}, got {target!r}")
     label, status_column, kept = TARGET_COLUMNS[target]
     if not folders:
-        raise ValueError("give at least one dataset folder")
+        raise InvalidConfig("give at least one dataset folder")
     tables, manifests = zip(*(read_dataset(Path(f)) for f in folders))
     first = manifests[0]
     for f, m in zip(folders, manifests):

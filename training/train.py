@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from surrogate.checkpoint import TARGETS, CheckpointMeta, load_checkpoint, save_checkpoint
+from surrogate.errors import InvalidConfig
 from surrogate.network.arrays import MLPConfig
 from surrogate.network.torch_module import SufMLP, predict
 from training.data import load_training_data, split_by_instance
@@ -36,7 +37,9 @@ def train_surrogate(
     data = load_training_data(folders, target)
     split = split_by_instance(data.groups, split_seed)
     if min(split.train.size, split.val.size, split.test.size) == 0:
-        raise ValueError(f"too few task instances ({np.unique(data.groups).size}) for a train/val/test split")
+        raise InvalidConfig(
+            f"too few task instances ({np.unique(data.groups).size}) for a train/val/test split"
+        )
     if init is not None:
         model, _ = load_checkpoint(init, data.robot, data.urdf_sha256, data.spec, target)
         model.train()

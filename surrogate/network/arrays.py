@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from surrogate.errors import InvalidConfig
+
 ACTIVATIONS = ("silu", "tanh", "softplus")
 
 
@@ -26,11 +28,11 @@ class MLPConfig:
 
     def __post_init__(self) -> None:
         if self.activation not in ACTIVATIONS:
-            raise ValueError(
+            raise InvalidConfig(
                 f"activation {self.activation!r} is not smooth or not supported; use {ACTIVATIONS}"
             )
         if self.in_dim < 1 or not self.hidden or min(self.hidden) < 1:
-            raise ValueError("in_dim and every hidden width must be >= 1")
+            raise InvalidConfig("in_dim and every hidden width must be >= 1")
 
 
 @dataclass(frozen=True)
@@ -54,7 +56,7 @@ def activation_numpy(name: str, z: np.ndarray) -> np.ndarray:
         return np.tanh(z)
     if name == "softplus":
         return np.where(z > 20, z, np.log1p(np.exp(np.minimum(z, 20))))
-    raise ValueError(f"unsupported activation {name!r}; use {ACTIVATIONS}")
+    raise InvalidConfig(f"unsupported activation {name!r}; use {ACTIVATIONS}")
 
 
 def mlp_numpy(arrays: MLPArrays, X: np.ndarray) -> np.ndarray:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from surrogate.errors import InvalidConfig
 from surrogate.network.arrays import ACTIVATIONS, MLPArrays
 
 
@@ -24,7 +25,7 @@ def activation(name: str, z):
         return ca.tanh(z)
     if name == "softplus":  # torch's: log(1 + e^z), linear above z = 20
         return ca.if_else(z > 20, z, ca.log1p(ca.exp(z)))
-    raise ValueError(f"unsupported activation {name!r}; use {ACTIVATIONS}")
+    raise InvalidConfig(f"unsupported activation {name!r}; use {ACTIVATIONS}")
 
 
 def mlp_expression(arrays: MLPArrays, x):
@@ -63,7 +64,7 @@ def lifted_mlp(arrays: MLPArrays, X, Z: list):
     residuals, values = [], []
     *hidden, (W_out, b_out) = list(zip(arrays.weights, arrays.biases))
     if len(Z) != len(hidden):
-        raise ValueError(f"the network has {len(hidden)} hidden layers, got {len(Z)} layer variables")
+        raise InvalidConfig(f"the network has {len(hidden)} hidden layers, got {len(Z)} layer variables")
     act = arrays.config.activation
     for (W, b), Z_l in zip(hidden, Z):
         residuals.append(Z_l - (ca.DM(W) @ lifted + ca.DM(b) @ ones))

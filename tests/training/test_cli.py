@@ -78,3 +78,8 @@ def test_console_script_is_installed():
     assert "panda" in out.stdout and "anymal_kinova" in out.stdout
     bad = subprocess.run([str(suf), "suf", "--robot", "atlas"], capture_output=True, text=True)
     assert bad.returncode == 2 and bad.stderr.startswith("error: unknown robot")
+
+
+def test_an_out_of_range_option_is_one_error_line(capsys, tmp_path):
+    code, _, err = run(capsys, "plan", "--task", "arm-line", "--knots", "2", "--out", str(tmp_path))
+    assert code == 2 and err.startswith("error: task arm-line: needs knots >= 3") and "Traceback" not in err

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from surrogate.errors import InvalidConfig
 from training.rl.stance import StanceEnvParams
 
 ALGOS = ("PPO", "SAC")
@@ -28,7 +29,7 @@ def _algo(name: str):
     import stable_baselines3 as sb3
 
     if name not in ALGOS:
-        raise ValueError(f"algo must be one of {ALGOS}, got {name!r}")
+        raise InvalidConfig(f"algo must be one of {ALGOS}, got {name!r}")
     return getattr(sb3, name)
 
 

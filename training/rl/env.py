@@ -16,6 +16,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
+from surrogate.errors import InvalidConfig
 from training.rl.stance import (
     StanceEnvParams,
     StanceOutcome,
@@ -54,11 +55,11 @@ class RobustStanceEnv(gym.Env):
     def __init__(self, params: StanceEnvParams | None = None, render_mode: str | None = None, **overrides):
         self.params = dataclasses.replace(params or StanceEnvParams(), **overrides)
         if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+            raise InvalidConfig(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
         self.robot = load_robot(self.params.robot)
         if not self.robot.spec.floating_base:
-            raise ValueError(f"RobustStance needs a legged robot; {self.robot.name} has a fixed base")
+            raise InvalidConfig(f"RobustStance needs a legged robot; {self.robot.name} has a fixed base")
         self.surrogate = load_surrogate(self.robot, resolve_checkpoint(self.params.checkpoint))
         self.solver = SufBatchSolver(self.robot)
         self._data = self.robot.model.createData()

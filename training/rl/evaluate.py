@@ -14,6 +14,7 @@ import time
 import numpy as np
 from tqdm import tqdm
 
+from surrogate.errors import InvalidConfig
 from training.rl.env import RobustStanceEnv
 from training.rl.stance import Episode, StanceEnvParams, exact_suf, stance_state
 from trajopt.model.robots import Robot
@@ -129,7 +130,7 @@ def evaluate(model, params: StanceEnvParams, episodes: int, seed: int, reference
     for name in ("observation_space", "action_space"):
         ours, theirs = getattr(env, name).shape, getattr(model, name).shape
         if ours != theirs:
-            raise ValueError(f"the policy's {name} {theirs} does not match the environment's {ours}")
+            raise InvalidConfig(f"the policy's {name} {theirs} does not match the environment's {ours}")
     rng = np.random.default_rng(seed)
     rows = []
     for i in tqdm(range(episodes), desc="rl eval", unit="episode", disable=not progress):

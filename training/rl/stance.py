@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from surrogate.cost import SurrogateCost
-from surrogate.errors import EquilibriumInfeasible
+from surrogate.errors import EquilibriumInfeasible, InvalidConfig
 from trajopt.model.equilibrium import static_equilibrium
 from trajopt.model.friction import slope_normal
 from trajopt.model.kinematics import frame_positions
@@ -69,9 +69,9 @@ class StanceEnvParams:
 
     def __post_init__(self) -> None:
         if self.reward not in REWARDS:
-            raise ValueError(f"reward must be one of {REWARDS}, got {self.reward!r}")
+            raise InvalidConfig(f"reward must be one of {REWARDS}, got {self.reward!r}")
         if self.episode_steps < 1 or len(self.pose_limit) != 6:
-            raise ValueError("episode_steps must be >= 1 and pose_limit has 6 entries")
+            raise InvalidConfig("episode_steps must be >= 1 and pose_limit has 6 entries")
 
 
 @dataclass(frozen=True)

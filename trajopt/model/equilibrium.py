@@ -14,7 +14,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from surrogate.errors import EquilibriumInfeasible, InvalidState
+from surrogate.errors import EquilibriumInfeasible, InvalidConfig, InvalidState
 from trajopt.model.friction import contact_pyramids
 from trajopt.model.kinematics import inverse_dynamics, stance_jacobians
 from trajopt.model.robots import Robot
@@ -73,7 +73,7 @@ def contact_equilibrium(
     nb = robot.n_base
     lam = np.zeros(3 * nc)
     if method not in ("auto", "qp"):
-        raise ValueError(f"method must be 'auto' or 'qp', got {method!r}")
+        raise InvalidConfig(f"method must be 'auto' or 'qp', got {method!r}")
     inside = False
     if nc:
         P = contact_pyramids(blank.q, robot.spec.floating_base, blank.normals, blank.mu)

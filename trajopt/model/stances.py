@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from surrogate.errors import EquilibriumInfeasible
+from surrogate.errors import EquilibriumInfeasible, InvalidConfig
 from trajopt.model.equilibrium import static_equilibrium
 from trajopt.model.friction import slope_normal
 from trajopt.model.kinematics import frame_positions
@@ -51,11 +51,11 @@ class StanceSamplerConfig:
 
     def __post_init__(self) -> None:
         if not 0 <= self.sloped_fraction <= 1 or not 0 <= self.lifted_fraction <= 1:
-            raise ValueError("sloped_fraction and lifted_fraction are shares in [0, 1]")
+            raise InvalidConfig("sloped_fraction and lifted_fraction are shares in [0, 1]")
         if not 0 <= self.max_slope_deg < 90:
-            raise ValueError("max_slope_deg must be in [0, 90)")
+            raise InvalidConfig("max_slope_deg must be in [0, 90)")
         if not 0 < self.mu[0] <= self.mu[1]:
-            raise ValueError("mu range must satisfy 0 < low <= high")
+            raise InvalidConfig("mu range must satisfy 0 < low <= high")
 
 
 @dataclass(frozen=True)
@@ -210,5 +210,5 @@ def nominal_on_slope(robot: Robot, slope_deg: float, heading: float = 0.0) -> np
     q[:7] = pin.SE3ToXYZQUAT(pin.SE3(frame @ base.rotation, frame @ base.translation))
     q, err = _leg_ik(robot, data, q, feet, nominal_feet @ frame.T)
     if err > 1e-6 or not _within_position_limits(robot, q):
-        raise ValueError(f"the legs cannot stand on a {slope_deg}° slope (IK error {err:.2g} m)")
+        raise InvalidConfig(f"the legs cannot stand on a {slope_deg}° slope (IK error {err:.2g} m)")
     return q

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from surrogate.errors import InvalidConfig, UnsupportedModel
 from trajopt.model.robots import Robot
 from trajopt.model.spatial_sym import (
     act_force,
@@ -56,14 +57,14 @@ def _joints(robot: Robot) -> list[_Joint]:
         name = joint.shortname()
         if name == "JointModelFreeFlyer":
             if model.parents[jid] != 0:
-                raise NotImplementedError("a free-flyer is supported only as the root joint")
+                raise UnsupportedModel("a free-flyer is supported only as the root joint")
             kind, axis = "freeflyer", np.zeros(3)
         elif name in _AXES:
             kind, axis = "revolute", np.array(_AXES[name])
         elif name == "JointModelRevoluteUnaligned":
             kind, axis = "revolute", np.array(joint.extract().axis)
         else:
-            raise NotImplementedError(f"joint type {name} of {model.names[jid]} is not supported")
+            raise UnsupportedModel(f"joint type {name} of {model.names[jid]} is not supported")
         place, inertia = model.jointPlacements[jid], model.inertias[jid]
         out.append(
             _Joint(
@@ -280,4 +281,4 @@ class SymbolicRobot:
             return ca.Function(f"pos_{frame}", [q], [self.frame_position(q, frame)], ["q"], ["p"])
         if name == "jacobian":
             return ca.Function(f"jac_{frame}", [q], [self.frame_jacobian(q, frame)], ["q"], ["J"])
-        raise ValueError(f"unknown function {name!r}; choose rnea, aba, integrate, position or jacobian")
+        raise InvalidConfig(f"unknown function {name!r}; choose rnea, aba, integrate, position or jacobian")

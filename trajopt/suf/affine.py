@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from surrogate.errors import InvalidConfig
 from trajopt.model.kinematics import stance_jacobians
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState, make_state
@@ -186,7 +187,7 @@ class SufBatchSolver:
         robot = self.robot
         for name in locked:
             if name not in state.contacts:
-                raise ValueError(f"cannot lock {name!r}: not in contact {state.contacts}")
+                raise InvalidConfig(f"cannot lock {name!r}: not in contact {state.contacts}")
         unloaded = {c for c in range(len(state.contacts)) if margins[c, 4] <= PIN_TOL}
         contacts = tuple(sorted(unloaded | {state.contacts.index(n) for n in locked}))
         joints = {i for name in locked for i in robot.limb_joints(name)}
@@ -281,7 +282,7 @@ def affine_suf(
 def fixed_base_closed_form(robot: Robot, q, tau, frame: str | None = None) -> float:
     """``ρ = min_i slack_i / ‖J_e[:, i]‖`` for a fixed-base robot (DESIGN §3.1)."""
     if robot.spec.floating_base:
-        raise ValueError("the closed form holds for fixed-base robots only")
+        raise InvalidConfig("the closed form holds for fixed-base robots only")
     data = robot.model.createData()
     J_e = stance_jacobians(robot, data, np.asarray(q, float), (), frame or robot.spec.ee_frame).J_e
     norms = np.linalg.norm(J_e, axis=0)

@@ -12,7 +12,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from surrogate.errors import UnknownTask
+from surrogate.errors import InvalidConfig, UnknownTask
 from trajopt.model.friction import slope_normal
 from trajopt.model.robots import Robot
 
@@ -59,10 +59,10 @@ class Task:
 
     def __post_init__(self) -> None:
         if self.knots < 3 or self.duration <= 0:
-            raise ValueError(f"task {self.name}: needs knots >= 3 and duration > 0")
+            raise InvalidConfig(f"task {self.name}: needs knots >= 3 and duration > 0")
         for t in self.targets:
             if not 0 <= t.at <= 1:
-                raise ValueError(f"task {self.name}: target fractions must be in [0, 1]")
+                raise InvalidConfig(f"task {self.name}: target fractions must be in [0, 1]")
 
     @property
     def step(self) -> float:

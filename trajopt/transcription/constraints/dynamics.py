@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from surrogate.errors import InvalidConfig
 from trajopt.model.symbolic import SymbolicRobot
 from trajopt.transcription.builder import Context
 
@@ -34,7 +35,7 @@ def dynamics_defect(
     elif kind == "forward":
         dyn = v1 - v - h * sym.aba(q, v, selection_T(sym, tau) + J_s.T @ lam)
     else:
-        raise ValueError(f"dynamics must be one of {DYNAMICS}, got {kind!r}")
+        raise InvalidConfig(f"dynamics must be one of {DYNAMICS}, got {kind!r}")
     manifold = q1 - sym.integrate(q, h * v1)
     return ca.Function(f"{kind}_defect", [q, v, q1, v1, tau, lam], [ca.vertcat(dyn, manifold)])
 
