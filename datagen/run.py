@@ -161,7 +161,8 @@ def _provenance(robot: Robot, cfg: DatagenConfig) -> dict:
     clarabel = {k: getattr(settings, k) for k in dir(settings) if not k.startswith("_")
                 and isinstance(getattr(settings, k), (int, float, bool, str))}  # fmt: skip
     return {
-        "robot_spec": json.loads(json.dumps(dataclasses.asdict(robot.spec), default=str)),
+        "robot_spec": robot.spec.as_dict(),
+        "robot_identity": robot.identity,
         "urdf_sha256": robot.urdf_sha256,
         "suf_solver": {"name": "clarabel", "settings": clarabel, "program": "affine SUF, DESIGN §3.1"},
         "true_suf_solver": {

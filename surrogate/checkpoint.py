@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -56,8 +57,49 @@ def save_checkpoint(folder: str | Path, model, meta: CheckpointMeta) -> Path:
     tmp = folder / "model.pt.tmp"
     torch.save(payload, tmp)
     tmp.replace(folder / "model.pt")
+    write_manifest(folder)
     (folder / "card.md").write_text(model_card(meta, sha256_file(folder / "model.pt")))
     return folder
+
+
+MANIFEST = "manifest.json"
+MANIFEST_FORMAT = "robust-suf-checkpoint-manifest/1"
+HASHED = ("model.pt",)
+"""Files of a checkpoint folder whose SHA-256 the manifest holds and loading verifies."""
+
+
+def write_manifest(folder: str | Path) -> Path:
+    """Write ``manifest.json``: the SHA-256 and size of every file in :data:`HASHED`."""
+    folder = Path(folder)
+    files = {name: {"sha256": sha256_file(folder / name), "bytes": (folder / name).stat().st_size}
+             for name in HASHED}  # fmt: skip
+    path = folder / MANIFEST
+    tmp = path.with_name(MANIFEST + ".tmp")
+    tmp.write_text(json.dumps({"format": MANIFEST_FORMAT, "files": files}, indent=2) + "\n")
+    tmp.replace(path)
+    return path
+
+
+def verify_manifest(folder: Path) -> None:
+    """Raise :class:`CheckpointError` unless every hashed file matches ``manifest.json``."""
+    path = folder / MANIFEST
+    try:
+        manifest = json.loads(path.read_text())
+        files = manifest["files"]
+    except FileNotFoundError as exc:
+        raise CheckpointError(
+            f"{folder} has no {MANIFEST} with content hashes: it cannot be verified"
+        ) from exc
+    except (ValueError, KeyError, TypeError) as exc:
+        raise CheckpointError(f"{path} is not a checkpoint manifest: {exc}") from exc
+    for name in HASHED:
+        entry = files.get(name) if isinstance(files, dict) else None
+        if not isinstance(entry, dict) or "sha256" not in entry:
+            raise CheckpointError(f"{path} lists no SHA-256 for {name}")
+        if sha256_file(folder / name) != entry["sha256"]:
+            raise CheckpointError(
+                f"{folder / name} differs from {MANIFEST} (SHA-256 mismatch): the checkpoint is corrupt"
+            )
 
 
 def sha256_file(path: Path) -> str:
@@ -105,6 +147,7 @@ def load_checkpoint(
     urdf_sha256: str | None = None,
     features: FeatureSpec | None = None,
     target: str | None = None,
+    robot_spec: dict | None = None,
 ) -> tuple:
     """Rebuild the PyTorch model and its meta; :class:`CheckpointMismatch` if made for something else."""
     import torch
@@ -114,6 +157,7 @@ def load_checkpoint(
     path = Path(folder) / "model.pt" if Path(folder).is_dir() else Path(folder)
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path} (expected a folder with model.pt)")
+    verify_manifest(path.parent)
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
         raw = payload["meta"]
@@ -132,6 +176,14 @@ def load_checkpoint(
         differences.append(f"URDF sha256 is {meta.urdf_sha256[:12]}…, expected {urdf_sha256[:12]}…")
     if features is not None and features != meta.features:
         differences.append(f"features are {meta.features}, expected {features}")
+    if robot_spec is not None and robot_spec != meta.robot_spec:
+        keys = sorted(
+            k for k in set(robot_spec) | set(meta.robot_spec) if robot_spec.get(k) != meta.robot_spec.get(k)
+        )
+        differences.append(
+            "robot spec differs in "
+            + ", ".join(f"{k} ({meta.robot_spec.get(k)!r}, expected {robot_spec.get(k)!r})" for k in keys)
+        )
     if target is not None and target != meta.target:
         differences.append(f"target is {meta.target!r}, expected {target!r}")
     if differences:
@@ -147,9 +199,10 @@ def load_checkpoint_arrays(
     urdf_sha256: str | None = None,
     features: FeatureSpec | None = None,
     target: str | None = None,
+    robot_spec: dict | None = None,
 ) -> tuple[MLPArrays, CheckpointMeta]:
     """The network's arrays and meta (checked as :func:`load_checkpoint`); torch is needed only to read."""
     from surrogate.network.torch_module import mlp_arrays
 
-    model, meta = load_checkpoint(folder, robot, urdf_sha256, features, target)
+    model, meta = load_checkpoint(folder, robot, urdf_sha256, features, target, robot_spec)
     return mlp_arrays(model), meta

@@ -71,7 +71,8 @@ def load_surrogate_cost(
     robot: str | None = None,
     urdf_sha256: str | None = None,
     features: FeatureSpec | None = None,
+    robot_spec: dict | None = None,
 ) -> SurrogateCost:
     """Read a checkpoint; :class:`~surrogate.errors.CheckpointMismatch` if it was made for another robot."""
-    arrays, meta = load_checkpoint_arrays(path, robot, urdf_sha256, features)
+    arrays, meta = load_checkpoint_arrays(path, robot, urdf_sha256, features, robot_spec=robot_spec)
     return SurrogateCost(arrays, meta, str(path))

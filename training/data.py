@@ -61,7 +61,11 @@ def load_training_data(folders: list[str | Path], target: str = "affine") -> Tra
     tables, manifests = zip(*(read_dataset(Path(f)) for f in folders))
     first = manifests[0]
     for f, m in zip(folders, manifests):
-        if m["robot"] != first["robot"] or m["urdf_sha256"] != first["urdf_sha256"]:
+        if (m["robot"], m["urdf_sha256"], m["robot_spec"]) != (
+            first["robot"],
+            first["urdf_sha256"],
+            first["robot_spec"],
+        ):
             raise CorruptDataset(
                 f"{f} is for {m['robot']} (URDF {m['urdf_sha256'][:12]}…), "
                 f"{folders[0]} for {first['robot']} (URDF {first['urdf_sha256'][:12]}…): "

@@ -41,7 +41,7 @@ def train_surrogate(
             f"too few task instances ({np.unique(data.groups).size}) for a train/val/test split"
         )
     if init is not None:
-        model, _ = load_checkpoint(init, data.robot, data.urdf_sha256, data.spec, target)
+        model, _ = load_checkpoint(init, data.robot, data.urdf_sha256, data.spec, target, data.robot_spec)
         model.train()
     else:
         model = SufMLP(MLPConfig(in_dim=data.spec.dim, hidden=tuple(hidden), activation=activation)).double()

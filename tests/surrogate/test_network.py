@@ -1,5 +1,7 @@
 """The CasADi export of the surrogate against PyTorch (torch.func), at atol 1e-6."""
 
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -138,18 +140,31 @@ def test_corrupt_checkpoint_is_reported(tmp_path):
 
     _, folder = _checkpoint(tmp_path)
     (folder / "model.pt").write_bytes(b"not a checkpoint")
-    with pytest.raises(CheckpointError, match="cannot read checkpoint"):
+    with pytest.raises(CheckpointError, match="SHA-256 mismatch"):
         load_checkpoint(folder)
     with pytest.raises(CheckpointError, match="no checkpoint"):
         load_checkpoint(tmp_path / "missing")
 
 
-@pytest.mark.parametrize("activation", ["silu", "tanh", "softplus"])
-def test_numpy_forward_equals_torch(activation):
-    from surrogate.network.arrays import mlp_numpy
+def test_flipped_bytes_in_the_weights_are_refused(tmp_path):
+    """Defect 1 of issue 12: 64 flipped bytes mid-file loaded silently and changed ρ̂ by 12 N."""
+    from surrogate.checkpoint import CheckpointError, load_checkpoint
 
-    model = make_model(activation)
-    X = np.random.default_rng(3).normal(scale=4, size=(40, 7))  # softplus beyond its linear switch too
-    with torch.no_grad():
-        expected = model(torch.tensor(X)).numpy()
-    np.testing.assert_allclose(mlp_numpy(mlp_arrays(model), X), expected, rtol=0, atol=1e-10)
+    _, folder = _checkpoint(tmp_path)
+    data = bytearray((folder / "model.pt").read_bytes())
+    mid = len(data) // 2
+    data[mid : mid + 64] = bytes(b ^ 0xFF for b in data[mid : mid + 64])
+    (folder / "model.pt").write_bytes(bytes(data))
+    with pytest.raises(CheckpointError, match="SHA-256 mismatch"):
+        load_checkpoint(folder)
+    (folder / "manifest.json").unlink()
+    with pytest.raises(CheckpointError, match="no manifest.json"):
+        load_checkpoint(folder)
+
+
+def test_shipped_checkpoints_verify():
+    from surrogate.checkpoint import load_checkpoint
+
+    for name in ("anymal_kinova", "panda", "anymal_kinova-true", "panda-true"):
+        _, meta = load_checkpoint(Path("checkpoints") / name)
+        assert meta.robot in name

@@ -8,8 +8,10 @@ callers create it with ``robot.model.createData()``.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import importlib.metadata
+import json
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -62,6 +64,15 @@ class RobotSpec:
         if (self.srdf is None) != (self.srdf_state is None):
             raise InvalidRobotSpec(f"{self.name}: give both srdf and srdf_state, or neither")
 
+    def as_dict(self) -> dict:
+        """JSON-ready form (tuples as lists), stored in datasets, checkpoints and trajectory files."""
+        return json.loads(json.dumps(dataclasses.asdict(self), default=str))
+
+    @classmethod
+    def from_dict(cls, raw: dict) -> RobotSpec:
+        """The spec of :meth:`as_dict` (for example read back from a trajectory file)."""
+        return spec_from_mapping(raw, "stored robot spec")
+
 
 REGISTERED: Mapping[str, RobotSpec] = MappingProxyType(
     {
@@ -88,28 +99,66 @@ REGISTERED: Mapping[str, RobotSpec] = MappingProxyType(
 DEFAULT_ROBOT = "anymal_kinova"
 
 
-def spec_from_toml(path: str | Path) -> RobotSpec:
-    """Read a :class:`RobotSpec` from a TOML file (see ``robots/example_anymal_kinova.toml``)."""
-    path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise InvalidRobotSpec(f"cannot read robot spec {path}: {exc}") from exc
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _names(where: str, key: str, value) -> tuple[str, ...]:
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+        raise InvalidRobotSpec(f"{where}: {key} must be a list of frame or joint names, got {value!r}")
+    return tuple(value)
+
+
+def _number_table(where: str, key: str, value) -> dict[str, float]:
+    if not isinstance(value, dict) or not all(isinstance(k, str) and _is_number(v) for k, v in value.items()):
+        raise InvalidRobotSpec(f"{where}: {key} must be a table of joint name = number, got {value!r}")
+    return {k: float(v) for k, v in value.items()}
+
+
+def spec_from_mapping(raw: dict, where: str) -> RobotSpec:
+    """A :class:`RobotSpec` from a mapping of its fields, every field type-checked (no coercion)."""
+    if not isinstance(raw, dict):
+        raise InvalidRobotSpec(f"{where}: a robot spec is a table of fields, got {type(raw).__name__}")
     allowed = set(RobotSpec.__dataclass_fields__)
     unknown = set(raw) - allowed
     if unknown:
-        raise InvalidRobotSpec(f"{path}: unknown keys {sorted(unknown)}; allowed keys: {sorted(allowed)}")
+        raise InvalidRobotSpec(f"{where}: unknown keys {sorted(unknown)}; allowed keys: {sorted(allowed)}")
+    out = dict(raw)
+    if not isinstance(out.get("floating_base"), bool):
+        raise InvalidRobotSpec(f"{where}: floating_base must be true or false")
+    for key in ("name", "urdf", "ee_frame"):
+        if not isinstance(out.get(key), str):
+            raise InvalidRobotSpec(f"{where}: {key} (a string) is required")
+    for key in ("srdf", "srdf_state"):
+        if out.get(key) is not None and not isinstance(out[key], str):
+            raise InvalidRobotSpec(f"{where}: {key} must be a string")
+    for key in ("contact_frames", "locked_joints"):
+        if key in out:
+            out[key] = _names(where, key, out[key])
+    for key in ("nominal", "torque_limits"):
+        if key in out:
+            out[key] = _number_table(where, key, out[key])
+    if out.get("base_pose") is not None:
+        pose = out["base_pose"]
+        if not isinstance(pose, (list, tuple)) or not all(_is_number(v) for v in pose):
+            raise InvalidRobotSpec(f"{where}: base_pose must be 7 numbers (xyz + quat xyzw), got {pose!r}")
+        out["base_pose"] = tuple(float(v) for v in pose)
+    if "friction" in out:
+        if not _is_number(out["friction"]):
+            raise InvalidRobotSpec(f"{where}: friction must be a number, got {out['friction']!r}")
+        out["friction"] = float(out["friction"])
+    return RobotSpec(**out)
+
+
+def spec_from_toml(path: str | Path) -> RobotSpec:
+    """Read a :class:`RobotSpec` from a TOML file (see ``docs/robot_spec_example.toml``)."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise InvalidRobotSpec(f"cannot read robot spec {path}: {exc}") from exc
     raw.setdefault("name", path.stem)
-    for key in ("contact_frames", "locked_joints", "base_pose"):
-        if key in raw:
-            raw[key] = tuple(raw[key])
-    base = raw.get("floating_base")
-    if not isinstance(base, bool):
-        raise InvalidRobotSpec(f"{path}: floating_base must be true or false")
-    for key in ("urdf", "ee_frame"):
-        if not isinstance(raw.get(key), str):
-            raise InvalidRobotSpec(f"{path}: {key} (a string) is required")
-    return RobotSpec(**raw)
+    return spec_from_mapping(raw, str(path))
 
 
 def resolve_spec(name_or_path: str | Path | RobotSpec) -> RobotSpec:
@@ -182,6 +231,15 @@ class Robot:
         return hashlib.sha256(self.urdf_path.read_bytes()).hexdigest()
 
     @cached_property
+    def identity(self) -> str:
+        """SHA-256 of everything that defines this robot: the full spec and the URDF's content.
+
+        Two robots with one name but other limits, locked joints, contacts or EE differ here.
+        """
+        payload = {"spec": self.spec.as_dict(), "urdf_sha256": self.urdf_sha256}
+        return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+    @cached_property
     def total_mass(self) -> float:
         """Sum of the link masses [kg]."""
         return float(sum(inertia.mass for inertia in self.model.inertias))
@@ -224,7 +282,7 @@ def nominal_configuration(spec: RobotSpec, model: pin.Model) -> np.ndarray:
     if spec.srdf is not None:
         pin.loadReferenceConfigurations(model, str(_resource(spec.srdf)), False)
         if spec.srdf_state not in model.referenceConfigurations:
-            states = list(model.referenceConfigurations.keys())
+            states = sorted(entry.key() for entry in model.referenceConfigurations)
             raise InvalidRobotSpec(f"SRDF state {spec.srdf_state!r} not found; choices: {states}")
         q = model.referenceConfigurations[spec.srdf_state].copy()
     for name, value in spec.nominal.items():

@@ -26,8 +26,8 @@ def feature_spec(robot: Robot) -> FeatureSpec:
 
 
 def load_surrogate(robot: Robot, path: str | Path) -> SurrogateCost:
-    """Load a checkpoint for ``robot``; ``CheckpointMismatch`` if it was made for another robot or URDF."""
-    return load_surrogate_cost(path, robot.name, robot.urdf_sha256, feature_spec(robot))
+    """Load a checkpoint for ``robot``; ``CheckpointMismatch`` if made for another robot, spec or URDF."""
+    return load_surrogate_cost(path, robot.name, robot.urdf_sha256, feature_spec(robot), robot.spec.as_dict())
 
 
 def state_features(surrogate: SurrogateCost, robot: Robot, states) -> np.ndarray:
