@@ -9,6 +9,7 @@ kill therefore loses no finished shard and never duplicates one.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import importlib.metadata
 import json
 import platform
@@ -34,6 +35,7 @@ from datagen.storage import (
     read_manifest,
     shard_entry,
     shard_indices,
+    shard_owner,
     shard_path,
     write_manifest,
     write_shard,
@@ -107,6 +109,10 @@ class DatagenConfig:
         """JSON-ready form, stored in the manifest and compared on resume."""
         return json.loads(json.dumps(dataclasses.asdict(self), default=str))
 
+    def sha256(self) -> str:
+        """Hash of :meth:`as_dict`; every shard is stamped with it (:func:`datagen.storage.shard_owner`)."""
+        return hashlib.sha256(json.dumps(self.as_dict(), sort_keys=True).encode()).hexdigest()
+
 
 @dataclass(frozen=True)
 class ShardJob:
@@ -137,7 +143,7 @@ def run_shard(job: ShardJob) -> dict:
         options = SolveOptions(max_iter=cfg.max_iter)
         rows, stats = plan_rows(robot, cfg.seed, job.shard, job.size, cfg.instances, cfg.objectives,
                                 surrogate, options, cfg.label, cfg.tol)  # fmt: skip
-    entry = write_shard(Path(job.folder), job.shard, table_from_rows(rows))
+    entry = write_shard(Path(job.folder), job.shard, table_from_rows(rows), cfg.sha256())
     return {**entry, "shard": job.shard, "seconds": time.perf_counter() - start,
             "rejected": dict(stats.rejected), "plans": dict(stats.plans)}  # fmt: skip
 
@@ -201,7 +207,13 @@ def _counts(folder: Path, entries: list[dict]) -> dict:
 
 
 def _existing(folder: Path, cfg: DatagenConfig) -> dict[int, dict]:
-    """Finished shards already in ``folder`` (checked), after checking the manifest's config."""
+    """Finished shards already in ``folder`` (checked), after checking the manifest's config.
+
+    A shard the manifest lists must have its SHA-256; an unlisted one (a run killed between
+    writing it and updating the manifest) is kept only if it is stamped with this config.
+    Any other file under ``data/`` is refused: it is not this dataset's, and it would break
+    ``pandas.read_parquet(DIR / "data")``.
+    """
     if (folder / "manifest.json").exists():
         old = read_manifest(folder)
         if old.get("config") != cfg.as_dict():
@@ -213,17 +225,31 @@ def _existing(folder: Path, cfg: DatagenConfig) -> dict[int, dict]:
         known = {}
     for stale in folder.glob("data/.shard-*.tmp-*"):
         stale.unlink()
+    expected = {shard_path(folder, index).name: index for index, _ in cfg.shards()}
+    foreign = [p for p in sorted((folder / "data").glob("*")) if p.name not in expected]
+    if foreign:
+        names = ", ".join(p.name for p in foreign)
+        raise CorruptDataset(
+            f"{folder / 'data'} holds files that are not shards of this dataset: {names}; "
+            "move them out or use an empty --out"
+        )
     done = {}
     for index, _ in cfg.shards():
-        if shard_path(folder, index).exists():
-            entry = shard_entry(folder, index)
-            listed = known.get(index, {})
-            if listed and listed["sha256"] != entry["sha256"]:
-                raise CorruptDataset(
-                    f"{shard_path(folder, index)} differs from the manifest (SHA-256 mismatch); "
-                    "delete it to regenerate that shard"
-                )
-            done[index] = {**listed, **entry, "shard": index}
+        path = shard_path(folder, index)
+        if not path.exists():
+            continue
+        entry = shard_entry(folder, index)
+        listed = known.get(index, {})
+        if listed and listed["sha256"] != entry["sha256"]:
+            raise CorruptDataset(
+                f"{path} differs from the manifest (SHA-256 mismatch); delete it to regenerate it"
+            )
+        if not listed and shard_owner(path) != f"{cfg.sha256()}/{index}":
+            raise CorruptDataset(
+                f"{path} is not listed in the manifest and was not written for this configuration: "
+                "move it out of the folder or use an empty --out"
+            )
+        done[index] = {**listed, **entry, "shard": index}
     return done
 
 

@@ -57,14 +57,28 @@ def _atomic_write_bytes(path: Path, writer) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def write_shard(folder: Path, shard: int, table: pa.Table) -> dict:
-    """Write one shard atomically; returns its manifest entry (file, rows, sha256)."""
+OWNER_KEY = b"suf.dataset"
+"""Parquet key-value metadata naming the dataset a shard belongs to: ``<config sha256>/<shard index>``."""
+
+
+def write_shard(folder: Path, shard: int, table: pa.Table, owner: str = "") -> dict:
+    """Write one shard atomically, stamped with ``owner`` (the dataset's config hash); returns its entry."""
     if table.schema != SCHEMA:
         raise ValueError("shard table does not have the dataset schema")
     path = shard_path(folder, shard)
     path.parent.mkdir(parents=True, exist_ok=True)
-    _atomic_write_bytes(path, lambda fh: pq.write_table(table, fh, compression="zstd"))
+    stamped = table.replace_schema_metadata({OWNER_KEY: f"{owner}/{shard}".encode()})
+    _atomic_write_bytes(path, lambda fh: pq.write_table(stamped, fh, compression="zstd"))
     return {"file": f"{DATA}/{path.name}", "rows": table.num_rows, "sha256": sha256_file(path)}
+
+
+def shard_owner(path: Path) -> str:
+    """The ``<config sha256>/<shard index>`` stamp of a shard file ('' if it has none)."""
+    try:
+        metadata = pq.read_schema(path).metadata or {}
+    except Exception as exc:
+        raise CorruptDataset(f"{path} is not a readable Parquet file ({exc}); delete it") from exc
+    return metadata.get(OWNER_KEY, b"").decode()
 
 
 def shard_entry(folder: Path, shard: int) -> dict:

@@ -15,7 +15,9 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     from trajopt.reports.analysis import analyse, load_trajectory
     from trajopt.reports.analysis_views import write_analysis
 
-    robot, traj = load_trajectory(args.trajectory)
+    robot, traj, note = load_trajectory(args.trajectory, args.robot)
+    if note:
+        print(note)
     a = analyse(robot, traj, tuple(args.frame or ()), args.knot)
     paths = write_analysis(robot, traj, a, Path(args.out))
     p = a.polytope
@@ -46,5 +48,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument("trajectory", help="trajectory.npz written by suf plan (or its folder)")
     p.add_argument("--frame", action="append", help="frame for the SUF-along-the-body view (repeatable)")
     p.add_argument("--knot", type=int, help="knot of the force-polytope view (default: smallest affine SUF)")
+    p.add_argument(
+        "--robot", help="judge with this robot (a name or .toml) instead of the one stored in the file"
+    )
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=cmd_analyze)

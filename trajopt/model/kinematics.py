@@ -33,11 +33,26 @@ def frame_positions(robot: Robot, data: pin.Data, q: np.ndarray, frames: tuple[s
     return np.array([data.oMf[robot.frame_id(f)].translation for f in frames]).reshape(-1, 3)
 
 
+def at_origin(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """``q`` with a floating base moved to the world origin (orientation and joints kept).
+
+    World-aligned linear Jacobians, gravity torques and pyramids do not depend on where the
+    robot stands, so every SUF quantity is computed here: a base at 1e30 m gives the same
+    numbers as one at 0 instead of losing every digit to round-off (``docs/DESIGN.md`` §1).
+    """
+    if not robot.spec.floating_base:
+        return q
+    q = np.array(q, dtype=float)
+    q[:3] = 0.0
+    return q
+
+
 def stance_jacobians(
     robot: Robot, data: pin.Data, q: np.ndarray, contacts: tuple[str, ...], frame: str
 ) -> StanceJacobians:
-    """Linear world-aligned Jacobians of the contact frames and of ``frame`` at ``q``."""
+    """Linear world-aligned Jacobians of the contact frames and of ``frame`` at ``q`` (translation-free)."""
     model = robot.model
+    q = at_origin(robot, q)
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
     ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -52,7 +67,7 @@ def stance_jacobians(
 
 def generalized_gravity(robot: Robot, data: pin.Data, q: np.ndarray) -> np.ndarray:
     """Gravity term ``g(q)`` of ``h(q, v)`` (n_v)."""
-    return pin.computeGeneralizedGravity(robot.model, data, q).copy()
+    return pin.computeGeneralizedGravity(robot.model, data, at_origin(robot, q)).copy()
 
 
 def inverse_dynamics(
@@ -68,4 +83,4 @@ def inverse_dynamics(
 
     For a consistent state the base rows are zero and the joint rows are ``τ``.
     """
-    return pin.rnea(robot.model, data, q, v, a) - J_s.T @ lam
+    return pin.rnea(robot.model, data, at_origin(robot, q), v, a) - J_s.T @ lam

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from surrogate.errors import BadTrajectory
-from trajopt.model.robots import Robot, load_robot
+from trajopt.model.robots import Robot, RobotSpec, load_robot
 from trajopt.model.state import StanceState
 from trajopt.suf.affine import SufBatchSolver
 from trajopt.suf.limb_lock import limb_lock_analysis
@@ -25,13 +25,35 @@ from trajopt.suf.rho_star import RadialLP, true_suf_of_state
 from trajopt.transcription.trajectory import Trajectory
 
 
-def load_trajectory(path: str | Path) -> tuple[Robot, Trajectory]:
-    """A ``trajectory.npz`` of ``suf plan`` and its robot; :class:`BadTrajectory` if they do not fit."""
+def load_trajectory(path: str | Path, robot: str | Path | None = None) -> tuple[Robot, Trajectory, str]:
+    """A ``trajectory.npz`` of ``suf plan``, its robot, and a note when it is judged with another robot.
+
+    The robot is rebuilt from the spec stored in the file (and its URDF must be unchanged),
+    unless ``robot`` (a name or a ``.toml``) asks for another one: then the note says so.
+    """
     traj = Trajectory.from_npz(path)
-    robot = load_robot(traj.robot)
-    if traj.contacts != robot.spec.contact_frames:
-        raise BadTrajectory(f"{path}: contact frames {list(traj.contacts)} are not those of {robot.name}")
-    return robot, traj
+    if robot is None:
+        built = load_robot(RobotSpec.from_dict(traj.robot_spec))
+        if traj.urdf_sha256 and built.urdf_sha256 != traj.urdf_sha256:
+            raise BadTrajectory(
+                f"{path}: the URDF of {built.name} changed since the plan was made "
+                f"(SHA-256 {built.urdf_sha256[:12]}…, the file says {traj.urdf_sha256[:12]}…)"
+            )
+        note = ""
+    else:
+        built = load_robot(robot)
+        same = built.spec.as_dict() == traj.robot_spec and built.urdf_sha256 == traj.urdf_sha256
+        note = (
+            ""
+            if same
+            else (
+                f"note: judged with the robot {built.name} given by --robot, which differs from "
+                f"the {traj.robot} the trajectory was planned with"
+            )
+        )
+    if traj.contacts != built.spec.contact_frames:
+        raise BadTrajectory(f"{path}: contact frames {list(traj.contacts)} are not those of {built.name}")
+    return built, traj, note
 
 
 def default_frames(robot: Robot) -> tuple[str, ...]:

@@ -77,8 +77,10 @@ class AffineSufResult:
     """Solution of the affine-SUF SOCP at one state.
 
     ``status`` is ``solved`` / ``almost_solved`` when ``rho`` is valid, ``invalid_state``
-    when the state already violates a limit or pyramid (see ``violations``), or the
-    solver's failure (``infeasible``, ``unbounded``, ``max_iterations``, ...). ``rho`` is
+    when the state already violates a limit or pyramid (see ``violations``),
+    ``uncertified`` when the solver converged but its answer violates the constraints
+    recomputed from the data (:func:`constraint_violation`), or the solver's failure
+    (``infeasible``, ``unbounded``, ``max_iterations``, ...). ``rho`` is
     NaN whenever the status is not a converged one. Gains ``K = K̄ / ρ`` map a force
     ``f`` (for a shaped ball, the unit direction scaled by ``ρ``) to ``Δλ = K_λ f``,
     ``Δτ = K_τ f``; they are NaN when ``ρ = 0``.
@@ -130,6 +132,27 @@ def _invalid(state: StanceState, frame: str, violations: tuple[str, ...], nj: in
         (),
         violations,
     )
+
+
+CERTIFY_TOL = {"solved": 1e-6, "almost_solved": 1e-4}
+"""Relative violation of DESIGN §3.1's constraints above which a converged solve is not reported as such."""
+
+
+def constraint_violation(J_s, J_e, pyramids, slack, lam, rho, K_bar, n_base: int) -> float:
+    """Largest violation of the §3.1 constraints by ``(ρ, K̄_λ)``, relative to the data's magnitude.
+
+    Recomputed from the state's data, independently of the solver's own residuals: base
+    balance, torque cones and friction cones.
+    """
+    K_tau = -(J_s[:, n_base:].T @ K_bar + rho * J_e[:, n_base:].T)
+    scale = 1.0 + rho * np.abs(J_e).max() + np.abs(slack).max(initial=0.0) + np.abs(lam).max(initial=0.0)
+    worst = [np.linalg.norm(K_tau, axis=1) - slack]
+    if n_base:
+        worst.append(np.abs(J_s[:, :n_base].T @ K_bar + rho * J_e[:, :n_base].T).ravel())
+    for c, P in enumerate(pyramids):
+        Kc = K_bar[3 * c : 3 * c + 3]
+        worst.append(P @ lam[3 * c : 3 * c + 3] + np.linalg.norm(P @ Kc, axis=1))
+    return float(max(w.max(initial=-np.inf) for w in worst)) / scale
 
 
 def _binding(s: SufStructure, sol: ConicSolution, b: np.ndarray) -> tuple[Binding, ...]:
@@ -225,12 +248,16 @@ class SufBatchSolver:
             sol, attempts = solve_conic(P, s.objective(), A, b, s.cones(), careful_suf_settings()), 2
         rho = float(sol.x[0]) if sol.converged else np.nan
         K_lambda_bar = sol.x[1:].reshape(3, 3 * s.n_contacts).T
+        status = sol.status
+        if sol.converged and constraint_violation(jac.J_s, J_e, pyramids, slack, state.lam, rho, K_lambda_bar,
+                                                  robot.n_base) > CERTIFY_TOL[status]:  # fmt: skip
+            status, rho = "uncertified", np.nan
         Jsj, Jej = jac.J_s[:, robot.n_base :], J_e[:, robot.n_base :]
         K_tau_bar = -(Jsj.T @ K_lambda_bar + rho * Jej.T)
         scale = 1.0 / rho if rho > 0 else np.nan
         return AffineSufResult(
             rho=rho,
-            status=sol.status,
+            status=status,
             K_lambda=K_lambda_bar * scale,
             K_tau=K_tau_bar * scale,
             K_lambda_bar=K_lambda_bar,
@@ -242,7 +269,7 @@ class SufBatchSolver:
             wall_time=time.perf_counter() - start,
             contacts=state.contacts,
             frame=self.frame,
-            binding=_binding(s, sol, b) if sol.converged and explain else (),
+            binding=_binding(s, sol, b) if status in CONVERGED and explain else (),
             attempts=attempts,
         )
 

@@ -80,7 +80,8 @@ def trajectory_of(problem: TrajOptProblem, blocks: dict[str, np.ndarray]) -> Tra
     return Trajectory(
         robot=robot.name, contacts=contacts, step=problem.task.step, q=blocks["q"].T, v=blocks["v"].T,
         tau=blocks["tau"].T, lam=blocks["lam"].T, stance=stance, normals=normals, mu=problem.mu,
-        task=problem.task.name, objective=problem.objective, results={"rho_opt": rho_opt},
+        task=problem.task.name, objective=problem.objective, robot_spec=robot.spec.as_dict(),
+        urdf_sha256=robot.urdf_sha256, results={"rho_opt": rho_opt},
     )  # fmt: skip
 
 

@@ -21,6 +21,8 @@ key            shape         meaning
 ``contacts``   (n_c,)        contact frame names
 ``mu``         ()            friction coefficient
 ``robot``      ()            robot name; ``task``, ``objective`` likewise
+``robot_spec`` ()            the robot's full spec as JSON (it rebuilds the robot)
+``urdf_sha256`` ()           SHA-256 of the URDF the robot was loaded from
 ``suf``        (M−1,)        exact affine SUF [N] at each knot, post hoc (§3.1)
 ``suf_true``   (M−1, 2)      certified lower, upper bounds of the true SUF ρ* [N] (§3.2)
 ``rho_opt``    (M−1,)        the optimiser's internal ρ (``suf-exact`` only, else NaN)
@@ -29,6 +31,8 @@ key            shape         meaning
 
 from __future__ import annotations
 
+import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -71,6 +75,9 @@ class Trajectory:
     mu: float
     task: str = ""
     objective: str = ""
+    robot_spec: dict = field(default_factory=dict)
+    """The full :class:`~trajopt.model.robots.RobotSpec` (``as_dict``) the trajectory was planned with."""
+    urdf_sha256: str = ""
     results: dict[str, np.ndarray] = field(default_factory=dict)
     """Per-knot results stored with the file (``suf``, ``suf_true``, ``rho_opt``)."""
 
@@ -128,7 +135,8 @@ class Trajectory:
             stance=self.stance.astype(np.int8), normals=self.normals,
             contacts=np.array(self.contacts, dtype=str),
             mu=np.float64(self.mu), step=np.float64(self.step), robot=self.robot, task=self.task,
-            objective=self.objective, **self.results,
+            objective=self.objective, robot_spec=json.dumps(self.robot_spec), urdf_sha256=self.urdf_sha256,
+            **self.results,
         )  # fmt: skip
         return path
 
@@ -138,17 +146,25 @@ class Trajectory:
         path = Path(path)
         if path.is_dir():
             path = path / "trajectory.npz"
+        if not zipfile.is_zipfile(path):
+            raise BadTrajectory(f"{path} is not a trajectory.npz written by suf plan (not an npz archive)")
         try:
             npz = dict(np.load(path, allow_pickle=False))
-        except (OSError, ValueError) as exc:
+        except (OSError, ValueError, zipfile.BadZipFile) as exc:
             raise BadTrajectory(f"cannot read {path}: {exc}") from exc
         found = str(npz.get("format", "none (an older suf plan)"))
         if found != FORMAT:
             raise BadTrajectory(f"{path} has trajectory format {found}, expected {FORMAT}: plan it again")
-        known = {"format", "t", "contacts", "mu", "step", "robot", "task", "objective", *_ARRAYS}
+        known = {"format", "t", "contacts", "mu", "step", "robot", "task", "objective", "robot_spec",
+                 "urdf_sha256", *_ARRAYS}  # fmt: skip
+        try:
+            spec = json.loads(str(npz["robot_spec"]))
+        except (KeyError, ValueError) as exc:
+            raise BadTrajectory(f"{path} holds no readable robot spec: {exc}") from exc
         return cls(
             robot=str(npz["robot"]), contacts=tuple(str(c) for c in npz["contacts"]), step=float(npz["step"]),
             **{k: npz[k] for k in _ARRAYS if k != "stance"}, stance=npz["stance"].astype(bool),
-            mu=float(npz["mu"]), task=str(npz["task"]), objective=str(npz["objective"]),
+            mu=float(npz["mu"]), task=str(npz["task"]), objective=str(npz["objective"]), robot_spec=spec,
+            urdf_sha256=str(npz.get("urdf_sha256", "")),
             results={k: v for k, v in npz.items() if k not in known},
         )  # fmt: skip
