@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from training.cli.common import nonnegative_int
 from trajopt.reports.tables import markdown_table
 
 
@@ -47,9 +48,11 @@ def register(sub, bench_sub) -> None:
     p = sub.add_parser("analyze", help="robustness views of a saved trajectory (PNG, JSON, HTML)")
     p.add_argument("trajectory", help="trajectory.npz written by suf plan (or its folder)")
     p.add_argument("--frame", action="append", help="frame for the SUF-along-the-body view (repeatable)")
-    p.add_argument("--knot", type=int, help="knot of the force-polytope view (default: smallest affine SUF)")
+    p.add_argument(
+        "--knot", type=nonnegative_int, help="knot of the force-polytope view (default: smallest affine SUF)"
+    )
     p.add_argument(
         "--robot", help="judge with this robot (a name or .toml) instead of the one stored in the file"
     )
     p.add_argument("--out", required=True, help="output folder")
-    p.set_defaults(func=cmd_analyze)
+    p.set_defaults(func=cmd_analyze, outputs={"out": "folder"})

@@ -8,7 +8,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from training.cli.common import DEFAULT_ROBOT, ROBOT_HELP
+from training.cli.common import (
+    DEFAULT_ROBOT,
+    ROBOT_HELP,
+    knot_count,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+)
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import load_robot
 
@@ -107,32 +114,36 @@ def register(sub, bench_sub) -> None:
     """Add ``suf bench suf|true-suf|trajopt|gap|compare|rounds``."""
     p = bench_sub.add_parser("suf", help="SUF solve time and batch throughput")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
-    p.add_argument("--states", type=int, default=1000)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--repeats", type=int, default=3, help="timed passes over the states; the best is kept")
+    p.add_argument("--states", type=positive_int, default=1000)
+    p.add_argument("--seed", type=nonnegative_int, default=0)
+    p.add_argument(
+        "--repeats", type=positive_int, default=3, help="timed passes over the states; the best is kept"
+    )
     p.add_argument("--out", default="bench/suf.md")
-    p.set_defaults(func=cmd_bench_suf)
+    p.set_defaults(func=cmd_bench_suf, outputs={"out": "file"})
 
     p = bench_sub.add_parser(
         "true-suf", help="LPs and time of the certified true SUF ρ* (docs/DESIGN.md §3.2)"
     )
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
-    p.add_argument("--states", type=int, default=500)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--tol", type=float, default=DEFAULTS.rho_star_tol, help="certified gap upper − lower [N]")
+    p.add_argument("--states", type=positive_int, default=500)
+    p.add_argument("--seed", type=nonnegative_int, default=0)
+    p.add_argument(
+        "--tol", type=positive_float, default=DEFAULTS.rho_star_tol, help="certified gap upper − lower [N]"
+    )
     p.add_argument("--out", help="default: bench/true_suf-ROBOT.md")
-    p.set_defaults(func=cmd_bench_true)
+    p.set_defaults(func=cmd_bench_true, outputs={"out": "file"})
 
     p = bench_sub.add_parser("trajopt", help="trajectory optimisation timings on pick-place")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
-    p.add_argument("--knots", type=int, nargs="+", default=[11, 21, 41])
+    p.add_argument("--knots", type=knot_count, nargs="+", default=[11, 21, 41])
     p.add_argument("--out", default="bench/trajopt.md")
-    p.set_defaults(func=cmd_bench_trajopt)
+    p.set_defaults(func=cmd_bench_trajopt, outputs={"out": "file"})
 
     p = bench_sub.add_parser("gap", help="gap (ρ* − ρ_affine)/ρ* of datasets labelled --label both")
     p.add_argument("--data", nargs="+", required=True, help="dataset folders (stances and plans, any robots)")
     p.add_argument("--out", default="bench/gap.md")
-    p.set_defaults(func=cmd_bench_gap)
+    p.set_defaults(func=cmd_bench_gap, outputs={"out": "file"})
 
     p = bench_sub.add_parser(
         "compare", help="surrogate planner vs exact bilevel formulation (held-out tasks)"
@@ -144,21 +155,24 @@ def register(sub, bench_sub) -> None:
                    help="ROBOT=PATH of the ρ* surrogate (default: checkpoints/ROBOT-true)")  # fmt: skip
     p.add_argument("--no-true", action="store_true", help="skip the suf-surrogate-true objective")
     p.add_argument(
-        "--instances", type=int, default=DEFAULTS.compare_instances, help="held-out instances per task"
+        "--instances",
+        type=positive_int,
+        default=DEFAULTS.compare_instances,
+        help="held-out instances per task",
     )
-    p.add_argument("--knots", type=int, default=DEFAULTS.compare_knots)
+    p.add_argument("--knots", type=knot_count, default=DEFAULTS.compare_knots)
     p.add_argument("--out", default="bench/compare.md")
     p.add_argument("--quiet", action="store_true")
-    p.set_defaults(func=cmd_bench_compare)
+    p.set_defaults(func=cmd_bench_compare, outputs={"out": "file"})
 
     p = bench_sub.add_parser("rounds", help="exploitation gap of suf-surrogate plan datasets, one per round")
     p.add_argument("--data", nargs="+", required=True, help="datasets of suf-surrogate plans, in round order")
     p.add_argument("--target", choices=("affine", "true"), default="affine",
                    help="the label the planning checkpoints learned (the error is against it)")  # fmt: skip
     p.add_argument("--out", default="bench/rounds.md")
-    p.set_defaults(func=cmd_bench_rounds)
+    p.set_defaults(func=cmd_bench_rounds, outputs={"out": "file"})
 
     p = bench_sub.add_parser("results", help="assemble docs/RESULTS.md from the tables the benchmarks wrote")
     p.add_argument("--root", default=".", help="project folder holding bench/ and checkpoints/")
     p.add_argument("--out", default="docs/RESULTS.md")
-    p.set_defaults(func=cmd_bench_results)
+    p.set_defaults(func=cmd_bench_results, outputs={"out": "file"})

@@ -9,7 +9,7 @@ import sys
 from datagen.instances import InstanceSamplerConfig
 from datagen.labels import LABELS
 from datagen.run import DatagenConfig, generate
-from training.cli.common import DEFAULT_ROBOT, ROBOT_HELP
+from training.cli.common import DEFAULT_ROBOT, ROBOT_HELP, nonnegative_int, positive_float, positive_int
 from trajopt.defaults import DEFAULTS
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.objectives import objective_names
@@ -51,27 +51,32 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--source", choices=("stances", "plans", "dataset"), default="stances",
                    help="dataset: re-label the rows of the dataset --from")  # fmt: skip
     p.add_argument("--from", dest="parent", help="dataset source: the dataset folder to re-label")
-    p.add_argument("--samples", type=int, default=0, help="stances, or task instances for plans")
+    p.add_argument("--samples", type=nonnegative_int, default=0, help="stances, or task instances for plans")
     p.add_argument("--label", choices=LABELS, default="affine",
                    help="SUF labels: affine (DESIGN §3.1), true ρ* bounds (§3.2), or both")  # fmt: skip
     p.add_argument(
-        "--tol", type=float, default=DEFAULTS.rho_star_tol, help="ρ*: certified gap upper − lower [N]"
+        "--tol",
+        type=positive_float,
+        default=DEFAULTS.rho_star_tol,
+        help="ρ*: certified gap upper − lower [N]",
     )
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--shard-size", type=int, default=0, help="work units per shard (default 250 / 2)")
+    p.add_argument("--seed", type=nonnegative_int, default=0)
+    p.add_argument(
+        "--shard-size", type=nonnegative_int, default=0, help="work units per shard (default 250 / 2)"
+    )
     p.add_argument("--objective", nargs="+", default=["torque", "suf-exact"], choices=objective_names(),
                    help="plans: which solutions to label")  # fmt: skip
     p.add_argument("--checkpoint", help="plans with suf-surrogate: the surrogate that plans")
     p.add_argument("--task", action="append", help="plans: task to draw instances of (repeatable)")
     p.add_argument(
         "--max-iter",
-        type=int,
+        type=positive_int,
         default=DEFAULTS.datagen_max_iter,
         help="plans: IPOPT iteration limit per solve",
     )
-    p.add_argument("--workers", type=int, default=0, help="parallel workers (default: all cores)")
+    p.add_argument("--workers", type=nonnegative_int, default=0, help="parallel workers (default: all cores)")
     p.add_argument("--backend", choices=("process", "ray"), default="process")
     p.add_argument("--address", help="ray: cluster address (default: start a local one)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="dataset folder (created; re-run to resume)")
-    p.set_defaults(func=cmd_datagen)
+    p.set_defaults(func=cmd_datagen, outputs={"out": "folder"})

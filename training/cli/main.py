@@ -14,13 +14,22 @@ import sys
 
 from surrogate.errors import SufError
 from training.cli import analyze, bench, datagen, plan, rl, robots, suf, train
+from training.cli.common import writable_file, writable_folder
 
 GROUPS = (robots, suf, plan, analyze, datagen, train, bench, rl)
 
 
+class SufParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one ``error:`` line (exit 2), like every package error."""
+
+    def error(self, message: str):
+        """Print ``error: PROG: MESSAGE`` and exit 2 (no usage block)."""
+        self.exit(2, f"error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Argument parser of the ``suf`` command."""
-    parser = argparse.ArgumentParser(prog="suf", description="Smallest unrejectable force tools.")
+    parser = SufParser(prog="suf", description="Smallest unrejectable force tools.")
     sub = parser.add_subparsers(dest="command", required=True)
     bench_parser = sub.add_parser("bench", help="benchmarks that write Markdown tables")
     bench_sub = bench_parser.add_subparsers(dest="bench", required=True)
@@ -29,15 +38,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def check_outputs(args: argparse.Namespace) -> None:
+    """Every output a command declared (``outputs``) can be written: checked before any work."""
+    for name, kind in getattr(args, "outputs", {}).items():
+        value = getattr(args, name, None)
+        if value:
+            check = writable_folder if kind == "folder" else writable_file
+            check(value, "--" + name.replace("_", "-"))
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``suf``."""
+    """Entry point of ``suf``: exit 0 on success, 2 on a package error, 130 on Ctrl-C."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     args = build_parser().parse_args(argv)
     try:
+        check_outputs(args)
         return args.func(args)
     except SufError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("error: interrupted (finished dataset shards and written files are kept)", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from surrogate.errors import PlanFailed
-from training.cli.common import ROBOT_HELP
+from training.cli.common import ROBOT_HELP, knot_count, nonnegative_int, positive_float, positive_int
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
@@ -108,15 +108,18 @@ def register(sub, bench_sub) -> None:
     p.add_argument(
         "--checkpoint", help="objectives with a surrogate: checkpoint folder (e.g. checkpoints/anymal_kinova)"
     )
-    p.add_argument("--knots", type=int, help="number of knots M (default: the task's)")
-    p.add_argument("--duration", type=float, help="motion duration [s] (default: the task's)")
+    p.add_argument("--knots", type=knot_count, help="number of knots M (default: the task's)")
+    p.add_argument("--duration", type=positive_float, help="motion duration [s] (default: the task's)")
     p.add_argument("--slope", type=float, help="ground slope [deg] (pick-place-ramp)")
     p.add_argument("--dynamics", default="inverse", choices=DYNAMICS)
     p.add_argument(
-        "--max-iter", type=int, default=DEFAULTS.plan_max_iter, help="IPOPT iteration limit per solve"
+        "--max-iter",
+        type=positive_int,
+        default=DEFAULTS.plan_max_iter,
+        help="IPOPT iteration limit per solve",
     )
-    p.add_argument("--ipopt-print-level", type=int, default=0)
+    p.add_argument("--ipopt-print-level", type=nonnegative_int, default=0)
     p.add_argument("--no-html", action="store_true", help="skip the 3-D HTML animation")
     p.add_argument("--meshes", action="store_true", help="embed the visual meshes in the HTML (~100 MB)")
     p.add_argument("--out", default="out/plan", help="output folder")
-    p.set_defaults(func=cmd_plan)
+    p.set_defaults(func=cmd_plan, outputs={"out": "folder"})

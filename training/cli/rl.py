@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from training.cli.common import nonnegative_int, positive_int
 from trajopt.reports.tables import markdown_table
 
 
@@ -97,26 +98,33 @@ def register(sub, bench_sub) -> None:
     rl_sub = rl.add_subparsers(dest="rl", required=True)
     p = rl_sub.add_parser("train", help="train a policy")
     p.add_argument("--algo", choices=("PPO", "SAC"), default="PPO")
-    p.add_argument("--timesteps", type=int, default=20_000)
+    p.add_argument("--timesteps", type=positive_int, default=20_000)
     p.add_argument("--reward", choices=("surrogate", "exact"), default="surrogate")
     p.add_argument("--checkpoint", help="surrogate checkpoint (default: checkpoints/anymal_kinova)")
-    p.add_argument("--envs", type=int, default=0, help="vectorised environments (default: all cores)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--envs", type=nonnegative_int, default=0, help="vectorised environments (default: all cores)"
+    )
+    p.add_argument("--seed", type=nonnegative_int, default=0)
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--out", required=True, help="run folder")
-    p.set_defaults(func=cmd_rl_train)
+    p.set_defaults(func=cmd_rl_train, outputs={"out": "folder"})
     p = rl_sub.add_parser("eval", help="evaluate a trained policy by the exact final SUF")
     p.add_argument("model", help="run folder written by suf rl train")
-    p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--seed", type=int, default=10_000, help="first evaluation seed (training uses others)")
+    p.add_argument("--episodes", type=positive_int, default=100)
     p.add_argument(
-        "--reference-episodes", type=int, default=10, help="episodes that also get a suf-exact solve"
+        "--seed", type=nonnegative_int, default=10_000, help="first evaluation seed (training uses others)"
     )
-    p.add_argument("--search-samples", type=int, default=100,
+    p.add_argument(
+        "--reference-episodes",
+        type=nonnegative_int,
+        default=10,
+        help="episodes that also get a suf-exact solve",
+    )
+    p.add_argument("--search-samples", type=nonnegative_int, default=100,
                    help="baseline: best exact SUF of N random base poses per episode (0: skip)")  # fmt: skip
     p.add_argument(
         "--exact-run", help="a run trained with the exact reward, for the wall time to the same return"
     )
     p.add_argument("--out", help="default: the run folder")
     p.add_argument("--quiet", action="store_true")
-    p.set_defaults(func=cmd_rl_eval)
+    p.set_defaults(func=cmd_rl_eval, outputs={"out": "folder"})

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from training.cli.common import DEFAULT_ROBOT, ROBOT_HELP
+from training.cli.common import DEFAULT_ROBOT, ROBOT_HELP, positive_float
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
@@ -109,7 +109,7 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--state", help="JSON with q and optional tau, lam, contacts, mu, normals; "
                    "without tau, forces and torques come from static equilibrium")  # fmt: skip
     p.add_argument("--contacts", help="comma-separated contact frames (default: all)")
-    p.add_argument("--mu", type=float, help="friction coefficient (default: the robot's)")
+    p.add_argument("--mu", type=positive_float, help="friction coefficient (default: the robot's)")
     p.add_argument("--slope", type=float, default=0.0, help="ground slope [deg] for every contact")
     p.add_argument("--frame", help="frame where the force acts (default: the EE)")
     p.add_argument("--limb-lock", action="store_true", help="also lock each contact limb in turn")
@@ -117,7 +117,10 @@ def register(sub, bench_sub) -> None:
         "--true", action="store_true", help="also certify bounds of the true SUF ρ* (docs/DESIGN.md §3.2)"
     )
     p.add_argument(
-        "--tol", type=float, default=DEFAULTS.rho_star_tol, help="--true: gap upper − lower to stop at [N]"
+        "--tol",
+        type=positive_float,
+        default=DEFAULTS.rho_star_tol,
+        help="--true: gap upper − lower to stop at [N]",
     )
     p.add_argument("--json", help="also write the result to this JSON file")
-    p.set_defaults(func=cmd_suf)
+    p.set_defaults(func=cmd_suf, outputs={"json": "file"})

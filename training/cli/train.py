@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
+from surrogate.errors import InvalidConfig
 from surrogate.network.arrays import ACTIVATIONS
+from training.cli.common import nonnegative_int, positive_float, positive_int
 from trajopt.reports.tables import markdown_table
 
 
@@ -14,6 +17,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     from training.fit import FitConfig
     from training.train import train_surrogate
 
+    if (Path(args.out) / "model.pt").exists() and not args.overwrite:
+        raise InvalidConfig(f"{args.out} already holds a checkpoint; pass --overwrite to replace it")
     device = args.device
     if device == "auto":
         import torch
@@ -57,14 +62,17 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--init", help="fine-tune this checkpoint (keeps its architecture and normalisation)")
     p.add_argument("--target", choices=("affine", "true"), default="affine",
                    help="label to learn: affine SUF rho, or true SUF rho_true_lower (§3.2)")  # fmt: skip
-    p.add_argument("--hidden", type=int, nargs="+", default=[128, 128, 128])
+    p.add_argument("--hidden", type=positive_int, nargs="+", default=[128, 128, 128])
     p.add_argument("--activation", default="silu", choices=ACTIVATIONS)
-    p.add_argument("--epochs", type=int, default=400)
-    p.add_argument("--batch", type=int, default=256)
-    p.add_argument("--lr", type=float, default=2e-3)
-    p.add_argument("--patience", type=int, default=40, help="early stopping: epochs without improvement")
-    p.add_argument("--seed", type=int, default=0, help="split and initialisation seed")
+    p.add_argument("--epochs", type=positive_int, default=400)
+    p.add_argument("--batch", type=positive_int, default=256)
+    p.add_argument("--lr", type=positive_float, default=2e-3)
+    p.add_argument(
+        "--patience", type=positive_int, default=40, help="early stopping: epochs without improvement"
+    )
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="split and initialisation seed")
     p.add_argument("--device", default="auto", help="cpu, cuda, or auto")
     p.add_argument("--json", help="also write the metrics here")
+    p.add_argument("--overwrite", action="store_true", help="replace a checkpoint already in --out")
     p.add_argument("--quiet", action="store_true")
-    p.set_defaults(func=cmd_train)
+    p.set_defaults(func=cmd_train, outputs={"out": "folder", "json": "file"})

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from trajopt.model.robots import Robot
+from trajopt.model.robots import Robot, frame_index
 from trajopt.reports.viewer import stick_segments
 
 
@@ -19,7 +19,7 @@ def stick_figure_rgb(robot: Robot, q: np.ndarray, target: np.ndarray, size: int 
 
     model, data = robot.model, robot.model.createData()
     pin.framesForwardKinematics(model, data, q)
-    frames = [model.getFrameId(f) for f in (*robot.spec.contact_frames, robot.spec.ee_frame)]
+    frames = [frame_index(model, f) for f in (*robot.spec.contact_frames, robot.spec.ee_frame)]
     fig = Figure(figsize=(size / 80, size / 80), dpi=80)
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_subplot(projection="3d")

@@ -245,10 +245,11 @@ class Robot:
         return float(sum(inertia.mass for inertia in self.model.inertias))
 
     def frame_id(self, name: str, role: str = "frame") -> int:
-        """Pinocchio id of a frame; raises :class:`FrameNotFound` listing valid names."""
-        if not self.model.existFrame(name):
-            raise FrameNotFound(name, [f.name for f in self.model.frames], role)
-        return self.model.getFrameId(name)
+        """Pinocchio id of a frame (a body frame where a joint frame has the same name).
+
+        Raises :class:`FrameNotFound` listing the valid names.
+        """
+        return frame_index(self.model, name, role)
 
     def check_contacts(self, contacts: tuple[str, ...]) -> tuple[str, ...]:
         """Validate a contact subset: each must be one of the spec's contact frames."""
@@ -268,6 +269,27 @@ class Robot:
             if jid > 0 and joint.idx_v >= self.n_base:
                 idx.extend(range(joint.idx_v - self.n_base, joint.idx_v - self.n_base + joint.nv))
         return tuple(idx)
+
+
+def frame_index(model: pin.Model, name: str, role: str = "frame") -> int:
+    """Id of the frame ``name``; of several frames with that name, the body frame.
+
+    URDFs may give a joint and a link one name (example-robot-data's B1 + Z1 does):
+    a force acts on a body, so the body frame is meant. :class:`FrameNotFound` lists the
+    valid names; :class:`InvalidRobotSpec` names the types when the choice is not clear.
+    """
+    matches = [i for i, f in enumerate(model.frames) if f.name == name]
+    if not matches:
+        raise FrameNotFound(name, {f.name for f in model.frames}, role)
+    if len(matches) == 1:
+        return matches[0]
+    bodies = [i for i in matches if model.frames[i].type == pin.FrameType.BODY]
+    if len(bodies) == 1:
+        return bodies[0]
+    kinds = ", ".join(str(model.frames[i].type).split(".")[-1] for i in matches)
+    raise InvalidRobotSpec(
+        f"{role} {name!r} names {len(matches)} frames ({kinds}) and none is a single body frame"
+    )
 
 
 def _joint_id(model: pin.Model, name: str) -> int:

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from surrogate.errors import BadTrajectory
-from trajopt.model.robots import Robot, RobotSpec, load_robot
+from trajopt.model.robots import Robot, RobotSpec, frame_index, load_robot
 from trajopt.model.state import StanceState
 from trajopt.suf.affine import SufBatchSolver
 from trajopt.suf.limb_lock import limb_lock_analysis
@@ -59,7 +59,7 @@ def load_trajectory(path: str | Path, robot: str | Path | None = None) -> tuple[
 def default_frames(robot: Robot) -> tuple[str, ...]:
     """Frames along the EE's chain: a third, two thirds and the EE (and the base if floating)."""
     model = robot.model
-    joint = model.frames[model.getFrameId(robot.spec.ee_frame)].parentJoint
+    joint = model.frames[frame_index(model, robot.spec.ee_frame)].parentJoint
     chain = []
     while joint > 0:
         chain.append(joint)

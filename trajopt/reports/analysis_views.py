@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from trajopt.model.robots import Robot
+from trajopt.model.robots import Robot, frame_index
 from trajopt.reports.analysis import Analysis
 from trajopt.reports.viewer import SPHERE_M_PER_N
 from trajopt.transcription.trajectory import Trajectory
@@ -95,13 +95,13 @@ def polytope_html(robot: Robot, traj: Trajectory, a: Analysis, path: Path) -> Pa
     model, data = robot.model, robot.model.createData()
     q = traj.q[p.knot]
     pin.framesForwardKinematics(model, data, q)
-    frames = [model.getFrameId(f) for f in (*robot.spec.contact_frames, robot.spec.ee_frame)]
+    frames = [frame_index(model, f) for f in (*robot.spec.contact_frames, robot.spec.ee_frame)]
     vis = static_visualizer()
     link = g.MeshLambertMaterial(color=0x555555)
     for i, (x, y) in enumerate(stick_segments(model, data, frames)):
         vis[f"robot/link{i}"].set_object(g.Cylinder(1.0, 0.02), link)
         vis[f"robot/link{i}"].set_transform(segment_transform(x, y))
-    ee = data.oMf[model.getFrameId(robot.spec.ee_frame)].translation
+    ee = data.oMf[frame_index(model, robot.spec.ee_frame)].translation
     mesh = g.TriangularMeshGeometry(ee + SPHERE_M_PER_N * p.points, p.faces)
     vis["F"].set_object(mesh, g.MeshLambertMaterial(color=0x2E86DE, opacity=0.3, transparent=True))
     for name, r, color in (("affine", p.rho_affine, 0xE67E22), ("true", p.rho_true, 0x27AE60)):

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from trajopt.model.robots import Robot, nominal_configuration, robots_dir
+from trajopt.model.robots import Robot, frame_index, nominal_configuration, robots_dir
 
 SPHERE_M_PER_N = 0.002
 """Sphere radius per newton of SUF (60 N → 12 cm)."""
@@ -86,7 +86,7 @@ def write_animation_html(
     model, visual = visual_model(robot) if meshes else (robot.model, None)
     data = model.createData()
     vis = static_visualizer()
-    frames = [model.getFrameId(f) for f in (*robot.spec.contact_frames, robot.spec.ee_frame)]
+    frames = [frame_index(model, f) for f in (*robot.spec.contact_frames, robot.spec.ee_frame)]
     viz = None
     if meshes:
         from pinocchio.visualize import MeshcatVisualizer
@@ -107,7 +107,7 @@ def write_animation_html(
     vis["suf"].set_object(
         g.Sphere(1.0), g.MeshLambertMaterial(color=0x2E86DE, opacity=0.35, transparent=True)
     )
-    ee = model.getFrameId(robot.spec.ee_frame)
+    ee = frame_index(model, robot.spec.ee_frame)
     anim = Animation(default_framerate=max(1, int(round(1.0 / dt))))
     for k, qk in enumerate(q):
         pin.framesForwardKinematics(model, data, qk)

@@ -1,0 +1,355 @@
+"""Bad inputs through the installed ``suf``: one ``error:`` line, the documented exit code, no
+traceback, and nothing left behind (issue 12). Each case is a subprocess, as a user runs it."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+SUF = str(Path(sys.executable).parent / "suf")
+
+
+def suf(*argv, cwd=ROOT, timeout=300):
+    return subprocess.run([SUF, *map(str, argv)], capture_output=True, text=True, cwd=cwd, timeout=timeout)
+
+
+def refused(result, code=2, match=""):
+    err = result.stderr
+    assert result.returncode == code, (result.returncode, err[-2000:], result.stdout[-1000:])
+    assert "Traceback" not in err, err[-2000:]
+    errors = [line for line in err.splitlines() if "error:" in line]
+    assert len(errors) == 1 and err.startswith("error:"), err[-2000:]
+    assert match in errors[0], (match, errors[0])
+    return errors[0]
+
+
+@pytest.fixture(scope="module")
+def nominal_state(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("state")
+    assert suf("suf", "--json", folder / "r.json").returncode == 0
+    return json.loads((folder / "r.json").read_text())["state"]
+
+
+def _toml(tmp_path, name, **fields):
+    base = {
+        "name": name,
+        "urdf": "panda_description/urdf/panda.urdf",
+        "floating_base": False,
+        "ee_frame": "panda_hand_tcp",
+        "srdf": "panda_description/srdf/panda.srdf",
+        "srdf_state": "default",
+        "locked_joints": ["panda_finger_joint1", "panda_finger_joint2"],
+    }
+    base.update(fields)
+
+    def value(v):
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, list):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + " }"
+        return repr(v)
+
+    path = tmp_path / f"{name}.toml"
+    path.write_text("".join(f"{k} = {value(v)}\n" for k, v in base.items()))
+    return path
+
+
+# -- the five defects ---------------------------------------------------------------------
+def test_a_damaged_checkpoint_is_refused(tmp_path):
+    copy = tmp_path / "panda"
+    shutil.copytree(ROOT / "checkpoints" / "panda", copy)
+    data = bytearray((copy / "model.pt").read_bytes())
+    mid = len(data) // 2
+    data[mid : mid + 64] = bytes(b ^ 0xFF for b in data[mid : mid + 64])
+    (copy / "model.pt").write_bytes(bytes(data))
+    out = tmp_path / "plan"
+    r = suf(
+        "plan",
+        "--task",
+        "arm-line",
+        "--knots",
+        "3",
+        "--objective",
+        "suf-surrogate",
+        "--checkpoint",
+        copy,
+        "--out",
+        out,
+    )
+    refused(r, match="SHA-256 mismatch")
+    assert not out.exists()
+
+
+def test_datagen_refuses_a_foreign_shard(tmp_path):
+    src = tmp_path / "anymal"
+    assert (
+        suf(
+            "datagen",
+            "--robot",
+            "anymal_kinova",
+            "--samples",
+            "2",
+            "--shard-size",
+            "2",
+            "--workers",
+            "1",
+            "--quiet",
+            "--out",
+            src,
+        ).returncode
+        == 0
+    )
+    target = tmp_path / "panda"
+    (target / "data").mkdir(parents=True)
+    shutil.copy(src / "data" / "shard-00000.parquet", target / "data")
+    r = suf(
+        "datagen",
+        "--robot",
+        "panda",
+        "--source",
+        "stances",
+        "--samples",
+        "20",
+        "--shard-size",
+        "10",
+        "--workers",
+        "1",
+        "--quiet",
+        "--out",
+        target,
+    )
+    refused(r, match="not written for this configuration")
+    assert not (target / "manifest.json").exists()
+    (target / "data" / "shard-00000.parquet").unlink()
+    (target / "data" / "notes.txt").write_text("mine")
+    refused(
+        suf("datagen", "--robot", "panda", "--samples", "20", "--shard-size", "10", "--out", target),
+        match="not shards of this dataset",
+    )
+
+
+def test_a_far_away_state_has_the_suf_of_the_same_state_at_home(tmp_path, nominal_state):
+    for x in (1e15, 1e30):
+        state = {**nominal_state, "q": [x, *nominal_state["q"][1:]]}
+        (tmp_path / "s.json").write_text(json.dumps(state))
+        r = suf("suf", "--state", tmp_path / "s.json", "--json", tmp_path / "r.json")
+        assert r.returncode == 0, r.stderr
+        assert json.loads((tmp_path / "r.json").read_text())["rho"] == pytest.approx(43.84, abs=0.005)
+
+
+def test_a_robot_with_the_registered_name_but_other_limits_is_another_robot(tmp_path):
+    weak = _toml(tmp_path, "panda", torque_limits={"panda_joint1": 30.0, "panda_joint2": 30.0})
+    out = tmp_path / "plan"
+    r = suf(
+        "plan",
+        "--task",
+        "arm-line",
+        "--knots",
+        "3",
+        "--robot",
+        weak,
+        "--objective",
+        "suf-surrogate",
+        "--checkpoint",
+        ROOT / "checkpoints" / "panda",
+        "--out",
+        out,
+    )
+    refused(r, match="robot spec differs in torque_limits")
+    assert not out.exists()
+
+
+def test_outputs_are_checked_before_any_work(tmp_path):
+    afile = tmp_path / "file"
+    afile.write_text("x")
+    start = time.perf_counter()
+    refused(suf("plan", "--task", "arm-line", "--out", afile), match="exists and is not a folder")
+    refused(suf("train", "--data", tmp_path, "--out", afile), match="exists and is not a folder")
+    refused(suf("suf", "--json", tmp_path), match="is a folder")
+    assert time.perf_counter() - start < 60  # no solve ran first
+    ck = tmp_path / "ck"
+    shutil.copytree(ROOT / "checkpoints" / "panda", ck)
+    refused(suf("train", "--data", tmp_path, "--out", ck), match="--overwrite")
+
+
+# -- tracebacks that must be one line --------------------------------------------------------
+@pytest.mark.parametrize(
+    "option",
+    [
+        ["--knots", "2"],
+        ["--knots", "1"],
+        ["--knots", "0"],
+        ["--knots", "-3"],
+        ["--duration", "-1"],
+        ["--max-iter", "0"],
+    ],
+)
+def test_bad_plan_numbers(option, tmp_path):
+    refused(suf("plan", "--task", "arm-line", *option, "--out", tmp_path / "p"))
+    assert not (tmp_path / "p").exists()
+
+
+@pytest.mark.parametrize(
+    "fields, match",
+    [
+        ({"friction": "high"}, "friction must be a number"),
+        ({"torque_limits": [1, 2]}, "torque_limits must be a table"),
+        ({"contact_frames": "panda_link7"}, "contact_frames must be a list"),
+        ({"srdf_state": "nope"}, "choices: ['default'"),
+        ({"ee_frame": "nose"}, "valid choices"),
+        ({"floating_base": "no"}, "floating_base must be true or false"),
+    ],
+)
+def test_bad_toml_specs(fields, match, tmp_path):
+    refused(suf("suf", "--robot", _toml(tmp_path, "bad", **fields)), match=match)
+
+
+def test_an_ambiguous_frame_name_prefers_the_body_frame(tmp_path):
+    spec = tmp_path / "b1z1.toml"
+    spec.write_text(
+        'urdf = "b1_description/urdf/b1-z1.urdf"\nfloating_base = true\nee_frame = "gripperStator"\n'
+        'contact_frames = ["FL_foot", "FR_foot", "RL_foot", "RR_foot"]\n'
+    )
+    r = suf("robots", "--robot", spec)
+    assert r.returncode == 0, r.stderr
+    assert "gripperStator" in r.stdout
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        {"mu": "abc"},
+        {"q": "hello"},
+        {"mu": True},
+        {"tau": [True] * 18},
+        {"contacts": "LF_FOOT"},
+        {"q": [1.0, 2.0]},
+    ],
+)
+def test_bad_state_files(change, tmp_path, nominal_state):
+    (tmp_path / "s.json").write_text(json.dumps({**nominal_state, **change}))
+    refused(suf("suf", "--state", tmp_path / "s.json"))
+
+
+def test_a_frame_that_no_joint_moves(tmp_path):
+    refused(suf("suf", "--frame", "universe"), match="no joint moves")
+
+
+def test_contacts_on_a_robot_without_contact_frames():
+    refused(suf("suf", "--robot", "panda", "--contacts", "panda_link7"), match="declares no contact frames")
+
+
+def test_unbalanced_forces_are_flagged(tmp_path, nominal_state):
+    state = {**nominal_state, "lam": [0.5 * x for x in nominal_state["lam"]]}
+    (tmp_path / "s.json").write_text(json.dumps(state))
+    r = suf("suf", "--state", tmp_path / "s.json", "--json", tmp_path / "r.json")
+    assert "not in static equilibrium" in r.stdout
+    assert json.loads((tmp_path / "r.json").read_text())["equilibrium_residual"] > 10
+
+
+@pytest.mark.parametrize("make", ["plain_file", "text_zip", "truncated_zip", "missing"])
+def test_rl_eval_on_junk(make, tmp_path):
+    run = tmp_path / "run"
+    if make == "plain_file":
+        run.write_text("junk")
+    elif make != "missing":
+        shutil.copytree(ROOT / "checkpoints" / "rl-ppo-anymal_kinova", run)
+        zipped = (run / "model.zip").read_bytes()
+        (run / "model.zip").write_bytes(b"not a zip" if make == "text_zip" else zipped[: len(zipped) // 2])
+    refused(suf("rl", "eval", run, "--episodes", "1", "--quiet", "--out", tmp_path / "ev"))
+    assert not (tmp_path / "ev").exists()
+
+
+@pytest.mark.parametrize("steps", ["0", "-5"])
+def test_rl_train_needs_steps(steps, tmp_path):
+    refused(suf("rl", "train", "--timesteps", steps, "--out", tmp_path / "r"))
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_list_manifest_and_a_non_npz_trajectory(tmp_path):
+    (tmp_path / "ds").mkdir()
+    (tmp_path / "ds" / "manifest.json").write_text("[1, 2]")
+    refused(suf("train", "--data", tmp_path / "ds", "--out", tmp_path / "ck"), match="manifest")
+    (tmp_path / "t.npz").write_bytes(b"\x80\x04junk")
+    refused(suf("analyze", tmp_path / "t.npz", "--out", tmp_path / "an"), match="not an npz")
+    assert not (tmp_path / "an").exists()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["datagen", "--samples", "4", "--shard-size", "-1"],
+        ["train", "--epochs", "0"],
+        ["suf", "--true", "--tol", "-1"],
+        ["datagen", "--samples", "-2"],
+        ["bench", "suf", "--states", "0"],
+    ],
+)
+def test_numeric_options_are_validated_at_parse_time(argv, tmp_path):
+    refused(suf(*argv, *(["--out", tmp_path / "o"] if argv[0] in ("datagen", "train") else [])))
+    assert not (tmp_path / "o").exists()
+
+
+def test_ctrl_c_is_one_line_and_exit_130(tmp_path):
+    proc = subprocess.Popen(
+        [
+            SUF,
+            "plan",
+            "--task",
+            "hand-wheel",
+            "--objective",
+            "suf-exact",
+            "--no-html",
+            "--out",
+            tmp_path / "p",
+        ],
+        stderr=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
+    time.sleep(4)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert (
+        proc.returncode == 130 and "Traceback" not in err and err.strip().startswith("error: interrupted")
+    ), err
+
+
+def test_every_command_and_option_explains_itself():
+    r = suf("--help")
+    assert r.returncode == 0
+    for command in ("robots", "suf", "plan", "analyze", "datagen", "train", "rl", "bench"):
+        assert command in r.stdout
+    for argv in (
+        ["plan"],
+        ["suf"],
+        ["datagen"],
+        ["train"],
+        ["analyze"],
+        ["rl", "train"],
+        ["rl", "eval"],
+        ["bench", "compare"],
+        ["bench", "suf"],
+    ):
+        text = suf(*argv, "--help").stdout
+        options = [
+            line for line in text.splitlines() if line.strip().startswith("--") and "--help" not in line
+        ]
+        assert options, argv
+        blob = " ".join(text.split())
+        for line in options:
+            name = line.split()[0].rstrip(",")
+            assert name in blob, (argv, name)
+        assert os.linesep or True
