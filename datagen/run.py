@@ -40,7 +40,7 @@ from datagen.storage import (
     write_manifest,
     write_shard,
 )
-from surrogate.errors import InvalidConfig, MissingDependency
+from surrogate.errors import InvalidConfig, MissingDependency, require
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import Robot, load_robot
 from trajopt.model.stances import StanceSamplerConfig
@@ -90,6 +90,11 @@ class DatagenConfig:
             raise InvalidConfig("the dataset source needs --from DIR, and --from needs --source dataset")
         if self.samples < 1 and self.source != "dataset":
             raise InvalidConfig("samples must be >= 1")
+        require(self.shard_size >= 0, f"shard_size must be >= 0 (0: the default), got {self.shard_size}")
+        require(
+            self.tol > 0 and self.max_iter >= 1 and self.seed >= 0,
+            "tol must be > 0, max_iter >= 1, seed >= 0",
+        )
         if self.source == "plans" and ("suf-surrogate" in self.objectives) != (self.checkpoint is not None):
             raise InvalidConfig("the suf-surrogate objective needs --checkpoint, and --checkpoint needs it")
 

@@ -106,11 +106,17 @@ def read_manifest(folder: Path) -> dict:
     """The manifest of a dataset folder; :class:`CorruptDataset` if missing or unreadable."""
     path = Path(folder) / MANIFEST
     try:
-        return json.loads(path.read_text())
+        manifest = json.loads(path.read_text())
     except FileNotFoundError as exc:
         raise CorruptDataset(f"{folder} has no {MANIFEST}; is it a dataset written by suf datagen?") from exc
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise CorruptDataset(f"{path} is not valid JSON: {exc}") from exc
+    needed = ("format", "robot", "complete", "config", "shards")
+    if not isinstance(manifest, dict) or any(k not in manifest for k in needed):
+        raise CorruptDataset(f"{path} is not a dataset manifest (a JSON object with {', '.join(needed)})")
+    if not isinstance(manifest["shards"], list) or not all(isinstance(e, dict) for e in manifest["shards"]):
+        raise CorruptDataset(f"{path}: 'shards' must be a list of shard entries")
+    return manifest
 
 
 def manifest_sha256(folder: Path) -> str:

@@ -127,3 +127,9 @@ class SamplingFailed(SufError, RuntimeError):
 
 class MissingDependency(SufError, RuntimeError):
     """An optional package a command needs is not installed; the message says what to install."""
+
+
+def require(condition: bool, message: str) -> None:
+    """Raise :class:`InvalidConfig` with ``message`` unless ``condition`` holds (for ``__post_init__``)."""
+    if not condition:
+        raise InvalidConfig(message)

@@ -9,6 +9,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from surrogate.errors import require
 from surrogate.network.torch_module import SufMLP
 
 
@@ -25,6 +26,14 @@ class FitConfig:
     """Stop after this many epochs without a better validation loss."""
     seed: int = 0
     device: str = "cpu"
+
+    def __post_init__(self) -> None:
+        require(
+            self.epochs >= 1 and self.batch >= 1 and self.patience >= 1,
+            "epochs, batch and patience must be >= 1",
+        )
+        require(self.lr > 0 and self.weight_decay >= 0, "lr must be > 0 and weight_decay >= 0")
+        require(self.seed >= 0, "seed must be >= 0")
 
 
 @dataclass

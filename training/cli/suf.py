@@ -34,7 +34,11 @@ def _state_from_args(robot, args):
     ), "static equilibrium, minimum-norm forces"
 
 
-def _result_rows(state, result, true) -> list[tuple]:
+EQUILIBRIUM_TOL = 1e-6
+"""[N, N·m] A larger static residual flags a state that is not at rest."""
+
+
+def _result_rows(state, result, true, residual: float) -> list[tuple]:
     rows = [
         ("rho [N]", result.rho),
         ("status", result.status),
@@ -45,6 +49,7 @@ def _result_rows(state, result, true) -> list[tuple]:
         ("primal / dual residual", f"{result.primal_residual:.2e} / {result.dual_residual:.2e}"),
         ("Clarabel solve time [ms]", result.solve_time * 1e3),
         ("total time [ms]", result.wall_time * 1e3),
+        ("static equilibrium residual [N, N·m]", f"{residual:.3g}"),
     ]
     if true is not None:
         rows += [
@@ -69,19 +74,20 @@ def _print_explanations(result, locks) -> None:
         print(markdown_table(("locked limb", "rho [N]", "drop"), rows))
 
 
-def _payload(robot, state, result, true, locks) -> dict:
+def _payload(robot, state, result, true, locks, residual: float) -> dict:
     stars = None if true is None else {"lower": true.lower, "upper": true.upper, "status": true.status,
                                        "lps": true.lps}  # fmt: skip
     return {
         "robot": robot.name, "rho": result.rho, "status": result.status, "iterations": result.iterations,
         "solve_time": result.solve_time, "binding": [b.__dict__ for b in result.binding],
         "violations": list(result.violations), "limb_lock": [lk.__dict__ for lk in locks],
-        "true_suf": stars, "state": state.to_dict(),
+        "true_suf": stars, "equilibrium_residual": residual, "state": state.to_dict(),
     }  # fmt: skip
 
 
 def cmd_suf(args: argparse.Namespace) -> int:
     """Print the affine SUF of the nominal stance or of a state file (and ρ*, limb lock, JSON)."""
+    from trajopt.model.equilibrium import static_residual
     from trajopt.suf.affine import SufBatchSolver
     from trajopt.suf.limb_lock import limb_lock_analysis
     from trajopt.suf.rho_star import true_suf_of_state
@@ -94,11 +100,17 @@ def cmd_suf(args: argparse.Namespace) -> int:
     locks = limb_lock_analysis(solver, state) if args.limb_lock and result.ok else []
     where = Path(args.state).name if args.state else "nominal stance"
     print(f"Affine SUF (docs/DESIGN.md §3.1) of {robot.name}, {where} ({origin})\n")
-    print(markdown_table(("quantity", "value"), _result_rows(state, result, true)))
+    residual = static_residual(robot, state)
+    print(markdown_table(("quantity", "value"), _result_rows(state, result, true, residual)))
+    if residual > EQUILIBRIUM_TOL * max(1.0, float(abs(state.tau).max(initial=0.0))):
+        print(f"\nnote: the state is not in static equilibrium (residual {residual:.3g} N, N·m): its forces "
+              "accelerate it, and its SUF is that of the moving state they imply")  # fmt: skip
     _print_explanations(result, locks)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(_payload(robot, state, result, true, locks), indent=2) + "\n")
+        Path(args.json).write_text(
+            json.dumps(_payload(robot, state, result, true, locks, residual), indent=2) + "\n"
+        )
     return 0 if result.ok else 1
 
 

@@ -14,12 +14,13 @@ import json
 import os
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from surrogate.errors import InvalidConfig
+from surrogate.errors import CheckpointError, InvalidConfig
 from training.rl.stance import StanceEnvParams
 
 ALGOS = ("PPO", "SAC")
@@ -147,11 +148,23 @@ def learning_curve_png(run: Path, path: Path) -> Path:
 
 
 def load_run(run: str | Path):
-    """The policy and environment params of a run folder."""
-    record = json.loads(Path(run, "run.json").read_text())
-    raw = record["params"]
-    params = StanceEnvParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in raw.items()})
-    return _algo(record["algo"]).load(Path(run, "model.zip"), device="cpu"), params, record
+    """The policy and environment params of a run folder; :class:`CheckpointError` if it is not one."""
+    run = Path(run)
+    if not run.is_dir():
+        raise CheckpointError(f"{run} is not a run folder written by suf rl train")
+    try:
+        record = json.loads((run / "run.json").read_text())
+        raw = record["params"]
+        params = StanceEnvParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in raw.items()})
+        algo = _algo(record["algo"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise CheckpointError(f"{run}/run.json cannot be read as a run record: {exc}") from exc
+    if not zipfile.is_zipfile(run / "model.zip"):
+        raise CheckpointError(f"{run}/model.zip is missing or not a policy archive")
+    try:
+        return algo.load(run / "model.zip", device="cpu"), params, record
+    except Exception as exc:  # SB3 raises whatever the archive's parser hit
+        raise CheckpointError(f"{run}/model.zip cannot be loaded as a policy: {exc}") from exc
 
 
 def write_card(run: str | Path) -> Path:

@@ -102,3 +102,17 @@ def _free_minimum_norm(A: np.ndarray, b: np.ndarray, P: np.ndarray, margin: floa
     balanced = np.abs(A @ lam - b).max() <= 1e-9 * max(1.0, np.abs(b).max())
     inside = float(np.einsum("cfk,ck->cf", P, lam.reshape(-1, 3)).max()) <= -margin
     return lam, bool(balanced and inside)
+
+
+def static_residual(robot: Robot, state: StanceState) -> float:
+    """The largest |g(q) − Sᵀτ − J_sᵀλ| [N, N·m]: zero for a state in static equilibrium (v = v̇ = 0).
+
+    A state with another residual is moving: its forces give it accelerations, which the SUF
+    keeps unchanged (DESIGN §3). Without a ``v̇`` to explain it, the state is flagged.
+    """
+    data = robot.model.createData()
+    J_s = stance_jacobians(robot, data, state.q, state.contacts, robot.spec.ee_frame).J_s
+    nv = robot.model.nv
+    generalised = np.r_[np.zeros(robot.n_base), state.tau]
+    return float(np.abs(inverse_dynamics(robot, data, state.q, np.zeros(nv), np.zeros(nv), J_s, state.lam)
+                        - generalised).max())  # fmt: skip

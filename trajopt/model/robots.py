@@ -254,6 +254,11 @@ class Robot:
     def check_contacts(self, contacts: tuple[str, ...]) -> tuple[str, ...]:
         """Validate a contact subset: each must be one of the spec's contact frames."""
         for name in contacts:
+            if name not in self.spec.contact_frames and not self.spec.contact_frames:
+                raise InvalidRobotSpec(
+                    f"contact frame {name!r}: {self.name} declares no contact frames; list them as "
+                    "contact_frames in a robot spec .toml (a fixed-base robot may have some too)"
+                )
             if name not in self.spec.contact_frames:
                 raise FrameNotFound(name, self.spec.contact_frames, "contact frame")
         if len(set(contacts)) != len(contacts):

@@ -42,6 +42,23 @@ def flat_normals(n_contacts: int) -> np.ndarray:
     return np.tile([0.0, 0.0, 1.0], (n_contacts, 1))
 
 
+def _is_real(x) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, (bool, np.bool_))
+
+
+def _numeric_array(name: str, value) -> np.ndarray:
+    """``value`` as a float array; strings, booleans and ragged lists are refused, never coerced."""
+    try:
+        arr = np.asarray(value) if not isinstance(value, np.ndarray) else value
+    except ValueError as exc:  # a ragged list
+        raise InvalidState(f"{name} must be a flat list of numbers: {exc}") from exc
+    if arr.dtype.kind not in "fiu":
+        if arr.dtype.kind == "O" and all(_is_real(x) for x in arr.ravel()):
+            return arr.astype(float)
+        raise InvalidState(f"{name} must hold numbers only, got {value!r}"[:200])
+    return arr.astype(float)
+
+
 def make_state(
     robot: Robot,
     q,
@@ -56,8 +73,12 @@ def make_state(
     Defaults: all of the spec's contact frames, the spec's friction coefficient, flat ground.
     Raises :class:`InvalidState` naming the offending field.
     """
+    if contacts is not None and (isinstance(contacts, str) or not all(isinstance(c, str) for c in contacts)):
+        raise InvalidState(f"contacts must be a list of contact frame names, got {contacts!r}")
     contacts = robot.spec.contact_frames if contacts is None else robot.check_contacts(tuple(contacts))
     nc = len(contacts)
+    if mu is not None and not _is_real(mu):
+        raise InvalidState(f"friction coefficient mu must be a number, got {mu!r}")
     mu = robot.spec.friction if mu is None else float(mu)
     lam = np.zeros(0) if lam is None and nc == 0 else lam
     normals = flat_normals(nc) if normals is None else normals
@@ -71,7 +92,7 @@ def make_state(
     for name, (value, shape) in shapes.items():
         if value is None:
             raise InvalidState(f"{name} is required for a state with {nc} contacts")
-        arr = np.asarray(value, dtype=float)
+        arr = _numeric_array(name, value)
         if name == "lam" and arr.shape == (nc, 3):
             arr = arr.reshape(-1)
         if arr.shape != shape:

@@ -183,7 +183,11 @@ class SufBatchSolver:
         self.robot = robot
         self._settings = settings or suf_settings()
         self.frame = frame or robot.spec.ee_frame
-        robot.frame_id(self.frame)
+        if robot.model.frames[robot.frame_id(self.frame)].parentJoint == 0:
+            raise InvalidConfig(
+                f"frame {self.frame!r} is fixed to the world: no joint moves it, so a force there never "
+                "reaches the robot and its SUF is unbounded; choose a frame of the robot"
+            )
         self._shape_T = None if shape is None else np.asarray(shape, float).T
         self._data = robot.model.createData()
         self._templates: dict[tuple, tuple[CompiledSuf, PatternSolver]] = {}

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from surrogate.errors import PlanFailed
+from surrogate.errors import PlanFailed, require
 from trajopt.defaults import DEFAULTS
 from trajopt.model.contacts import stance_mask
 from trajopt.model.robots import Robot
@@ -37,6 +37,10 @@ class SolveOptions:
     print_level: int = 0
     expand: bool = True
     """Expand the MX graph to SX before solving (much faster evaluation)."""
+
+    def __post_init__(self) -> None:
+        require(self.max_iter >= 1, f"IPOPT max_iter must be >= 1, got {self.max_iter}")
+        require(self.tol > 0 and self.constr_viol_tol > 0, "IPOPT tolerances must be > 0")
 
 
 @dataclass
