@@ -2,7 +2,6 @@
 traceback, and nothing left behind (issue 12). Each case is a subprocess, as a user runs it."""
 
 import json
-import os
 import shutil
 import signal
 import subprocess
@@ -328,28 +327,24 @@ def test_ctrl_c_is_one_line_and_exit_130(tmp_path):
 
 
 def test_every_command_and_option_explains_itself():
-    r = suf("--help")
-    assert r.returncode == 0
-    for command in ("robots", "suf", "plan", "analyze", "datagen", "train", "rl", "bench"):
-        assert command in r.stdout
-    for argv in (
-        ["plan"],
-        ["suf"],
-        ["datagen"],
-        ["train"],
-        ["analyze"],
-        ["rl", "train"],
-        ["rl", "eval"],
-        ["bench", "compare"],
-        ["bench", "suf"],
-    ):
-        text = suf(*argv, "--help").stdout
-        options = [
-            line for line in text.splitlines() if line.strip().startswith("--") and "--help" not in line
-        ]
-        assert options, argv
-        blob = " ".join(text.split())
-        for line in options:
-            name = line.split()[0].rstrip(",")
-            assert name in blob, (argv, name)
-        assert os.linesep or True
+    import argparse
+
+    from training.cli.main import build_parser
+
+    missing = []
+
+    def walk(parser, path):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                described = {c.dest: c.help for c in action._choices_actions}
+                for name, sub in action.choices.items():
+                    if not described.get(name):
+                        missing.append(" ".join([*path, name]))
+                    walk(sub, [*path, name])
+            elif not isinstance(action, argparse._HelpAction) and not action.help:
+                missing.append(" ".join([*path, *action.option_strings]))
+
+    walk(build_parser(), ["suf"])
+    assert not missing, missing
+    text = " ".join(suf("train", "--help").stdout.split())
+    assert "(default: 400)" in text and "(required)" in text

@@ -114,20 +114,22 @@ def register(sub, bench_sub) -> None:
     """Add ``suf bench suf|true-suf|trajopt|gap|compare|rounds``."""
     p = bench_sub.add_parser("suf", help="SUF solve time and batch throughput")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
-    p.add_argument("--states", type=positive_int, default=1000)
-    p.add_argument("--seed", type=nonnegative_int, default=0)
+    p.add_argument("--states", type=positive_int, default=1000, help="random stances to time")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="stance sampler seed")
     p.add_argument(
         "--repeats", type=positive_int, default=3, help="timed passes over the states; the best is kept"
     )
-    p.add_argument("--out", default="bench/suf.md")
+    p.add_argument("--out", default="bench/suf.md", help="Markdown table (its JSON beside it)")
     p.set_defaults(func=cmd_bench_suf, outputs={"out": "file"})
 
     p = bench_sub.add_parser(
         "true-suf", help="LPs and time of the certified true SUF ρ* (docs/DESIGN.md §3.2)"
     )
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
-    p.add_argument("--states", type=positive_int, default=500)
-    p.add_argument("--seed", type=nonnegative_int, default=0)
+    p.add_argument(
+        "--states", type=positive_int, default=500, help="random stances (a quarter with a lifted foot)"
+    )
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="stance sampler seed")
     p.add_argument(
         "--tol", type=positive_float, default=DEFAULTS.rho_star_tol, help="certified gap upper − lower [N]"
     )
@@ -136,13 +138,13 @@ def register(sub, bench_sub) -> None:
 
     p = bench_sub.add_parser("trajopt", help="trajectory optimisation timings on pick-place")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
-    p.add_argument("--knots", type=knot_count, nargs="+", default=[11, 21, 41])
-    p.add_argument("--out", default="bench/trajopt.md")
+    p.add_argument("--knots", type=knot_count, nargs="+", default=[11, 21, 41], help="knot counts to run")
+    p.add_argument("--out", default="bench/trajopt.md", help="Markdown table (its JSON beside it)")
     p.set_defaults(func=cmd_bench_trajopt, outputs={"out": "file"})
 
     p = bench_sub.add_parser("gap", help="gap (ρ* − ρ_affine)/ρ* of datasets labelled --label both")
     p.add_argument("--data", nargs="+", required=True, help="dataset folders (stances and plans, any robots)")
-    p.add_argument("--out", default="bench/gap.md")
+    p.add_argument("--out", default="bench/gap.md", help="Markdown report (JSON and PNG beside it)")
     p.set_defaults(func=cmd_bench_gap, outputs={"out": "file"})
 
     p = bench_sub.add_parser(
@@ -160,19 +162,21 @@ def register(sub, bench_sub) -> None:
         default=DEFAULTS.compare_instances,
         help="held-out instances per task",
     )
-    p.add_argument("--knots", type=knot_count, default=DEFAULTS.compare_knots)
-    p.add_argument("--out", default="bench/compare.md")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument(
+        "--knots", type=knot_count, default=DEFAULTS.compare_knots, help="knots of every held-out instance"
+    )
+    p.add_argument("--out", default="bench/compare.md", help="Markdown report (its JSON beside it)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench_compare, outputs={"out": "file"})
 
     p = bench_sub.add_parser("rounds", help="exploitation gap of suf-surrogate plan datasets, one per round")
     p.add_argument("--data", nargs="+", required=True, help="datasets of suf-surrogate plans, in round order")
     p.add_argument("--target", choices=("affine", "true"), default="affine",
                    help="the label the planning checkpoints learned (the error is against it)")  # fmt: skip
-    p.add_argument("--out", default="bench/rounds.md")
+    p.add_argument("--out", default="bench/rounds.md", help="Markdown table")
     p.set_defaults(func=cmd_bench_rounds, outputs={"out": "file"})
 
     p = bench_sub.add_parser("results", help="assemble docs/RESULTS.md from the tables the benchmarks wrote")
     p.add_argument("--root", default=".", help="project folder holding bench/ and checkpoints/")
-    p.add_argument("--out", default="docs/RESULTS.md")
+    p.add_argument("--out", default="docs/RESULTS.md", help="the results page to write")
     p.set_defaults(func=cmd_bench_results, outputs={"out": "file"})

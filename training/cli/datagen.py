@@ -60,7 +60,12 @@ def register(sub, bench_sub) -> None:
         default=DEFAULTS.rho_star_tol,
         help="ρ*: certified gap upper − lower [N]",
     )
-    p.add_argument("--seed", type=nonnegative_int, default=0)
+    p.add_argument(
+        "--seed",
+        type=nonnegative_int,
+        default=0,
+        help="dataset seed (with the shard index, it names every row)",
+    )
     p.add_argument(
         "--shard-size", type=nonnegative_int, default=0, help="work units per shard (default 250 / 2)"
     )
@@ -75,7 +80,12 @@ def register(sub, bench_sub) -> None:
         help="plans: IPOPT iteration limit per solve",
     )
     p.add_argument("--workers", type=nonnegative_int, default=0, help="parallel workers (default: all cores)")
-    p.add_argument("--backend", choices=("process", "ray"), default="process")
+    p.add_argument(
+        "--backend",
+        choices=("process", "ray"),
+        default="process",
+        help="where shards run: local processes or a Ray cluster",
+    )
     p.add_argument("--address", help="ray: cluster address (default: start a local one)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="dataset folder (created; re-run to resume)")

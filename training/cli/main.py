@@ -20,7 +20,20 @@ GROUPS = (robots, suf, plan, analyze, datagen, train, bench, rl)
 
 
 class SufParser(argparse.ArgumentParser):
-    """An argument parser whose errors are one ``error:`` line (exit 2), like every package error."""
+    """An argument parser whose errors are one ``error:`` line (exit 2), like every package error.
+
+    Help shows every option's default, and marks required options.
+    """
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def add_argument(self, *args, **kwargs):
+        """``add_argument``, with ``(required)`` added to the help of a required option."""
+        if kwargs.get("required") and kwargs.get("help"):
+            kwargs["help"] += " (required)"
+        return super().add_argument(*args, **kwargs)
 
     def error(self, message: str):
         """Print ``error: PROG: MESSAGE`` and exit 2 (no usage block)."""

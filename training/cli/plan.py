@@ -104,21 +104,30 @@ def register(sub, bench_sub) -> None:
     p = sub.add_parser("plan", help="optimise a task's trajectory and judge it (docs/DESIGN.md §4–5)")
     p.add_argument("--robot", help=ROBOT_HELP + " (default: the task's robot)")
     p.add_argument("--task", default="pick-place", help=", ".join(TASKS))
-    p.add_argument("--objective", default="torque", choices=objective_names())
+    p.add_argument(
+        "--objective",
+        default="torque",
+        choices=objective_names(),
+        help="what the last solve of the chain optimises (DESIGN §4)",
+    )
     p.add_argument(
         "--checkpoint", help="objectives with a surrogate: checkpoint folder (e.g. checkpoints/anymal_kinova)"
     )
     p.add_argument("--knots", type=knot_count, help="number of knots M (default: the task's)")
     p.add_argument("--duration", type=positive_float, help="motion duration [s] (default: the task's)")
     p.add_argument("--slope", type=float, help="ground slope [deg] (pick-place-ramp)")
-    p.add_argument("--dynamics", default="inverse", choices=DYNAMICS)
+    p.add_argument(
+        "--dynamics", default="inverse", choices=DYNAMICS, help="dynamics defects of the transcription"
+    )
     p.add_argument(
         "--max-iter",
         type=positive_int,
         default=DEFAULTS.plan_max_iter,
         help="IPOPT iteration limit per solve",
     )
-    p.add_argument("--ipopt-print-level", type=nonnegative_int, default=0)
+    p.add_argument(
+        "--ipopt-print-level", type=nonnegative_int, default=0, help="IPOPT's own output, 0 (silent) to 12"
+    )
     p.add_argument("--no-html", action="store_true", help="skip the 3-D HTML animation")
     p.add_argument("--meshes", action="store_true", help="embed the visual meshes in the HTML (~100 MB)")
     p.add_argument("--out", default="out/plan", help="output folder")

@@ -97,20 +97,25 @@ def register(sub, bench_sub) -> None:
     rl = sub.add_parser("rl", help="reinforcement learning on suf/RobustStance-v0 (stable-baselines3)")
     rl_sub = rl.add_subparsers(dest="rl", required=True)
     p = rl_sub.add_parser("train", help="train a policy")
-    p.add_argument("--algo", choices=("PPO", "SAC"), default="PPO")
-    p.add_argument("--timesteps", type=positive_int, default=20_000)
-    p.add_argument("--reward", choices=("surrogate", "exact"), default="surrogate")
+    p.add_argument("--algo", choices=("PPO", "SAC"), default="PPO", help="stable-baselines3 algorithm")
+    p.add_argument("--timesteps", type=positive_int, default=20_000, help="environment steps to train for")
+    p.add_argument(
+        "--reward",
+        choices=("surrogate", "exact"),
+        default="surrogate",
+        help="SUF of the reward: the surrogate's or the exact solver's",
+    )
     p.add_argument("--checkpoint", help="surrogate checkpoint (default: checkpoints/anymal_kinova)")
     p.add_argument(
         "--envs", type=nonnegative_int, default=0, help="vectorised environments (default: all cores)"
     )
-    p.add_argument("--seed", type=nonnegative_int, default=0)
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="training seed")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="run folder")
     p.set_defaults(func=cmd_rl_train, outputs={"out": "folder"})
     p = rl_sub.add_parser("eval", help="evaluate a trained policy by the exact final SUF")
     p.add_argument("model", help="run folder written by suf rl train")
-    p.add_argument("--episodes", type=positive_int, default=100)
+    p.add_argument("--episodes", type=positive_int, default=100, help="seeded evaluation episodes")
     p.add_argument(
         "--seed", type=nonnegative_int, default=10_000, help="first evaluation seed (training uses others)"
     )
@@ -126,5 +131,5 @@ def register(sub, bench_sub) -> None:
         "--exact-run", help="a run trained with the exact reward, for the wall time to the same return"
     )
     p.add_argument("--out", help="default: the run folder")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_rl_eval, outputs={"out": "folder"})

@@ -62,11 +62,15 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--init", help="fine-tune this checkpoint (keeps its architecture and normalisation)")
     p.add_argument("--target", choices=("affine", "true"), default="affine",
                    help="label to learn: affine SUF rho, or true SUF rho_true_lower (§3.2)")  # fmt: skip
-    p.add_argument("--hidden", type=positive_int, nargs="+", default=[128, 128, 128])
-    p.add_argument("--activation", default="silu", choices=ACTIVATIONS)
-    p.add_argument("--epochs", type=positive_int, default=400)
-    p.add_argument("--batch", type=positive_int, default=256)
-    p.add_argument("--lr", type=positive_float, default=2e-3)
+    p.add_argument(
+        "--hidden", type=positive_int, nargs="+", default=[128, 128, 128], help="width of each hidden layer"
+    )
+    p.add_argument(
+        "--activation", default="silu", choices=ACTIVATIONS, help="smooth activation of the hidden layers"
+    )
+    p.add_argument("--epochs", type=positive_int, default=400, help="most passes over the training split")
+    p.add_argument("--batch", type=positive_int, default=256, help="mini-batch size")
+    p.add_argument("--lr", type=positive_float, default=2e-3, help="AdamW learning rate")
     p.add_argument(
         "--patience", type=positive_int, default=40, help="early stopping: epochs without improvement"
     )
@@ -74,5 +78,5 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--device", default="auto", help="cpu, cuda, or auto")
     p.add_argument("--json", help="also write the metrics here")
     p.add_argument("--overwrite", action="store_true", help="replace a checkpoint already in --out")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train, outputs={"out": "folder", "json": "file"})

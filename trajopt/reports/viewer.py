@@ -17,15 +17,50 @@ SPHERE_M_PER_N = 0.002
 """Sphere radius per newton of SUF (60 N → 12 cm)."""
 
 
-def static_visualizer():
-    """A meshcat visualizer used only for its static HTML export (its server's URL is not printed)."""
-    import contextlib
-    import io
+class _Replies:
+    """Where meshcat's scene handler puts its replies (a stand-in for its ZMQ socket)."""
 
+    def __init__(self):
+        self.last = b""
+
+    def send(self, data: bytes) -> None:
+        self.last = data
+
+
+class OfflineWindow:
+    """A meshcat window that keeps the scene in memory, for the static HTML export: no server.
+
+    It feeds every command to meshcat's own scene handler (``ZMQWebSocketBridge.handle_zmq``)
+    without its sockets, so the HTML is exactly what meshcat's server would have written.
+    """
+
+    def __init__(self):
+        from meshcat.servers.tree import SceneTree
+        from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+        self._bridge = ZMQWebSocketBridge.__new__(ZMQWebSocketBridge)  # no __init__: no sockets, no server
+        self._bridge.tree = SceneTree()
+        self._bridge.websocket_pool = set()
+        self._bridge.zmq_socket = self._replies = _Replies()
+
+    def send(self, command) -> None:
+        """Apply one meshcat command to the scene."""
+        import umsgpack
+
+        data = command.lower()
+        self._bridge.handle_zmq([data["type"].encode(), data["path"].encode(), umsgpack.packb(data)])
+
+    def get_scene(self) -> str:
+        """The scene as self-contained HTML."""
+        self._bridge.handle_zmq([b"get_scene"])
+        return self._replies.last.decode("utf-8")
+
+
+def static_visualizer():
+    """A meshcat visualizer that only builds a scene for its static HTML export (no server starts)."""
     import meshcat
 
-    with contextlib.redirect_stdout(io.StringIO()):
-        return meshcat.Visualizer()
+    return meshcat.Visualizer(window=OfflineWindow())
 
 
 def visual_model(robot: Robot) -> tuple[pin.Model, pin.GeometryModel]:

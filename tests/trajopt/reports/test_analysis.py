@@ -54,3 +54,18 @@ def test_analyze_refuses_old_or_foreign_files(tmp_path, capsys):
     assert "trajectory format" in capsys.readouterr().err
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
     assert main(["analyze", str(tmp_path / "junk.npz"), "--out", str(tmp_path / "y")]) == 2
+
+
+def test_html_views_start_no_server(monkeypatch, tmp_path, panda):
+    import meshcat.visualizer
+
+    from trajopt.reports.viewer import write_animation_html
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a meshcat server was started")
+
+    monkeypatch.setattr(meshcat.visualizer, "start_zmq_server_as_subprocess", refuse)
+    q = np.tile(panda.q_nominal, (3, 1))
+    path = write_animation_html(panda, q, np.array([40.0, 41.0]), 0.1, tmp_path / "a.html")
+    html = path.read_text()
+    assert "<html" in html.lower() and "set_animation" not in html[:100] and len(html) > 10_000
