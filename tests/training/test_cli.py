@@ -82,4 +82,5 @@ def test_console_script_is_installed():
 
 def test_an_out_of_range_option_is_one_error_line(capsys, tmp_path):
     code, _, err = run(capsys, "plan", "--task", "arm-line", "--knots", "2", "--out", str(tmp_path))
-    assert code == 2 and err.startswith("error: task arm-line: needs knots >= 3") and "Traceback" not in err
+    assert code == 2 and "Traceback" not in err
+    assert err.startswith("error: suf plan: argument --knots: must be >= 3")

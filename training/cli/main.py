@@ -15,6 +15,7 @@ import sys
 from surrogate.errors import SufError
 from training.cli import analyze, bench, datagen, plan, rl, robots, suf, train
 from training.cli.common import writable_file, writable_folder
+from training.cli.entry import INTERRUPTED
 
 GROUPS = (robots, suf, plan, analyze, datagen, train, bench, rl)
 
@@ -63,7 +64,10 @@ def check_outputs(args: argparse.Namespace) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``suf``: exit 0 on success, 2 on a package error, 130 on Ctrl-C."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a parse error, already printed as one line (2)
+        return int(exc.code or 0)
     try:
         check_outputs(args)
         return args.func(args)
@@ -71,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("error: interrupted (finished dataset shards and written files are kept)", file=sys.stderr)
+        print(INTERRUPTED, file=sys.stderr)
         return 130
 
 

@@ -46,6 +46,7 @@ def _result_rows(state, result, true, residual: float) -> list[tuple]:
         ("contacts", " ".join(result.contacts) or "-"),
         ("mu", state.mu),
         ("iterations", result.iterations),
+        ("Clarabel status, duality gap [N]", f"{result.solver_status or '-'}, {result.duality_gap:.2e}"),
         ("primal / dual residual", f"{result.primal_residual:.2e} / {result.dual_residual:.2e}"),
         ("Clarabel solve time [ms]", result.solve_time * 1e3),
         ("total time [ms]", result.wall_time * 1e3),

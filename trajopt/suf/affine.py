@@ -105,6 +105,10 @@ class AffineSufResult:
     violations: tuple[str, ...] = ()
     attempts: int = 1
     """2 when the first solve failed numerically and the careful retry produced this result."""
+    solver_status: str = ""
+    """Clarabel's own status; ``status`` adds the independent checks of :func:`classify`."""
+    duality_gap: float = float("nan")
+    """[N] Primal minus dual objective: the optimum is at most this above ``rho``."""
 
     @property
     def ok(self) -> bool:
@@ -136,6 +140,24 @@ def _invalid(state: StanceState, frame: str, violations: tuple[str, ...], nj: in
 
 CERTIFY_TOL = {"solved": 1e-6, "almost_solved": 1e-4}
 """Relative violation of DESIGN §3.1's constraints above which a converged solve is not reported as such."""
+GAP_TOL = 1e-4
+"""Relative duality gap of a ``solved`` answer: ρ is then within 0.01 % of the optimum (DESIGN §6).
+
+Clarabel's own test (relative gap 1e-8) sits below the interior-point floor of some robots:
+on example-robot-data's B1 + Z1, 181 of 400 random stances stopped ``AlmostSolved`` with
+gaps of 1e-6 to 1e-5 of ρ, while ρ agreed with SCS to 1e-6 relative and the gains were
+feasible to 1e-13. ``solved`` here means what it says on any robot: the gains satisfy the
+recomputed constraints to 1e-6 (so ρ is a certified lower bound) and the gap is at most
+1e-4 of ρ, both checked by :func:`classify`; Clarabel's own status is kept in ``solver_status``."""
+
+
+def classify(solver_status: str, violation: float, gap: float, objective: float) -> str:
+    """The reported status of a solve from Clarabel's status and the independent checks."""
+    if solver_status not in CONVERGED:
+        return solver_status
+    if violation <= CERTIFY_TOL["solved"] and gap <= GAP_TOL * max(1.0, abs(objective)):
+        return "solved"
+    return solver_status if violation <= CERTIFY_TOL[solver_status] else "uncertified"
 
 
 def constraint_violation(J_s, J_e, pyramids, slack, lam, rho, K_bar, n_base: int) -> float:
@@ -252,10 +274,15 @@ class SufBatchSolver:
             sol, attempts = solve_conic(P, s.objective(), A, b, s.cones(), careful_suf_settings()), 2
         rho = float(sol.x[0]) if sol.converged else np.nan
         K_lambda_bar = sol.x[1:].reshape(3, 3 * s.n_contacts).T
-        status = sol.status
-        if sol.converged and constraint_violation(jac.J_s, J_e, pyramids, slack, state.lam, rho, K_lambda_bar,
-                                                  robot.n_base) > CERTIFY_TOL[status]:  # fmt: skip
-            status, rho = "uncertified", np.nan
+        violation = np.nan
+        if sol.converged:
+            violation = constraint_violation(
+                jac.J_s, J_e, pyramids, slack, state.lam, rho, K_lambda_bar, robot.n_base
+            )
+        gap = abs(sol.objective - sol.dual_objective)
+        status = classify(sol.status, violation, gap, sol.objective)
+        if status == "uncertified":
+            rho = np.nan
         Jsj, Jej = jac.J_s[:, robot.n_base :], J_e[:, robot.n_base :]
         K_tau_bar = -(Jsj.T @ K_lambda_bar + rho * Jej.T)
         scale = 1.0 / rho if rho > 0 else np.nan
@@ -275,6 +302,8 @@ class SufBatchSolver:
             frame=self.frame,
             binding=_binding(s, sol, b) if status in CONVERGED and explain else (),
             attempts=attempts,
+            solver_status=sol.status,
+            duality_gap=gap if sol.converged else np.nan,
         )
 
     def solve_many(

@@ -37,6 +37,10 @@ class ConicSolution:
     dual_residual: float
     solve_time: float
     """Seconds spent in Clarabel's ``solve()`` (set-up excluded)."""
+    objective: float = float("nan")
+    """Primal objective at ``x``."""
+    dual_objective: float = float("nan")
+    """Dual objective at ``z``; ``objective − dual_objective`` is the duality gap."""
 
     @property
     def converged(self) -> bool:
@@ -69,6 +73,8 @@ def _solution(solver: clarabel.DefaultSolver) -> ConicSolution:
         primal_residual=float(sol.r_prim),
         dual_residual=float(sol.r_dual),
         solve_time=elapsed,
+        objective=float(sol.obj_val),
+        dual_objective=float(sol.obj_val_dual),
     )
 
 

@@ -244,3 +244,37 @@ def test_states_with_zero_margin_cones_solve(anymal):
         assert result.rho == pytest.approx(reference, rel=1e-5)
         compared += 1
     assert compared >= 2
+
+
+def test_statuses_mean_the_same_on_a_robot_nobody_tuned_for(tmp_path):
+    """On B1 + Z1 Clarabel stops at its gap floor (AlmostSolved) on many stances; the answer is
+    certified feasible and within 1e-4 of the optimum, which is what `solved` says here."""
+    spec = tmp_path / "b1z1.toml"
+    lines = [
+        'name = "b1_z1"',
+        'urdf = "b1_description/urdf/b1-z1.urdf"',
+        'srdf = "b1_description/srdf/b1-z1.srdf"',
+        'srdf_state = "standing_with_arm_up"',
+        "floating_base = true",
+        'ee_frame = "link06"',
+        'contact_frames = ["FL_foot", "FR_foot", "RL_foot", "RR_foot"]',
+        'locked_joints = ["jointGripper"]',
+    ]
+    spec.write_text("\n".join(lines) + "\n")
+    from trajopt.model.robots import load_robot
+    from trajopt.model.stances import StanceSamplerConfig, sample_stances
+
+    robot = load_robot(spec)
+    stances, _ = sample_stances(
+        robot, 12, np.random.default_rng(3), StanceSamplerConfig(lifted_fraction=0.25)
+    )
+    solver = SufBatchSolver(robot)
+    for st in (s.state for s in stances):
+        result = solver.solve(st)
+        assert result.status == "solved", (result.solver_status, result.duality_gap)
+        assert result.duality_gap <= 1e-4 * result.rho
+        try:
+            reference = cvxpy_suf(robot, st)
+        except AssertionError:
+            continue
+        assert result.rho == pytest.approx(reference, rel=1e-4)

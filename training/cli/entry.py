@@ -1,0 +1,22 @@
+"""The installed ``suf`` script: Ctrl-C at any moment, imports included, is one line and exit 130."""
+
+from __future__ import annotations
+
+import sys
+
+INTERRUPTED = "error: interrupted (finished dataset shards and written files are kept)"
+
+
+def run() -> int:
+    """Import and run :func:`training.cli.main.main`, turning Ctrl-C into one line and exit 130."""
+    try:
+        from training.cli.main import main
+
+        return main()
+    except KeyboardInterrupt:
+        print(INTERRUPTED, file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(run())
