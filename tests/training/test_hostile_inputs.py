@@ -303,10 +303,15 @@ def test_numeric_options_are_validated_at_parse_time(argv, tmp_path):
 @pytest.mark.parametrize("wait", [0.3, 3.0])  # during the imports, and during the work
 def test_ctrl_c_is_one_line_and_exit_130(wait, tmp_path):
     argv = [SUF, "bench", "suf", "--states", "1000000", "--out", tmp_path / "b.md"]  # minutes of sampling
-    proc = subprocess.Popen(argv, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=ROOT)
-    time.sleep(wait)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
+    # A background shell starts its children with SIGINT ignored; a user's terminal does not.
+    proc = subprocess.Popen(argv, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=ROOT,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # fmt: skip
+    try:
+        time.sleep(wait)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
     assert proc.returncode == 130 and "Traceback" not in err, err[-2000:]
     assert err.strip().startswith("error: interrupted") and not (tmp_path / "b.md").exists()
 
