@@ -69,3 +69,36 @@ def test_html_views_start_no_server(monkeypatch, tmp_path, panda):
     path = write_animation_html(panda, q, np.array([40.0, 41.0]), 0.1, tmp_path / "a.html")
     html = path.read_text()
     assert "<html" in html.lower() and "set_animation" not in html[:100] and len(html) > 10_000
+
+
+def test_analyze_rebuilds_the_robot_the_plan_was_made_with(tmp_path, capsys):
+    """A .toml panda with the registered name but weaker joints: analyze must judge with it."""
+    spec = tmp_path / "panda.toml"
+    spec.write_text(
+        'name = "panda"\nurdf = "panda_description/urdf/panda.urdf"\nfloating_base = false\n'
+        'ee_frame = "panda_hand_tcp"\nsrdf = "panda_description/srdf/panda.srdf"\nsrdf_state = "default"\n'
+        'locked_joints = ["panda_finger_joint1", "panda_finger_joint2"]\n'
+        "torque_limits = { panda_joint2 = 40.0, panda_joint4 = 40.0 }\n"
+    )
+    plan = tmp_path / "plan"
+    argv = [
+        "plan",
+        "--task",
+        "arm-line",
+        "--knots",
+        "5",
+        "--robot",
+        str(spec),
+        "--no-html",
+        "--out",
+        str(plan),
+    ]
+    assert main(argv) == 0
+    planned = np.load(plan / "trajectory.npz")["suf"]
+    assert main(["analyze", str(plan), "--knot", "1", "--out", str(tmp_path / "a")]) == 0
+    judged = np.array(json.loads((tmp_path / "a" / "analysis.json").read_text())["affine"])
+    np.testing.assert_allclose(judged, planned, rtol=1e-6)
+    assert main(["analyze", str(plan), "--robot", "panda", "--knot", "1", "--out", str(tmp_path / "b")]) == 0
+    assert "differs from the panda the trajectory was planned with" in capsys.readouterr().out
+    registered = np.array(json.loads((tmp_path / "b" / "analysis.json").read_text())["affine"])
+    assert np.all(registered >= judged - 1e-6) and np.any(registered > judged + 1.0)
