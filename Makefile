@@ -33,7 +33,7 @@ test: install
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
-# Everything but the slow chains (full IPOPT plans, brute-force LP sweeps): under a minute.
+# Everything but the slow tests (IPOPT chains, brute-force sweeps, the subprocess CLI module).
 test-fast: install
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q -m "not slow"

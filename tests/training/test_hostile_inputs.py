@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # one subprocess per case: `make test` runs them, `make test-fast` does not
 ROOT = Path(__file__).resolve().parents[2]
 SUF = str(Path(sys.executable).parent / "suf")
 
