@@ -9,31 +9,8 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from surrogate.errors import require
 from surrogate.network.torch_module import SufMLP
-
-
-@dataclass(frozen=True)
-class FitConfig:
-    """Optimiser settings of ``suf train``."""
-
-    epochs: int = 400
-    """Most passes over the training split."""
-    batch: int = 256
-    lr: float = 2e-3
-    weight_decay: float = 1e-6
-    patience: int = 40
-    """Stop after this many epochs without a better validation loss."""
-    seed: int = 0
-    device: str = "cpu"
-
-    def __post_init__(self) -> None:
-        require(
-            self.epochs >= 1 and self.batch >= 1 and self.patience >= 1,
-            "epochs, batch and patience must be >= 1",
-        )
-        require(self.lr > 0 and self.weight_decay >= 0, "lr must be > 0 and weight_decay >= 0")
-        require(self.seed >= 0, "seed must be >= 0")
+from training.config import FitConfig
 
 
 @dataclass
@@ -96,3 +73,6 @@ def fit(
     model.load_state_dict(best_state)
     model.to("cpu")
     return history
+
+
+__all__ = ["FitConfig", "FitHistory", "fit"]

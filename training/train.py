@@ -12,16 +12,17 @@ from surrogate.checkpoint import TARGETS, CheckpointMeta, load_checkpoint, save_
 from surrogate.errors import InvalidConfig
 from surrogate.network.arrays import MLPConfig
 from surrogate.network.torch_module import SufMLP, predict
+from training.config import FitConfig
 from training.data import load_training_data, split_by_instance
-from training.fit import FitConfig, fit
+from training.fit import fit
 from training.metrics import metrics_by, parity_plot, regression_metrics
 
 
 def train_surrogate(
     folders: list[str],
     out: str | Path,
-    hidden: tuple[int, ...] = (128, 128, 128),
-    activation: str = "silu",
+    hidden: tuple[int, ...] = MLPConfig.__dataclass_fields__["hidden"].default,
+    activation: str = MLPConfig.__dataclass_fields__["activation"].default,
     fit_cfg: FitConfig | None = None,
     split_seed: int = 0,
     init: str | None = None,

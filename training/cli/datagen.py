@@ -8,11 +8,13 @@ import sys
 
 from datagen.instances import InstanceSamplerConfig
 from datagen.labels import LABELS
-from datagen.run import DatagenConfig, generate
+from datagen.run import DEFAULT_SHARD_SIZE, DatagenConfig, generate
 from training.cli.common import DEFAULT_ROBOT, ROBOT_HELP, nonnegative_int, positive_float, positive_int
 from trajopt.defaults import DEFAULTS
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.objectives import objective_names
+
+DATAGEN_OBJECTIVES = DatagenConfig.__dataclass_fields__["objectives"].default
 
 
 def cmd_datagen(args: argparse.Namespace) -> int:
@@ -67,9 +69,12 @@ def register(sub, bench_sub) -> None:
         help="dataset seed (with the shard index, it names every row)",
     )
     p.add_argument(
-        "--shard-size", type=nonnegative_int, default=0, help="work units per shard (default 250 / 2)"
+        "--shard-size",
+        type=nonnegative_int,
+        default=0,
+        help=f"work units per shard (0: {DEFAULT_SHARD_SIZE['stances']} stances or {DEFAULT_SHARD_SIZE['plans']} task instances)",
     )
-    p.add_argument("--objective", nargs="+", default=["torque", "suf-exact"], choices=objective_names(),
+    p.add_argument("--objective", nargs="+", default=list(DATAGEN_OBJECTIVES), choices=objective_names(),
                    help="plans: which solutions to label")  # fmt: skip
     p.add_argument("--checkpoint", help="plans with suf-surrogate: the surrogate that plans")
     p.add_argument("--task", action="append", help="plans: task to draw instances of (repeatable)")

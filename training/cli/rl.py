@@ -11,6 +11,9 @@ import numpy as np
 from training.cli.common import nonnegative_int, positive_int
 from trajopt.reports.tables import markdown_table
 
+TIMESTEPS = 20_000
+"""Default training budget of ``suf rl train`` [environment steps]."""
+
 
 def cmd_rl_train(args: argparse.Namespace) -> int:
     """Train a policy on suf/RobustStance-v0 and write the run folder."""
@@ -98,7 +101,7 @@ def register(sub, bench_sub) -> None:
     rl_sub = rl.add_subparsers(dest="rl", required=True)
     p = rl_sub.add_parser("train", help="train a policy")
     p.add_argument("--algo", choices=("PPO", "SAC"), default="PPO", help="stable-baselines3 algorithm")
-    p.add_argument("--timesteps", type=positive_int, default=20_000, help="environment steps to train for")
+    p.add_argument("--timesteps", type=positive_int, default=TIMESTEPS, help="environment steps to train for")
     p.add_argument(
         "--reward",
         choices=("surrogate", "exact"),

@@ -7,14 +7,18 @@ import json
 from pathlib import Path
 
 from surrogate.errors import InvalidConfig
-from surrogate.network.arrays import ACTIVATIONS
+from surrogate.network.arrays import ACTIVATIONS, MLPConfig
 from training.cli.common import nonnegative_int, positive_float, positive_int
+from training.config import FIT_DEFAULTS
 from trajopt.reports.tables import markdown_table
+
+MLP_DEFAULTS = MLPConfig(in_dim=1)
+"""Architecture defaults (``in_dim`` is set from the data)."""
 
 
 def cmd_train(args: argparse.Namespace) -> int:
     """Train a surrogate and print its test metrics."""
-    from training.fit import FitConfig
+    from training.config import FitConfig
     from training.train import train_surrogate
 
     if (Path(args.out) / "model.pt").exists() and not args.overwrite:
@@ -63,16 +67,28 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--target", choices=("affine", "true"), default="affine",
                    help="label to learn: affine SUF rho, or true SUF rho_true_lower (§3.2)")  # fmt: skip
     p.add_argument(
-        "--hidden", type=positive_int, nargs="+", default=[128, 128, 128], help="width of each hidden layer"
+        "--hidden",
+        type=positive_int,
+        nargs="+",
+        default=list(MLP_DEFAULTS.hidden),
+        help="width of each hidden layer",
     )
     p.add_argument(
-        "--activation", default="silu", choices=ACTIVATIONS, help="smooth activation of the hidden layers"
+        "--activation",
+        default=MLP_DEFAULTS.activation,
+        choices=ACTIVATIONS,
+        help="smooth activation of the hidden layers",
     )
-    p.add_argument("--epochs", type=positive_int, default=400, help="most passes over the training split")
-    p.add_argument("--batch", type=positive_int, default=256, help="mini-batch size")
-    p.add_argument("--lr", type=positive_float, default=2e-3, help="AdamW learning rate")
     p.add_argument(
-        "--patience", type=positive_int, default=40, help="early stopping: epochs without improvement"
+        "--epochs", type=positive_int, default=FIT_DEFAULTS.epochs, help="most passes over the training split"
+    )
+    p.add_argument("--batch", type=positive_int, default=FIT_DEFAULTS.batch, help="mini-batch size")
+    p.add_argument("--lr", type=positive_float, default=FIT_DEFAULTS.lr, help="AdamW learning rate")
+    p.add_argument(
+        "--patience",
+        type=positive_int,
+        default=FIT_DEFAULTS.patience,
+        help="early stopping: epochs without improvement",
     )
     p.add_argument("--seed", type=nonnegative_int, default=0, help="split and initialisation seed")
     p.add_argument("--device", default="auto", help="cpu, cuda, or auto")

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from surrogate.errors import CheckpointError, InvalidConfig
+from surrogate.errors import CheckpointError, InvalidConfig, require
 from training.rl.stance import StanceEnvParams
 
 ALGOS = ("PPO", "SAC")
@@ -66,13 +66,14 @@ def _progress_callback(total: int, disable: bool):
 def train_policy(
     params: StanceEnvParams,
     out: str | Path,
-    algo: str = "PPO",
-    timesteps: int = 20_000,
+    algo: str,
+    timesteps: int,
     n_envs: int = 0,
     seed: int = 0,
     progress: bool = True,
 ) -> dict:
-    """Train and save a policy; returns the run record (also written as ``run.json``)."""
+    """Train ``timesteps`` steps of ``algo`` and save the policy; returns the run record (``run.json``)."""
+    require(timesteps >= 1, f"timesteps must be >= 1, got {timesteps}")
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
