@@ -72,7 +72,8 @@ def register(sub, bench_sub) -> None:
         "--shard-size",
         type=nonnegative_int,
         default=0,
-        help=f"work units per shard (0: {DEFAULT_SHARD_SIZE['stances']} stances or {DEFAULT_SHARD_SIZE['plans']} task instances)",
+        help=f"work units per shard (0: {DEFAULT_SHARD_SIZE['stances']} stances, "
+        f"{DEFAULT_SHARD_SIZE['plans']} task instances)",
     )
     p.add_argument("--objective", nargs="+", default=list(DATAGEN_OBJECTIVES), choices=objective_names(),
                    help="plans: which solutions to label")  # fmt: skip
