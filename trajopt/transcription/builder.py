@@ -80,6 +80,8 @@ class Context:
     dynamics: str
     surrogate: object = None
     """The :class:`~surrogate.cost.SurrogateCost` of an objective that needs a checkpoint."""
+    surrogate_form: str = "reduced"
+    """How a learned cost enters: ``reduced`` (a cost with explicit derivatives) or ``lifted``."""
     extra: dict = field(default_factory=dict)
     """Variables an objective adds (for example ``rho`` and ``K``), by name."""
 

@@ -29,6 +29,8 @@ from trajopt.transcription.constraints.end_effector import constrain_end_effecto
 from trajopt.transcription.objectives import get_objective
 from trajopt.transcription.tasks import Task
 
+SURROGATE_FORMS = ("reduced", "lifted")
+"""How a learned cost enters the NLP (``docs/DESIGN.md`` §6): reduced is the default."""
 BASE_SPEED = 2.0
 """Bound [m/s, rad/s] on the base velocity coordinates."""
 
@@ -104,6 +106,7 @@ def build_problem(
     knots: int | None = None,
     dynamics: str = "inverse",
     surrogate=None,
+    surrogate_form: str = "reduced",
 ) -> TrajOptProblem:
     """Transcribe ``task`` for ``robot`` with ``objective`` into a :class:`TrajOptProblem`.
 
@@ -113,6 +116,8 @@ def build_problem(
     start = time.perf_counter()
     obj = get_objective(objective)
     _check(robot, task, obj, dynamics, surrogate)
+    if surrogate_form not in SURROGATE_FORMS:
+        raise InvalidTask(f"surrogate form must be one of {SURROGATE_FORMS}, got {surrogate_form!r}")
     if knots is not None:
         task = task.with_options(knots=knots)
     M = task.knots
@@ -128,7 +133,7 @@ def build_problem(
     b = Builder()
     Q, V = b.variable("q", nq, M), b.variable("v", nv, M)
     T, L = b.variable("tau", nj, M - 1), b.variable("lam", 3 * len(contacts), M - 1)
-    ctx = Context(robot, task, SymbolicRobot(robot), b, Q, V, T, L, mu, dynamics, surrogate)
+    ctx = Context(robot, task, SymbolicRobot(robot), b, Q, V, T, L, mu, dynamics, surrogate, surrogate_form)
     obj.declare(ctx)
     F = b.variable("footholds", 2, len(contacts)) if task.free_footholds > 0 else None
     for stance, ks in stance_groups(range(M - 1), ctx.stance_of).items():

@@ -102,6 +102,10 @@ def _solver(problem: TrajOptProblem, options: SolveOptions) -> ca.Function:
         "print_time": False,
         "expand": options.expand,
     }
+    custom = get_objective(problem.objective).solver_setup(problem)
+    if custom is not None:
+        nlp, extra = custom
+        return ca.nlpsol("trajopt", "ipopt", nlp, {**opts, **extra})
     return ca.nlpsol("trajopt", "ipopt", {"x": problem.x, "f": problem.f, "g": problem.g}, opts)
 
 
@@ -148,6 +152,7 @@ def plan(
     dynamics: str = "inverse",
     options: SolveOptions | None = None,
     surrogate=None,
+    surrogate_form: str = "reduced",
 ) -> list[TrajOptResult]:
     """The warm-start chain ending in ``objective``; raises :class:`~surrogate.errors.PlanFailed`.
 
@@ -158,7 +163,7 @@ def plan(
     results: list[TrajOptResult] = []
     for name in (*final.chain, objective):
         results.append(solve_stage(robot, task, name, results[-1] if results else None, knots, dynamics,
-                                   options, surrogate))  # fmt: skip
+                                   options, surrogate, surrogate_form))  # fmt: skip
     return results
 
 
@@ -171,10 +176,11 @@ def solve_stage(
     dynamics: str = "inverse",
     options: SolveOptions | None = None,
     surrogate=None,
+    surrogate_form: str = "reduced",
 ) -> TrajOptResult:
     """One solve of the chain, warm-started from ``previous``; ``PlanFailed`` if it fails."""
     model = surrogate if get_objective(objective).needs_checkpoint else None
-    problem = build_problem(robot, task, objective, knots, dynamics, model)
+    problem = build_problem(robot, task, objective, knots, dynamics, model, surrogate_form)
     result = solve(problem, options, warm_start(problem, previous) if previous is not None else None)
     if not result.success:
         raise PlanFailed(result)

@@ -52,6 +52,10 @@ class Objective:
         """``x0`` completed for this objective's own variables from a previous solve."""
         return x0
 
+    def solver_setup(self, problem) -> tuple[dict, dict] | None:
+        """The NLP dict and ``nlpsol`` options, when the objective supplies its own derivatives."""
+        return None
+
     def complete(self, problem, x0: np.ndarray) -> np.ndarray:
         """Set variables that follow from the others at ``x0`` (for example lifted layers)."""
         return x0

@@ -18,6 +18,7 @@ from surrogate.network.casadi_export import hidden_widths, lifted_mlp
 from trajopt.model.contacts import AllContacts
 from trajopt.model.robots import Robot
 from trajopt.transcription.objectives.base import TORQUE_REGULARISER, Objective, torque_cost
+from trajopt.transcription.reduced_cost import ReducedCost, reduced_nlp
 
 
 def feature_spec(robot: Robot) -> FeatureSpec:
@@ -59,6 +60,31 @@ class SufSurrogate(Objective):
     summary = "maximise the trained surrogate's SUF (needs --checkpoint)"
 
     def cost(self, c):
+        """The network's sum over knots 0 … M−2, reduced (default) or lifted."""
+        if c.surrogate_form == "reduced":
+            return self._reduced_cost(c)
+        return self._lifted_cost(c)
+
+    def _reduced_cost(self, c):
+        """``−Σ ρ̂_k/K`` as callbacks with explicit derivatives; ``info['reduced']`` builds the NLP."""
+        frames = c.robot.spec.contact_frames
+        K = c.task.knots - 1
+        masks = np.array([[float(f in c.stance_of(k)) for f in frames] for k in range(K)]).reshape(
+            K, len(frames)
+        )
+        cost = ReducedCost(c.surrogate, masks, np.tile(c.task.normal(), len(frames)), c.mu)
+        V = ca.vertcat(ca.vec(c.Q[:, :K]), ca.vec(c.T), ca.vec(c.L))
+        f_rest = TORQUE_REGULARISER * torque_cost(c)
+        f = f_rest - cost.callbacks["sum"](V) / K
+        return f, {"reduced": (cost, V, f_rest, -1.0 / K)}
+
+    def solver_setup(self, problem):
+        """The reduced form's NLP with its own gradient and Hessian (None for the lifted form)."""
+        if "reduced" not in problem.info:
+            return None
+        return reduced_nlp(problem, *problem.info["reduced"])
+
+    def _lifted_cost(self, c):
         """The lifted network's sum over knots 0 … M−2; ``info['lift']``: the consistent layer values."""
         surrogate: SurrogateCost = c.surrogate
         features = surrogate.feature_function()
@@ -77,7 +103,9 @@ class SufSurrogate(Objective):
         return f, {"lift": nested}
 
     def complete(self, problem, x0):
-        """Set the lifted layer variables to their values at ``x0``."""
+        """Set the lifted layer variables to their values at ``x0`` (nothing to do in reduced form)."""
+        if "lift" not in problem.info:
+            return x0
         lift = ca.Function("surrogate_lift", [problem.x], problem.info["lift"])
         x0 = x0.copy()
         values = lift(x0) if lift.n_out() > 1 else [lift(x0)]
