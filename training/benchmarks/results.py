@@ -30,6 +30,8 @@ SECTIONS = (
             "suf bench true-suf --robot anymal_kinova --states 500 --out bench/true_suf-anymal_kinova.md"),
     Section("Gap between ρ* and the affine SUF", "bench/gap.md", "make gap"),
     Section("Trajectory optimisation", "bench/trajopt.md", "suf bench trajopt --out bench/trajopt.md"),
+    Section("Surrogate planner speed: reduced and lifted forms", "bench/surrogate_speed.md",
+            "suf bench surrogate-speed --out bench/surrogate_speed.md"),
     Section("Surrogate planner against the exact formulation: anymal_kinova",
             "bench/compare-anymal_kinova.md",
             "suf bench compare --robot anymal_kinova --out bench/compare-anymal_kinova.md"),

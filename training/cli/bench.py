@@ -18,6 +18,7 @@ from training.cli.common import (
 )
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import load_robot
+from trajopt.transcription.problem import SURROGATE_FORMS
 
 
 def cmd_bench_suf(args: argparse.Namespace) -> int:
@@ -102,6 +103,16 @@ def cmd_bench_rounds(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_surrogate_speed(args: argparse.Namespace) -> int:
+    """Time the learned planner's forms against torque and suf-exact; write the Markdown table."""
+    from training.benchmarks.surrogate_speed import bench_surrogate_speed, write_surrogate_speed
+
+    rows = bench_surrogate_speed(tuple(args.knots), tuple(args.forms), progress=not args.quiet)
+    print(write_surrogate_speed(rows, Path(args.out)))
+    print(f"written: {args.out} and {Path(args.out).with_suffix('.json')}")
+    return 0
+
+
 def cmd_bench_results(args: argparse.Namespace) -> int:
     """Assemble docs/RESULTS.md from the benchmark tables on disk."""
     from training.benchmarks.results import write_results
@@ -175,6 +186,16 @@ def register(sub, bench_sub) -> None:
                    help="the label the planning checkpoints learned (the error is against it)")  # fmt: skip
     p.add_argument("--out", default="bench/rounds.md", help="Markdown table")
     p.set_defaults(func=cmd_bench_rounds, outputs={"out": "file"})
+
+    p = bench_sub.add_parser(
+        "surrogate-speed", help="the learned planner's forms against torque and suf-exact"
+    )
+    p.add_argument("--knots", type=knot_count, nargs="+", default=[11, 21, 41], help="knot counts to run")
+    p.add_argument("--forms", nargs="+", default=list(SURROGATE_FORMS), choices=SURROGATE_FORMS,
+                   help="surrogate forms to compare")  # fmt: skip
+    p.add_argument("--out", default="bench/surrogate_speed.md", help="Markdown table (its JSON beside it)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_bench_surrogate_speed, outputs={"out": "file"})
 
     p = bench_sub.add_parser("results", help="assemble docs/RESULTS.md from the tables the benchmarks wrote")
     p.add_argument("--root", default=".", help="project folder holding bench/ and checkpoints/")

@@ -15,6 +15,7 @@ from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.constraints.dynamics import DYNAMICS
 from trajopt.transcription.objectives import get_objective, objective_names
+from trajopt.transcription.problem import SURROGATE_FORMS
 from trajopt.transcription.tasks import TASKS, get_task
 
 
@@ -68,7 +69,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     options = SolveOptions(max_iter=args.max_iter, print_level=args.ipopt_print_level)
     surrogate = _load_surrogate(robot, args.objective, args.checkpoint)
     try:
-        chain = plan(robot, task, args.objective, args.knots, args.dynamics, options, surrogate)
+        chain = plan(
+            robot, task, args.objective, args.knots, args.dynamics, options, surrogate, args.surrogate_form
+        )
     except PlanFailed as exc:  # exit 3: the solver ran and failed, unlike a bad input (2)
         print(f"error: {exc}", file=sys.stderr)
         return 3
@@ -113,6 +116,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument(
         "--checkpoint", help="objectives with a surrogate: checkpoint folder (e.g. checkpoints/anymal_kinova)"
     )
+    p.add_argument("--surrogate-form", default="reduced", choices=SURROGATE_FORMS,
+                   help="how a learned cost enters the NLP: reduced, or lifted layers")  # fmt: skip
     p.add_argument("--knots", type=knot_count, help="number of knots M (default: the task's)")
     p.add_argument("--duration", type=positive_float, help="motion duration [s] (default: the task's)")
     p.add_argument("--slope", type=float, help="ground slope [deg] (pick-place-ramp)")
