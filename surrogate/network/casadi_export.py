@@ -20,7 +20,7 @@ from surrogate.network.arrays import ACTIVATIONS, MLPArrays
 def activation(name: str, z):
     """The smooth activation ``name`` applied elementwise to a CasADi expression."""
     if name == "silu":
-        return z / (1 + ca.exp(-z))
+        return 0.5 * z * (1 + ca.tanh(0.5 * z))  # z·sigmoid(z), without exp overflow in its derivatives
     if name == "tanh":
         return ca.tanh(z)
     if name == "softplus":  # torch's: log(1 + e^z), linear above z = 20

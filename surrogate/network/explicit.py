@@ -20,13 +20,13 @@ from surrogate.network.arrays import MLPArrays
 def _activation_derivatives(name: str, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``σ(a), σ'(a), σ''(a)`` elementwise."""
     if name == "silu":
-        s = 1.0 / (1.0 + np.exp(-a))
+        s = 0.5 * (1.0 + np.tanh(0.5 * a))  # the logistic function, without overflow
         return a * s, s * (1 + a * (1 - s)), s * (1 - s) * (2 + a * (1 - 2 * s))
     if name == "tanh":
         t = np.tanh(a)
         return t, 1 - t * t, -2 * t * (1 - t * t)
     if name == "softplus":  # torch's: linear above 20
-        s = 1.0 / (1.0 + np.exp(-np.minimum(a, 20)))
+        s = 0.5 * (1.0 + np.tanh(0.5 * np.minimum(a, 20)))
         lin = a > 20
         value = np.where(lin, a, np.log1p(np.exp(np.minimum(a, 20))))
         return value, np.where(lin, 1.0, s), np.where(lin, 0.0, s * (1 - s))

@@ -133,7 +133,9 @@ def test_lifted_surrogate_objective_equals_the_network_at_consistent_points(pand
 
     out, _, _ = panda_checkpoint
     cost = load_surrogate(panda, out)
-    problem = build_problem(panda, get_task("arm-line"), "suf-surrogate", knots=6, surrogate=cost)
+    problem = build_problem(
+        panda, get_task("arm-line"), "suf-surrogate", knots=6, surrogate=cost, surrogate_form="lifted"
+    )
     x = cold_start(problem)
     traj = {name: problem.unpack(x, name) for name in problem.layout}
     f = float(ca.Function("f", [problem.x], [problem.f])(x))
