@@ -63,6 +63,7 @@ def test_the_whole_cost_equals_torch(activation, hidden, panda, tmp_path):
     np.testing.assert_allclose(cost.gradient(V), gradient, atol=1e-8, rtol=0)
 
 
+@pytest.mark.slow
 def test_the_quadruped_cost_equals_casadi_ad(anymal, anymal_stances):
     surrogate = load_surrogate(anymal, "checkpoints/anymal_kinova")
     from trajopt.model.contacts import AllContacts
@@ -107,6 +108,7 @@ def test_reduced_equals_lifted_at_consistent_points(panda, tmp_path):
     assert values[0] == pytest.approx(values[1], abs=1e-9)
 
 
+@pytest.mark.slow
 def test_a_reduced_plan_solves_on_the_arm(panda, tmp_path):
     surrogate = load_surrogate(panda, "checkpoints/panda")
     chain = plan(panda, get_task("arm-line"), "suf-surrogate", knots=6, surrogate=surrogate)
