@@ -11,7 +11,7 @@ export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: demo test test-fast bench results compare datasets checkpoints true-datasets true-checkpoints gap install lint clean
+.PHONY: demo test test-fast bench surrogate-speed results compare datasets checkpoints true-datasets true-checkpoints gap install lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -41,6 +41,11 @@ test-fast: install
 bench: install
 	$(BIN)/suf bench suf --out bench/suf.md
 	$(BIN)/suf bench trajopt --out bench/trajopt.md
+	$(BIN)/suf bench results
+
+# The learned planner's forms against torque and suf-exact (about 20 minutes on 2 cores).
+surrogate-speed: install
+	$(BIN)/suf bench surrogate-speed --out bench/surrogate_speed.md
 	$(BIN)/suf bench results
 
 # docs/RESULTS.md from every table under bench/ and the shipped cards (no measuring).

@@ -31,7 +31,7 @@ SECTIONS = (
     Section("Gap between ρ* and the affine SUF", "bench/gap.md", "make gap"),
     Section("Trajectory optimisation", "bench/trajopt.md", "suf bench trajopt --out bench/trajopt.md"),
     Section("Surrogate planner speed: reduced and lifted forms", "bench/surrogate_speed.md",
-            "suf bench surrogate-speed --out bench/surrogate_speed.md"),
+            "make surrogate-speed"),
     Section("Surrogate planner against the exact formulation: anymal_kinova",
             "bench/compare-anymal_kinova.md",
             "suf bench compare --robot anymal_kinova --out bench/compare-anymal_kinova.md"),
