@@ -18,7 +18,9 @@ from surrogate.errors import CheckpointError, CheckpointMismatch
 from surrogate.features import FeatureSpec
 from surrogate.network.arrays import MLPArrays, MLPConfig
 
-FORMAT = "robust-suf-surrogate/1"
+FORMAT = "robust-suf-surrogate/2"
+READABLE_FORMATS = ("robust-suf-surrogate/1", FORMAT)
+"""Format 2 holds an ensemble (one state dict per member) and a trust region; 1, a single network."""
 
 
 @dataclass(frozen=True)
@@ -38,19 +40,32 @@ class CheckpointMeta:
     format: str = FORMAT
     target: str = "affine"
     """What the model predicts: ``affine`` (ρ, DESIGN §3.1) or ``true`` (ρ* lower bound, DESIGN §3.2)."""
+    members: int = 1
+    """Networks in the ensemble (trained from different seeds)."""
+    planning: dict = dataclasses.field(default_factory=dict)
+    """The planner's defaults: ``kappa`` (weight of the ensemble spread), ``trust_weight`` (β)."""
+    rounds: list = dataclasses.field(default_factory=list)
+    """``suf learn``: one record per round (data, error on its own plans, realised exact SUF)."""
 
 
-def save_checkpoint(folder: str | Path, model, meta: CheckpointMeta) -> Path:
-    """Write ``model.pt`` and ``card.md`` of a :class:`~surrogate.network.torch_module.SufMLP`."""
+def save_checkpoint(folder: str | Path, models, meta: CheckpointMeta, trust=None) -> Path:
+    """Write ``model.pt`` and ``card.md`` of one :class:`~surrogate.network.torch_module.SufMLP` or a list.
+
+    ``trust``: a :class:`~surrogate.planning.TrustRegion` of the training features, or None.
+    """
     import torch
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    if meta.config != model.config:
-        raise CheckpointError("meta.config differs from the model's own config")
+    models = list(models) if isinstance(models, (list, tuple)) else [models]
+    if any(meta.config != m.config for m in models):
+        raise CheckpointError("meta.config differs from a model's own config")
+    if meta.members != len(models):
+        raise CheckpointError(f"meta.members is {meta.members}, but {len(models)} models were given")
     payload = {
         "format": FORMAT,
-        "state_dict": model.state_dict(),
+        "state_dicts": [m.state_dict() for m in models],
+        "trust": trust.as_lists() if trust is not None else None,
         "meta": {**dataclasses.asdict(meta), "features": dataclasses.asdict(meta.features),
                  "config": dataclasses.asdict(meta.config)},
     }  # fmt: skip
@@ -127,6 +142,14 @@ def model_card(meta: CheckpointMeta, weights_sha256: str) -> str:
     """Markdown card of a checkpoint."""
     metrics = "\n".join(_metric_rows(meta.metrics))
     training = "".join(f"- {k}: `{v}`\n" for k, v in meta.training.items()) or "- not recorded\n"
+    planning = ", ".join(f"{k} {v}" for k, v in meta.planning.items()) or "mean of the members"
+    rounds = ""
+    if meta.rounds:
+        keys = list(meta.rounds[0])
+        cell = lambda v: f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
+        lines = [" | ".join(cell(r.get(k, "")) for k in keys) for r in meta.rounds]
+        rounds = ("## Rounds (`suf learn`)\n\n| " + " | ".join(keys) + " |\n|" + "---|" * len(keys) + "\n"
+                  + "".join(f"| {line} |\n" for line in lines) + "\n")  # fmt: skip
     return (
         f"# SUF surrogate for `{meta.robot}`\n\n"
         f"- target: `{meta.target}`, {TARGETS.get(meta.target, 'unknown')}\n"
@@ -134,8 +157,10 @@ def model_card(meta: CheckpointMeta, weights_sha256: str) -> str:
         f"- robot URDF sha256 `{meta.urdf_sha256}`\n"
         f"- dataset manifest sha256 `{meta.dataset_sha256}`\n"
         f"- features: `{meta.features.version}`, {meta.features.dim} inputs\n"
-        f"- MLP: hidden {list(meta.config.hidden)}, activation {meta.config.activation}\n\n"
-        f"## Training\n\n{training}\n"
+        f"- MLP: hidden {list(meta.config.hidden)}, activation {meta.config.activation}; "
+        f"{meta.members} member(s)\n"
+        f"- planning cost: {planning} (DESIGN §7)\n\n"
+        f"## Training\n\n{training}\n{rounds}"
         f"## Metrics (exact `{meta.target}` label vs prediction, newtons)\n\n"
         f"| metric | value |\n|---|---|\n{metrics}\n"
     )
@@ -149,10 +174,24 @@ def load_checkpoint(
     target: str | None = None,
     robot_spec: dict | None = None,
 ) -> tuple:
-    """Rebuild the PyTorch model and its meta; :class:`CheckpointMismatch` if made for something else."""
+    """The first member's PyTorch model and the meta; :class:`CheckpointMismatch` if made for another."""
+    models, meta, _ = load_ensemble(folder, robot, urdf_sha256, features, target, robot_spec)
+    return models[0], meta
+
+
+def load_ensemble(
+    folder: str | Path,
+    robot: str | None = None,
+    urdf_sha256: str | None = None,
+    features: FeatureSpec | None = None,
+    target: str | None = None,
+    robot_spec: dict | None = None,
+) -> tuple[list, CheckpointMeta, object]:
+    """Every member's PyTorch model, the meta and the trust region (or None), checked as above."""
     import torch
 
     from surrogate.network.torch_module import SufMLP
+    from surrogate.planning import TrustRegion
 
     path = Path(folder) / "model.pt" if Path(folder).is_dir() else Path(folder)
     if not path.is_file():
@@ -165,10 +204,14 @@ def load_checkpoint(
             **{**raw, "features": FeatureSpec(**raw["features"]),
                "config": MLPConfig(**{**raw["config"], "hidden": tuple(raw["config"]["hidden"])})}
         )  # fmt: skip
+        states = payload["state_dicts"] if "state_dicts" in payload else [payload["state_dict"]]
+        trust = TrustRegion.from_lists(payload["trust"]) if payload.get("trust") else None
     except Exception as exc:  # a corrupt or foreign file: say so, with the cause
         raise CheckpointError(f"cannot read checkpoint {path}: {exc}") from exc
-    if payload.get("format") != FORMAT:
-        raise CheckpointError(f"{path} has format {payload.get('format')!r}, expected {FORMAT!r}")
+    if payload.get("format") not in READABLE_FORMATS:
+        raise CheckpointError(f"{path} has format {payload.get('format')!r}, expected {READABLE_FORMATS}")
+    if len(states) != meta.members:
+        raise CheckpointError(f"{path} holds {len(states)} networks but its meta says {meta.members}")
     differences = []
     if robot is not None and robot != meta.robot:
         differences.append(f"robot is {meta.robot!r}, expected {robot!r}")
@@ -188,9 +231,12 @@ def load_checkpoint(
         differences.append(f"target is {meta.target!r}, expected {target!r}")
     if differences:
         raise CheckpointMismatch(path, differences)
-    model = SufMLP(meta.config).double()
-    model.load_state_dict(payload["state_dict"])
-    return model.eval(), meta
+    models = []
+    for state in states:
+        model = SufMLP(meta.config).double()
+        model.load_state_dict(state)
+        models.append(model.eval())
+    return models, meta, trust
 
 
 def load_checkpoint_arrays(
@@ -200,9 +246,9 @@ def load_checkpoint_arrays(
     features: FeatureSpec | None = None,
     target: str | None = None,
     robot_spec: dict | None = None,
-) -> tuple[MLPArrays, CheckpointMeta]:
-    """The network's arrays and meta (checked as :func:`load_checkpoint`); torch is needed only to read."""
+) -> tuple[list[MLPArrays], CheckpointMeta, object]:
+    """Every member's arrays, the meta and the trust region (checked as :func:`load_checkpoint`)."""
     from surrogate.network.torch_module import mlp_arrays
 
-    model, meta = load_checkpoint(folder, robot, urdf_sha256, features, target, robot_spec)
-    return mlp_arrays(model), meta
+    models, meta, trust = load_ensemble(folder, robot, urdf_sha256, features, target, robot_spec)
+    return [mlp_arrays(m) for m in models], meta, trust

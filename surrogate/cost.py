@@ -7,6 +7,7 @@ hash its checkpoint was made for; binding it to a loaded robot is the planner's 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,18 +15,56 @@ import casadi as ca
 import numpy as np
 
 from surrogate.checkpoint import CheckpointMeta, load_checkpoint_arrays
+from surrogate.errors import InvalidConfig
 from surrogate.features import FeatureSpec, features_casadi, features_numpy
-from surrogate.network.arrays import MLPArrays, mlp_numpy
+from surrogate.network.arrays import MLPArrays
 from surrogate.network.casadi_export import mlp_function
+from surrogate.planning import PlanningCost, TrustRegion
 
 
 @dataclass(frozen=True)
 class SurrogateCost:
-    """A loaded surrogate: network arrays, checkpoint meta and where it came from."""
+    """A loaded surrogate: its networks, checkpoint meta, where it came from and how it plans.
 
-    arrays: MLPArrays
+    ``kappa`` and ``trust_weight`` start at the checkpoint's planning defaults
+    (:attr:`CheckpointMeta.planning`); :meth:`with_planning` gives a copy with others.
+    """
+
+    members: tuple[MLPArrays, ...]
     meta: CheckpointMeta
     path: str
+    trust: TrustRegion | None = None
+    kappa: float = 0.0
+    trust_weight: float = 0.0
+
+    def __post_init__(self) -> None:
+        PlanningCost(self.members, self.kappa, self.trust, self.trust_weight)  # checks the settings
+
+    @property
+    def arrays(self) -> MLPArrays:
+        """The single network (the lifted form and the nested SX export take one network only)."""
+        if len(self.members) != 1:
+            raise InvalidConfig(
+                f"{self.path} is an ensemble of {len(self.members)} networks: use the reduced surrogate "
+                "form, or with_planning(members=1) for its first network"
+            )
+        return self.members[0]
+
+    @property
+    def planning_cost(self) -> PlanningCost:
+        """What the planner maximises at a knot (``docs/DESIGN.md`` §7)."""
+        return PlanningCost(self.members, self.kappa, self.trust, self.trust_weight)
+
+    def with_planning(self, kappa: float | None = None, trust_weight: float | None = None,
+                      members: int | None = None) -> SurrogateCost:  # fmt: skip
+        """A copy planning with other ``kappa``, ``trust_weight`` or only the first ``members`` networks."""
+        n = len(self.members) if members is None else members
+        if not 1 <= n <= len(self.members):
+            raise InvalidConfig(f"members must be in 1…{len(self.members)}, got {n}")
+        return dataclasses.replace(
+            self, members=self.members[:n], kappa=self.kappa if kappa is None else float(kappa),
+            trust_weight=self.trust_weight if trust_weight is None else float(trust_weight),
+        )  # fmt: skip
 
     @property
     def robot(self) -> str:
@@ -62,8 +101,8 @@ class SurrogateCost:
         return features_numpy(self.spec, q, tau, lam, mask, normals, mu)
 
     def predict(self, X: np.ndarray) -> np.ndarray:
-        """``ρ̂`` of feature rows ``X`` (NumPy, float64): the network's view, never reported as the SUF."""
-        return mlp_numpy(self.arrays, X)
+        """``ρ̂`` (the members' mean) of feature rows ``X``: the network's view, never reported as the SUF."""
+        return self.planning_cost.mean(X)
 
 
 def load_surrogate_cost(
@@ -74,5 +113,7 @@ def load_surrogate_cost(
     robot_spec: dict | None = None,
 ) -> SurrogateCost:
     """Read a checkpoint; :class:`~surrogate.errors.CheckpointMismatch` if it was made for another robot."""
-    arrays, meta = load_checkpoint_arrays(path, robot, urdf_sha256, features, robot_spec=robot_spec)
-    return SurrogateCost(arrays, meta, str(path))
+    members, meta, trust = load_checkpoint_arrays(path, robot, urdf_sha256, features, robot_spec=robot_spec)
+    planning = meta.planning
+    return SurrogateCost(tuple(members), meta, str(path), trust, float(planning.get("kappa", 0.0)),
+                         float(planning.get("trust_weight", 0.0)))  # fmt: skip

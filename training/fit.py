@@ -23,8 +23,9 @@ class FitHistory:
     stopped_early: bool = False
 
 
-def _loss(model: SufMLP, X: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-    return torch.mean(((model(X) - y) / model.y_std) ** 2)
+def _loss(model: SufMLP, X: torch.Tensor, y: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+    """Weighted mean squared error of the standardised target (weights sum-normalised)."""
+    return torch.sum(w * ((model(X) - y) / model.y_std) ** 2) / torch.sum(w)
 
 
 def fit(
@@ -35,18 +36,26 @@ def fit(
     y_val: np.ndarray,
     cfg: FitConfig,
     progress: bool = True,
+    w_train: np.ndarray | None = None,
+    w_val: np.ndarray | None = None,
+    desc: str = "train",
 ) -> FitHistory:
-    """Train ``model`` in place; it ends with the weights of the best validation epoch."""
+    """Train ``model`` in place; it ends with the weights of the best validation epoch.
+
+    ``w_train``, ``w_val``: per-row weights of the loss (default: all 1).
+    """
     torch.manual_seed(cfg.seed)
     device = torch.device(cfg.device)
     model.to(device)
     as_t = lambda a: torch.as_tensor(a, dtype=torch.float64, device=device)  # noqa: E731
     Xt, yt, Xv, yv = as_t(X_train), as_t(y_train), as_t(X_val), as_t(y_val)
+    wt = as_t(np.ones(len(y_train)) if w_train is None else w_train)
+    wv = as_t(np.ones(len(y_val)) if w_val is None else w_val)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5, patience=cfg.patience // 4)
     gen = torch.Generator(device="cpu").manual_seed(cfg.seed)
     history, best, best_state = FitHistory(), float("inf"), copy.deepcopy(model.state_dict())
-    bar = tqdm(range(cfg.epochs), desc="train", unit="epoch", disable=not progress)
+    bar = tqdm(range(cfg.epochs), desc=desc, unit="epoch", disable=not progress)
     for epoch in bar:
         model.train()
         order = torch.randperm(Xt.shape[0], generator=gen).to(device)
@@ -54,14 +63,14 @@ def fit(
         for start in range(0, Xt.shape[0], cfg.batch):
             idx = order[start : start + cfg.batch]
             opt.zero_grad()
-            loss = _loss(model, Xt[idx], yt[idx])
+            loss = _loss(model, Xt[idx], yt[idx], wt[idx])
             loss.backward()
             opt.step()
-            total += float(loss.detach()) * idx.numel()
+            total += float(loss.detach()) * float(wt[idx].sum())
         model.eval()
         with torch.no_grad():
-            val = float(_loss(model, Xv, yv))
-        history.train.append(total / Xt.shape[0])
+            val = float(_loss(model, Xv, yv, wv))
+        history.train.append(total / float(wt.sum()))
         history.val.append(val)
         sched.step(val)
         if val < best:

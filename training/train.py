@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
-from surrogate.checkpoint import TARGETS, CheckpointMeta, load_checkpoint, save_checkpoint
+from surrogate.checkpoint import TARGETS, CheckpointMeta, load_ensemble, save_checkpoint
 from surrogate.errors import InvalidConfig
 from surrogate.network.arrays import MLPConfig
 from surrogate.network.torch_module import SufMLP, predict
+from surrogate.planning import fit_trust_region
 from training.config import FitConfig
 from training.data import load_training_data, split_by_instance
 from training.fit import fit
@@ -28,13 +30,23 @@ def train_surrogate(
     init: str | None = None,
     progress: bool = True,
     target: str = "affine",
-) -> tuple[SufMLP, CheckpointMeta]:
+    members: int = 1,
+    plan_weight: float = 1.0,
+    planning: dict | None = None,
+    trust_quantile: float = 0.99,
+) -> tuple[list[SufMLP], CheckpointMeta]:
     """Train (or, with ``init``, fine-tune) a surrogate of ``target`` and write its checkpoint ``out``.
 
-    Fine-tuning keeps the initial model's target: an ``affine`` model does not become a
-    ``true`` one by ``--init`` (its normalisation was fitted to the other label).
+    ``members`` networks are trained from seeds ``fit_cfg.seed + i`` (an ensemble,
+    ``docs/DESIGN.md`` §7); rows of optimised plans weigh ``plan_weight`` in the loss; the
+    trust region is fitted to the training split's features; ``planning`` holds the
+    planner's defaults (``kappa``, ``trust_weight``). Fine-tuning keeps the initial model's
+    target and member count: an ``affine`` model does not become a ``true`` one by ``--init``
+    (its normalisation was fitted to the other label).
     """
     fit_cfg = fit_cfg or FitConfig()
+    if members < 1 or plan_weight <= 0:
+        raise InvalidConfig(f"members must be >= 1 and plan_weight > 0, got {members}, {plan_weight}")
     data = load_training_data(folders, target)
     split = split_by_instance(data.groups, split_seed)
     if min(split.train.size, split.val.size, split.test.size) == 0:
@@ -42,20 +54,34 @@ def train_surrogate(
             f"too few task instances ({np.unique(data.groups).size}) for a train/val/test split"
         )
     if init is not None:
-        model, _ = load_checkpoint(init, data.robot, data.urdf_sha256, data.spec, target, data.robot_spec)
-        model.train()
+        models, _, _ = load_ensemble(init, data.robot, data.urdf_sha256, data.spec, target, data.robot_spec)
+        if len(models) != members:
+            raise InvalidConfig(f"{init} has {len(models)} members, not {members}: fine-tune with --members "
+                                f"{len(models)}")  # fmt: skip
     else:
-        model = SufMLP(MLPConfig(in_dim=data.spec.dim, hidden=tuple(hidden), activation=activation)).double()
         Xt, yt = data.X[split.train], data.y[split.train]
-        model.set_normalisation(Xt.mean(0), Xt.std(0), yt.mean(), yt.std())
-    history = fit(model, data.X[split.train], data.y[split.train], data.X[split.val], data.y[split.val],
-                  fit_cfg, progress)  # fmt: skip
-    model.eval()
+        models = []
+        for _ in range(members):
+            config = MLPConfig(in_dim=data.spec.dim, hidden=tuple(hidden), activation=activation)
+            model = SufMLP(config).double()
+            model.set_normalisation(Xt.mean(0), Xt.std(0), yt.mean(), yt.std())
+            models.append(model)
+    weights = np.where(data.sources == "plans", plan_weight, 1.0)
+    histories = []
+    for i, model in enumerate(models):
+        model.train()
+        cfg_i = dataclasses.replace(fit_cfg, seed=fit_cfg.seed + i)
+        histories.append(fit(model, data.X[split.train], data.y[split.train], data.X[split.val],
+                             data.y[split.val], cfg_i, progress, weights[split.train], weights[split.val],
+                             desc=f"train {i + 1}/{members}"))  # fmt: skip
+        model.eval()
+    trust = fit_trust_region(data.X[split.train], trust_quantile)
     test, val = split.test, split.val
-    pred_test = predict(model, data.X[test])
+    ensemble = lambda X: np.mean([predict(m, X) for m in models], axis=0)  # noqa: E731
+    pred_test = ensemble(data.X[test])
     metrics = {
         "test": regression_metrics(data.y[test], pred_test),
-        "val": regression_metrics(data.y[val], predict(model, data.X[val])),
+        "val": regression_metrics(data.y[val], ensemble(data.X[val])),
         "test by source": metrics_by(data.y[test], pred_test, data.sources[test]),
         "test by objective": metrics_by(data.y[test], pred_test, data.objectives[test]),
     }
@@ -67,18 +93,21 @@ def train_surrogate(
         "dropped rows by label status": data.dropped,
         "split": f"by task instance, 80/10/10, seed {split_seed}",
         "fit": asdict(fit_cfg),
-        "epochs run": len(history.train),
-        "best epoch": history.best_epoch,
-        "stopped early": history.stopped_early,
+        "members": f"{members}, seeds {fit_cfg.seed}…{fit_cfg.seed + members - 1}",
+        "plan-row weight": plan_weight,
+        "trust region": f"Mahalanobis, radius {trust.radius:.3g} (quantile {trust_quantile} of train rows)",
+        "epochs run": [len(h.train) for h in histories],
+        "best epoch": [h.best_epoch for h in histories],
+        "stopped early": [h.stopped_early for h in histories],
         "init": init,
         "command": " ".join(sys.argv),
     }
     meta = CheckpointMeta(
         robot=data.robot, urdf_sha256=data.urdf_sha256, robot_spec=data.robot_spec, features=data.spec,
         config=model.config, dataset_sha256=data.dataset_sha256, metrics=metrics, training=training,
-        target=target,
+        target=target, members=members, planning=dict(planning or {}),
     )  # fmt: skip
-    save_checkpoint(out, model, meta)
+    save_checkpoint(out, models, meta, trust)
     parity_plot(data.y[test], pred_test, data.sources[test], Path(out) / "parity.png",
                 f"{data.robot} ({target}): test split, RMSE {metrics['test']['rmse']:.2f} N")  # fmt: skip
-    return model, meta
+    return models, meta

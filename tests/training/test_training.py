@@ -25,8 +25,8 @@ def panda_data(tmp_path_factory):
 def panda_checkpoint(panda_data, tmp_path_factory):
     out = tmp_path_factory.mktemp("ck") / "panda-tiny"
     cfg = FitConfig(epochs=60, batch=32, patience=60)
-    model, meta = train_surrogate([str(panda_data)], out, hidden=(32, 32), fit_cfg=cfg, progress=False)
-    return out, model, meta
+    models, meta = train_surrogate([str(panda_data)], out, hidden=(32, 32), fit_cfg=cfg, progress=False)
+    return out, models[0], meta
 
 
 def test_split_keeps_instances_whole_and_is_seeded():
@@ -41,7 +41,7 @@ def test_split_keeps_instances_whole_and_is_seeded():
 
 def test_training_lowers_the_loss_and_beats_the_mean(panda_checkpoint, panda_data):
     out, model, meta = panda_checkpoint
-    epochs = meta.training["epochs run"]
+    (epochs,) = meta.training["epochs run"]
     assert epochs >= 10
     test = meta.metrics["test"]
     data = load_training_data([str(panda_data)])
@@ -98,7 +98,7 @@ def test_checkpoint_for_another_robot_or_features_is_refused(panda_checkpoint, a
 def test_fine_tuning_from_init_keeps_the_architecture(panda_checkpoint, panda_data, tmp_path):
     out, model, meta = panda_checkpoint
     cfg = FitConfig(epochs=5, batch=32)
-    tuned, tuned_meta = train_surrogate([str(panda_data)], tmp_path / "ft", fit_cfg=cfg, init=str(out),
+    (tuned,), tuned_meta = train_surrogate([str(panda_data)], tmp_path / "ft", fit_cfg=cfg, init=str(out),
                                         progress=False)  # fmt: skip
     assert tuned.config == model.config and tuned_meta.training["init"] == str(out)
     assert torch.equal(tuned.x_mean, model.x_mean)

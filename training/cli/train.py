@@ -8,7 +8,7 @@ from pathlib import Path
 
 from surrogate.errors import InvalidConfig
 from surrogate.network.arrays import ACTIVATIONS, MLPConfig
-from training.cli.common import nonnegative_int, positive_float, positive_int
+from training.cli.common import nonnegative_float, nonnegative_int, positive_float, positive_int
 from training.config import FIT_DEFAULTS
 from trajopt.reports.tables import markdown_table
 
@@ -31,7 +31,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     cfg = FitConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, patience=args.patience,
                     seed=args.seed, device=device)  # fmt: skip
     _, meta = train_surrogate(args.data, args.out, tuple(args.hidden), args.activation, cfg, args.seed,
-                              args.init, progress=not args.quiet, target=args.target)  # fmt: skip
+                              args.init, progress=not args.quiet, target=args.target, members=args.members,
+                              plan_weight=args.plan_weight,
+                              planning={"kappa": args.kappa, "trust_weight": args.trust_weight})  # fmt: skip
     m = meta.metrics["test"]
     print(
         f"\n{meta.robot} surrogate of the {meta.target} SUF, {meta.training['rows']} rows, device {device}\n"
@@ -91,6 +93,14 @@ def register(sub, bench_sub) -> None:
         help="early stopping: epochs without improvement",
     )
     p.add_argument("--seed", type=nonnegative_int, default=0, help="split and initialisation seed")
+    p.add_argument("--members", type=positive_int, default=1,
+                   help="ensemble size K (networks from seeds seed…seed+K−1; DESIGN §7)")  # fmt: skip
+    p.add_argument("--plan-weight", type=positive_float, default=1.0,
+                   help="loss weight of rows from optimised plans (stances weigh 1)")  # fmt: skip
+    p.add_argument("--kappa", type=nonnegative_float, default=0.0,
+                   help="planner default: cost = mean − kappa · spread of the ensemble")  # fmt: skip
+    p.add_argument("--trust-weight", type=nonnegative_float, default=0.0,
+                   help="planner default: β of the trust-region penalty β·max(0, d − r)² [N]")  # fmt: skip
     p.add_argument("--device", default="auto", help="cpu, cuda, or auto")
     p.add_argument("--json", help="also write the metrics here")
     p.add_argument("--overwrite", action="store_true", help="replace a checkpoint already in --out")

@@ -1,4 +1,7 @@
-"""A learned cost in reduced space: ``Σ_k ρ̂(q_k, τ_k, λ_k)`` with its exact gradient and Hessian.
+"""A learned cost in reduced space: ``Σ_k c(q_k, τ_k, λ_k)`` with its exact gradient and Hessian.
+
+``c`` is the surrogate's planning cost (:class:`~surrogate.planning.PlanningCost`: the
+ensemble's mean, less ``κ`` times its spread, less the trust-region penalty); ``ρ̂`` below.
 
 No lifted variables: the network is evaluated by NumPy across all knots at once
 (:func:`~surrogate.network.explicit.mlp_derivatives`) inside CasADi callbacks, chained with
@@ -13,7 +16,6 @@ import casadi as ca
 import numpy as np
 
 from surrogate.cost import SurrogateCost
-from surrogate.network.explicit import mlp_derivatives
 
 
 class KnotFeatures:
@@ -137,11 +139,11 @@ class ReducedCost:
 
     def total(self, V) -> float:
         """``Σ_k ρ̂_k``."""
-        return float(self.surrogate.predict(self._at(V)["X"]).sum())
+        return float(self.surrogate.planning_cost.derivatives(self._at(V)["X"], hessian=False).value.sum())
 
     def gradient(self, V) -> np.ndarray:
         """``∂/∂V Σ_k ρ̂_k``."""
-        d = mlp_derivatives(self.surrogate.arrays, self._at(V)["X"], hessian=False)
+        d = self.surrogate.planning_cost.derivatives(self._at(V)["X"], hessian=False)
         g = np.einsum("kn,knm->km", d.gradient, self._jacobians(V))
         out = np.zeros(self.n)
         for k, idx in enumerate(self.blocks):
@@ -150,7 +152,7 @@ class ReducedCost:
 
     def hessian_blocks(self, V) -> np.ndarray:
         """(K, m, m) Hessian of each ``ρ̂_k`` in its knot's ``(q, τ, λ)``."""
-        d = mlp_derivatives(self.surrogate.arrays, self._at(V)["X"])
+        d = self.surrogate.planning_cost.derivatives(self._at(V)["X"])
         J = self._jacobians(V)
         JtHJ = np.matmul(np.matmul(np.transpose(J, (0, 2, 1)), d.hessian), J)
         return JtHJ + self.features.curvature(V, d.gradient.T)

@@ -1,8 +1,10 @@
-"""``suf-surrogate``: maximise the trained network's ρ̂ at every knot (``docs/DESIGN.md`` §4, §6).
+"""``suf-surrogate``: maximise the trained surrogate at every knot (``docs/DESIGN.md`` §4, §6, §7).
 
-The network enters lifted (:func:`~surrogate.network.casadi_export.lifted_mlp`): each hidden
-layer is a block of variables tied by equalities. This module also binds a checkpoint to a
-loaded robot and evaluates it numerically on states and trajectories.
+Reduced form (default): the planning cost (ensemble mean − κ·spread − trust-region penalty)
+as callbacks with explicit derivatives (:mod:`trajopt.transcription.reduced_cost`). Lifted
+form: one network, each hidden layer a block of variables tied by equalities
+(:func:`~surrogate.network.casadi_export.lifted_mlp`). This module also binds a checkpoint
+to a loaded robot and evaluates it numerically on states and trajectories.
 """
 
 from __future__ import annotations
@@ -87,6 +89,13 @@ class SufSurrogate(Objective):
     def _lifted_cost(self, c):
         """The lifted network's sum over knots 0 … M−2; ``info['lift']``: the consistent layer values."""
         surrogate: SurrogateCost = c.surrogate
+        if surrogate.kappa > 0 or surrogate.trust_weight > 0:
+            from surrogate.errors import InvalidConfig
+
+            raise InvalidConfig(
+                "the lifted form plans with one network's value only: use the reduced form for "
+                f"kappa {surrogate.kappa} and trust weight {surrogate.trust_weight}, or set both to 0"
+            )
         features = surrogate.feature_function()
         frames = c.robot.spec.contact_frames
         normals = np.tile(c.task.normal(), len(frames))
