@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from dataclasses import dataclass
 
 from surrogate.errors import require
@@ -32,3 +34,53 @@ class FitConfig:
 
 FIT_DEFAULTS = FitConfig()
 """The defaults ``suf train`` shows and uses."""
+
+
+@dataclass(frozen=True)
+class LearnConfig:
+    """Everything that determines a ``suf learn`` run's data and networks (not its budget or workers)."""
+
+    robot: str
+    """Registered robot name or path to a robot spec TOML."""
+    target: str = "affine"
+    tasks: tuple[str, ...] = ()
+    """Tasks to plan; empty: every registered task for the robot's base (not footstep)."""
+    stances: int = 20_000
+    plans: int = 24
+    """Task instances of the base plans dataset (torque and suf-exact knots)."""
+    round_plans: int = 12
+    """Fresh task instances planned by each round's surrogate."""
+    max_rounds: int = 5
+    hidden: tuple[int, ...] = (128, 128)
+    members: int = 3
+    kappa: float = 1.0
+    """The planner's weight of the ensemble spread (``docs/DESIGN.md`` §7)."""
+    trust_weight: float = 0.0
+    plan_weight: float = 3.0
+    """Loss weight of plan rows (stances: 1)."""
+    error_tol: float = 2.0
+    """[N] Mean |ρ̂ − ρ| on the round's own plans below which the loop may stop."""
+    rise_tol: float = 0.02
+    """Share of the exact gain a round must add to count as still rising."""
+    epochs: int = 400
+    finetune_epochs: int = 120
+    seed: int = 0
+    knots: tuple[int, ...] = (11, 21)
+
+    def __post_init__(self) -> None:
+        require(self.target in ("affine", "true"), f"target must be affine or true, got {self.target!r}")
+        require(min(self.stances, self.plans, self.round_plans, self.members, self.epochs,
+                    self.finetune_epochs) >= 1, "sizes, members and epochs must be >= 1")  # fmt: skip
+        require(self.max_rounds >= 1, "max_rounds must be >= 1 (round 0 is measured by round 1's plans)")
+        require(self.error_tol > 0 and self.rise_tol >= 0, "error_tol must be > 0 and rise_tol >= 0")
+        require(min(self.kappa, self.trust_weight) >= 0 and self.plan_weight > 0, "weights must be >= 0")
+        require(self.seed >= 0 and min(self.knots) >= 3, "seed must be >= 0 and knots >= 3")
+
+    @property
+    def label(self) -> str:
+        """Datagen labels: the affine SUF, plus ρ* bounds for a ``true`` target."""
+        return "affine" if self.target == "affine" else "both"
+
+    def as_dict(self) -> dict:
+        """JSON-ready form, compared on resume."""
+        return json.loads(json.dumps(dataclasses.asdict(self)))

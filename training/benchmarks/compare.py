@@ -205,9 +205,13 @@ def summarise(result: dict) -> list[dict]:
         common = set.intersection(*({r["instance"] for r in ok[o]} for o in present))
         torque = {m: _mean(ok["torque"], m, common) for m in ("suf_mean", "true_mean")}
         exact = {m: _mean(ok["suf-exact"], m, common) for m in ("suf_mean", "true_mean", "ipopt_time")}
+        torque_of = {r["instance"]: r["suf_mean"] for r in ok["torque"]}
         for o in present:
             row = {"robot": robot, "task": task, "objective": o, "solved": f"{len(ok[o])}/{len(by[o])}",
                    "instances_compared": len(common)}  # fmt: skip
+            row["below_torque"] = sum(
+                1 for r in ok[o] if r["instance"] in torque_of and r["suf_mean"] < torque_of[r["instance"]]
+            )
             for key in ("ipopt_time", "chain_time", "setup_time", "iterations", "suf_mean", "suf_min",
                         "true_mean", "true_min", "pred_error_mean", "pred_error_abs"):  # fmt: skip
                 row[key] = _mean(ok[o], key, common)
@@ -229,7 +233,7 @@ def tables(result: dict) -> str:
     header = ("robot", "task", "objective", "solved", "IPOPT time [s]", "× suf-exact time", "chain time [s]",
               "set-up [s]", "iterations", "affine SUF mean [N]", "affine SUF min [N]", "share of exact gain",
               "ρ* mean [N]", "ρ* min [N]", "ρ* − suf-exact's ρ* [N]", "share of exact ρ* gain",
-              "ρ̂ − label mean [N]", "|ρ̂ − label| [N]")  # fmt: skip
+              "ρ̂ − label mean [N]", "|ρ̂ − label| [N]", "below torque")  # fmt: skip
     body = [
         (r["robot"], r["task"], r["objective"], r["solved"], r["ipopt_time"],
          f"{r['time_vs_exact']:.2f}" if r["objective"] != "torque" else "-", r["chain_time"],
@@ -237,7 +241,8 @@ def tables(result: dict) -> str:
          _percent(r["gain_share"]) if r["objective"] != "torque" else "-",
          r["true_mean"], r["true_min"], r["true_vs_exact"],
          _percent(r["true_gain_share"]) if r["objective"] != "torque" else "-",
-         r["pred_error_mean"], r["pred_error_abs"])
+         r["pred_error_mean"], r["pred_error_abs"],
+         f"{r['below_torque']}/{r['solved'].split('/')[0]}" if r["objective"] != "torque" else "-")
         for r in summarise(result)
     ]  # fmt: skip
     speed = [
@@ -256,6 +261,7 @@ def tables(result: dict) -> str:
         "Means are over the instances every objective solved. IPOPT time is the objective's own solve, "
         "warm-started from torque; × suf-exact time is its ratio to suf-exact's; chain time adds feasible "
         "and torque; set-up is building the problem and the solver (symbolic, once per problem). "
+        "below torque: solved instances whose exact SUF mean is below torque's (the warm start). "
         "ρ̂ − label: the network's prediction minus the exact value of the label it learned, on the same "
         "trajectory (torque and suf-exact rows: the affine network's).\n\n"
     )

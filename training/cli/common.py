@@ -15,6 +15,7 @@ __all__ = [
     "DEFAULT_ROBOT",
     "ROBOT_HELP",
     "knot_count",
+    "nonnegative_float",
     "nonnegative_int",
     "positive_float",
     "positive_int",

@@ -13,11 +13,11 @@ import os
 import sys
 
 from surrogate.errors import SufError
-from training.cli import analyze, bench, datagen, plan, rl, robots, suf, train
+from training.cli import analyze, bench, datagen, learn, plan, rl, robots, suf, train
 from training.cli.common import writable_file, writable_folder
 from training.cli.entry import INTERRUPTED
 
-GROUPS = (robots, suf, plan, analyze, datagen, train, bench, rl)
+GROUPS = (robots, suf, plan, analyze, datagen, train, learn, bench, rl)
 
 
 class SufParser(argparse.ArgumentParser):

@@ -9,7 +9,14 @@ from pathlib import Path
 import numpy as np
 
 from surrogate.errors import PlanFailed
-from training.cli.common import ROBOT_HELP, knot_count, nonnegative_int, positive_float, positive_int
+from training.cli.common import (
+    ROBOT_HELP,
+    knot_count,
+    nonnegative_float,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+)
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
@@ -19,8 +26,8 @@ from trajopt.transcription.problem import SURROGATE_FORMS
 from trajopt.transcription.tasks import TASKS, get_task
 
 
-def _load_surrogate(robot, objective: str, checkpoint: str | None):
-    """The checkpoint an objective needs (``InvalidTask`` without one), else None."""
+def _load_surrogate(robot, objective: str, checkpoint: str | None, kappa=None, trust_weight=None):
+    """The checkpoint an objective needs (``InvalidTask`` without one), else None; planning overrides."""
     from surrogate.errors import InvalidTask
 
     if not get_objective(objective).needs_checkpoint:
@@ -29,7 +36,20 @@ def _load_surrogate(robot, objective: str, checkpoint: str | None):
         raise InvalidTask(f"the {objective} objective needs --checkpoint PATH (see checkpoints/)")
     from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
-    return load_surrogate(robot, checkpoint)
+    return load_surrogate(robot, checkpoint).with_planning(kappa=kappa, trust_weight=trust_weight)
+
+
+def below_warm_start(chain, chain_suf) -> str | None:
+    """The one-line warning when a learned plan's exact SUF mean is below its warm start's (torque)."""
+    if not get_objective(chain[-1].objective).needs_checkpoint:
+        return None
+    torque = [m for r, m in zip(chain, chain_suf) if r.objective == "torque"]
+    if not torque or not chain_suf[-1] < torque[0]:
+        return None
+    return (
+        f"WARNING: the {chain[-1].objective} plan's exact SUF mean {chain_suf[-1]:.2f} N is below its warm "
+        f"start's (torque, {torque[0]:.2f} N): the surrogate was fooled; do not use this plan"
+    )
 
 
 def _check_rows(j) -> list[tuple]:
@@ -67,7 +87,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         task = task.with_options(duration=args.duration)
     robot = load_robot(args.robot or task.robot)
     options = SolveOptions(max_iter=args.max_iter, print_level=args.ipopt_print_level)
-    surrogate = _load_surrogate(robot, args.objective, args.checkpoint)
+    surrogate = _load_surrogate(robot, args.objective, args.checkpoint, args.kappa, args.trust_weight)
     try:
         chain = plan(
             robot, task, args.objective, args.knots, args.dynamics, options, surrogate, args.surrogate_form
@@ -99,6 +119,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
               f"{torque[0]:.2f} N ({gain:+.2f} N, {100 * gain / torque[0]:+.1f} %)")  # fmt: skip
     print("\n" + markdown_table(("check", "value"), _check_rows(judgement)))
     print("\nwritten: " + ", ".join(str(p) for p in paths.values()))
+    warning = below_warm_start(chain, chain_suf)
+    if warning:
+        print(f"\n{warning}")
+        print(warning, file=sys.stderr)
+        return 3 if args.strict else 0
     return 0
 
 
@@ -118,6 +143,18 @@ def register(sub, bench_sub) -> None:
     )
     p.add_argument("--surrogate-form", default="reduced", choices=SURROGATE_FORMS,
                    help="how a learned cost enters the NLP: reduced, or lifted layers")  # fmt: skip
+    p.add_argument(
+        "--kappa", type=nonnegative_float, help="learned cost: weight of the ensemble's spread (default: the "
+        "checkpoint's)"
+    )  # fmt: skip
+    p.add_argument(
+        "--trust-weight", type=nonnegative_float, help="learned cost: β of the trust-region penalty [N] "
+        "(default: the checkpoint's)"
+    )  # fmt: skip
+    p.add_argument(
+        "--strict", action="store_true", help="exit 3 when a learned plan's exact SUF mean is below its warm "
+        "start's (torque)"
+    )  # fmt: skip
     p.add_argument("--knots", type=knot_count, help="number of knots M (default: the task's)")
     p.add_argument("--duration", type=positive_float, help="motion duration [s] (default: the task's)")
     p.add_argument("--slope", type=float, help="ground slope [deg] (pick-place-ramp)")

@@ -22,7 +22,9 @@ def summary(chain: list[TrajOptResult], judgement: Judgement, chain_suf: list[fl
     problem = result.problem
     v, stars = judgement.validation, judgement.rho_star_stats
     lower = judgement.rho_star[:, 0]
+    torque = [m for r, m in zip(chain, chain_suf) if r.objective == "torque"]
     return {
+        "below_warm_start": bool(torque and chain_suf[-1] < torque[0] and len(chain) > 1),
         "robot": problem.robot.name,
         "urdf_sha256": problem.robot.urdf_sha256,
         "task": problem.task.name,

@@ -1,0 +1,87 @@
+"""``suf learn``: datagen → train → rounds of the surrogate's own plans, for any robot, resumable."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from surrogate.errors import InvalidConfig
+from training.cli.common import ROBOT_HELP, nonnegative_float, nonnegative_int, positive_float, positive_int
+from trajopt.model.robots import load_robot
+
+
+def _defaults():
+    """LearnConfig's defaults (torch-free, as the other commands' help)."""
+    from training.config import LearnConfig
+
+    return LearnConfig(robot="-")
+
+
+def cmd_learn(args: argparse.Namespace) -> int:
+    """Run (or continue) the loop, print the rounds table, ship the best measured round to --out."""
+    from training.config import LearnConfig
+    from training.learn import LearnRun, learn, rounds_markdown, ship
+
+    out = Path(args.out)
+    if (out / "model.pt").exists() and not args.overwrite:
+        raise InvalidConfig(f"{out} already holds a checkpoint; pass --overwrite to replace it")
+    robot = load_robot(args.robot)  # a bad robot or spec fails here, before any work
+    cfg = LearnConfig(
+        robot=args.robot, target=args.target, tasks=tuple(args.tasks or ()), stances=args.stances,
+        plans=args.plans, round_plans=args.round_plans, max_rounds=args.max_rounds,
+        hidden=tuple(args.hidden), members=args.members, kappa=args.kappa, trust_weight=args.trust_weight,
+        plan_weight=args.plan_weight, error_tol=args.error_tol, seed=args.seed,
+    )  # fmt: skip
+    suffix = "-true" if args.target == "true" else ""
+    work = Path(args.work or Path("out") / "learn" / (robot.name + suffix))
+    run = LearnRun(cfg, work, args.workers or max(1, os.cpu_count() or 1), 60.0 * args.budget_min,
+                   progress=not args.quiet)  # fmt: skip
+    rounds = learn(run)
+    chosen = ship(run, rounds, out)
+    print(f"\n{robot.name} · suf learn · target {cfg.target} · {run.elapsed() / 60:.1f} min this run\n")
+    print(rounds_markdown([{**r, "shipped": r["round"] == chosen["round"]} for r in rounds]))
+    if "budget" in run.steps:
+        before = run.steps["budget"]["stopped before round"]
+        print(f"\nstopped by the budget ({args.budget_min:g} min) before round {before}")
+    met = chosen["|ρ̂−ρ| mean [N]"] <= cfg.error_tol
+    share, err = 100 * chosen["share of exact gain"], chosen["|ρ̂−ρ| mean [N]"]
+    print(f"\nshipped round {chosen['round']}: share of the exact gain {share:.0f} %, error on its own plans "
+          f"{err:.2f} N ({'≤' if met else '>'} {cfg.error_tol:g} N), {chosen['below torque']} of "
+          f"{chosen['compared']} plans below torque")  # fmt: skip
+    print(f"written: {out}/model.pt, card.md, rounds.md, parity.png (work: {work})")
+    return 0
+
+
+def register(sub, bench_sub) -> None:
+    """Add ``suf learn``."""
+    d = _defaults()
+    p = sub.add_parser("learn", help="datagen → train → rounds on the surrogate's own plans, for any robot")
+    p.add_argument("--robot", required=True, help=ROBOT_HELP)
+    p.add_argument("--out", required=True, help="checkpoint folder to ship, e.g. checkpoints/NAME")
+    p.add_argument("--work", help="datasets, round checkpoints and learn.json (default: out/learn/ROBOT)")
+    p.add_argument("--target", choices=("affine", "true"), default=d.target, help="label (DESIGN §3)")
+    p.add_argument("--tasks", nargs="+", help="tasks to plan (default: the robot's registered tasks)")
+    p.add_argument("--budget-min", type=positive_float, default=60.0,
+                   help="stop before a round that would end after this many minutes (this run)")  # fmt: skip
+    p.add_argument("--workers", type=nonnegative_int, default=0, help="datagen workers (default: all cores)")
+    p.add_argument("--stances", type=positive_int, default=d.stances, help="random stances labelled")
+    p.add_argument("--plans", type=positive_int, default=d.plans, help="task instances (torque, suf-exact)")
+    p.add_argument("--round-plans", type=positive_int, default=d.round_plans,
+                   help="fresh task instances planned by each round's surrogate")  # fmt: skip
+    p.add_argument("--max-rounds", type=positive_int, default=d.max_rounds, help="most rounds")
+    p.add_argument("--hidden", type=positive_int, nargs="+", default=list(d.hidden), help="hidden widths")
+    p.add_argument("--members", type=positive_int, default=d.members, help="ensemble size K")
+    p.add_argument("--kappa", type=nonnegative_float, default=d.kappa,
+                   help="planning cost: mean − kappa · spread of the ensemble")  # fmt: skip
+    p.add_argument("--trust-weight", type=nonnegative_float, default=d.trust_weight,
+                   help="planning cost: β of the trust-region penalty [N]")  # fmt: skip
+    p.add_argument("--plan-weight", type=positive_float, default=d.plan_weight, help="plan rows' loss weight")
+    p.add_argument(
+        "--error-tol", type=positive_float, default=d.error_tol,
+        help="[N] stop once the error on its own plans is below this and the gain stops rising",
+    )  # fmt: skip
+    p.add_argument("--seed", type=nonnegative_int, default=d.seed, help="seed of every dataset and network")
+    p.add_argument("--overwrite", action="store_true", help="replace a checkpoint already in --out")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_learn, outputs={"out": "folder", "work": "folder"})

@@ -1,0 +1,241 @@
+"""``suf learn``: the mission's whole loop for one robot, resumable (``docs/DESIGN.md`` §7).
+
+1. Datagen: random stances, and plans (torque, suf-exact) of the robot's tasks.
+2. Train round 0 (an ensemble of ``members`` networks).
+3. Round r ≥ 1: plan fresh task instances with round r−1's surrogate (chain feasible →
+   torque → suf-surrogate, plus suf-exact from the same torque plan), label every knot
+   exactly; this *measures* round r−1 (its error on its own plans, the realised exact
+   SUF and its share of the exact planner's gain). Then fine-tune round r on all data.
+4. Stop when a measured round's error on its own plans is ≤ ``error_tol`` and its share
+   of the exact gain rose by less than ``rise_tol`` over the round before, at
+   ``max_rounds``, or when the budget would be overrun by the next round (estimated
+   from the last one). The measured round with the largest share is shipped; an
+   unmeasured network never is.
+
+Every step writes its result into ``WORK/learn.json`` when it finishes; datasets resume
+shard by shard. Re-running the same command continues from the last finished step.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from datagen.instances import InstanceSamplerConfig
+from datagen.run import DatagenConfig, generate
+from datagen.storage import read_dataset
+from surrogate.checkpoint import load_ensemble, save_checkpoint
+from surrogate.errors import InvalidConfig
+from training.config import FitConfig, LearnConfig
+from training.data import TARGET_COLUMNS
+from trajopt.reports.tables import markdown_table
+
+STATE_FILE = "learn.json"
+SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+@dataclass
+class LearnRun:
+    """Where a run is: its folders, its finished steps (``learn.json``) and its clock."""
+
+    cfg: LearnConfig
+    work: Path
+    workers: int = 1
+    budget_s: float = float("inf")
+    progress: bool = True
+    steps: dict = field(default_factory=dict)
+    started: float = field(default_factory=time.perf_counter)
+
+    def __post_init__(self) -> None:
+        self.work.mkdir(parents=True, exist_ok=True)
+        path = self.work / STATE_FILE
+        if path.exists():
+            state = json.loads(path.read_text())
+            if state.get("config") != self.cfg.as_dict():
+                raise InvalidConfig(
+                    f"{self.work} holds a suf learn run with another configuration; use a new --work folder"
+                )
+            self.steps = state["steps"]
+
+    def save(self) -> None:
+        """Write ``learn.json`` atomically."""
+        path = self.work / STATE_FILE
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"config": self.cfg.as_dict(), "steps": self.steps}, indent=2) + "\n")
+        tmp.replace(path)
+
+    def elapsed(self) -> float:
+        """Seconds since this invocation started (the budget is per invocation)."""
+        return time.perf_counter() - self.started
+
+    def data(self, name: str) -> Path:
+        """Folder of the dataset ``name``."""
+        return self.work / "data" / name
+
+    def checkpoint(self, r: int) -> Path:
+        """Folder of round ``r``'s checkpoint."""
+        return self.work / f"round-{r}"
+
+    def datagen(self, name: str, source: str, samples: int, seed: int, objectives, checkpoint=None) -> dict:
+        """Build (or finish) one dataset; a finished step is not revisited."""
+        if name in self.steps:
+            return self.steps[name]
+        cfg = self.cfg
+        start = time.perf_counter()
+        dg = DatagenConfig(robot=cfg.robot, source=source, samples=samples, seed=seed,
+                           objectives=tuple(objectives), checkpoint=str(checkpoint) if checkpoint else None,
+                           instances=InstanceSamplerConfig(tasks=cfg.tasks, knots=cfg.knots),
+                           label=cfg.label)  # fmt: skip
+        manifest = generate(dg, self.data(name), self.workers, progress=self.progress)
+        self.steps[name] = {"rows": manifest["counts"]["rows"], "seconds": time.perf_counter() - start,
+                            "plans": manifest["counts"]["plan_status"]}  # fmt: skip
+        self.save()
+        return self.steps[name]
+
+    def train(self, r: int, datasets: list[str]) -> dict:
+        """Train round 0, or fine-tune round ``r`` from round ``r − 1``, on ``datasets``."""
+        name = f"train-{r}"
+        if name in self.steps and (self.checkpoint(r) / "model.pt").exists():
+            return self.steps[name]
+        from training.train import train_surrogate
+
+        cfg = self.cfg
+        start = time.perf_counter()
+        epochs = cfg.epochs if r == 0 else cfg.finetune_epochs
+        fit_cfg = FitConfig(epochs=epochs, patience=40 if r == 0 else 20, seed=cfg.seed)
+        _, meta = train_surrogate(
+            [str(self.data(d)) for d in datasets], self.checkpoint(r), cfg.hidden, fit_cfg=fit_cfg,
+            split_seed=cfg.seed, init=str(self.checkpoint(r - 1)) if r else None, progress=self.progress,
+            target=cfg.target, members=cfg.members, plan_weight=cfg.plan_weight,
+            planning={"kappa": cfg.kappa, "trust_weight": cfg.trust_weight},
+        )  # fmt: skip
+        self.steps[name] = {"rows": sum(meta.training["rows"].values()), "datasets": datasets,
+                            "test rmse": meta.metrics["test"]["rmse"],
+                            "seconds": time.perf_counter() - start}  # fmt: skip
+        self.save()
+        return self.steps[name]
+
+
+def measure_round(folder: Path, target: str) -> dict:
+    """A round's surrogate judged on its own plans in ``folder`` (exact labels, every knot).
+
+    Share of the exact gain: ``Σ (surrogate − torque) / Σ (suf-exact − torque)`` of the
+    per-instance label means, over the instances all three solved.
+    """
+    label, status, kept = TARGET_COLUMNS[target]
+    df = read_dataset(folder)[0].to_pandas()
+    df = df[df.plan_status.isin(SOLVED) & df[status].isin(kept)]
+    means = df.groupby(["instance_id", "objective"])[label].mean().unstack()
+    for objective in ("torque", "suf-exact", "suf-surrogate"):
+        if objective not in means:
+            means[objective] = np.nan
+    means = means.dropna(subset=["torque", "suf-exact", "suf-surrogate"])
+    sur = df[df.objective == "suf-surrogate"]
+    err = sur.rho_pred - sur[label]
+    gain_exact = float((means["suf-exact"] - means["torque"]).sum())
+    gain = float((means["suf-surrogate"] - means["torque"]).sum())
+    return {
+        "instances": int(df.instance_id.nunique()),
+        "compared": int(len(means)),
+        "knots": int(len(sur)),
+        "|ρ̂−ρ| mean [N]": float(np.abs(err).mean()) if len(sur) else float("nan"),
+        "ρ̂−ρ mean [N]": float(err.mean()) if len(sur) else float("nan"),
+        "torque [N]": float(means["torque"].mean()),
+        "suf-exact [N]": float(means["suf-exact"].mean()),
+        "surrogate [N]": float(means["suf-surrogate"].mean()),
+        "share of exact gain": gain / gain_exact if gain_exact > 0 else float("nan"),
+        "below torque": int((means["suf-surrogate"] < means["torque"]).sum()),
+    }
+
+
+def _stop(rounds: list[dict], cfg: LearnConfig) -> bool:
+    """The error on its own plans is small and the realised share stopped rising."""
+    if len(rounds) < 2:
+        return False
+    last, before = rounds[-1], rounds[-2]
+    return (last["|ρ̂−ρ| mean [N]"] <= cfg.error_tol
+            and not last["share of exact gain"] - before["share of exact gain"] >= cfg.rise_tol)  # fmt: skip
+
+
+def learn(run: LearnRun) -> list[dict]:
+    """Run (or continue) the loop; returns one record per measured round."""
+    cfg = run.cfg
+    base = cfg.seed * 1000
+    steps = 3 + 2 * cfg.max_rounds
+    bar = tqdm(total=steps, desc="learn", unit="step", disable=not run.progress)
+
+    def step(what: str) -> None:
+        bar.set_description(f"learn: {what}")
+
+    step("stances")
+    run.datagen("stances", "stances", cfg.stances, base + 1, ("torque",))
+    bar.update()
+    step("plans")
+    run.datagen("plans", "plans", cfg.plans, base + 2, ("torque", "suf-exact"))
+    bar.update()
+    datasets = ["stances", "plans"]
+    step("train round 0")
+    run.train(0, datasets)
+    bar.update()
+    rounds: list[dict] = []
+    for r in range(1, cfg.max_rounds + 1):
+        name = f"round-{r}"
+        step(f"plans with round {r - 1}")
+        done = run.datagen(name, "plans", cfg.round_plans, base + 100 + r,
+                           ("torque", "suf-exact", "suf-surrogate"), run.checkpoint(r - 1))  # fmt: skip
+        bar.update()
+        datasets.append(name)
+        record = {"round": r - 1, "rows": run.steps[f"train-{r - 1}"]["rows"],
+                  **measure_round(run.data(name), cfg.target)}  # fmt: skip
+        rounds.append(record)
+        bar.set_postfix(err=f"{record['|ρ̂−ρ| mean [N]']:.2f}", share=f"{record['share of exact gain']:.2f}")
+        if _stop(rounds, cfg) or r == cfg.max_rounds:
+            break
+        estimate = run.steps[f"train-{r - 1}"]["seconds"] + done["seconds"]  # the next round's length
+        if f"train-{r}" not in run.steps and run.elapsed() + estimate > run.budget_s:
+            run.steps["budget"] = {"stopped before round": r, "elapsed s": run.elapsed()}
+            run.save()
+            break
+        step(f"fine-tune round {r}")
+        run.train(r, datasets)
+        bar.update()
+    bar.close()
+    run.steps["rounds"] = rounds
+    run.save()
+    return rounds
+
+
+def best_round(rounds: list[dict]) -> dict:
+    """The measured round with the largest share of the exact gain (the later one on a tie)."""
+    score = [(r["share of exact gain"] if np.isfinite(r["share of exact gain"]) else -np.inf, r["round"])
+             for r in rounds]  # fmt: skip
+    return rounds[max(range(len(rounds)), key=lambda i: score[i])]
+
+
+def ship(run: LearnRun, rounds: list[dict], out: Path) -> dict:
+    """Write the best measured round's checkpoint to ``out``, its card recording every round."""
+    chosen = best_round(rounds)
+    source = run.checkpoint(chosen["round"])
+    models, meta, trust = load_ensemble(source)
+    records = [{**r, "shipped": r["round"] == chosen["round"]} for r in rounds]
+    training = {**meta.training, "learn": {"work": str(run.work), "config": run.cfg.as_dict(),
+                                           "shipped round": chosen["round"]}}  # fmt: skip
+    meta = dataclasses.replace(meta, rounds=records, training=training)
+    out.mkdir(parents=True, exist_ok=True)
+    save_checkpoint(out, models, meta, trust)
+    shutil.copy(source / "parity.png", out / "parity.png")
+    (out / "rounds.md").write_text(rounds_markdown(records) + "\n")
+    return chosen
+
+
+def rounds_markdown(rounds: list[dict]) -> str:
+    """The rounds table."""
+    keys = list(rounds[0])
+    return markdown_table(keys, [[r[k] for k in keys] for r in rounds])
