@@ -13,6 +13,7 @@ from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState, make_state
 from trajopt.suf.affine import AffineSufResult
 from trajopt.suf.rho_star import TrueSufResult, true_suf_of_state
+from trajopt.suf.sensitivity import directional_derivatives, random_directions
 
 LABELS = ("affine", "true", "both")
 NOT_LABELLED = "not_labelled"
@@ -36,6 +37,27 @@ def affine_columns(result: AffineSufResult | None) -> dict:
         "solve_time": float(result.solve_time), "suf_attempts": int(result.attempts),
         "affine_binding": binding_kinds(b.name for b in result.binding) if result.ok else "",
     }  # fmt: skip
+
+
+def gradient_columns(derivatives: tuple[np.ndarray, np.ndarray] | None) -> dict:
+    """The gradient labels of a row: directions ``u`` (P × |θ|, flattened) and ``dρ/du`` (P).
+
+    ``None``: not labelled (both empty). See :mod:`trajopt.suf.sensitivity` for ``θ``.
+    """
+    if derivatives is None:
+        return {"grad_dirs": [], "grad_rho": []}
+    directions, values = derivatives
+    return {"grad_dirs": np.asarray(directions, float).ravel().tolist(),
+            "grad_rho": np.asarray(values, float).tolist()}  # fmt: skip
+
+
+def affine_with_gradients(solver, state: StanceState, rng, count: int) -> tuple[AffineSufResult, dict]:
+    """The affine SUF of ``state`` and, for ``count`` > 0, its derivatives along random directions."""
+    if count == 0:
+        return solver.solve(state), gradient_columns(None)
+    directions = random_directions(solver.robot, state, rng, count)
+    result, values = directional_derivatives(solver, state, directions, explain=True)
+    return result, gradient_columns((directions, values) if result.ok else None)
 
 
 def true_columns(result: TrueSufResult | None) -> dict:

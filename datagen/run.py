@@ -80,6 +80,8 @@ class DatagenConfig:
     """[N] Certified gap ``upper − lower`` at which ρ* stops (DESIGN §3.2)."""
     parent: str | None = None
     """Source ``dataset``: the dataset folder whose rows are re-labelled, shard by shard."""
+    gradients: int = 0
+    """Directional derivatives of the affine SUF per row (gradient labels, DESIGN §7); 0: none."""
 
     def __post_init__(self) -> None:
         if self.source not in SOURCES:
@@ -92,8 +94,8 @@ class DatagenConfig:
             raise InvalidConfig("samples must be >= 1")
         require(self.shard_size >= 0, f"shard_size must be >= 0 (0: the default), got {self.shard_size}")
         require(
-            self.tol > 0 and self.max_iter >= 1 and self.seed >= 0,
-            "tol must be > 0, max_iter >= 1, seed >= 0",
+            self.tol > 0 and self.max_iter >= 1 and self.seed >= 0 and self.gradients >= 0,
+            "tol must be > 0, max_iter >= 1, seed >= 0, gradients >= 0",
         )
         if self.source == "plans" and ("suf-surrogate" in self.objectives) != (self.checkpoint is not None):
             raise InvalidConfig("the suf-surrogate objective needs --checkpoint, and --checkpoint needs it")
@@ -111,12 +113,24 @@ class DatagenConfig:
         return [(i, min(s, n - i * s)) for i in range((n + s - 1) // s)]
 
     def as_dict(self) -> dict:
-        """JSON-ready form, stored in the manifest and compared on resume."""
-        return json.loads(json.dumps(dataclasses.asdict(self), default=str))
+        """JSON-ready form, stored in the manifest and compared on resume.
+
+        Fields added later (:data:`LATER_FIELDS`) appear only when not at their default,
+        so the datasets made before them keep their configuration and hash.
+        """
+        out = json.loads(json.dumps(dataclasses.asdict(self), default=str))
+        for name, default in LATER_FIELDS.items():
+            if out.get(name) == default:
+                del out[name]
+        return out
 
     def sha256(self) -> str:
         """Hash of :meth:`as_dict`; every shard is stamped with it (:func:`datagen.storage.shard_owner`)."""
         return hashlib.sha256(json.dumps(self.as_dict(), sort_keys=True).encode()).hexdigest()
+
+
+LATER_FIELDS = {"gradients": 0}
+"""Configuration fields added after datasets were made, with the default that leaves them out."""
 
 
 @dataclass(frozen=True)
@@ -136,7 +150,7 @@ def run_shard(job: ShardJob) -> dict:
     robot = load_robot(cfg.robot)
     if cfg.source == "stances":
         rows, stats = stance_rows(robot, cfg.seed, job.shard, job.size, cfg.stance_sampler, cfg.motion,
-                                  cfg.label, cfg.tol)  # fmt: skip
+                                  cfg.label, cfg.tol, cfg.gradients)  # fmt: skip
     elif cfg.source == "dataset":
         rows, stats = relabel_rows(robot, cfg.parent, job.shard, cfg.label, cfg.tol)
     else:
@@ -147,7 +161,7 @@ def run_shard(job: ShardJob) -> dict:
             surrogate = load_surrogate(robot, cfg.checkpoint)
         options = SolveOptions(max_iter=cfg.max_iter)
         rows, stats = plan_rows(robot, cfg.seed, job.shard, job.size, cfg.instances, cfg.objectives,
-                                surrogate, options, cfg.label, cfg.tol)  # fmt: skip
+                                surrogate, options, cfg.label, cfg.tol, cfg.gradients)  # fmt: skip
     entry = write_shard(Path(job.folder), job.shard, table_from_rows(rows), cfg.sha256())
     return {**entry, "shard": job.shard, "seconds": time.perf_counter() - start,
             "rejected": dict(stats.rejected), "plans": dict(stats.plans)}  # fmt: skip

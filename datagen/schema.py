@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-SCHEMA_VERSION = "suf-dataset/2"
+SCHEMA_VERSION = "suf-dataset/3"
+"""3 added the gradient labels ``grad_dirs``, ``grad_rho``; 2 the ρ* columns."""
 
 _F64 = pa.float64()
 _LIST = pa.list_(_F64)
@@ -48,6 +49,8 @@ SCHEMA = pa.schema(
         ("true_lps", pa.int32()),
         ("true_time", _F64),
         ("true_binding", pa.string()),
+        ("grad_dirs", _LIST),
+        ("grad_rho", _LIST),
     ]
 )
 

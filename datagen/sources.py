@@ -13,7 +13,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from datagen.instances import InstanceSamplerConfig, instance_rng, sample_instance
-from datagen.labels import affine_columns, label_true, state_from_row, true_columns
+from datagen.labels import (
+    affine_columns,
+    affine_with_gradients,
+    gradient_columns,
+    label_true,
+    state_from_row,
+    true_columns,
+)
 from datagen.storage import read_shard
 from surrogate.errors import EquilibriumInfeasible, PlanFailed, SamplingFailed
 from trajopt.defaults import DEFAULTS
@@ -27,6 +34,9 @@ from trajopt.suf.affine import SufBatchSolver
 from trajopt.transcription.judge import judge_result
 from trajopt.transcription.objectives import get_objective
 from trajopt.transcription.solve import SolveOptions, TrajOptResult, plan
+
+GRADIENT_STREAM = 7
+"""Third entropy word of the random directions of gradient labels (rows keep their own stream)."""
 
 
 @dataclass(frozen=True)
@@ -81,15 +91,18 @@ def stance_rows(
     motion: MotionConfig,
     label: str = "affine",
     tol: float = DEFAULTS.rho_star_tol,
+    gradients: int = 0,
 ) -> tuple[list[dict], ShardStats]:
     """``size`` labelled random stances; a share of them moving (see :class:`MotionConfig`).
 
-    ``label`` and ``tol`` as in :mod:`datagen.labels`.
+    ``label`` and ``tol`` as in :mod:`datagen.labels`; ``gradients`` directional derivatives
+    of the affine SUF per row (:mod:`trajopt.suf.sensitivity`), from their own random stream.
 
     A moving draw whose forces leave the pyramids or whose torques exceed the limits is
     replaced by its static stance (the row's ``v`` is then zero); such draws are counted.
     """
     rng = np.random.default_rng([seed, shard])
+    grad_rng = np.random.default_rng([seed, shard, GRADIENT_STREAM])
     stances, sampled = sample_stances(robot, size, rng, sampler)
     stats = ShardStats(rejected=Counter(sampled.rejected))
     if len(stances) < size:
@@ -111,8 +124,11 @@ def stance_rows(
                     stats.rejected["moving draw over a torque limit"] += 1
             except EquilibriumInfeasible:
                 stats.rejected["moving draw without forces in the pyramids"] += 1
-        affine = solver.solve(state) if label in ("affine", "both") else None
-        labels = {**affine_columns(affine), **label_true(robot, state, label, tol)}
+        if label in ("affine", "both"):
+            affine, grads = affine_with_gradients(solver, state, grad_rng, gradients)
+        else:
+            affine, grads = None, gradient_columns(None)
+        labels = {**affine_columns(affine), **grads, **label_true(robot, state, label, tol)}
         rows.append(
             _row(
                 robot, state, v, labels, source="stances", instance_id=f"stances/{seed}/{shard}/{i}",
@@ -124,13 +140,20 @@ def stance_rows(
 
 
 def _knot_rows(result: TrajOptResult, instance_id: str, seed: int, shard: int, surrogate, label: str,
-               tol: float) -> list[dict]:  # fmt: skip
-    """One row per knot of a solve, labelled by :func:`~trajopt.transcription.judge.judge`."""
+               tol: float, gradients: int = 0, grad_rng=None) -> list[dict]:  # fmt: skip
+    """One row per knot of a solve, labelled by :func:`~trajopt.transcription.judge.judge`.
+
+    ``gradients`` > 0 adds that many directional derivatives of the affine SUF per knot.
+    """
     problem, traj = result.problem, result.trajectory
     j = judge_result(result, surrogate, rho_star=label in ("true", "both"), tol=tol)
+    solver = SufBatchSolver(problem.robot) if gradients and label in ("affine", "both") else None
     rows = []
     for k, state in enumerate(j.states):
-        labels = {**affine_columns(j.affine_results[k] if label in ("affine", "both") else None),
+        grads = gradient_columns(None)
+        if solver is not None:
+            grads = affine_with_gradients(solver, state, grad_rng, gradients)[1]
+        labels = {**affine_columns(j.affine_results[k] if label in ("affine", "both") else None), **grads,
                   **true_columns(j.rho_star_results[k] if j.rho_star_results else None)}  # fmt: skip
         rows.append(
             _row(
@@ -154,8 +177,11 @@ def plan_rows(
     options: SolveOptions | None = None,
     label: str = "affine",
     tol: float = DEFAULTS.rho_star_tol,
+    gradients: int = 0,
 ) -> tuple[list[dict], ShardStats]:
     """Every knot of the ``objectives`` solutions of ``size`` random task instances.
+
+    ``gradients``: directional derivatives of the affine SUF per knot (as :func:`stance_rows`).
 
     ``suf-exact`` runs the chain feasible → torque → suf-exact and ``suf-surrogate`` the
     chain feasible → torque → suf-surrogate (needs ``surrogate``); every requested objective
@@ -166,6 +192,7 @@ def plan_rows(
     options = options or SolveOptions(max_iter=DEFAULTS.datagen_max_iter)
     chains = [o for o in objectives if not any(o in get_objective(other).chain for other in objectives)]
     rows: list[dict] = []
+    grad_rng = np.random.default_rng([seed, shard, GRADIENT_STREAM])
     for i in range(size):
         index = shard * size + i
         task = sample_instance(robot, instance_rng(seed, index), instances)
@@ -179,7 +206,8 @@ def plan_rows(
                 if result.objective in objectives or result is failed:
                     stats.plans[f"{result.objective}: {result.status}"] += 1
                     planner = surrogate if get_objective(result.objective).needs_checkpoint else None
-                    rows += _knot_rows(result, instance_id, seed, shard, planner, label, tol)
+                    rows += _knot_rows(result, instance_id, seed, shard, planner, label, tol, gradients,
+                                       grad_rng)  # fmt: skip
     return rows, stats
 
 

@@ -22,12 +22,15 @@ class FitConfig:
     """Stop after this many epochs without a better validation loss."""
     seed: int = 0
     device: str = "cpu"
+    sobolev: float = 0.0
+    """Weight of the gradient-label loss (Sobolev training, DESIGN §7); 0: values only."""
 
     def __post_init__(self) -> None:
         require(
             self.epochs >= 1 and self.batch >= 1 and self.patience >= 1,
             "epochs, batch and patience must be >= 1",
         )
+        require(self.sobolev >= 0, f"sobolev must be >= 0, got {self.sobolev}")
         require(self.lr > 0 and self.weight_decay >= 0, "lr must be > 0 and weight_decay >= 0")
         require(self.seed >= 0, "seed must be >= 0")
 
@@ -66,6 +69,10 @@ class LearnConfig:
     finetune_epochs: int = 120
     seed: int = 0
     knots: tuple[int, ...] = (11, 21)
+    gradients: int = 0
+    """Directional derivatives of the affine SUF labelled per row (DESIGN §7); 0: none."""
+    sobolev: float = 0.0
+    """Weight of the gradient-label loss (needs ``gradients`` > 0)."""
 
     def __post_init__(self) -> None:
         require(self.target in ("affine", "true"), f"target must be affine or true, got {self.target!r}")
@@ -75,6 +82,9 @@ class LearnConfig:
         require(self.error_tol > 0 and self.rise_tol >= 0, "error_tol must be > 0 and rise_tol >= 0")
         require(min(self.kappa, self.trust_weight) >= 0 and self.plan_weight > 0, "weights must be >= 0")
         require(self.seed >= 0 and min(self.knots) >= 3, "seed must be >= 0 and knots >= 3")
+        require(self.gradients >= 0 and self.sobolev >= 0, "gradients and sobolev must be >= 0")
+        require(self.sobolev == 0 or (self.gradients > 0 and self.target == "affine"),
+                "sobolev > 0 needs gradient labels (gradients > 0) of the affine target")  # fmt: skip
 
     @property
     def label(self) -> str:
@@ -82,5 +92,9 @@ class LearnConfig:
         return "affine" if self.target == "affine" else "both"
 
     def as_dict(self) -> dict:
-        """JSON-ready form, compared on resume."""
-        return json.loads(json.dumps(dataclasses.asdict(self)))
+        """JSON-ready form, compared on resume (fields added later appear only when set)."""
+        out = json.loads(json.dumps(dataclasses.asdict(self)))
+        for name, default in {"gradients": 0, "sobolev": 0.0}.items():
+            if out.get(name) == default:
+                del out[name]
+        return out

@@ -38,6 +38,10 @@ class TrainingData:
     dropped: dict
     """Rows left out, by the status of the target's label."""
     target: str = "affine"
+    grad_v: np.ndarray | None = None
+    """(rows, P, features) ``J_φ u``: each gradient label's direction carried into feature space."""
+    grad_y: np.ndarray | None = None
+    """(rows, P) ``dρ/du`` labels (NaN where a row has fewer or none; affine target only)."""
 
 
 TARGET_COLUMNS = {
@@ -77,14 +81,17 @@ def load_training_data(folders: list[str | Path], target: str = "affine") -> Tra
         floating_base=bool(first["robot_spec"]["floating_base"]),
     )
     X, y, groups, sources, objectives, dropped = [], [], [], [], [], {}
+    grads = []
     for table in tables:
         cols = table.to_pydict()
         for i, status in enumerate(cols[status_column]):
             if status not in kept or not np.isfinite(cols[label][i]):
                 dropped[status] = dropped.get(status, 0) + 1
                 continue
-            state = (cols[c][i] for c in ("q", "tau", "lam", "contact_mask", "normals", "mu"))
+            state = tuple(cols[c][i] for c in ("q", "tau", "lam", "contact_mask", "normals", "mu"))
             X.append(features_numpy(spec, *state))
+            if target == "affine" and cols["grad_rho"][i]:
+                grads.append((len(y), state, cols["grad_dirs"][i], cols["grad_rho"][i]))
             y.append(cols[label][i])
             groups.append(cols["instance_id"][i])
             sources.append(cols["source"][i])
@@ -95,11 +102,39 @@ def load_training_data(folders: list[str | Path], target: str = "affine") -> Tra
             f"no rows labelled for target {target!r} in {', '.join(map(str, folders))}{hint}"
         )
     digest = hashlib.sha256("".join(manifest_sha256(Path(f)) for f in folders).encode()).hexdigest()
+    grad_v, grad_y = _gradient_labels(spec, grads, len(y), len(X[0]))
     return TrainingData(
         X=np.array(X), y=np.array(y), groups=np.array(groups), sources=np.array(sources),
         objectives=np.array(objectives), spec=spec, robot=first["robot"], urdf_sha256=first["urdf_sha256"],
         robot_spec=first["robot_spec"], dataset_sha256=digest, dropped=dropped, target=target,
+        grad_v=grad_v, grad_y=grad_y,
     )  # fmt: skip
+
+
+FEATURE_STEP = 1e-6
+"""Central-difference step of the features along a gradient label's direction."""
+
+
+def _gradient_labels(spec: FeatureSpec, grads: list, n_rows: int, n_features: int):
+    """``(J_φ u, dρ/du)`` arrays of the rows with gradient labels; None when no row has one."""
+    if not grads:
+        return None, None
+    P = max(len(g[3]) for g in grads)
+    V = np.zeros((n_rows, P, n_features))
+    Y = np.full((n_rows, P), np.nan)
+    nj = spec.n_joints
+    for row, (q, tau, lam, mask, normals, mu), dirs, values in grads:
+        q, tau, lam = np.asarray(q, float), np.asarray(tau, float), np.asarray(lam, float)
+        dirs = np.asarray(dirs, float).reshape(len(values), -1)
+        for p, u in enumerate(dirs):
+            step = np.zeros(q.size)
+            step[q.size - nj :] = FEATURE_STEP * u[:nj]
+            dt, dl = FEATURE_STEP * u[nj : 2 * nj], FEATURE_STEP * u[2 * nj :]
+            up = features_numpy(spec, q + step, tau + dt, lam + dl, mask, normals, mu)
+            down = features_numpy(spec, q - step, tau - dt, lam - dl, mask, normals, mu)
+            V[row, p] = (up - down) / (2 * FEATURE_STEP)
+            Y[row, p] = values[p]
+    return V, Y
 
 
 def _n_joints(table) -> int:

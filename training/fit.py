@@ -28,6 +28,16 @@ def _loss(model: SufMLP, X: torch.Tensor, y: torch.Tensor, w: torch.Tensor) -> t
     return torch.sum(w * ((model(X) - y) / model.y_std) ** 2) / torch.sum(w)
 
 
+def _gradient_loss(model: SufMLP, X, V, Y, M, scale: float) -> torch.Tensor:
+    """Mean squared error of the directional derivatives ``∇ρ̂(x) · v`` against their labels."""
+    if float(M.sum()) == 0:
+        return torch.zeros((), dtype=X.dtype, device=X.device)
+    X = X.detach().requires_grad_(True)
+    (grad,) = torch.autograd.grad(model(X).sum(), X, create_graph=True)
+    pred = torch.einsum("bn,bpn->bp", grad, V)
+    return torch.sum(M * ((pred - Y) / scale) ** 2) / torch.sum(M)
+
+
 def fit(
     model: SufMLP,
     X_train: np.ndarray,
@@ -39,10 +49,14 @@ def fit(
     w_train: np.ndarray | None = None,
     w_val: np.ndarray | None = None,
     desc: str = "train",
+    gradients: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> FitHistory:
     """Train ``model`` in place; it ends with the weights of the best validation epoch.
 
-    ``w_train``, ``w_val``: per-row weights of the loss (default: all 1).
+    ``w_train``, ``w_val``: per-row weights of the loss (default: all 1). ``gradients``:
+    the training rows' ``(J_φ u, dρ/du)`` (:class:`~training.data.TrainingData`); with
+    ``cfg.sobolev`` > 0 the loss adds ``sobolev · mean((∇ρ̂ · J_φ u − dρ/du)² / s²)`` over the
+    labelled directions, ``s`` their standard deviation. Early stopping reads the value loss.
     """
     torch.manual_seed(cfg.seed)
     device = torch.device(cfg.device)
@@ -51,6 +65,11 @@ def fit(
     Xt, yt, Xv, yv = as_t(X_train), as_t(y_train), as_t(X_val), as_t(y_val)
     wt = as_t(np.ones(len(y_train)) if w_train is None else w_train)
     wv = as_t(np.ones(len(y_val)) if w_val is None else w_val)
+    sobolev = cfg.sobolev > 0 and gradients is not None and np.isfinite(gradients[1]).any()
+    if sobolev:
+        Gv, Gy = as_t(gradients[0]), as_t(np.nan_to_num(gradients[1]))
+        Gm = as_t(np.isfinite(gradients[1]).astype(float))
+        g_scale = float(np.nanstd(gradients[1])) or 1.0
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5, patience=cfg.patience // 4)
     gen = torch.Generator(device="cpu").manual_seed(cfg.seed)
@@ -64,6 +83,8 @@ def fit(
             idx = order[start : start + cfg.batch]
             opt.zero_grad()
             loss = _loss(model, Xt[idx], yt[idx], wt[idx])
+            if sobolev:
+                loss = loss + cfg.sobolev * _gradient_loss(model, Xt[idx], Gv[idx], Gy[idx], Gm[idx], g_scale)
             loss.backward()
             opt.step()
             total += float(loss.detach()) * float(wt[idx].sum())

@@ -92,7 +92,7 @@ class LearnRun:
         dg = DatagenConfig(robot=cfg.robot, source=source, samples=samples, seed=seed,
                            objectives=tuple(objectives), checkpoint=str(checkpoint) if checkpoint else None,
                            instances=InstanceSamplerConfig(tasks=cfg.tasks, knots=cfg.knots),
-                           label=cfg.label)  # fmt: skip
+                           label=cfg.label, gradients=cfg.gradients)  # fmt: skip
         manifest = generate(dg, self.data(name), self.workers, progress=self.progress)
         self.steps[name] = {"rows": manifest["counts"]["rows"], "seconds": time.perf_counter() - start,
                             "plans": manifest["counts"]["plan_status"]}  # fmt: skip
@@ -109,7 +109,7 @@ class LearnRun:
         cfg = self.cfg
         start = time.perf_counter()
         epochs = cfg.epochs if r == 0 else cfg.finetune_epochs
-        fit_cfg = FitConfig(epochs=epochs, patience=40 if r == 0 else 20, seed=cfg.seed)
+        fit_cfg = FitConfig(epochs=epochs, patience=40 if r == 0 else 20, seed=cfg.seed, sobolev=cfg.sobolev)
         _, meta = train_surrogate(
             [str(self.data(d)) for d in datasets], self.checkpoint(r), cfg.hidden, fit_cfg=fit_cfg,
             split_seed=cfg.seed, init=str(self.checkpoint(r - 1)) if r else None, progress=self.progress,

@@ -52,3 +52,19 @@ def parity_plot(y: np.ndarray, pred: np.ndarray, labels: np.ndarray, path: Path,
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def gradient_metrics(models, X: np.ndarray, V: np.ndarray, Y: np.ndarray) -> dict:
+    """Error of the ensemble's directional derivatives ``∇ρ̂ · J_φ u`` against the exact ``dρ/du``."""
+    from surrogate.network.explicit import mlp_derivatives
+    from surrogate.network.torch_module import mlp_arrays
+
+    mask = np.isfinite(Y)
+    if not mask.any():
+        return {"directions": 0}
+    grad = np.mean([mlp_derivatives(mlp_arrays(m), X, hessian=False).gradient for m in models], axis=0)
+    pred = np.einsum("kn,kpn->kp", grad, V)
+    err = (pred - Y)[mask]
+    return {"directions": int(mask.sum()), "rmse": float(np.sqrt(np.mean(err**2))),
+            "rmse_over_std": float(np.sqrt(np.mean(err**2)) / (np.std(Y[mask]) or 1.0)),
+            "sign_agreement": float(np.mean(np.sign(pred[mask]) == np.sign(Y[mask])))}  # fmt: skip

@@ -17,7 +17,7 @@ from surrogate.planning import fit_trust_region
 from training.config import FitConfig
 from training.data import load_training_data, split_by_instance
 from training.fit import fit
-from training.metrics import metrics_by, parity_plot, regression_metrics
+from training.metrics import gradient_metrics, metrics_by, parity_plot, regression_metrics
 
 
 def train_surrogate(
@@ -71,9 +71,10 @@ def train_surrogate(
     for i, model in enumerate(models):
         model.train()
         cfg_i = dataclasses.replace(fit_cfg, seed=fit_cfg.seed + i)
+        grads = None if data.grad_v is None else (data.grad_v[split.train], data.grad_y[split.train])
         histories.append(fit(model, data.X[split.train], data.y[split.train], data.X[split.val],
                              data.y[split.val], cfg_i, progress, weights[split.train], weights[split.val],
-                             desc=f"train {i + 1}/{members}"))  # fmt: skip
+                             desc=f"train {i + 1}/{members}", gradients=grads))  # fmt: skip
         model.eval()
     trust = fit_trust_region(data.X[split.train], trust_quantile)
     test, val = split.test, split.val
@@ -85,6 +86,9 @@ def train_surrogate(
         "test by source": metrics_by(data.y[test], pred_test, data.sources[test]),
         "test by objective": metrics_by(data.y[test], pred_test, data.objectives[test]),
     }
+    if data.grad_v is not None:
+        V, Y = data.grad_v[test], data.grad_y[test]
+        metrics["test gradients"] = gradient_metrics(models, data.X[test], V, Y)
     training = {
         "datasets": [str(f) for f in folders],
         "rows": {"train": int(split.train.size), "val": int(val.size), "test": int(test.size)},

@@ -29,7 +29,7 @@ def cmd_datagen(args: argparse.Namespace) -> int:
         robot=args.robot, source=args.source, samples=args.samples, seed=args.seed,
         shard_size=args.shard_size, objectives=tuple(args.objective), checkpoint=args.checkpoint,
         max_iter=args.max_iter, instances=InstanceSamplerConfig(tasks=tuple(args.task or ())),
-        label=args.label, tol=args.tol, parent=args.parent,
+        label=args.label, tol=args.tol, parent=args.parent, gradients=args.gradients,
     )  # fmt: skip
     workers = args.workers or max(1, os.cpu_count() or 1)
     manifest = generate(cfg, args.out, workers, args.backend, args.address, progress=not args.quiet)
@@ -78,6 +78,10 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--objective", nargs="+", default=list(DATAGEN_OBJECTIVES), choices=objective_names(),
                    help="plans: which solutions to label")  # fmt: skip
     p.add_argument("--checkpoint", help="plans with suf-surrogate: the surrogate that plans")
+    p.add_argument(
+        "--gradients", type=nonnegative_int, default=0,
+        help="directional derivatives of the affine SUF per row (envelope theorem; DESIGN §7)",
+    )  # fmt: skip
     p.add_argument("--task", action="append", help="plans: task to draw instances of (repeatable)")
     p.add_argument(
         "--max-iter",

@@ -31,7 +31,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
         robot=args.robot, target=args.target, tasks=tuple(args.tasks or ()), stances=args.stances,
         plans=args.plans, round_plans=args.round_plans, max_rounds=args.max_rounds,
         hidden=tuple(args.hidden), members=args.members, kappa=args.kappa, trust_weight=args.trust_weight,
-        plan_weight=args.plan_weight, error_tol=args.error_tol, seed=args.seed,
+        plan_weight=args.plan_weight, error_tol=args.error_tol, seed=args.seed, gradients=args.gradients,
+        sobolev=args.sobolev,
     )  # fmt: skip
     suffix = "-true" if args.target == "true" else ""
     work = Path(args.work or Path("out") / "learn" / (robot.name + suffix))
@@ -81,6 +82,10 @@ def register(sub, bench_sub) -> None:
         "--error-tol", type=positive_float, default=d.error_tol,
         help="[N] stop once the error on its own plans is below this and the gain stops rising",
     )  # fmt: skip
+    p.add_argument("--gradients", type=nonnegative_int, default=d.gradients,
+                   help="directional derivatives of the SUF labelled per row (envelope theorem)")  # fmt: skip
+    p.add_argument("--sobolev", type=nonnegative_float, default=d.sobolev,
+                   help="weight of the gradient-label loss (needs --gradients)")  # fmt: skip
     p.add_argument("--seed", type=nonnegative_int, default=d.seed, help="seed of every dataset and network")
     p.add_argument("--overwrite", action="store_true", help="replace a checkpoint already in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bars")

@@ -29,7 +29,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
         device = "cuda" if torch.cuda.is_available() else "cpu"
     cfg = FitConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, patience=args.patience,
-                    seed=args.seed, device=device)  # fmt: skip
+                    seed=args.seed, device=device, sobolev=args.sobolev)  # fmt: skip
     _, meta = train_surrogate(args.data, args.out, tuple(args.hidden), args.activation, cfg, args.seed,
                               args.init, progress=not args.quiet, target=args.target, members=args.members,
                               plan_weight=args.plan_weight,
@@ -93,6 +93,8 @@ def register(sub, bench_sub) -> None:
         help="early stopping: epochs without improvement",
     )
     p.add_argument("--seed", type=nonnegative_int, default=0, help="split and initialisation seed")
+    p.add_argument("--sobolev", type=nonnegative_float, default=FIT_DEFAULTS.sobolev,
+                   help="weight of the gradient-label loss (datasets made with --gradients)")  # fmt: skip
     p.add_argument("--members", type=positive_int, default=1,
                    help="ensemble size K (networks from seeds seed…seed+K−1; DESIGN §7)")  # fmt: skip
     p.add_argument("--plan-weight", type=positive_float, default=1.0,

@@ -73,6 +73,15 @@ class Binding:
 
 
 @dataclass(frozen=True)
+class ProgramPoint:
+    """A solved program: its compiled structure, primal ``x`` and dual ``z`` (Clarabel's convention)."""
+
+    compiled: CompiledSuf
+    x: np.ndarray
+    z: np.ndarray
+
+
+@dataclass(frozen=True)
 class AffineSufResult:
     """Solution of the affine-SUF SOCP at one state.
 
@@ -109,6 +118,8 @@ class AffineSufResult:
     """Clarabel's own status; ``status`` adds the independent checks of :func:`classify`."""
     duality_gap: float = float("nan")
     """[N] Primal minus dual objective: the optimum is at most this above ``rho``."""
+    point: ProgramPoint | None = None
+    """The program's structure, primal ``x`` and dual ``z`` (kept on request, for sensitivities)."""
 
     @property
     def ok(self) -> bool:
@@ -244,13 +255,23 @@ class SufBatchSolver:
         faces = tuple((int(c), int(k)) for c, k in zip(*np.nonzero(margins[:, :4] <= PIN_TOL)))
         return contacts, tuple(sorted(joints)), faces
 
+    def assemble(self, state: StanceState, compiled: CompiledSuf) -> tuple[np.ndarray, np.ndarray]:
+        """CSC values of ``A`` and the vector ``b`` of a program of structure ``compiled`` at ``state``."""
+        pyramids = state_pyramids(self.robot, state)
+        margins = face_margins(pyramids, state.lam)
+        slack = torque_slack(self.robot, state.tau)
+        jac = stance_jacobians(self.robot, self._data, state.q, state.contacts, self.frame)
+        J_e = jac.J_e if self._shape_T is None else self._shape_T @ jac.J_e
+        return compiled.matrix_data(jac.J_s, J_e, pyramids), assemble_rhs(compiled.structure, slack, margins)
+
     def solve(
-        self, state: StanceState, locked: tuple[str, ...] = (), explain: bool = True
+        self, state: StanceState, locked: tuple[str, ...] = (), explain: bool = True, keep_point: bool = False
     ) -> AffineSufResult:
         """SUF of one validated state.
 
         ``locked`` names contacts whose limb is locked; ``explain`` also ranks the binding
-        constraints (skip it when labelling many states).
+        constraints (skip it when labelling many states); ``keep_point`` keeps the program's
+        primal and dual solution in ``point`` (:mod:`trajopt.suf.sensitivity`).
         """
         start = time.perf_counter()
         robot = self.robot
@@ -304,6 +325,7 @@ class SufBatchSolver:
             attempts=attempts,
             solver_status=sol.status,
             duality_gap=gap if sol.converged else np.nan,
+            point=ProgramPoint(compiled, np.array(sol.x), np.array(sol.z)) if keep_point else None,
         )
 
     def solve_many(
