@@ -69,8 +69,15 @@ def cmd_bench_compare(args: argparse.Namespace) -> int:
 
     from training.benchmarks.compare import CompareConfig, run_compare, tables, write_compare
 
+    from datagen.instances import InstanceSamplerConfig
+
     cfg = CompareConfig(instances=args.instances, knots=args.knots)
-    if args.robot:
+    if args.robot:  # a robot of a spec file: its tasks, and checkpoints/NAME unless given
+        for r in args.robot:
+            if r not in cfg.tasks:
+                robot = load_robot(r)
+                cfg.tasks[r] = InstanceSamplerConfig().task_names(robot)
+                cfg.checkpoints[r] = f"checkpoints/{robot.name}"
         cfg.tasks = {r: cfg.tasks[r] for r in args.robot}
     if args.task:
         cfg.tasks = {r: tuple(args.task) for r in cfg.tasks}
@@ -109,6 +116,19 @@ def cmd_bench_surrogate_speed(args: argparse.Namespace) -> int:
 
     rows = bench_surrogate_speed(tuple(args.knots), tuple(args.forms), progress=not args.quiet)
     print(write_surrogate_speed(rows, Path(args.out)))
+    print(f"written: {args.out} and {Path(args.out).with_suffix('.json')}")
+    return 0
+
+
+def cmd_bench_ablation(args: argparse.Namespace) -> int:
+    """Run the fidelity ablation and write its Markdown table and JSON."""
+    from datagen.instances import InstanceSamplerConfig
+    from training.benchmarks.ablation import AblationConfig, Variant, run_ablation, write_ablation
+
+    tasks = tuple(args.task) if args.task else InstanceSamplerConfig().task_names(load_robot(args.robot))
+    variants = [Variant.parse(v) for v in args.variant]
+    cfg = AblationConfig(args.robot, tasks, variants, args.instances, args.knots)
+    print(write_ablation(run_ablation(cfg, progress=not args.quiet), Path(args.out)))
     print(f"written: {args.out} and {Path(args.out).with_suffix('.json')}")
     return 0
 
@@ -161,7 +181,8 @@ def register(sub, bench_sub) -> None:
     p = bench_sub.add_parser(
         "compare", help="surrogate planner vs exact bilevel formulation (held-out tasks)"
     )
-    p.add_argument("--robot", action="append", choices=("anymal_kinova", "panda"), help="default: both")
+    p.add_argument("--robot", action="append",
+                   help=ROBOT_HELP + " (repeatable; default: anymal_kinova and panda)")  # fmt: skip
     p.add_argument("--task", action="append", help="override the tasks (default: the §5 set per robot)")
     p.add_argument("--checkpoint", action="append", help="ROBOT=PATH (default: checkpoints/ROBOT)")
     p.add_argument("--true-checkpoint", action="append",
@@ -196,6 +217,17 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--out", default="bench/surrogate_speed.md", help="Markdown table (its JSON beside it)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench_surrogate_speed, outputs={"out": "file"})
+
+    p = bench_sub.add_parser("ablation", help="fidelity techniques of the learned planner, one row each")
+    p.add_argument("--robot", required=True, help=ROBOT_HELP)
+    p.add_argument("--task", action="append", help="tasks (default: the robot's registered tasks)")
+    p.add_argument("--variant", action="append", required=True,
+                   help="LABEL=CHECKPOINT[,members=N][,kappa=K][,trust=B] (repeatable)")  # fmt: skip
+    p.add_argument("--instances", type=positive_int, default=5, help="held-out instances per task")
+    p.add_argument("--knots", type=knot_count, default=DEFAULTS.compare_knots, help="knots per instance")
+    p.add_argument("--out", default="bench/ablation.md", help="Markdown report (its JSON beside it)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_bench_ablation, outputs={"out": "file"})
 
     p = bench_sub.add_parser("results", help="assemble docs/RESULTS.md from the tables the benchmarks wrote")
     p.add_argument("--root", default=".", help="project folder holding bench/ and checkpoints/")
