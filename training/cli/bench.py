@@ -67,9 +67,8 @@ def cmd_bench_compare(args: argparse.Namespace) -> int:
     """Run the comparison and write bench/compare.md and .json."""
     from pathlib import Path
 
-    from training.benchmarks.compare import CompareConfig, run_compare, tables, write_compare
-
     from datagen.instances import InstanceSamplerConfig
+    from training.benchmarks.compare import CompareConfig, run_compare, tables, write_compare
 
     cfg = CompareConfig(instances=args.instances, knots=args.knots)
     if args.robot:  # a robot of a spec file: its tasks, and checkpoints/NAME unless given
