@@ -339,3 +339,23 @@ def test_every_command_and_option_explains_itself():
     assert not missing, missing
     text = " ".join(suf("train", "--help").stdout.split())
     assert "(default: 400)" in text and "(required)" in text
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["learn", "--robot", "no_such_robot"], "no_such_robot"),
+        (["learn", "--robot", "panda", "--sobolev", "1"], "gradient labels"),
+        (["learn", "--robot", "panda", "--members", "0"], "--members"),
+        (["learn", "--robot", "panda", "--budget-min", "-3"], "--budget-min"),
+        (["plan", "--task", "arm-line", "--objective", "suf-surrogate", "--checkpoint", "checkpoints/panda",
+          "--kappa", "-1"], "--kappa"),  # fmt: skip
+        (["bench", "ablation", "--robot", "panda", "--variant", "nopath"], "LABEL=PATH"),
+        (["bench", "ablation", "--robot", "panda", "--variant", "a=checkpoints/panda,kappa=x"], "not a number"),
+    ],
+)
+def test_learn_and_its_options_refuse_bad_input(argv, match, tmp_path):
+    out = tmp_path / "o"
+    extra = ["--out", out, "--work", tmp_path / "w"] if argv[0] == "learn" else ["--out", out]
+    refused(suf(*argv, *extra), match=match)
+    assert not (tmp_path / "w" / "learn.json").exists()
