@@ -152,7 +152,7 @@ def run_shard(job: ShardJob) -> dict:
         rows, stats = stance_rows(robot, cfg.seed, job.shard, job.size, cfg.stance_sampler, cfg.motion,
                                   cfg.label, cfg.tol, cfg.gradients)  # fmt: skip
     elif cfg.source == "dataset":
-        rows, stats = relabel_rows(robot, cfg.parent, job.shard, cfg.label, cfg.tol)
+        rows, stats = relabel_rows(robot, cfg.parent, job.shard, cfg.label, cfg.tol, cfg.gradients, cfg.seed)
     else:
         surrogate = None
         if cfg.checkpoint is not None:

@@ -212,19 +212,24 @@ def plan_rows(
 
 
 def relabel_rows(
-    robot: Robot, parent: str, shard: int, label: str, tol: float
+    robot: Robot, parent: str, shard: int, label: str, tol: float, gradients: int = 0, seed: int = 0
 ) -> tuple[list[dict], ShardStats]:
     """The rows of shard ``shard`` of dataset ``parent``, with the labels ``label`` recomputed.
 
     The state and provenance columns are the parent's; the labels not asked for are kept.
+    ``gradients`` > 0 (affine labels) also labels that many directional derivatives per row.
     """
     table = read_shard(parent, shard)
     solver = SufBatchSolver(robot)
+    grad_rng = np.random.default_rng([seed, shard, GRADIENT_STREAM])
     rows = []
     for row in table.to_pylist():
         state = state_from_row(robot, row)
         if label in ("affine", "both"):
-            row.update(affine_columns(solver.solve(state)))
+            affine, grads = affine_with_gradients(solver, state, grad_rng, gradients)
+            row.update(affine_columns(affine))
+            if gradients:
+                row.update(grads)
         if label in ("true", "both"):
             row.update(label_true(robot, state, label, tol))
         rows.append(row)
