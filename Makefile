@@ -72,6 +72,38 @@ true-checkpoints: install
 	$(LEARN) --robot anymal_kinova --target true $(LEARN_anymal_kinova) --out checkpoints/anymal_kinova-true
 	$(LEARN) --robot panda --target true $(LEARN_panda) --out checkpoints/panda-true
 
+# Which fidelity technique helps (DESIGN §7): variants of the shipped anymal checkpoint, its
+# round 0, retrains from scratch on the final data (plan weight 1; Sobolev on gradient
+# labels added to the same states) and the checkpoint before suf learn, on held-out tasks.
+ABL := out/ablation/anymal_kinova
+DATAGEN := $(BIN)/suf datagen --quiet
+LEARNED := out/learn/anymal_kinova
+ABL_DATA = $(sort $(wildcard $(LEARNED)/data/*))
+ablation: install
+	for d in $(ABL_DATA); do $(DATAGEN) --robot anymal_kinova --source dataset --from $$d --gradients 2 \
+	  --out $(ABL)/grad-$$(basename $$d); done
+	test -f $(ABL)/scratch/model.pt || $(BIN)/suf train --quiet --data $(ABL_DATA) --members 3 --kappa 1 \
+	  --plan-weight 3 --hidden 128 128 --out $(ABL)/scratch
+	test -f $(ABL)/weight1/model.pt || $(BIN)/suf train --quiet --data $(ABL_DATA) --members 3 --kappa 1 \
+	  --plan-weight 1 --hidden 128 128 --out $(ABL)/weight1
+	test -f $(ABL)/sobolev/model.pt || $(BIN)/suf train --quiet --members 3 --kappa 1 --plan-weight 3 \
+	  --hidden 128 128 --sobolev 0.3 --out $(ABL)/sobolev --data $(foreach d,$(ABL_DATA),$(ABL)/grad-$(notdir $(d)))
+	mkdir -p $(ABL)/before && for f in model.pt manifest.json card.md; do \
+	  git show cc4ac51:checkpoints/anymal_kinova/$$f > $(ABL)/before/$$f; done
+	$(BIN)/suf bench ablation --robot anymal_kinova --task pick-place --task hand-wheel --instances 5 --quiet \
+	  --variant "before (issue 13)=$(ABL)/before" \
+	  --variant "round 0, 1 net=$(LEARNED)/round-0,members=1,kappa=0" \
+	  --variant "round 0, ensemble κ=1=$(LEARNED)/round-0,kappa=1" \
+	  --variant "shipped, 1 net=checkpoints/anymal_kinova,members=1,kappa=0" \
+	  --variant "shipped, ensemble mean=checkpoints/anymal_kinova,kappa=0" \
+	  --variant "shipped, ensemble κ=1=checkpoints/anymal_kinova,kappa=1" \
+	  --variant "shipped, κ=1, trust β=1=checkpoints/anymal_kinova,kappa=1,trust=1" \
+	  --variant "scratch on final data=$(ABL)/scratch" \
+	  --variant "scratch, plan weight 1=$(ABL)/weight1" \
+	  --variant "scratch, Sobolev 0.3=$(ABL)/sobolev" \
+	  --out bench/ablation-anymal_kinova.md
+	$(BIN)/suf bench results
+
 gap: install
 	$(BIN)/suf bench gap --data $(wildcard out/learn/anymal_kinova-true/data/*) \
 	  $(wildcard out/learn/panda-true/data/*) --out bench/gap.md
