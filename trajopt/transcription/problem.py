@@ -115,6 +115,7 @@ def build_problem(
     """
     start = time.perf_counter()
     obj = get_objective(objective)
+    task = task.for_robot(robot)
     _check(robot, task, obj, dynamics, surrogate)
     if surrogate_form not in SURROGATE_FORMS:
         raise InvalidTask(f"surrogate form must be one of {SURROGATE_FORMS}, got {surrogate_form!r}")

@@ -16,6 +16,21 @@ from surrogate.errors import InvalidConfig, UnknownTask
 from trajopt.model.friction import slope_normal
 from trajopt.model.robots import Robot
 
+FOOT_QUADRANTS = MappingProxyType(
+    {"LF_FOOT": (1, 1), "RF_FOOT": (1, -1), "LH_FOOT": (-1, 1), "RH_FOOT": (-1, -1)}
+)
+"""Signs of (x forward, y left) in the base frame of each foot the tasks name (ANYmal's)."""
+
+
+def _base_frame_positions(robot: Robot) -> dict[str, np.ndarray]:
+    """Each contact frame's position in the base frame at the nominal pose."""
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.q_nominal)
+    base = data.oMi[1] if robot.spec.floating_base else pin.SE3.Identity()
+    return {f: base.actInv(data.oMf[robot.frame_id(f)]).translation for f in robot.spec.contact_frames}
+
 
 @dataclass(frozen=True)
 class EETarget:
@@ -77,6 +92,34 @@ class Task:
         """Feet in contact at knot ``k`` (for its forces ``λ_k``)."""
         lifted = {foot for foot, at in self.swing if k >= self.knot(at)}
         return tuple(f for f in robot.spec.contact_frames if f not in lifted)
+
+    def for_robot(self, robot: Robot) -> Task:
+        """The task with its swing feet named by ``robot``'s contact frames.
+
+        A foot the robot has keeps its name; another is the robot's contact frame in the same
+        quadrant of the base frame (front/hind, left/right; :data:`FOOT_QUADRANTS`) at the
+        nominal pose, so a quadrant task runs on any quadruped. ``InvalidTask`` if none fits.
+        """
+        if all(foot in robot.spec.contact_frames for foot, _ in self.swing):
+            return self
+        from surrogate.errors import InvalidTask
+
+        positions = _base_frame_positions(robot)
+        swing = []
+        for foot, at in self.swing:
+            if foot in robot.spec.contact_frames:
+                swing.append((foot, at))
+                continue
+            signs = FOOT_QUADRANTS.get(foot)
+            same = [f for f, p in positions.items() if signs and np.sign(p[0]) == signs[0]
+                    and np.sign(p[1]) == signs[1]]  # fmt: skip
+            if len(same) != 1:
+                raise InvalidTask(
+                    f"task {self.name} swings {foot!r}, and {robot.name} has {len(same)} contact frames "
+                    f"in its quadrant: {robot.spec.contact_frames}"
+                )
+            swing.append((same[0], at))
+        return replace(self, swing=tuple(swing))
 
     def normal(self) -> np.ndarray:
         """Ground normal of every foot."""
