@@ -3,7 +3,8 @@
 ``c(x) = mean_i ρ̂_i(x) − κ · std_i ρ̂_i(x) − β · max(0, d(x) − r)²`` (``docs/DESIGN.md`` §7):
 
 - the ensemble of K networks trained from different seeds (``std`` is their spread, the
-  population standard deviation, smoothed as ``√(var + ε²)``);
+  population standard deviation, smoothed as ``√(var + ε²) − ε``: zero where they agree,
+  the standard deviation where they differ by much more than ε, and curvature at most ~1/ε);
 - ``d(x)`` the Mahalanobis distance of the feature row to the training rows (their mean
   and a ridge-regularised covariance), ``r`` a quantile of the training rows' distances.
 
@@ -20,8 +21,10 @@ from surrogate.errors import InvalidConfig
 from surrogate.network.arrays import MLPArrays
 from surrogate.network.explicit import Derivatives, mlp_derivatives
 
-STD_SMOOTHING = 1e-3
-"""[N] ε of ``√(var + ε²)``: keeps the spread differentiable where the members agree."""
+STD_SMOOTHING = 1.0
+"""[N] ε of ``√(var + ε²) − ε``. A small ε (1e-3 N was tried) makes the spread's curvature
+``~|∇ρ̂_i − ∇ρ̂_j|²/ε`` where the members agree, and IPOPT then stalls (anymal pick-place,
+11 knots: over 500 iterations against 62 with κ = 0)."""
 
 
 @dataclass(frozen=True)
@@ -107,7 +110,7 @@ class PlanningCost:
             dgrad = [p.gradient - grad for p in parts]
             s = np.sqrt(sum(d * d for d in dev) / n + STD_SMOOTHING**2)
             g_s = sum(d[:, None] * g for d, g in zip(dev, dgrad)) / (n * s[:, None])
-            value = value - self.kappa * s
+            value = value - self.kappa * (s - STD_SMOOTHING)
             grad = grad - self.kappa * g_s
             if hessian:
                 h_var = sum(np.einsum("ki,kj->kij", g, g) + d[:, None, None] * p.hessian

@@ -42,7 +42,7 @@ def test_value_is_the_formula(setting):
     cost = PlanningCost(tuple(mlp_arrays(m) for m in models), kappa=0.7, trust=region, trust_weight=2.0)
     values = np.array([mlp_numpy(mlp_arrays(m), X) for m in models])
     excess = np.maximum(region.distance(X) - region.radius, 0)
-    expected = values.mean(0) - 0.7 * np.sqrt(values.var(0) + 1e-6) - 2.0 * excess**2
+    expected = values.mean(0) - 0.7 * (np.sqrt(values.var(0) + 1.0) - 1.0) - 2.0 * excess**2
     np.testing.assert_allclose(cost.derivatives(X).value, expected, rtol=1e-12, atol=1e-10)
     assert (excess > 0).sum() >= 2 and (excess == 0).sum() >= 2
     np.testing.assert_allclose(cost.mean(X), values.mean(0), atol=1e-10)
@@ -72,7 +72,7 @@ def test_ensemble_derivatives_match_torch_func(setting):
 
     def c(x):
         ys = torch.stack([m(x) for m in models])
-        return ys.mean() - 0.9 * torch.sqrt(ys.var(unbiased=False) + 1e-6)
+        return ys.mean() - 0.9 * (torch.sqrt(ys.var(unbiased=False) + 1.0) - 1.0)
 
     d = cost.derivatives(X)
     for k in range(X.shape[0]):
