@@ -54,6 +54,9 @@ class LearnRun:
     started: float = field(default_factory=time.perf_counter)
 
     def __post_init__(self) -> None:
+        # absolute: the round datasets' configs name the checkpoint that planned them by path,
+        # so the same work folder reached from another directory resumes
+        self.work = Path(self.work).resolve()
         self.work.mkdir(parents=True, exist_ok=True)
         path = self.work / STATE_FILE
         if path.exists():
