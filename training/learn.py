@@ -234,8 +234,25 @@ def ship(run: LearnRun, rounds: list[dict], out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     save_checkpoint(out, models, meta, trust)
     shutil.copy(source / "parity.png", out / "parity.png")
-    (out / "rounds.md").write_text(rounds_markdown(records) + "\n")
+    (out / "rounds.md").write_text(learn_summary(run, chosen) + "\n\n" + rounds_markdown(records) + "\n")
     return chosen
+
+
+def learn_summary(run: LearnRun, chosen: dict) -> str:
+    """What ran, how long its steps took, and what was shipped (the head of ``rounds.md``)."""
+    steps = {k: v for k, v in run.steps.items() if isinstance(v, dict) and "seconds" in v}
+    total = sum(v["seconds"] for v in steps.values()) / 60
+    times = ", ".join(f"{k} {v['seconds'] / 60:.1f}" for k, v in steps.items())
+    cfg = run.cfg
+    return (
+        f"`suf learn` of `{cfg.robot}` (target {cfg.target}): {cfg.stances} stances, {cfg.plans} plan "
+        f"instances, {cfg.round_plans} fresh instances per round, {cfg.members} networks, κ {cfg.kappa}, "
+        f"β {cfg.trust_weight}, plan-row weight {cfg.plan_weight}, seed {cfg.seed}. Finished steps took "
+        f"{total:.1f} min in all ({times} min). Shipped: round {chosen['round']}, share of the exact gain "
+        f"{100 * chosen['share of exact gain']:.0f} %, |ρ̂ − ρ| on its own plans "
+        f"{chosen['|ρ̂−ρ| mean [N]']:.2f} N, {chosen['below torque']} of {chosen['compared']} plans "
+        "below torque. Round r's row is measured on the fresh instances of round r + 1's dataset."
+    )
 
 
 def rounds_markdown(rounds: list[dict]) -> str:
