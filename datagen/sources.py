@@ -22,7 +22,7 @@ from datagen.labels import (
     true_columns,
 )
 from datagen.storage import read_shard
-from surrogate.errors import EquilibriumInfeasible, PlanFailed, SamplingFailed
+from surrogate.errors import EquilibriumInfeasible, InvalidState, PlanFailed, SamplingFailed
 from trajopt.defaults import DEFAULTS
 from trajopt.model.contacts import AllContacts
 from trajopt.model.equilibrium import contact_equilibrium
@@ -186,7 +186,8 @@ def plan_rows(
     ``suf-exact`` runs the chain feasible → torque → suf-exact and ``suf-surrogate`` the
     chain feasible → torque → suf-surrogate (needs ``surrogate``); every requested objective
     found in a chain is labelled. A failed solve (whatever its objective) keeps its knots,
-    with IPOPT's status in ``plan_status``; the chain stops there.
+    with IPOPT's status in ``plan_status``, unless they are not valid states (a failed solve
+    can stop off the unit quaternion; counted in the plan statuses); the chain stops there.
     """
     stats = ShardStats()
     options = options or SolveOptions(max_iter=DEFAULTS.datagen_max_iter)
@@ -204,10 +205,16 @@ def plan_rows(
                 chain, failed = [exc.result], exc.result
             for result in chain:
                 if result.objective in objectives or result is failed:
-                    stats.plans[f"{result.objective}: {result.status}"] += 1
                     planner = surrogate if get_objective(result.objective).needs_checkpoint else None
-                    rows += _knot_rows(result, instance_id, seed, shard, planner, label, tol, gradients,
-                                       grad_rng)  # fmt: skip
+                    try:
+                        rows += _knot_rows(result, instance_id, seed, shard, planner, label, tol, gradients,
+                                           grad_rng)  # fmt: skip
+                    except InvalidState:  # a failed solve can stop anywhere, e.g. off the unit quaternion
+                        if result is not failed:
+                            raise
+                        stats.plans[f"{result.objective}: {result.status} (knots not valid states)"] += 1
+                        continue
+                    stats.plans[f"{result.objective}: {result.status}"] += 1
     return rows, stats
 
 
