@@ -72,36 +72,41 @@ true-checkpoints: install
 	$(LEARN) --robot anymal_kinova --target true $(LEARN_anymal_kinova) --out checkpoints/anymal_kinova-true
 	$(LEARN) --robot panda --target true $(LEARN_panda) --out checkpoints/panda-true
 
-# Which fidelity technique helps (DESIGN §7): variants of the shipped anymal checkpoint, its
-# round 0, retrains from scratch on the final data (plan weight 1; Sobolev on gradient
-# labels added to the same states) and the checkpoint before suf learn, on held-out tasks.
-ABL := out/ablation/anymal_kinova
+# Which fidelity technique helps (DESIGN §7), on held-out tasks. anymal_kinova: planning
+# variants of the shipped checkpoint and of its round 0, and the checkpoint before suf learn.
+# panda (retraining is cheap there): from scratch on the final suf learn data, with plan-row
+# weight 3 or 1, and with Sobolev training on gradient labels added to the same states.
 DATAGEN := $(BIN)/suf datagen --quiet
-LEARNED := out/learn/anymal_kinova
-ABL_DATA = $(sort $(wildcard $(LEARNED)/data/*))
+ABL := out/ablation
+PANDA_DATA = $(sort $(wildcard out/learn/panda/data/*))
 ablation: install
-	for d in $(ABL_DATA); do $(DATAGEN) --robot anymal_kinova --source dataset --from $$d --gradients 2 \
-	  --out $(ABL)/grad-$$(basename $$d); done
-	test -f $(ABL)/scratch/model.pt || $(BIN)/suf train --quiet --data $(ABL_DATA) --members 3 --kappa 1 \
-	  --plan-weight 3 --hidden 128 128 --out $(ABL)/scratch
-	test -f $(ABL)/weight1/model.pt || $(BIN)/suf train --quiet --data $(ABL_DATA) --members 3 --kappa 1 \
-	  --plan-weight 1 --hidden 128 128 --out $(ABL)/weight1
-	test -f $(ABL)/sobolev/model.pt || $(BIN)/suf train --quiet --members 3 --kappa 1 --plan-weight 3 \
-	  --hidden 128 128 --sobolev 0.3 --out $(ABL)/sobolev --data $(foreach d,$(ABL_DATA),$(ABL)/grad-$(notdir $(d)))
 	mkdir -p $(ABL)/before && for f in model.pt manifest.json card.md; do \
 	  git show cc4ac51:checkpoints/anymal_kinova/$$f > $(ABL)/before/$$f; done
 	$(BIN)/suf bench ablation --robot anymal_kinova --task pick-place --task hand-wheel --instances 5 --quiet \
-	  --variant "before (issue 13)=$(ABL)/before" \
-	  --variant "round 0, 1 net=$(LEARNED)/round-0,members=1,kappa=0" \
-	  --variant "round 0, ensemble κ=1=$(LEARNED)/round-0,kappa=1" \
+	  --variant "before suf learn (1 net)=$(ABL)/before" \
+	  --variant "round 0, 1 net=out/learn/anymal_kinova/round-0,members=1,kappa=0" \
+	  --variant "round 0, ensemble κ=1=out/learn/anymal_kinova/round-0,kappa=1" \
 	  --variant "shipped, 1 net=checkpoints/anymal_kinova,members=1,kappa=0" \
 	  --variant "shipped, ensemble mean=checkpoints/anymal_kinova,kappa=0" \
 	  --variant "shipped, ensemble κ=1=checkpoints/anymal_kinova,kappa=1" \
 	  --variant "shipped, κ=1, trust β=1=checkpoints/anymal_kinova,kappa=1,trust=1" \
-	  --variant "scratch on final data=$(ABL)/scratch" \
-	  --variant "scratch, plan weight 1=$(ABL)/weight1" \
-	  --variant "scratch, Sobolev 0.3=$(ABL)/sobolev" \
 	  --out bench/ablation-anymal_kinova.md
+	for d in $(PANDA_DATA); do $(DATAGEN) --robot panda --source dataset --from $$d --gradients 2 \
+	  --out $(ABL)/panda-grad-$$(basename $$d); done
+	test -f $(ABL)/panda-scratch/model.pt || $(BIN)/suf train --quiet --data $(PANDA_DATA) --members 3 \
+	  --kappa 1 --plan-weight 3 --hidden 128 128 --out $(ABL)/panda-scratch
+	test -f $(ABL)/panda-weight1/model.pt || $(BIN)/suf train --quiet --data $(PANDA_DATA) --members 3 \
+	  --kappa 1 --plan-weight 1 --hidden 128 128 --out $(ABL)/panda-weight1
+	test -f $(ABL)/panda-sobolev/model.pt || $(BIN)/suf train --quiet --members 3 --kappa 1 --plan-weight 3 \
+	  --hidden 128 128 --sobolev 0.3 --out $(ABL)/panda-sobolev \
+	  --data $(foreach d,$(PANDA_DATA),$(ABL)/panda-grad-$(notdir $(d)))
+	$(BIN)/suf bench ablation --robot panda --task arm-line --instances 8 --quiet \
+	  --variant "round 0, 1 net=out/learn/panda/round-0,members=1,kappa=0" \
+	  --variant "shipped=checkpoints/panda" \
+	  --variant "scratch on final data=$(ABL)/panda-scratch" \
+	  --variant "scratch, plan weight 1=$(ABL)/panda-weight1" \
+	  --variant "scratch, Sobolev 0.3=$(ABL)/panda-sobolev" \
+	  --out bench/ablation-panda.md
 	$(BIN)/suf bench results
 
 gap: install

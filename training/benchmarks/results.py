@@ -38,6 +38,7 @@ SECTIONS = (
     Section("Surrogate planner against the exact formulation: panda", "bench/compare-panda.md",
             "suf bench compare --robot panda --out bench/compare-panda.md"),
     Section("Fidelity ablation: anymal_kinova", "bench/ablation-anymal_kinova.md", "make ablation"),
+    Section("Fidelity ablation: panda (training variants)", "bench/ablation-panda.md", "make ablation"),
     Section("suf learn rounds: anymal_kinova (shipped)", "checkpoints/anymal_kinova/rounds.md",
             "make checkpoints", "Round r is measured on fresh task instances planned with it."),
     Section("suf learn rounds: panda (shipped)", "checkpoints/panda/rounds.md", "make checkpoints"),
