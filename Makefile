@@ -89,7 +89,9 @@ ablation: install
 	  --variant "shipped, 1 net=checkpoints/anymal_kinova,members=1,kappa=0" \
 	  --variant "shipped, ensemble mean=checkpoints/anymal_kinova,kappa=0" \
 	  --variant "shipped, ensemble κ=1=checkpoints/anymal_kinova,kappa=1" \
+	  --variant "shipped, κ=1, trust β=0.2=checkpoints/anymal_kinova,kappa=1,trust=0.2" \
 	  --variant "shipped, κ=1, trust β=1=checkpoints/anymal_kinova,kappa=1,trust=1" \
+	  --variant "round 0, κ=1, trust β=1=out/learn/anymal_kinova/round-0,kappa=1,trust=1" \
 	  --out bench/ablation-anymal_kinova.md
 	for d in $(PANDA_DATA); do $(DATAGEN) --robot panda --source dataset --from $$d --gradients 2 \
 	  --out $(ABL)/panda-grad-$$(basename $$d); done
