@@ -11,7 +11,7 @@ export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: demo test test-fast bench surrogate-speed results compare ablation checkpoints true-checkpoints gap install lint clean
+.PHONY: demo test test-fast bench surrogate-speed results compare ablation ablation-anymal ablation-panda checkpoints true-checkpoints gap install lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -79,7 +79,10 @@ true-checkpoints: install
 DATAGEN := $(BIN)/suf datagen --quiet
 ABL := out/ablation
 PANDA_DATA = $(sort $(wildcard out/learn/panda/data/*))
-ablation: install
+ablation: ablation-anymal ablation-panda
+	$(BIN)/suf bench results
+
+ablation-anymal: install
 	mkdir -p $(ABL)/before && for f in model.pt manifest.json card.md; do \
 	  git show cc4ac51:checkpoints/anymal_kinova/$$f > $(ABL)/before/$$f; done
 	$(BIN)/suf bench ablation --robot anymal_kinova --task pick-place --task hand-wheel --instances 5 --quiet \
@@ -93,6 +96,8 @@ ablation: install
 	  --variant "shipped, κ=1, trust β=1=checkpoints/anymal_kinova,kappa=1,trust=1" \
 	  --variant "round 0, κ=1, trust β=1=out/learn/anymal_kinova/round-0,kappa=1,trust=1" \
 	  --out bench/ablation-anymal_kinova.md
+
+ablation-panda: install
 	for d in $(PANDA_DATA); do $(DATAGEN) --robot panda --source dataset --from $$d --gradients 2 \
 	  --out $(ABL)/panda-grad-$$(basename $$d); done
 	test -f $(ABL)/panda-scratch/model.pt || $(BIN)/suf train --quiet --data $(PANDA_DATA) --members 3 \
@@ -109,7 +114,6 @@ ablation: install
 	  --variant "scratch, plan weight 1=$(ABL)/panda-weight1" \
 	  --variant "scratch, Sobolev 0.3=$(ABL)/panda-sobolev" \
 	  --out bench/ablation-panda.md
-	$(BIN)/suf bench results
 
 gap: install
 	$(BIN)/suf bench gap --data $(wildcard out/learn/anymal_kinova-true/data/*) \
