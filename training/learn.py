@@ -148,7 +148,7 @@ def measure_round(folder: Path, target: str) -> dict:
         "instances": int(df.instance_id.nunique()),
         "compared": int(len(means)),
         "knots": int(len(sur)),
-        "|ρ̂−ρ| mean [N]": float(np.abs(err).mean()) if len(sur) else float("nan"),
+        "mean abs(ρ̂−ρ) [N]": float(np.abs(err).mean()) if len(sur) else float("nan"),
         "ρ̂−ρ mean [N]": float(err.mean()) if len(sur) else float("nan"),
         "torque [N]": float(means["torque"].mean()),
         "suf-exact [N]": float(means["suf-exact"].mean()),
@@ -163,7 +163,7 @@ def _stop(rounds: list[dict], cfg: LearnConfig) -> bool:
     if len(rounds) < 2:
         return False
     last, before = rounds[-1], rounds[-2]
-    return (last["|ρ̂−ρ| mean [N]"] <= cfg.error_tol
+    return (last["mean abs(ρ̂−ρ) [N]"] <= cfg.error_tol
             and not last["share of exact gain"] - before["share of exact gain"] >= cfg.rise_tol)  # fmt: skip
 
 
@@ -198,7 +198,7 @@ def learn(run: LearnRun) -> list[dict]:
         record = {"round": r - 1, "rows": run.steps[f"train-{r - 1}"]["rows"],
                   **measure_round(run.data(name), cfg.target)}  # fmt: skip
         rounds.append(record)
-        bar.set_postfix(err=f"{record['|ρ̂−ρ| mean [N]']:.2f}", share=f"{record['share of exact gain']:.2f}")
+        bar.set_postfix(err=f"{record['mean abs(ρ̂−ρ) [N]']:.2f}", share=f"{record['share of exact gain']:.2f}")
         if _stop(rounds, cfg) or r == cfg.max_rounds:
             break
         estimate = run.steps[f"train-{r - 1}"]["seconds"] + done["seconds"]  # the next round's length
@@ -250,7 +250,7 @@ def learn_summary(run: LearnRun, chosen: dict) -> str:
         f"β {cfg.trust_weight}, plan-row weight {cfg.plan_weight}, seed {cfg.seed}. Finished steps took "
         f"{total:.1f} min in all ({times} min). Shipped: round {chosen['round']}, share of the exact gain "
         f"{100 * chosen['share of exact gain']:.0f} %, |ρ̂ − ρ| on its own plans "
-        f"{chosen['|ρ̂−ρ| mean [N]']:.2f} N, {chosen['below torque']} of {chosen['compared']} plans "
+        f"{chosen['mean abs(ρ̂−ρ) [N]']:.2f} N, {chosen['below torque']} of {chosen['compared']} plans "
         "below torque. Round r's row is measured on the fresh instances of round r + 1's dataset."
     )
 

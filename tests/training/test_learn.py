@@ -62,7 +62,7 @@ def test_a_killed_run_continues_from_its_last_finished_step(interrupted_then_res
     assert {"stances", "plans", "train-0", "round-1", "train-1", "round-2"} <= set(state["steps"])
     assert [r["round"] for r in rounds] == [0, 1]
     for r in rounds:
-        assert r["compared"] >= 1 and np.isfinite(r["|ρ̂−ρ| mean [N]"])
+        assert r["compared"] >= 1 and np.isfinite(r["mean abs(ρ̂−ρ) [N]"])
         assert r["torque [N]"] > 0 and r["suf-exact [N]"] >= r["torque [N]"] - 1.0
 
 

@@ -40,7 +40,7 @@ def round_row(folder: str | Path, target: str = "affine") -> dict:
         "exact label mean [N]": float(solved.rho.mean()),
         "predicted mean [N]": float(solved.rho_pred.mean()),
         "ρ̂−ρ mean [N]": float(err.mean()),
-        "|ρ̂−ρ| mean [N]": float(np.abs(err).mean()),
+        "mean abs(ρ̂−ρ) [N]": float(np.abs(err).mean()),
         "|ρ̂−ρ| max [N]": float(np.abs(err).max()),
     }
 

@@ -45,8 +45,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
     if "budget" in run.steps:
         before = run.steps["budget"]["stopped before round"]
         print(f"\nstopped by the budget ({args.budget_min:g} min) before round {before}")
-    met = chosen["|ρ̂−ρ| mean [N]"] <= cfg.error_tol
-    share, err = 100 * chosen["share of exact gain"], chosen["|ρ̂−ρ| mean [N]"]
+    met = chosen["mean abs(ρ̂−ρ) [N]"] <= cfg.error_tol
+    share, err = 100 * chosen["share of exact gain"], chosen["mean abs(ρ̂−ρ) [N]"]
     print(f"\nshipped round {chosen['round']}: share of the exact gain {share:.0f} %, error on its own plans "
           f"{err:.2f} N ({'≤' if met else '>'} {cfg.error_tol:g} N), {chosen['below torque']} of "
           f"{chosen['compared']} plans below torque")  # fmt: skip
