@@ -198,7 +198,8 @@ def learn(run: LearnRun) -> list[dict]:
         record = {"round": r - 1, "rows": run.steps[f"train-{r - 1}"]["rows"],
                   **measure_round(run.data(name), cfg.target)}  # fmt: skip
         rounds.append(record)
-        bar.set_postfix(err=f"{record['mean abs(ρ̂−ρ) [N]']:.2f}", share=f"{record['share of exact gain']:.2f}")
+        err, share = record["mean abs(ρ̂−ρ) [N]"], record["share of exact gain"]
+        bar.set_postfix(err=f"{err:.2f}", share=f"{share:.2f}")
         if _stop(rounds, cfg) or r == cfg.max_rounds:
             break
         estimate = run.steps[f"train-{r - 1}"]["seconds"] + done["seconds"]  # the next round's length
