@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from surrogate.checkpoint import load_checkpoint
+from surrogate.checkpoint import load_ensemble
 from surrogate.cost import SurrogateCost
 from trajopt.model.robots import Robot
 from trajopt.transcription.objectives.suf_surrogate import state_features
@@ -24,7 +24,11 @@ def inference_timing(robot: Robot, surrogate: SurrogateCost, records_states: lis
     features = state_features(surrogate, robot, records_states)
     X = np.tile(features, (n // len(records_states) + 1, 1))[:n]
     Xt = torch.as_tensor(X)
-    model, _ = load_checkpoint(surrogate.path)  # the PyTorch form, timed as a user would call it
+    members, _, _ = load_ensemble(surrogate.path)  # the PyTorch form, timed as a user would call it
+
+    def model(x):  # the ensemble's mean: every member is evaluated
+        return sum(m(x) for m in members) / len(members)
+
     with torch.no_grad():
         model(Xt[:1])
         single = []

@@ -65,7 +65,7 @@ def test_the_whole_cost_equals_torch(activation, hidden, panda, tmp_path):
 
 @pytest.mark.slow
 def test_the_quadruped_cost_equals_casadi_ad(anymal, anymal_stances):
-    surrogate = load_surrogate(anymal, "checkpoints/anymal_kinova")
+    surrogate = load_surrogate(anymal, "checkpoints/anymal_kinova").with_planning(kappa=0, members=1)
     from trajopt.model.contacts import AllContacts
 
     states = anymal_stances[:3]  # random stances, some with a lifted foot: in the network's domain
