@@ -115,3 +115,32 @@ def test_a_reduced_plan_solves_on_the_arm(panda, tmp_path):
     assert [r.objective for r in chain] == ["feasible", "torque", "suf-surrogate"]
     assert all(r.success for r in chain)
     assert "surrogate_z0" not in chain[-1].problem.layout
+
+
+def test_an_ensemble_with_spread_and_trust_region_chains_exactly(panda, tmp_path):
+    """The pessimistic cost through the features: gradient and Hessian against central differences."""
+    from dataclasses import replace
+
+    from surrogate.planning import fit_trust_region
+
+    models = [_panda_checkpoint(panda, tmp_path / f"m{i}", (16, 12), "silu", seed=i)[0] for i in range(3)]
+    base = load_surrogate(panda, tmp_path / "m0")
+    meta = replace(base.meta, members=3, planning={"kappa": 0.8, "trust_weight": 0.5})
+    rng = np.random.default_rng(2)
+    X = rng.normal(size=(100, base.spec.dim))
+    save_checkpoint(tmp_path / "ens", models, meta, fit_trust_region(X, 0.3))
+    surrogate = load_surrogate(panda, tmp_path / "ens")
+    assert len(surrogate.members) == 3 and surrogate.kappa == 0.8
+    K = 3
+    cost = ReducedCost(surrogate, np.zeros((K, 0)), np.zeros(0), 0.7)
+    V = np.r_[np.tile(panda.q_nominal, K), rng.uniform(-5, 5, 7 * K)] + rng.normal(0, 0.05, 14 * K)
+    g, H, h = cost.gradient(V), cost.hessian_blocks(V), 1e-6
+    for i in range(0, 14 * K, 5):
+        e = np.zeros_like(V)
+        e[i] = h
+        assert g[i] == pytest.approx((cost.total(V + e) - cost.total(V - e)) / (2 * h), rel=1e-5, abs=1e-6)
+        column = (cost.gradient(V + e) - cost.gradient(V - e)) / (2 * h)
+        k = i // 7 % K  # V = [vec Q, vec T]: entry i belongs to knot k
+        rows = cost.blocks[k]
+        local = list(rows).index(i)
+        np.testing.assert_allclose(H[k][:, local], column[rows], rtol=1e-4, atol=1e-5)
