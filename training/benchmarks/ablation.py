@@ -140,7 +140,7 @@ def tables(result: dict) -> str:
              f"β {v['trust_weight'] if v['trust_weight'] is not None else 'default'}"
              for v in cfg["variants"]]  # fmt: skip
     header = ("task", "variant", "solved", "compared", "exact SUF mean [N]", "share of exact gain",
-              "|ρ̂ − ρ| on its plans [N]", "below torque", "IPOPT time [s]")  # fmt: skip
+              "mean abs(ρ̂ − ρ) on its plans [N]", "below torque", "IPOPT time [s]")  # fmt: skip
     body = [(r["task"], r["variant"], r["solved"], r["compared"], r["suf_mean"],
              f"{100 * r['share']:.0f} %" if np.isfinite(r["share"]) else "-", r["error_abs"],
              r["below_torque"], r["ipopt_time"]) for r in summarise(result)]  # fmt: skip

@@ -233,7 +233,7 @@ def tables(result: dict) -> str:
     header = ("robot", "task", "objective", "solved", "IPOPT time [s]", "× suf-exact time", "chain time [s]",
               "set-up [s]", "iterations", "affine SUF mean [N]", "affine SUF min [N]", "share of exact gain",
               "ρ* mean [N]", "ρ* min [N]", "ρ* − suf-exact's ρ* [N]", "share of exact ρ* gain",
-              "ρ̂ − label mean [N]", "|ρ̂ − label| [N]", "below torque")  # fmt: skip
+              "ρ̂ − label mean [N]", "mean abs(ρ̂ − label) [N]", "below torque")  # fmt: skip
     body = [
         (r["robot"], r["task"], r["objective"], r["solved"], r["ipopt_time"],
          f"{r['time_vs_exact']:.2f}" if r["objective"] != "torque" else "-", r["chain_time"],
