@@ -88,13 +88,13 @@ ablation-anymal: install
 	$(BIN)/suf bench ablation --robot anymal_kinova --task pick-place --task hand-wheel --instances 5 --quiet \
 	  --variant "before suf learn (1 net)=$(ABL)/before" \
 	  --variant "round 0, 1 net=out/learn/anymal_kinova/round-0,members=1,kappa=0" \
-	  --variant "round 0, ensemble κ=1=out/learn/anymal_kinova/round-0,kappa=1" \
+	  --variant "round 0, ensemble κ 1=out/learn/anymal_kinova/round-0,kappa=1" \
 	  --variant "shipped, 1 net=checkpoints/anymal_kinova,members=1,kappa=0" \
 	  --variant "shipped, ensemble mean=checkpoints/anymal_kinova,kappa=0" \
-	  --variant "shipped, ensemble κ=1=checkpoints/anymal_kinova,kappa=1" \
-	  --variant "shipped, κ=1, trust β=0.2=checkpoints/anymal_kinova,kappa=1,trust=0.2" \
-	  --variant "shipped, κ=1, trust β=1=checkpoints/anymal_kinova,kappa=1,trust=1" \
-	  --variant "round 0, κ=1, trust β=1=out/learn/anymal_kinova/round-0,kappa=1,trust=1" \
+	  --variant "shipped, ensemble κ 1=checkpoints/anymal_kinova,kappa=1" \
+	  --variant "shipped, κ 1, trust β 0.2=checkpoints/anymal_kinova,kappa=1,trust=0.2" \
+	  --variant "shipped, κ 1, trust β 1=checkpoints/anymal_kinova,kappa=1,trust=1" \
+	  --variant "round 0, κ 1, trust β 1=out/learn/anymal_kinova/round-0,kappa=1,trust=1" \
 	  --out bench/ablation-anymal_kinova.md
 
 ablation-panda: install

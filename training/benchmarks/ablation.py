@@ -40,7 +40,7 @@ class Variant:
 
     @classmethod
     def parse(cls, text: str) -> Variant:
-        """``LABEL=PATH[,members=N][,kappa=K][,trust=B]``."""
+        """``LABEL=PATH[,members=N][,kappa=K][,trust=B]`` (the label has no ``=``)."""
         label, sep, rest = text.partition("=")
         if not sep or not label or not rest:
             raise InvalidConfig(f"a variant is LABEL=PATH[,members=N][,kappa=K][,trust=B], got {text!r}")
