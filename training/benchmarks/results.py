@@ -44,6 +44,9 @@ SECTIONS = (
     Section("suf learn rounds: panda (shipped)", "checkpoints/panda/rounds.md", "make checkpoints"),
     Section("suf learn on a robot given only as a spec file (B1 + Z1)", "bench/learn-b1_z1.md",
             "suf learn --robot b1z1.toml --budget-min 60 --workers 1 (spec in the file)"),
+    Section("The spec-file robot's surrogate on held-out tasks (B1 + Z1)", "bench/compare-b1_z1.md",
+            "suf bench compare --robot b1z1.toml --task pick-place --task hand-wheel "
+            "--checkpoint b1z1.toml=out/ck/b1_z1 --instances 3"),
     Section("Exploitation gap by round: anymal_kinova ρ* surrogate", "bench/rounds-anymal_kinova-true.md",
             "make compare"),
     Section("Exploitation gap by round: panda ρ* surrogate", "bench/rounds-panda-true.md", "make compare"),
