@@ -5,7 +5,9 @@
 - :mod:`~trajopt.suf.validity`: whether a state has a SUF at all (limits, pyramids);
 - :mod:`~trajopt.suf.affine`: solving it for one or many states, and the fixed-base closed form;
 - :mod:`~trajopt.suf.limb_lock`: the SUF with one contact limb locked;
-- :mod:`~trajopt.suf.rho_star`: ρ* by radial LPs and inner-hull refinement.
+- :mod:`~trajopt.suf.rho_star`: ρ* by radial LPs and inner-hull refinement;
+- :mod:`~trajopt.suf.vertex`: the vertex rule, a second certified lower bound of ρ* (one LP);
+- :mod:`~trajopt.suf.sensitivity`: dρ/du of the affine SUF from its duals.
 """
 
 from trajopt.suf.affine import (
