@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from surrogate.errors import PlanFailed
+from surrogate.errors import InvalidTask, PlanFailed
 from training.cli.common import (
     ROBOT_HELP,
     knot_count,
@@ -21,7 +21,9 @@ from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.constraints.dynamics import DYNAMICS
+from trajopt.suf.vertex import DIRECTION_COUNTS
 from trajopt.transcription.objectives import get_objective, objective_names
+from trajopt.transcription.objectives.suf_vertex import DEFAULT_DIRECTIONS
 from trajopt.transcription.problem import SURROGATE_FORMS
 from trajopt.transcription.tasks import TASKS, get_task
 
@@ -88,10 +90,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot or task.robot)
     options = SolveOptions(max_iter=args.max_iter, print_level=args.ipopt_print_level)
     surrogate = _load_surrogate(robot, args.objective, args.checkpoint, args.kappa, args.trust_weight)
+    own = {}
+    if args.directions is not None:
+        if args.objective != "suf-vertex":
+            raise InvalidTask(f"--directions is an option of suf-vertex, not of {args.objective}")
+        own["directions"] = args.directions
     try:
-        chain = plan(
-            robot, task, args.objective, args.knots, args.dynamics, options, surrogate, args.surrogate_form
-        )
+        chain = plan(robot, task, args.objective, args.knots, args.dynamics, options, surrogate,
+                     args.surrogate_form, own)  # fmt: skip
     except PlanFailed as exc:  # exit 3: the solver ran and failed, unlike a bad input (2)
         print(f"error: {exc}", file=sys.stderr)
         return 3
@@ -150,6 +156,10 @@ def register(sub, bench_sub) -> None:
     p.add_argument(
         "--trust-weight", type=nonnegative_float, help="learned cost: β of the trust-region penalty [N] "
         "(default: the checkpoint's)"
+    )  # fmt: skip
+    p.add_argument(
+        "--directions", type=int, choices=tuple(DIRECTION_COUNTS), help="suf-vertex: vertices of the "
+        f"geodesic polytope (default {DEFAULT_DIRECTIONS}; R/r 1.258, 1.070, 1.018, 1.005)"
     )  # fmt: skip
     p.add_argument(
         "--strict", action="store_true", help="exit 3 when a learned plan's exact SUF mean is below its warm "

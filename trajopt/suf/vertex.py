@@ -88,6 +88,8 @@ class VertexSufResult:
     """Index of the vertex whose constraints have the largest total dual (the worst direction)."""
     binding_rows: tuple[str, ...]
     """Rows active at the optimum for that direction (torque joints, pyramid faces, base)."""
+    recourse: np.ndarray | None = None
+    """(N, 3 n_c) the optimal ``Δλ_j`` of every vertex (stance contacts, in order)."""
 
     @property
     def ok(self) -> bool:
@@ -145,4 +147,5 @@ def vertex_suf(robot: Robot, state: StanceState, directions: int = 12, frame: st
     worst = int(np.argmax(weight))
     start = worst * per_direction
     active = tuple(names[start + i] for i in np.flatnonzero(duals[start : start + per_direction] > 1e-9))
-    return VertexSufResult(float(res.x[0]), "solved", directions, poly.circumradius, worst, active)
+    recourse = res.x[1:].reshape(N, m)
+    return VertexSufResult(float(res.x[0]), "solved", directions, poly.circumradius, worst, active, recourse)

@@ -82,6 +82,8 @@ class Context:
     """The :class:`~surrogate.cost.SurrogateCost` of an objective that needs a checkpoint."""
     surrogate_form: str = "reduced"
     """How a learned cost enters: ``reduced`` (a cost with explicit derivatives) or ``lifted``."""
+    options: dict = field(default_factory=dict)
+    """The objective's own settings (its ``option_names``), checked by ``build_problem``."""
     extra: dict = field(default_factory=dict)
     """Variables an objective adds (for example ``rho`` and ``K``), by name."""
 

@@ -59,6 +59,8 @@ class TrajOptProblem:
     mu: float
     ee_targets: dict[int, np.ndarray]
     build_time: float = 0.0
+    options: dict = field(default_factory=dict)
+    """The objective's own settings (for example ``directions`` of ``suf-vertex``)."""
     info: dict = field(default_factory=dict)
     """What an objective keeps for its warm start (for example ``lift``: ``x ↦`` lifted layers)."""
 
@@ -107,16 +109,23 @@ def build_problem(
     dynamics: str = "inverse",
     surrogate=None,
     surrogate_form: str = "reduced",
+    options: dict | None = None,
 ) -> TrajOptProblem:
     """Transcribe ``task`` for ``robot`` with ``objective`` into a :class:`TrajOptProblem`.
 
     An objective that needs a checkpoint (``suf-surrogate``) needs ``surrogate``, a
-    :class:`~surrogate.cost.SurrogateCost` for the same robot.
+    :class:`~surrogate.cost.SurrogateCost` for the same robot. ``options`` are the
+    objective's own settings; a key it does not read raises :class:`InvalidTask`.
     """
     start = time.perf_counter()
     obj = get_objective(objective)
     task = task.for_robot(robot)
     _check(robot, task, obj, dynamics, surrogate)
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(obj.option_names))
+    if unknown:
+        raise InvalidTask(f"the {obj.name} objective takes no option {', '.join(unknown)}"
+                          f" (it takes: {', '.join(obj.option_names) or 'none'})")  # fmt: skip
     if surrogate_form not in SURROGATE_FORMS:
         raise InvalidTask(f"surrogate form must be one of {SURROGATE_FORMS}, got {surrogate_form!r}")
     if knots is not None:
@@ -134,7 +143,8 @@ def build_problem(
     b = Builder()
     Q, V = b.variable("q", nq, M), b.variable("v", nv, M)
     T, L = b.variable("tau", nj, M - 1), b.variable("lam", 3 * len(contacts), M - 1)
-    ctx = Context(robot, task, SymbolicRobot(robot), b, Q, V, T, L, mu, dynamics, surrogate, surrogate_form)
+    ctx = Context(robot, task, SymbolicRobot(robot), b, Q, V, T, L, mu, dynamics, surrogate, surrogate_form,
+                  options)  # fmt: skip
     obj.declare(ctx)
     F = b.variable("footholds", 2, len(contacts)) if task.free_footholds > 0 else None
     for stance, ks in stance_groups(range(M - 1), ctx.stance_of).items():
@@ -155,7 +165,7 @@ def build_problem(
         g=ca.vertcat(*b.g), lbx=np.full(b.offset, -np.inf), ubx=np.full(b.offset, np.inf),
         lbg=np.concatenate(b.lbg), ubg=np.concatenate(b.ubg), x0=np.zeros(b.offset),
         layout=b.layout, blocks=b.blocks, q_init=q_init, normals=normals, mu=mu, ee_targets=ee_targets,
-        info=info,
+        options=options, info=info,
     )  # fmt: skip
     _set_bounds(problem, feet0)
     obj.set_bounds(problem)

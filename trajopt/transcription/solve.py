@@ -153,17 +153,20 @@ def plan(
     options: SolveOptions | None = None,
     surrogate=None,
     surrogate_form: str = "reduced",
+    objective_options: dict | None = None,
 ) -> list[TrajOptResult]:
     """The warm-start chain ending in ``objective``; raises :class:`~surrogate.errors.PlanFailed`.
 
     ``surrogate`` (a :class:`~surrogate.cost.SurrogateCost`) is used by the final solve only,
-    when its objective needs a checkpoint.
+    when its objective needs a checkpoint; ``objective_options`` (for example
+    ``{"directions": 42}``) likewise.
     """
     final = get_objective(objective)
     results: list[TrajOptResult] = []
     for name in (*final.chain, objective):
+        own = objective_options if name == objective else None
         results.append(solve_stage(robot, task, name, results[-1] if results else None, knots, dynamics,
-                                   options, surrogate, surrogate_form))  # fmt: skip
+                                   options, surrogate, surrogate_form, own))  # fmt: skip
     return results
 
 
@@ -177,10 +180,11 @@ def solve_stage(
     options: SolveOptions | None = None,
     surrogate=None,
     surrogate_form: str = "reduced",
+    objective_options: dict | None = None,
 ) -> TrajOptResult:
     """One solve of the chain, warm-started from ``previous``; ``PlanFailed`` if it fails."""
     model = surrogate if get_objective(objective).needs_checkpoint else None
-    problem = build_problem(robot, task, objective, knots, dynamics, model, surrogate_form)
+    problem = build_problem(robot, task, objective, knots, dynamics, model, surrogate_form, objective_options)
     result = solve(problem, options, warm_start(problem, previous) if previous is not None else None)
     if not result.success:
         raise PlanFailed(result)

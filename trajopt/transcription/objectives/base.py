@@ -33,6 +33,8 @@ class Objective:
     chain: ClassVar[tuple[str, ...]] = ()
     needs_checkpoint: ClassVar[bool] = False
     summary: ClassVar[str] = ""
+    option_names: ClassVar[tuple[str, ...]] = ()
+    """Keys this objective reads from the problem's ``options`` (for example ``directions``)."""
 
     def declare(self, c: Context) -> None:
         """Add variables placed right after ``Q, V, T, L`` (none by default)."""
