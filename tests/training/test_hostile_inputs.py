@@ -348,11 +348,25 @@ def test_every_command_and_option_explains_itself():
         (["learn", "--robot", "panda", "--sobolev", "1"], "gradient labels"),
         (["learn", "--robot", "panda", "--members", "0"], "--members"),
         (["learn", "--robot", "panda", "--budget-min", "-3"], "--budget-min"),
-        (["plan", "--task", "arm-line", "--objective", "suf-surrogate", "--checkpoint", "checkpoints/panda",
-          "--kappa", "-1"], "--kappa"),  # fmt: skip
+        (
+            [
+                "plan",
+                "--task",
+                "arm-line",
+                "--objective",
+                "suf-surrogate",
+                "--checkpoint",
+                "checkpoints/panda",
+                "--kappa",
+                "-1",
+            ],
+            "--kappa",
+        ),  # fmt: skip
         (["bench", "ablation", "--robot", "panda", "--variant", "nopath"], "LABEL=PATH"),
-        (["bench", "ablation", "--robot", "panda", "--variant", "a=checkpoints/panda,kappa=x"],
-         "not a number"),  # fmt: skip
+        (
+            ["bench", "ablation", "--robot", "panda", "--variant", "a=checkpoints/panda,kappa=x"],
+            "not a number",
+        ),  # fmt: skip
     ],
 )
 def test_learn_and_its_options_refuse_bad_input(argv, match, tmp_path):

@@ -148,8 +148,11 @@ def tables(result: dict) -> str:
         f"{cfg['robot']}: {cfg['instances']} held-out instances per task (stream {COMPARE_STREAM}), "
         f"{cfg['knots']} knots; every variant warm-started from the same torque plan and judged by the "
         "exact affine SUF at every knot. Share of exact gain = Σ(variant − torque) / Σ(suf-exact − "
-        "torque) over the instances every row solved.\n\n" + "\n".join(lines) + "\n\n"
-        + markdown_table(header, body) + "\n"
+        "torque) over the instances every row solved.\n\n"
+        + "\n".join(lines)
+        + "\n\n"
+        + markdown_table(header, body)
+        + "\n"
     )
 
 

@@ -20,8 +20,8 @@ from training.cli.common import (
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
-from trajopt.transcription.constraints.dynamics import DYNAMICS
 from trajopt.suf.vertex import DIRECTION_COUNTS
+from trajopt.transcription.constraints.dynamics import DYNAMICS
 from trajopt.transcription.objectives import get_objective, objective_names
 from trajopt.transcription.objectives.suf_vertex import DEFAULT_DIRECTIONS
 from trajopt.transcription.problem import SURROGATE_FORMS

@@ -7,7 +7,6 @@ import pytest
 
 from surrogate.errors import InvalidConfig
 from tests.reference import sampled_rho_star, support_lp
-
 from trajopt.model.equilibrium import static_equilibrium
 from trajopt.model.stances import StanceSamplerConfig, sample_stances
 from trajopt.suf.affine import SufBatchSolver

@@ -24,7 +24,8 @@ def test_vertex_constraints_equal_a_numpy_evaluation_with_pinocchio(anymal, anym
         fn = vertex_constraints(SymbolicRobot(anymal), state.contacts, state.normals, state.mu,
                                 anymal.spec.ee_frame, vertices)  # fmt: skip
         rho, D = rng.uniform(10, 60), rng.normal(scale=30, size=(N, 3 * nc))
-        base, torque, friction = (np.array(o).ravel() for o in fn(state.q, state.tau, state.lam, rho, D.ravel()))
+        out = fn(state.q, state.tau, state.lam, rho, D.ravel())
+        base, torque, friction = (np.array(o).ravel() for o in out)
         J_s, J_e = jacobians(anymal, state.q, state.contacts, anymal.spec.ee_frame)
         nb = anymal.n_base
         want_base, want_torque, want_friction = [], [], []
@@ -65,7 +66,8 @@ def test_the_planned_rho_is_certified_at_every_knot(anymal, vertex_chain):
         assert star.ok and star.upper >= rho[k] - 1e-6
         star_of[k] = star.lower
     torque = vertex_chain[1]
-    torque_star = [true_suf_of_state(anymal, torque.trajectory.state(anymal, k), 0.05).lower for k in range(5)]
+    torque_star = [true_suf_of_state(anymal, torque.trajectory.state(anymal, k), 0.05).lower
+                   for k in range(5)]  # fmt: skip
     assert np.mean(list(star_of.values())) > np.mean(torque_star)
 
 

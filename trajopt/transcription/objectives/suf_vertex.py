@@ -78,7 +78,8 @@ class SufVertex(Objective):
     def set_bounds(self, p):
         """``ρ ≥ 0``; the recourse of swing feet is 0."""
         contacts, M, N = p.robot.spec.contact_frames, p.knots, directions_of(p.options)
-        lo, hi = np.full((3 * len(contacts) * N, M - 1), -np.inf), np.full((3 * len(contacts) * N, M - 1), np.inf)
+        shape = (3 * len(contacts) * N, M - 1)
+        lo, hi = np.full(shape, -np.inf), np.full(shape, np.inf)
         for k in range(M - 1):
             swing = tuple(c for c in contacts if c not in p.stance(k))
             lo[recourse_rows(contacts, swing, N), k] = hi[recourse_rows(contacts, swing, N), k] = 0.0
