@@ -112,6 +112,16 @@ def test_compare_counts_instances_below_torque():
     assert rows["suf-surrogate"]["below_torque"] == 1 and rows["suf-exact"]["below_torque"] == 0
     assert rows["suf-surrogate"]["gain_share"] == pytest.approx(0.2)
 
+    # the ρ* columns: the best exact planner is the exact row with the largest mean ρ*
+    records += [rec("suf-vertex-12", 0, 60), rec("suf-vertex-12", 1, 40),
+                rec("suf-vertex-42", 0, 52), rec("suf-vertex-42", 1, 52)]  # fmt: skip
+    rows = {r["objective"]: r for r in summarise({"records": records})}
+    assert rows["suf-exact"]["best_exact"] == "suf-vertex-42"  # means 52 > 50 (suf-exact, suf-vertex-12)
+    assert rows["suf-vertex-12"]["true_ge_exact"] == 1 and rows["suf-vertex-42"]["true_ge_exact"] == 2
+    assert rows["suf-vertex-12"]["true_beats_best_3pct"] == 1  # 60 ≥ 1.03·52; 40 < 53.56
+    assert rows["suf-surrogate"]["true_vs_best"] == pytest.approx(42 / 52 - 1)
+    assert rows["suf-surrogate"]["true_best_gain_share"] == pytest.approx(2 / 12)
+
 
 @pytest.mark.slow
 def test_a_fooled_plan_is_flagged_and_strict_exits_3(interrupted_then_resumed, tmp_path, capsys):

@@ -188,3 +188,17 @@ def test_compare_judges_every_objective_by_both_exact_metrics(panda_checkpoint, 
     exact = next(r for r in rows if r["objective"] == "suf-exact")
     assert exact["time_vs_exact"] == 1.0 and exact["true_vs_exact"] == 0.0
     assert "ρ* mean [N]" in tables(result)
+
+
+def test_the_true_suf_compare_runs_suf_vertex_and_the_true_surrogate_only(panda_true):
+    from training.benchmarks.compare import CompareConfig, run_compare, true_tables
+
+    cfg = CompareConfig(tasks={"panda": ("arm-line",)}, true_checkpoints={"panda": str(panda_true[1])},
+                        instances=1, knots=6, target="true", vertex_directions=(12,))  # fmt: skip
+    result = run_compare(cfg, progress=False)
+    assert [r["objective"] for r in result["records"]] == ["torque", "suf-exact", "suf-vertex-12",
+                                                           "suf-surrogate-true"]  # fmt: skip
+    vertex = result["records"][2]
+    # warm-started from suf-exact: its chain time includes suf-exact's solve
+    assert vertex["chain_time"] > vertex["ipopt_time"] + result["records"][1]["ipopt_time"]
+    assert "≥ +3 % over best exact" in true_tables(result) and result["inference"] == {}

@@ -21,11 +21,12 @@ from tqdm import tqdm
 
 from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rng, sample_instance
 from surrogate.cost import SurrogateCost
-from surrogate.errors import PlanFailed
+from surrogate.errors import InvalidConfig, PlanFailed
 from training.benchmarks.inference import inference_timing
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import Robot, load_robot
 from trajopt.reports.tables import markdown_table
+from trajopt.suf.vertex import DIRECTION_COUNTS
 from trajopt.transcription.judge import judge_result
 from trajopt.transcription.objectives import registry
 from trajopt.transcription.objectives.suf_surrogate import load_surrogate
@@ -35,10 +36,20 @@ TARGETS = ("affine", "true")
 """Labels a surrogate may have learned; each gives its own rows (``suf-surrogate-true``: the ρ* one)."""
 
 
-def objective_labels() -> tuple[str, ...]:
-    """Row labels in table order: the baselines, then each checkpoint objective with each target."""
+def objective_labels(vertex_directions: tuple[int, ...] = ()) -> tuple[str, ...]:
+    """Row labels in table order: baselines, suf-vertex per polytope, checkpoint objectives per target."""
     with_checkpoint = [o.name for o in registry().values() if o.needs_checkpoint]
-    return ("torque", "suf-exact", *(label_of(o, t) for o in with_checkpoint for t in TARGETS))
+    vertex = tuple(vertex_label(n) for n in sorted(vertex_directions))
+    return ("torque", "suf-exact", *vertex, *(label_of(o, t) for o in with_checkpoint for t in TARGETS))
+
+
+def vertex_label(directions: int) -> str:
+    """Row label of ``suf-vertex`` with an ``N``-vertex polytope."""
+    return f"suf-vertex-{directions}"
+
+
+EXACT_RHO_STAR_PLANNERS = ("suf-exact", "suf-vertex-")
+"""Label prefixes of the exact planners among which the best exact ρ* planner is picked."""
 
 
 @dataclass
@@ -89,6 +100,18 @@ class CompareConfig:
     instances: int = DEFAULTS.compare_instances
     knots: int = DEFAULTS.compare_knots
     inference_states: int = 10_000
+    target: str = "affine"
+    """``affine``: every surrogate and the affine-SUF table; ``true``: the ρ* comparison (torque,
+    suf-exact, suf-vertex per ``vertex_directions``, suf-surrogate-true) and its table."""
+    vertex_directions: tuple[int, ...] = ()
+    """suf-vertex polytopes to run, each warm-started from suf-exact (``true`` default: 12, 42)."""
+
+    def __post_init__(self) -> None:
+        if self.target not in TARGETS:
+            raise InvalidConfig(f"compare target must be one of {TARGETS}, got {self.target!r}")
+        bad = [n for n in self.vertex_directions if n not in DIRECTION_COUNTS]
+        if bad:
+            raise InvalidConfig(f"suf-vertex directions must be in {tuple(DIRECTION_COUNTS)}, got {bad}")
 
 
 def _record(
@@ -120,10 +143,13 @@ def label_of(objective: str, target: str) -> str:
     return objective if target == "affine" else f"{objective}-{target}"
 
 
-def compare_instance(robot: Robot, task, i: int, surrogates: list[SurrogateCost], options: SolveOptions):
-    """Records of torque, suf-exact and every checkpoint objective with each surrogate, on one instance.
+def compare_instance(robot: Robot, task, i: int, surrogates: list[SurrogateCost], options: SolveOptions,
+                     vertex_directions: tuple[int, ...] = ()):  # fmt: skip
+    """Records of torque, suf-exact, suf-vertex per polytope and each checkpoint objective, on one instance.
 
-    The first surrogate (the affine one) also reports its error on the torque and suf-exact plans.
+    The first surrogate also reports its error on the torque and suf-exact plans. suf-vertex is
+    warm-started from suf-exact's plan (its chain), or from torque's where suf-exact failed; its
+    chain time includes suf-exact's.
     """
     try:
         feasible = solve_stage(robot, task, "feasible", None, options=options)
@@ -136,13 +162,33 @@ def compare_instance(robot: Robot, task, i: int, surrogates: list[SurrogateCost]
     runs = [("suf-exact", None)] + [
         (o.name, s) for o in registry().values() if o.needs_checkpoint for s in surrogates
     ]
+    exact = None
     for objective, surrogate in runs:
         name = objective if surrogate is None else label_of(objective, surrogate.target)
         try:
             r = solve_stage(robot, task, objective, torque, options=options, surrogate=surrogate)
             records.append(_record(robot, task.name, i, name, r, base + r.wall_time, surrogate or reference))
+            exact = r if objective == "suf-exact" else exact
         except PlanFailed as exc:
             records.append(_failed(robot, task.name, i, name, exc, base))
+        if objective == "suf-exact":
+            records += _vertex_records(robot, task, i, exact or torque, base, options, vertex_directions,
+                                       reference)  # fmt: skip
+    return records
+
+
+def _vertex_records(robot, task, i, start: TrajOptResult, base: float, options, directions, reference):
+    """suf-vertex with each polytope, warm-started from ``start`` (suf-exact's plan, else torque's)."""
+    records = []
+    before = base + (start.wall_time if start.objective == "suf-exact" else 0.0)
+    for n in directions:
+        try:
+            r = solve_stage(
+                robot, task, "suf-vertex", start, options=options, objective_options={"directions": n}
+            )
+            records.append(_record(robot, task.name, i, vertex_label(n), r, before + r.wall_time, reference))
+        except PlanFailed as exc:
+            records.append(_failed(robot, task.name, i, vertex_label(n), exc, before))
     return records
 
 
@@ -154,7 +200,9 @@ def run_compare(cfg: CompareConfig, progress: bool = True) -> dict:
                  "python": platform.python_version()}  # fmt: skip
     jobs = [(r, t, i) for r, tasks in cfg.tasks.items() for t in tasks for i in range(cfg.instances)]
     robots = {name: load_robot(name) for name in cfg.tasks}
-    surrogates = {name: [load_surrogate(robots[name], cfg.checkpoints[name])] for name in cfg.tasks}
+    affine_only = cfg.target == "affine"
+    surrogates = {name: [load_surrogate(robots[name], cfg.checkpoints[name])] if affine_only else []
+                  for name in cfg.tasks}  # fmt: skip
     for name in cfg.tasks:
         if name in cfg.true_checkpoints:
             surrogates[name].append(load_surrogate(robots[name], cfg.true_checkpoints[name]))
@@ -168,10 +216,11 @@ def run_compare(cfg: CompareConfig, progress: bool = True) -> dict:
         robot = robots[robot_name]
         inst = InstanceSamplerConfig(tasks=(task_name,), knots=(cfg.knots,))
         task = sample_instance(robot, instance_rng(COMPARE_STREAM, i), inst)
-        out["records"] += [
-            asdict(r) for r in compare_instance(robot, task, i, surrogates[robot_name], options)
-        ]
+        records = compare_instance(robot, task, i, surrogates[robot_name], options, cfg.vertex_directions)
+        out["records"] += [asdict(r) for r in records]
     for name, robot in robots.items():
+        if not affine_only:  # the ρ* report has no inference section
+            continue
         from trajopt.model.stances import sample_stances
 
         states = [s.state for s in sample_stances(robot, 200, np.random.default_rng(COMPARE_STREAM))[0]]
@@ -199,13 +248,18 @@ def summarise(result: dict) -> list[dict]:
     keys = sorted({(r["robot"], r["task"]) for r in recs}, key=lambda k: (k[0] != "anymal_kinova", k))
     for robot, task in keys:
         group = [r for r in recs if r["robot"] == robot and r["task"] == task]
-        present = [o for o in objective_labels() if any(r["objective"] == o for r in group)]
+        directions = tuple(int(r["objective"].rsplit("-", 1)[1]) for r in group
+                           if r["objective"].startswith("suf-vertex-"))  # fmt: skip
+        present = [o for o in objective_labels(directions) if any(r["objective"] == o for r in group)]
         by = {o: [r for r in group if r["objective"] == o] for o in present}
         ok = {o: [r for r in by[o] if r["status"] in SOLVED] for o in present}
         common = set.intersection(*({r["instance"] for r in ok[o]} for o in present))
         torque = {m: _mean(ok["torque"], m, common) for m in ("suf_mean", "true_mean")}
         exact = {m: _mean(ok["suf-exact"], m, common) for m in ("suf_mean", "true_mean", "ipopt_time")}
         torque_of = {r["instance"]: r["suf_mean"] for r in ok["torque"]}
+        true_of = {o: {r["instance"]: r["true_mean"] for r in ok[o]} for o in present}
+        exact_planners = [o for o in present if o.startswith(EXACT_RHO_STAR_PLANNERS)]
+        best = max(exact_planners, key=lambda o: _mean(ok[o], "true_mean", common))
         for o in present:
             row = {"robot": robot, "task": task, "objective": o, "solved": f"{len(ok[o])}/{len(by[o])}",
                    "instances_compared": len(common)}  # fmt: skip
@@ -220,6 +274,17 @@ def summarise(result: dict) -> list[dict]:
                 row[share] = (row[m] - torque[m]) / gain_exact if gain_exact > 0 else float("nan")
             row["true_vs_exact"] = row["true_mean"] - exact["true_mean"]
             row["time_vs_exact"] = row["ipopt_time"] / exact["ipopt_time"]
+            best_mean, best_torque = _mean(ok[best], "true_mean", common), torque["true_mean"]
+            row["best_exact"] = best
+            row["true_vs_best"] = row["true_mean"] / best_mean - 1.0
+            row["true_best_gain_share"] = (
+                (row["true_mean"] - best_torque) / (best_mean - best_torque) if best_mean > best_torque
+                else float("nan")
+            )  # fmt: skip
+            mine = [n for n in sorted(common) if n in true_of[o]]
+            row["true_ge_exact"] = sum(1 for n in mine if true_of[o][n] >= true_of["suf-exact"][n])
+            row["true_beats_best_3pct"] = sum(1 for n in mine if true_of[o][n] >= 1.03 * true_of[best][n])
+            row["true_below_torque"] = sum(1 for n in mine if true_of[o][n] < true_of["torque"][n])
             rows.append(row)
     return rows
 
@@ -271,8 +336,47 @@ def tables(result: dict) -> str:
     return text + markdown_table(speed_header, speed) + "\n"
 
 
+def true_tables(result: dict) -> str:
+    """Markdown report of the ρ* comparison (``--target true``)."""
+    header = ("robot", "task", "objective", "solved", "ρ* mean [N]", "ρ* min [N]", "affine SUF mean [N]",
+              "share of best exact ρ* gain", "ρ* vs best exact", "ρ* ≥ suf-exact's", "≥ +3 % over best exact",
+              "ρ* below torque", "IPOPT time [s]", "× suf-exact time", "chain time [s]", "set-up [s]",
+              "iterations", "ρ̂ − ρ* mean [N]")  # fmt: skip
+    rows = summarise(result)
+    body = [
+        (r["robot"], r["task"], r["objective"], r["solved"], r["true_mean"], r["true_min"], r["suf_mean"],
+         _percent(r["true_best_gain_share"]) if r["objective"] != "torque" else "-",
+         f"{100 * r['true_vs_best']:+.1f} %", f"{r['true_ge_exact']}/{r['instances_compared']}",
+         f"{r['true_beats_best_3pct']}/{r['instances_compared']}",
+         f"{r['true_below_torque']}/{r['instances_compared']}", r["ipopt_time"],
+         f"{r['time_vs_exact']:.2f}" if r["objective"] != "torque" else "-", r["chain_time"], r["setup_time"],
+         r["iterations"], r["pred_error_mean"])
+        for r in rows
+    ]  # fmt: skip
+    cfg = result["config"]
+    best = sorted({(r["task"], r["best_exact"]) for r in rows})
+    text = (
+        f"Held-out instances: {cfg['instances']} per task, {cfg['knots']} knots, stream {COMPARE_STREAM}. "
+        "Every plan is judged after the solve, at every knot, by the certified lower bound of the true SUF "
+        f"ρ* (DESIGN §3.2, tolerance {DEFAULTS.rho_star_tol} N) and the affine SUF (§3.1). suf-vertex-N "
+        "maximises the vertex-rule bound with an N-vertex polytope (§3.4), warm-started from suf-exact's "
+        "plan: its IPOPT time is its own solve, its chain time adds feasible, torque and suf-exact. "
+        "suf-surrogate-true plans with the ρ* checkpoint, warm-started from torque. Best exact ρ* planner "
+        "(the exact row with the largest mean ρ*): "
+        + ", ".join(f"{t}: {b}" for t, b in best)
+        + ". 'share of best exact ρ* gain' = (ρ* mean − torque's) / (best exact's − torque's); "
+        "'≥ +3 % over best exact' and 'ρ* ≥ suf-exact's' count instances; means are over the instances "
+        "every objective solved.\n\n"
+    )
+    return text + markdown_table(header, body) + "\n"
+
+
 def write_compare(result: dict, out: Path) -> None:
-    """Write ``out`` (Markdown) and ``out`` with ``.json``."""
+    """Write ``out`` (Markdown: the affine or the ρ* report, by the run's target) and its ``.json``."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("# Surrogate vs exact bilevel formulation (`suf bench compare`)\n\n" + tables(result))
+    if result["config"].get("target") == "true":
+        title, body = "Planning for the true SUF ρ* (`suf bench compare --target true`)", true_tables(result)
+    else:
+        title, body = "Surrogate vs exact bilevel formulation (`suf bench compare`)", tables(result)
+    out.write_text(f"# {title}\n\n{body}")
     out.with_suffix(".json").write_text(json.dumps({**result, "summary": summarise(result)}, indent=2) + "\n")

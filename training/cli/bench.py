@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from surrogate.errors import InvalidConfig
 from training.cli.common import (
     DEFAULT_ROBOT,
     ROBOT_HELP,
@@ -68,9 +69,11 @@ def cmd_bench_compare(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from datagen.instances import InstanceSamplerConfig
-    from training.benchmarks.compare import CompareConfig, run_compare, tables, write_compare
+    from training.benchmarks.compare import CompareConfig, run_compare, tables, true_tables, write_compare
 
-    cfg = CompareConfig(instances=args.instances, knots=args.knots)
+    directions = tuple(args.directions) if args.directions else ((12, 42) if args.target == "true" else ())
+    cfg = CompareConfig(instances=args.instances, knots=args.knots, target=args.target,
+                        vertex_directions=directions)  # fmt: skip
     if args.robot:  # a robot of a spec file: its tasks, and checkpoints/NAME unless given
         for r in args.robot:
             if r not in cfg.tasks:
@@ -87,10 +90,12 @@ def cmd_bench_compare(args: argparse.Namespace) -> int:
         robot, _, path = spec.partition("=")
         cfg.true_checkpoints[robot] = path
     if args.no_true:
+        if args.target == "true":
+            raise InvalidConfig("--no-true drops the ρ* surrogate that --target true compares")
         cfg.true_checkpoints = {}
     result = run_compare(cfg, progress=not args.quiet)
     write_compare(result, Path(args.out))
-    print(tables(result))
+    print(true_tables(result) if args.target == "true" else tables(result))
     print(f"written: {args.out} and {Path(args.out).with_suffix('.json')}")
     return 0
 
@@ -187,6 +192,11 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--true-checkpoint", action="append",
                    help="ROBOT=PATH of the ρ* surrogate (default: checkpoints/ROBOT-true)")  # fmt: skip
     p.add_argument("--no-true", action="store_true", help="skip the suf-surrogate-true objective")
+    p.add_argument("--target", choices=("affine", "true"), default="affine",
+                   help="affine: every surrogate, judged mainly by the affine SUF; true: the ρ* comparison "
+                   "(torque, suf-exact, suf-vertex, suf-surrogate-true), DESIGN §3.4")  # fmt: skip
+    p.add_argument("--directions", type=int, nargs="+", choices=(12, 42, 162, 642),
+                   help="suf-vertex polytopes to add (default with --target true: 12 42)")  # fmt: skip
     p.add_argument(
         "--instances",
         type=positive_int,
