@@ -44,6 +44,18 @@ def cmd_bench_true(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_vertex(args: argparse.Namespace) -> int:
+    """The vertex rule against the affine SUF and ρ* on random stances; writes a Markdown table."""
+    from training.benchmarks.vertex import bench_vertex, write_bench_vertex
+
+    robot = load_robot(args.robot)
+    out = Path(args.out or f"bench/vertex-{robot.name}.md")
+    print(write_bench_vertex(bench_vertex(robot, args.states, args.seed, tuple(args.directions),
+                                          progress=not args.quiet), out))  # fmt: skip
+    print(f"written: {out} and {out.with_suffix('.json')}")
+    return 0
+
+
 def cmd_bench_trajopt(args: argparse.Namespace) -> int:
     """Benchmark the transcription on pick-place and write Markdown tables."""
     from training.benchmarks.transcription import bench_trajopt, tables, write_bench_trajopt
@@ -146,7 +158,7 @@ def cmd_bench_results(args: argparse.Namespace) -> int:
 
 
 def register(sub, bench_sub) -> None:
-    """Add ``suf bench suf|true-suf|trajopt|gap|compare|rounds``."""
+    """Add ``suf bench suf|true-suf|vertex|trajopt|gap|compare|rounds``."""
     p = bench_sub.add_parser("suf", help="SUF solve time and batch throughput")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
     p.add_argument("--states", type=positive_int, default=1000, help="random stances to time")
@@ -170,6 +182,18 @@ def register(sub, bench_sub) -> None:
     )
     p.add_argument("--out", help="default: bench/true_suf-ROBOT.md")
     p.set_defaults(func=cmd_bench_true, outputs={"out": "file"})
+
+    p = bench_sub.add_parser("vertex", help="the vertex rule vs the affine SUF and ρ* (docs/DESIGN.md §3.4)")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
+    p.add_argument(
+        "--states", type=positive_int, default=200, help="random stances (a quarter with a lifted foot)"
+    )
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="stance sampler seed")
+    p.add_argument("--directions", type=int, nargs="+", choices=(12, 42, 162, 642), default=[12, 42, 162],
+                   help="polytopes (vertex counts)")  # fmt: skip
+    p.add_argument("--out", help="default: bench/vertex-ROBOT.md")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_bench_vertex, outputs={"out": "file"})
 
     p = bench_sub.add_parser("trajopt", help="trajectory optimisation timings on pick-place")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
