@@ -11,7 +11,7 @@ export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: demo test test-fast bench surrogate-speed results compare ablation ablation-anymal ablation-panda checkpoints true-checkpoints gap install lint clean
+.PHONY: demo test test-fast bench surrogate-speed results compare compare-true vertex ablation ablation-anymal ablation-panda checkpoints true-checkpoints gap install lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -55,6 +55,15 @@ results: install
 compare: install
 	$(BIN)/suf bench compare --robot anymal_kinova --out bench/compare-anymal_kinova.md
 	$(BIN)/suf bench compare --robot panda --out bench/compare-panda.md
+
+# Planning for ρ* (issue 15): suf-vertex with 12 and 42 vertices against suf-surrogate-true,
+# 5 held-out instances of pick-place and hand-wheel at 21 knots; and the vertex rule per state.
+compare-true: install
+	$(BIN)/suf bench compare --robot anymal_kinova --target true --directions 12 42 --instances 5 --knots 21 \
+		--out bench/compare-true-anymal_kinova.md
+vertex: install
+	$(BIN)/suf bench vertex --robot anymal_kinova --states 200
+	$(BIN)/suf bench vertex --robot panda --states 200 --directions 12 42
 	$(BIN)/suf bench results
 
 # Shipped checkpoints, from nothing, with `suf learn` (datagen → train → rounds of the
