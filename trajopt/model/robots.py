@@ -32,6 +32,35 @@ def robots_dir() -> Path:
 
 
 @dataclass(frozen=True)
+class Payload:
+    """A rigid payload held at the EE frame: a point mass, or a solid cylinder along the frame's z axis."""
+
+    mass: float
+    """[kg], > 0."""
+    radius: float = 0.0
+    """Cylinder radius [m]; 0 with ``length`` 0: a point mass."""
+    length: float = 0.0
+    """Cylinder length [m] along the EE frame's z axis."""
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Centre of mass in the EE frame [m]."""
+
+    def __post_init__(self) -> None:
+        if not (_is_number(self.mass) and self.mass > 0):
+            raise InvalidRobotSpec(f"payload mass must be a number > 0 kg, got {self.mass!r}")
+        if not all(_is_number(x) and x >= 0 for x in (self.radius, self.length)):
+            raise InvalidRobotSpec(f"payload radius and length must be >= 0 m, got {self.radius}, "
+                                   f"{self.length}")  # fmt: skip
+        if len(self.offset) != 3 or not all(_is_number(x) for x in self.offset):
+            raise InvalidRobotSpec(f"payload offset must be 3 numbers [m], got {self.offset!r}")
+
+    def inertia(self) -> pin.Inertia:
+        """Spatial inertia about the EE frame's origin (the cylinder's axis along z)."""
+        m, r, h = self.mass, self.radius, self.length
+        rotational = np.diag([m * (3 * r * r + h * h) / 12, m * (3 * r * r + h * h) / 12, m * r * r / 2])
+        return pin.Inertia(m, np.array(self.offset, float), rotational)
+
+
+@dataclass(frozen=True)
 class RobotSpec:
     """Everything needed to build a robot model; no code, so it can come from TOML."""
 
@@ -53,6 +82,8 @@ class RobotSpec:
     locked_joints: tuple[str, ...] = ()
     """Joints frozen at their nominal value (for example gripper fingers)."""
     friction: float = 0.7
+    payload: Payload | None = None
+    """A payload at the EE frame, part of the model: dynamics, SUF and every objective see it."""
 
     def __post_init__(self) -> None:
         if not self.friction > 0:
@@ -143,6 +174,18 @@ def spec_from_mapping(raw: dict, where: str) -> RobotSpec:
         if not isinstance(pose, (list, tuple)) or not all(_is_number(v) for v in pose):
             raise InvalidRobotSpec(f"{where}: base_pose must be 7 numbers (xyz + quat xyzw), got {pose!r}")
         out["base_pose"] = tuple(float(v) for v in pose)
+    if out.get("payload") is not None:
+        raw_payload = out["payload"]
+        fields = set(Payload.__dataclass_fields__)
+        if not isinstance(raw_payload, dict) or not set(raw_payload) <= fields or "mass" not in raw_payload:
+            raise InvalidRobotSpec(f"{where}: payload must be a table with mass and optionally radius, "
+                                   f"length, offset; got {raw_payload!r}")  # fmt: skip
+        values = dict(raw_payload)
+        if "offset" in values:
+            if not isinstance(values["offset"], (list, tuple)):
+                raise InvalidRobotSpec(f"{where}: payload offset must be 3 numbers, got {values['offset']!r}")
+            values["offset"] = tuple(values["offset"])
+        out["payload"] = Payload(**values)
     if "friction" in out:
         if not _is_number(out["friction"]):
             raise InvalidRobotSpec(f"{where}: friction must be a number, got {out['friction']!r}")
@@ -345,6 +388,9 @@ def load_robot(name_or_path: str | Path | RobotSpec) -> Robot:
         model = reduced
     else:
         q_nominal = q_full
+    if spec.payload is not None:
+        frame = model.frames[frame_index(model, spec.ee_frame, "EE frame")]
+        model.appendBodyToJoint(frame.parentJoint, spec.payload.inertia(), frame.placement)
     n_base = 6 if spec.floating_base else 0
     tau_max = np.array(model.effortLimit[n_base:], dtype=float)
     robot = Robot(spec, model, urdf, q_nominal, tau_max)

@@ -69,9 +69,10 @@ def test_stance_map_round_trips():
 
 
 def test_the_registry_names_every_objective_with_its_chain():
-    assert objective_names() == ("feasible", "torque", "suf-exact", "suf-surrogate", "suf-vertex")
+    assert objective_names() == ("feasible", "torque", "force-polytope", "manipulability", "residual-torque",
+                               "suf-exact", "suf-surrogate", "suf-vertex")  # fmt: skip
     for objective in registry().values():
         assert all(step in registry() for step in objective.chain)
     assert get_objective("suf-surrogate").needs_checkpoint and not get_objective("suf-exact").needs_checkpoint
-    with pytest.raises(InvalidTask, match="feasible, torque, suf-exact, suf-surrogate"):
+    with pytest.raises(InvalidTask, match="feasible, torque, force-polytope, manipulability"):
         get_objective("fastest")

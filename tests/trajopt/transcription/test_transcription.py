@@ -29,7 +29,7 @@ def test_problem_is_inspectable_before_solving(anymal):
 
 
 def test_bad_objective_and_task_are_rejected(anymal, panda):
-    with pytest.raises(InvalidTask, match="feasible, torque, suf-exact"):
+    with pytest.raises(InvalidTask, match="feasible, torque, force-polytope"):
         build_problem(anymal, get_task("pick-place"), "fastest")
     with pytest.raises(InvalidTask, match="written for anymal_kinova"):
         build_problem(panda, get_task("pick-place"), "torque")
