@@ -1,0 +1,108 @@
+"""The thesis' g_F metric: the volume of the residual force polytope inside a force cone, ``vol(P′ ∩ C)``.
+
+On a fixed base ``P′(q, τ) = {f : |τ − J_e,jᵀ f| ≤ τ_max}`` (the forces the joints can still
+resist on top of the motion's torques, DESIGN §3.1). ``C`` is a regular polyhedral cone of
+``faces`` planes inscribed in the circular cone of half-angle ``α`` about ``axis``: an
+expected push with an uncertain direction. ``P′ ∩ C`` is then a polytope, and its volume is
+exact: Qhull's half-space intersection enumerates its vertices and the convex hull of
+those gives the volume (``scipy.spatial``; DESIGN §4.1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
+
+from surrogate.errors import InvalidConfig
+from trajopt.model.kinematics import stance_jacobians
+from trajopt.model.robots import Robot
+from trajopt.model.state import StanceState
+
+
+@dataclass(frozen=True)
+class ForceCone:
+    """A polyhedral cone of ``faces`` planes inscribed in the circular cone ``{f : angle(f, axis) ≤ α}``."""
+
+    axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    half_angle_deg: float = 30.0
+    faces: int = 32
+
+    def __post_init__(self) -> None:
+        if len(self.axis) != 3 or not np.linalg.norm(self.axis) > 0:
+            raise InvalidConfig(f"cone axis must be 3 numbers, not all 0; got {self.axis!r}")
+        if not 0 < self.half_angle_deg < 90:
+            raise InvalidConfig(f"cone half-angle must be in (0, 90) degrees, got {self.half_angle_deg}")
+        if self.faces < 3:
+            raise InvalidConfig(f"a cone needs >= 3 faces, got {self.faces}")
+
+    def edges(self) -> np.ndarray:
+        """(faces, 3) unit edge rays, counter-clockwise about the axis."""
+        a = np.asarray(self.axis, float) / np.linalg.norm(self.axis)
+        helper = np.array([0.0, 0.0, 1.0]) if abs(a[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        u = np.cross(helper, a)
+        u /= np.linalg.norm(u)
+        w = np.cross(a, u)
+        alpha = np.radians(self.half_angle_deg)
+        phi = 2 * np.pi * np.arange(self.faces) / self.faces
+        return np.cos(alpha) * a + np.sin(alpha) * (np.outer(np.cos(phi), u) + np.outer(np.sin(phi), w))
+
+    def halfspaces(self) -> np.ndarray:
+        """(faces, 3) inward normals ``n_i`` with the cone ``{f : n_i · f ≥ 0}``."""
+        e = self.edges()
+        return np.cross(e, np.roll(e, -1, axis=0))
+
+    def as_dict(self) -> dict:
+        """JSON-ready form, stored in dataset manifests and checkpoints."""
+        return {"axis": list(self.axis), "half_angle_deg": self.half_angle_deg, "faces": self.faces}
+
+
+@dataclass(frozen=True)
+class ConeVolumeResult:
+    """``vol(P′ ∩ C)`` [N³] of one state, with its status (``solved``, ``invalid_state``, ``unbounded``)."""
+
+    volume: float
+    status: str
+    vertices: int = 0
+
+    @property
+    def ok(self) -> bool:
+        """True when ``volume`` is a computed value."""
+        return self.status == "solved"
+
+
+def polytope_cone_volume(
+    A: np.ndarray, b: np.ndarray, cone: ForceCone, interior: np.ndarray
+) -> ConeVolumeResult:
+    """Volume of ``{f : A f ≤ b} ∩ C`` given a point strictly inside both."""
+    n = cone.halfspaces()
+    halfspaces = np.vstack([np.column_stack([A, -b]), np.column_stack([-n, np.zeros(len(n))])])
+    try:
+        points = HalfspaceIntersection(halfspaces, interior).intersections
+        hull = ConvexHull(points)
+    except QhullError:
+        return ConeVolumeResult(float("nan"), "qhull_failed")
+    if not np.all(np.isfinite(points)) or np.abs(points).max() > 1e9:
+        return ConeVolumeResult(float("inf"), "unbounded")
+    return ConeVolumeResult(float(hull.volume), "solved", len(points))
+
+
+def cone_volume(robot: Robot, state: StanceState, cone: ForceCone) -> ConeVolumeResult:
+    """``vol(P′(q, τ) ∩ C)`` of a fixed-base state."""
+    if robot.spec.floating_base:
+        raise InvalidConfig(
+            f"the cone volume is defined for fixed-base robots; {robot.name} has a floating base"
+        )
+    slack = robot.tau_max - np.abs(state.tau)
+    if np.any(slack <= 0):
+        return ConeVolumeResult(0.0, "invalid_state")
+    J = stance_jacobians(robot, robot.model.createData(), state.q, (), robot.spec.ee_frame).J_e
+    if np.linalg.svd(J, compute_uv=False).min() < 1e-9:
+        return ConeVolumeResult(float("inf"), "unbounded")
+    A = np.vstack([-J.T, J.T])  # τ − Jᵀf ≤ τ_max and −(τ − Jᵀf) ≤ τ_max
+    b = np.concatenate([robot.tau_max - state.tau, robot.tau_max + state.tau])
+    norms = np.linalg.norm(J, axis=0)
+    radius = float(np.min(slack / np.where(norms > 0, norms, np.inf)))  # the SUF: a ball inside P′
+    axis = np.asarray(cone.axis, float) / np.linalg.norm(cone.axis)
+    return polytope_cone_volume(A, b, cone, 0.5 * radius * axis)
