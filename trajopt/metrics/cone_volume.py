@@ -13,12 +13,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from surrogate.errors import InvalidConfig
 from trajopt.model.kinematics import stance_jacobians
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState
+from trajopt.suf.validity import VIOLATION_TOL
 
 
 @dataclass(frozen=True)
@@ -72,37 +74,38 @@ class ConeVolumeResult:
         return self.status == "solved"
 
 
-def polytope_cone_volume(
-    A: np.ndarray, b: np.ndarray, cone: ForceCone, interior: np.ndarray
-) -> ConeVolumeResult:
-    """Volume of ``{f : A f ≤ b} ∩ C`` given a point strictly inside both."""
+def polytope_cone_volume(A: np.ndarray, b: np.ndarray, cone: ForceCone) -> ConeVolumeResult:
+    """Volume of ``{f : A f ≤ b} ∩ C``; 0 when the intersection has no interior."""
     n = cone.halfspaces()
-    halfspaces = np.vstack([np.column_stack([A, -b]), np.column_stack([-n, np.zeros(len(n))])])
-    try:
-        points = HalfspaceIntersection(halfspaces, interior).intersections
-        hull = ConvexHull(points)
-    except QhullError:
-        return ConeVolumeResult(float("nan"), "qhull_failed")
-    if not np.all(np.isfinite(points)) or np.abs(points).max() > 1e9:
+    keep = np.linalg.norm(A, axis=1) > 1e-12  # a joint the force cannot load (its column of J is 0)
+    G = np.vstack([A[keep], -n])
+    h = np.concatenate([b[keep], np.zeros(len(n))])
+    # Chebyshev centre: the deepest point, inside both (HiGHS); a box keeps the LP bounded
+    norms = np.linalg.norm(G, axis=1)
+    lp = linprog(np.r_[0, 0, 0, -1.0], A_ub=np.column_stack([G, norms]), b_ub=h,
+                 bounds=[(-1e7, 1e7)] * 3 + [(0, 1e7)], method="highs")  # fmt: skip
+    if lp.status != 0:
+        return ConeVolumeResult(float("nan"), f"interior LP: {lp.message}")
+    if lp.x[3] >= 1e6:
         return ConeVolumeResult(float("inf"), "unbounded")
+    if lp.x[3] <= 1e-9:
+        return ConeVolumeResult(0.0, "solved")
+    try:
+        points = HalfspaceIntersection(np.column_stack([G, -h]), lp.x[:3]).intersections
+        hull = ConvexHull(points)
+    except QhullError as exc:
+        return ConeVolumeResult(float("nan"), f"qhull_failed: {str(exc).splitlines()[0]}")
     return ConeVolumeResult(float(hull.volume), "solved", len(points))
 
 
 def cone_volume(robot: Robot, state: StanceState, cone: ForceCone) -> ConeVolumeResult:
-    """``vol(P′(q, τ) ∩ C)`` of a fixed-base state."""
+    """``vol(P′(q, τ) ∩ C)`` of a fixed-base state (``invalid_state`` beyond a torque limit)."""
     if robot.spec.floating_base:
-        raise InvalidConfig(
-            f"the cone volume is defined for fixed-base robots; {robot.name} has a floating base"
-        )
-    slack = robot.tau_max - np.abs(state.tau)
-    if np.any(slack <= 0):
-        return ConeVolumeResult(0.0, "invalid_state")
+        raise InvalidConfig(f"the cone volume is defined for fixed-base robots; {robot.name} has a "
+                            "floating base")  # fmt: skip
+    if np.any(np.abs(state.tau) > robot.tau_max + VIOLATION_TOL):
+        return ConeVolumeResult(float("nan"), "invalid_state")
     J = stance_jacobians(robot, robot.model.createData(), state.q, (), robot.spec.ee_frame).J_e
-    if np.linalg.svd(J, compute_uv=False).min() < 1e-9:
-        return ConeVolumeResult(float("inf"), "unbounded")
     A = np.vstack([-J.T, J.T])  # τ − Jᵀf ≤ τ_max and −(τ − Jᵀf) ≤ τ_max
     b = np.concatenate([robot.tau_max - state.tau, robot.tau_max + state.tau])
-    norms = np.linalg.norm(J, axis=0)
-    radius = float(np.min(slack / np.where(norms > 0, norms, np.inf)))  # the SUF: a ball inside P′
-    axis = np.asarray(cone.axis, float) / np.linalg.norm(cone.axis)
-    return polytope_cone_volume(A, b, cone, 0.5 * radius * axis)
+    return polytope_cone_volume(A, np.maximum(b, 0.0), cone)

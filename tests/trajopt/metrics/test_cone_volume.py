@@ -12,9 +12,13 @@ from trajopt.model.equilibrium import static_equilibrium
 def test_a_square_pyramid_in_a_cube_has_volume_two_thirds():
     cone = ForceCone((0, 0, 1), 45.0, faces=4)  # cross-section at height z: a square of area 2 z²
     A, b = np.vstack([np.eye(3), -np.eye(3)]), np.ones(6)
-    res = polytope_cone_volume(A, b, cone, np.array([0, 0, 0.5]))
+    res = polytope_cone_volume(A, b, cone)
     assert res.ok and res.volume == pytest.approx(2 / 3, rel=1e-12)
     assert (cone.halfspaces() @ np.array([0, 0, 1.0]) > 0).all()  # inward normals
+    flat = polytope_cone_volume(A, np.r_[1, 1, 0.0, 1, 1, 1], cone)  # z ≤ 0: only the apex is left
+    assert flat.ok and flat.volume == 0.0
+    open_box = polytope_cone_volume(A[:2], b[:2], cone)  # no cap along the axis
+    assert open_box.status == "unbounded"
 
 
 def _vertices(robot, state, J):

@@ -1,0 +1,274 @@
+"""``suf bench chapter3``: the thesis' chapter-3 comparison of objectives g_A–g_F on a 7-DoF arm.
+
+Panda, 1 s, 11 knots, the EE reaching from its nominal pose to a target 30 cm away on its
+initial horizontal plane (``arm-line``), then 5 random target pairs (random horizontal
+offsets of 20–35 cm, stream :data:`CHAPTER3_STREAM`), each without and with a payload at
+the EE (default 2 kg, a point mass). Every objective starts from the same torque plan; every
+plan is judged after the solve at every knot: torque expenditure, exact affine SUF, certified
+ρ* and the exact cone volume vol(P′ ∩ C) (DESIGN §4.1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import platform
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from surrogate.errors import PlanFailed
+from trajopt.metrics.cone_volume import ForceCone, cone_volume
+from trajopt.model.robots import REGISTERED, Payload, load_robot
+from trajopt.reports.tables import markdown_table
+from trajopt.transcription.judge import judge_result
+from trajopt.transcription.solve import SolveOptions, solve_stage
+from trajopt.transcription.tasks import EETarget, get_task
+
+CHAPTER3_STREAM = 7_000_003
+"""Entropy word of the random target pairs (no dataset or comparison uses it)."""
+
+OBJECTIVES = {
+    "g_A": "torque",
+    "g_B": "residual-torque",
+    "g_C": "manipulability",
+    "g_D": "force-polytope",
+    "g_E": "suf-exact",
+}
+"""The thesis' labels of the package's objectives (g_F, the learned cone volume, joins with a checkpoint)."""
+
+
+@dataclass(frozen=True)
+class Chapter3Config:
+    """What ``suf bench chapter3`` runs."""
+
+    robot: str = "panda"
+    payload_kg: float = 2.0
+    random_pairs: int = 5
+    knots: int = 11
+    cone: ForceCone = field(default_factory=ForceCone)
+
+
+def instances(cfg: Chapter3Config) -> list:
+    """The fixed ``arm-line`` instance, then ``random_pairs`` random horizontal targets."""
+    base = get_task("arm-line").with_options(knots=cfg.knots, duration=1.0)
+    out = [("fixed", base)]
+    for i in range(cfg.random_pairs):
+        rng = np.random.default_rng([CHAPTER3_STREAM, i])
+        angle, length = rng.uniform(0, 2 * np.pi), rng.uniform(0.20, 0.35)
+        offset = (float(length * np.cos(angle)), float(length * np.sin(angle)), 0.0)
+        out.append((f"random {i}", base.with_options(targets=(EETarget(1.0, offset, True),))))
+    return out
+
+
+def _judge(robot, result, cone: ForceCone) -> dict:
+    j = judge_result(result)
+    volumes = [cone_volume(robot, s, cone) for s in j.states]
+    tau = result.blocks["tau"]
+    return {
+        "status": result.status,
+        "iterations": result.iterations,
+        "ipopt_time": result.wall_time,
+        "torque_expenditure": float(np.sum(tau * tau) / tau.shape[1]),
+        "suf_mean": j.affine_stats["mean"],
+        "suf_min": j.affine_stats["min"],
+        "true_mean": float(np.nanmean(j.rho_star[:, 0])),
+        "true_min": float(np.nanmin(j.rho_star[:, 0])),
+        "cone_volume_mean": float(np.mean([v.volume if v.ok else np.nan for v in volumes])),
+        "suf_profile": j.affine.tolist(),
+        "time": (np.arange(len(j.states)) * result.trajectory.step).tolist(),
+    }
+
+
+def run_chapter3(cfg: Chapter3Config, progress: bool = True) -> dict:
+    """Every objective on every instance, with and without the payload."""
+    options = SolveOptions()
+    spec = REGISTERED[cfg.robot]
+    robots = {
+        "none": load_robot(spec),
+        f"{cfg.payload_kg:g} kg": load_robot(
+            dataclasses.replace(spec, name=f"{spec.name}+payload", payload=Payload(cfg.payload_kg))
+        ),
+    }
+    records = []
+    jobs = [(p, name, task) for p in robots for name, task in instances(cfg)]
+    for payload, name, task in tqdm(jobs, desc="chapter 3", unit="instance", disable=not progress):
+        robot = robots[payload]
+        try:
+            feasible = solve_stage(robot, task, "feasible", None, options=options)
+            torque = solve_stage(robot, task, "torque", feasible, options=options)
+        except PlanFailed as exc:
+            records.append(
+                {
+                    "payload": payload,
+                    "instance": name,
+                    "label": "g_A",
+                    "objective": "torque",
+                    "status": exc.result.status,
+                }
+            )
+            continue
+        for label, objective in OBJECTIVES.items():
+            try:
+                r = (
+                    torque
+                    if objective == "torque"
+                    else solve_stage(robot, task, objective, torque, options=options)
+                )
+                records.append(
+                    {
+                        "payload": payload,
+                        "instance": name,
+                        "label": label,
+                        "objective": objective,
+                        **_judge(robot, r, cfg.cone),
+                    }
+                )
+            except PlanFailed as exc:
+                records.append(
+                    {
+                        "payload": payload,
+                        "instance": name,
+                        "label": label,
+                        "objective": objective,
+                        "status": exc.result.status,
+                        "iterations": exc.result.iterations,
+                        "ipopt_time": exc.result.wall_time,
+                    }
+                )
+    return {
+        "config": {**dataclasses.asdict(cfg), "cone": cfg.cone.as_dict()},
+        "records": records,
+        "machine": f"{platform.machine()}, Python {platform.python_version()}",
+    }
+
+
+SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+def summarise(result: dict) -> list[dict]:
+    """Per payload and objective: mean over the solved instances, and the thesis' g_E − g_D."""
+    rows = []
+    for payload in dict.fromkeys(r["payload"] for r in result["records"]):
+        group = [r for r in result["records"] if r["payload"] == payload]
+        for label in dict.fromkeys(r["label"] for r in group):
+            ok = [r for r in group if r["label"] == label and r["status"] in SOLVED]
+            row = {
+                "payload": payload,
+                "label": label,
+                "objective": group[[r["label"] for r in group].index(label)]["objective"],
+                "solved": f"{len(ok)}/{sum(r['label'] == label for r in group)}",
+            }
+            for key in (
+                "ipopt_time",
+                "iterations",
+                "torque_expenditure",
+                "suf_mean",
+                "suf_min",
+                "true_mean",
+                "true_min",
+                "cone_volume_mean",
+            ):
+                row[key] = float(np.mean([r[key] for r in ok])) if ok else float("nan")
+            rows.append(row)
+        by = {(r["instance"], r["label"]): r for r in group if r["status"] in SOLVED}
+        gaps = [
+            by[(i, "g_E")]["suf_mean"] - by[(i, "g_D")]["suf_mean"]
+            for i in dict.fromkeys(r["instance"] for r in group)
+            if (i, "g_E") in by and (i, "g_D") in by
+        ]
+        torque_time = next(r["ipopt_time"] for r in rows if r["payload"] == payload and r["label"] == "g_A")
+        for r in rows:
+            if r["payload"] == payload:
+                r["time_vs_torque"] = r["ipopt_time"] / torque_time
+                r["gE_minus_gD"] = (float(np.mean(gaps)), float(np.std(gaps)), len(gaps))
+    return rows
+
+
+def tables(result: dict) -> str:
+    """Markdown report."""
+    rows = summarise(result)
+    header = (
+        "payload",
+        "objective",
+        "name",
+        "solved",
+        "IPOPT time [s]",
+        "× torque time",
+        "iterations",
+        "torque expenditure [N²m²]",
+        "affine SUF mean [N]",
+        "affine SUF min [N]",
+        "ρ* mean [N]",
+        "ρ* min [N]",
+        "cone volume mean [N³]",
+    )
+    body = [
+        (
+            r["payload"],
+            r["label"],
+            r["objective"],
+            r["solved"],
+            r["ipopt_time"],
+            f"{r['time_vs_torque']:.2f}",
+            r["iterations"],
+            r["torque_expenditure"],
+            r["suf_mean"],
+            r["suf_min"],
+            r["true_mean"],
+            r["true_min"],
+            r["cone_volume_mean"],
+        )
+        for r in rows
+    ]
+    cfg = result["config"]
+    gaps = {r["payload"]: r["gE_minus_gD"] for r in rows}
+    cone = cfg["cone"]
+    text = (
+        f"{cfg['robot']}, 1 s, {cfg['knots']} knots: the fixed arm-line instance and {cfg['random_pairs']} "
+        f"random target pairs (stream {CHAPTER3_STREAM}), without and with a {cfg['payload_kg']:g} kg point "
+        "payload at "
+        "the EE. Means over the solved instances; every objective warm-starts from the same torque plan. "
+        "Torque expenditure = Σ τᵀτ/(M−1). SUF, ρ* and the cone volume vol(P′ ∩ C) are exact, at every knot "
+        f"after the solve; C: axis {cone['axis']}, half-angle {cone['half_angle_deg']:g}°, {cone['faces']} "
+        f"faces. Machine: {result['machine']}.\n\n"
+        + markdown_table(header, body)
+        + "\n\ng_E − g_D (affine SUF mean, mean ± std over instances, as the thesis reports): "
+        + "; ".join(f"{p}: {m:+.2f} ± {s:.2f} N ({n} instances)" for p, (m, s, n) in gaps.items())
+        + ".\n"
+    )
+    return text
+
+
+def plot_profiles(result: dict, path: Path) -> Path:
+    """SUF over time on the fixed instance for every objective, one panel per payload (thesis Figure 12)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    payloads = list(dict.fromkeys(r["payload"] for r in result["records"]))
+    fig, axes = plt.subplots(1, len(payloads), figsize=(5.2 * len(payloads), 3.6), dpi=120, sharey=True)
+    for ax, payload in zip(np.atleast_1d(axes), payloads):
+        for r in result["records"]:
+            if r["payload"] == payload and r["instance"] == "fixed" and "suf_profile" in r:
+                ax.plot(r["time"], r["suf_profile"], marker=".", label=f"{r['label']} {r['objective']}")
+        ax.set_title(f"payload: {payload}")
+        ax.set_xlabel("time [s]")
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].set_ylabel("exact affine SUF [N]")
+    np.atleast_1d(axes)[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def write_chapter3(result: dict, out: Path) -> None:
+    """Write ``out`` (Markdown), its ``.json`` and its ``.png``."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("# The thesis' chapter-3 comparison (`suf bench chapter3`)\n\n" + tables(result))
+    out.with_suffix(".json").write_text(json.dumps({**result, "summary": summarise(result)}, indent=2) + "\n")
+    plot_profiles(result, out.with_suffix(".png"))
