@@ -1,4 +1,6 @@
-"""What a row's labels are: the affine SUF (DESIGN §3.1), the true SUF ρ* (DESIGN §3.2), or both.
+"""What a row's labels are: the affine SUF (§3.1), the true SUF ρ* (§3.2), both, or the cone volume.
+
+The cone volume is the thesis' g_F metric (DESIGN §4.1), labelled with the affine SUF.
 
 ``--label`` picks which are computed. Columns of a label that is not computed are NaN
 with status ``not_labelled`` in a fresh dataset; a relabelled dataset keeps its parent's.
@@ -8,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from trajopt.metrics.cone_volume import ConeVolumeResult, ForceCone, cone_volume
 from trajopt.model.contacts import AllContacts
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState, make_state
@@ -15,8 +18,13 @@ from trajopt.suf.affine import AffineSufResult
 from trajopt.suf.rho_star import TrueSufResult, true_suf_of_state
 from trajopt.suf.sensitivity import directional_derivatives, random_directions
 
-LABELS = ("affine", "true", "both")
+LABELS = ("affine", "true", "both", "cone")
+"""``cone``: the affine SUF and the cone volume vol(P′ ∩ C) of the dataset's force cone (fixed base)."""
 NOT_LABELLED = "not_labelled"
+AFFINE_LABELS = ("affine", "both", "cone")
+"""Labels whose rows carry the affine SUF."""
+TRUE_LABELS = ("true", "both")
+"""Labels whose rows carry the ρ* bounds."""
 
 
 def binding_kinds(names) -> str:
@@ -72,9 +80,22 @@ def true_columns(result: TrueSufResult | None) -> dict:
     }  # fmt: skip
 
 
+def cone_columns(result: ConeVolumeResult | None) -> dict:
+    """The cone-volume columns of a row: ``vol(P′ ∩ C)`` [N³] and its cube root [N] (``None``: none)."""
+    if result is None:
+        return {"cone_volume": float("nan"), "cone_root": float("nan"), "cone_status": NOT_LABELLED}
+    root = float(np.cbrt(result.volume)) if result.ok else float("nan")
+    return {"cone_volume": float(result.volume), "cone_root": root, "cone_status": result.status}
+
+
+def label_cone(robot: Robot, state: StanceState, cone: ForceCone | None) -> dict:
+    """Cone-volume columns of ``state`` for the force cone ``cone`` (``None``: not labelled)."""
+    return cone_columns(cone_volume(robot, state, cone) if cone is not None else None)
+
+
 def label_true(robot: Robot, state: StanceState, label: str, tol: float) -> dict:
     """ρ* columns of ``state`` when ``label`` asks for them, else the not-labelled ones."""
-    return true_columns(true_suf_of_state(robot, state, tol) if label in ("true", "both") else None)
+    return true_columns(true_suf_of_state(robot, state, tol) if label in TRUE_LABELS else None)
 
 
 def state_from_row(robot: Robot, row: dict) -> StanceState:

@@ -26,7 +26,7 @@ import pyarrow.parquet as pq
 from tqdm import tqdm
 
 from datagen.instances import InstanceSamplerConfig
-from datagen.labels import LABELS
+from datagen.labels import LABELS, TRUE_LABELS
 from datagen.schema import SCHEMA_VERSION, table_from_rows
 from datagen.sources import MotionConfig, plan_rows, relabel_rows, stance_rows
 from datagen.storage import (
@@ -42,6 +42,7 @@ from datagen.storage import (
 )
 from surrogate.errors import InvalidConfig, MissingDependency, require
 from trajopt.defaults import DEFAULTS
+from trajopt.metrics.cone_volume import ForceCone
 from trajopt.model.robots import Robot, load_robot
 from trajopt.model.stances import StanceSamplerConfig
 from trajopt.transcription.solve import SolveOptions
@@ -82,12 +83,17 @@ class DatagenConfig:
     """Source ``dataset``: the dataset folder whose rows are re-labelled, shard by shard."""
     gradients: int = 0
     """Directional derivatives of the affine SUF per row (gradient labels, DESIGN §7); 0: none."""
+    cone: ForceCone | None = None
+    """Label ``cone``: the force cone ``C`` of the cone-volume labels (DESIGN §4.1)."""
 
     def __post_init__(self) -> None:
         if self.source not in SOURCES:
             raise InvalidConfig(f"source must be one of {SOURCES}, got {self.source!r}")
         if self.label not in LABELS:
             raise InvalidConfig(f"label must be one of {LABELS}, got {self.label!r}")
+        if (self.label == "cone") != (self.cone is not None):
+            raise InvalidConfig("the cone label needs a force cone (--cone-axis, --cone-angle), and a cone "
+                                "needs --label cone")  # fmt: skip
         if (self.source == "dataset") != (self.parent is not None):
             raise InvalidConfig("the dataset source needs --from DIR, and --from needs --source dataset")
         if self.samples < 1 and self.source != "dataset":
@@ -129,7 +135,7 @@ class DatagenConfig:
         return hashlib.sha256(json.dumps(self.as_dict(), sort_keys=True).encode()).hexdigest()
 
 
-LATER_FIELDS = {"gradients": 0}
+LATER_FIELDS = {"gradients": 0, "cone": None}
 """Configuration fields added after datasets were made, with the default that leaves them out."""
 
 
@@ -150,9 +156,10 @@ def run_shard(job: ShardJob) -> dict:
     robot = load_robot(cfg.robot)
     if cfg.source == "stances":
         rows, stats = stance_rows(robot, cfg.seed, job.shard, job.size, cfg.stance_sampler, cfg.motion,
-                                  cfg.label, cfg.tol, cfg.gradients)  # fmt: skip
+                                  cfg.label, cfg.tol, cfg.gradients, cfg.cone)  # fmt: skip
     elif cfg.source == "dataset":
-        rows, stats = relabel_rows(robot, cfg.parent, job.shard, cfg.label, cfg.tol, cfg.gradients, cfg.seed)
+        rows, stats = relabel_rows(robot, cfg.parent, job.shard, cfg.label, cfg.tol, cfg.gradients, cfg.seed,
+                                   cfg.cone)  # fmt: skip
     else:
         surrogate = None
         if cfg.checkpoint is not None:
@@ -161,7 +168,7 @@ def run_shard(job: ShardJob) -> dict:
             surrogate = load_surrogate(robot, cfg.checkpoint)
         options = SolveOptions(max_iter=cfg.max_iter)
         rows, stats = plan_rows(robot, cfg.seed, job.shard, job.size, cfg.instances, cfg.objectives,
-                                surrogate, options, cfg.label, cfg.tol, cfg.gradients)  # fmt: skip
+                                surrogate, options, cfg.label, cfg.tol, cfg.gradients, cfg.cone)  # fmt: skip
     entry = write_shard(Path(job.folder), job.shard, table_from_rows(rows), cfg.sha256())
     return {**entry, "shard": job.shard, "seconds": time.perf_counter() - start,
             "rejected": dict(stats.rejected), "plans": dict(stats.plans)}  # fmt: skip
@@ -195,7 +202,7 @@ def _provenance(robot: Robot, cfg: DatagenConfig) -> dict:
             "tol": cfg.tol,
             "program": "true SUF ρ*, iterative inner-hull refinement, DESIGN §3.2",
         }
-        if cfg.label in ("true", "both")
+        if cfg.label in TRUE_LABELS
         else None,
         "parent": {
             "folder": cfg.parent,
@@ -213,15 +220,20 @@ def _provenance(robot: Robot, cfg: DatagenConfig) -> dict:
 
 
 def _counts(folder: Path, entries: list[dict]) -> dict:
-    status, true_status, plans, rejected = Counter(), Counter(), Counter(), Counter()
+    status, true_status, plans, rejected, cone = Counter(), Counter(), Counter(), Counter(), Counter()
     for e in entries:
-        cols = pq.read_table(folder / e["file"], columns=["status", "true_status"]).to_pydict()
+        path = folder / e["file"]
+        names = ["status", "true_status"] + (
+            ["cone_status"] if "cone_status" in pq.read_schema(path).names else []
+        )
+        cols = pq.read_table(path, columns=names).to_pydict()
         status.update(cols["status"])
         true_status.update(cols["true_status"])
+        cone.update(cols.get("cone_status", []))
         plans.update(e.get("plans", {}))
         rejected.update(e.get("rejected", {}))
     return {"rows": sum(e["rows"] for e in entries), "suf_status": dict(status),
-            "true_suf_status": dict(true_status), "plan_status": dict(plans),
+            "true_suf_status": dict(true_status), "cone_status": dict(cone), "plan_status": dict(plans),
             "sampler_rejections": dict(rejected)}  # fmt: skip
 
 
@@ -314,6 +326,9 @@ def generate(
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     robot = load_robot(cfg.robot)
+    if cfg.cone is not None and robot.spec.floating_base:
+        raise InvalidConfig(f"cone-volume labels are defined for fixed-base robots; {robot.name} has a "
+                            "floating base")  # fmt: skip
     if cfg.parent is not None and read_manifest(Path(cfg.parent)).get("robot") != robot.name:
         raise CorruptDataset(f"{cfg.parent} is a dataset of another robot than {robot.name}")
     done = _existing(folder, cfg)

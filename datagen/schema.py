@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-SCHEMA_VERSION = "suf-dataset/3"
-"""3 added the gradient labels ``grad_dirs``, ``grad_rho``; 2 the ρ* columns."""
+SCHEMA_VERSION = "suf-dataset/4"
+"""4 added the cone-volume labels ``cone_volume``, ``cone_root``, ``cone_status``; 3 the gradient
+labels ``grad_dirs``, ``grad_rho``; 2 the ρ* columns."""
 
 _F64 = pa.float64()
 _LIST = pa.list_(_F64)
@@ -51,6 +52,9 @@ SCHEMA = pa.schema(
         ("true_binding", pa.string()),
         ("grad_dirs", _LIST),
         ("grad_rho", _LIST),
+        ("cone_volume", _F64),
+        ("cone_root", _F64),
+        ("cone_status", pa.string()),
     ]
 )
 
@@ -59,6 +63,8 @@ LABELLED = ("solved", "almost_solved")
 """SUF statuses whose ``rho`` is a converged value; training uses only these rows."""
 TRUE_LABELLED = ("converged",)
 """ρ* statuses whose bounds are certified within the tolerance."""
+CONE_LABELLED = ("solved",)
+"""Cone-volume statuses whose volume is a computed value."""
 
 
 def table_from_rows(rows: list[dict]) -> pa.Table:

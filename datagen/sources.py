@@ -14,9 +14,12 @@ import numpy as np
 
 from datagen.instances import InstanceSamplerConfig, instance_rng, sample_instance
 from datagen.labels import (
+    AFFINE_LABELS,
+    TRUE_LABELS,
     affine_columns,
     affine_with_gradients,
     gradient_columns,
+    label_cone,
     label_true,
     state_from_row,
     true_columns,
@@ -24,6 +27,7 @@ from datagen.labels import (
 from datagen.storage import read_shard
 from surrogate.errors import EquilibriumInfeasible, InvalidState, PlanFailed, SamplingFailed
 from trajopt.defaults import DEFAULTS
+from trajopt.metrics.cone_volume import ForceCone
 from trajopt.model.contacts import AllContacts
 from trajopt.model.equilibrium import contact_equilibrium
 from trajopt.model.kinematics import stance_jacobians
@@ -92,6 +96,7 @@ def stance_rows(
     label: str = "affine",
     tol: float = DEFAULTS.rho_star_tol,
     gradients: int = 0,
+    cone: ForceCone | None = None,
 ) -> tuple[list[dict], ShardStats]:
     """``size`` labelled random stances; a share of them moving (see :class:`MotionConfig`).
 
@@ -124,11 +129,12 @@ def stance_rows(
                     stats.rejected["moving draw over a torque limit"] += 1
             except EquilibriumInfeasible:
                 stats.rejected["moving draw without forces in the pyramids"] += 1
-        if label in ("affine", "both"):
+        if label in AFFINE_LABELS:
             affine, grads = affine_with_gradients(solver, state, grad_rng, gradients)
         else:
             affine, grads = None, gradient_columns(None)
-        labels = {**affine_columns(affine), **grads, **label_true(robot, state, label, tol)}
+        labels = {**affine_columns(affine), **grads, **label_true(robot, state, label, tol),
+                  **label_cone(robot, state, cone)}  # fmt: skip
         rows.append(
             _row(
                 robot, state, v, labels, source="stances", instance_id=f"stances/{seed}/{shard}/{i}",
@@ -140,21 +146,23 @@ def stance_rows(
 
 
 def _knot_rows(result: TrajOptResult, instance_id: str, seed: int, shard: int, surrogate, label: str,
-               tol: float, gradients: int = 0, grad_rng=None) -> list[dict]:  # fmt: skip
+               tol: float, gradients: int = 0, grad_rng=None, cone: ForceCone | None = None
+               ) -> list[dict]:  # fmt: skip
     """One row per knot of a solve, labelled by :func:`~trajopt.transcription.judge.judge`.
 
     ``gradients`` > 0 adds that many directional derivatives of the affine SUF per knot.
     """
     problem, traj = result.problem, result.trajectory
-    j = judge_result(result, surrogate, rho_star=label in ("true", "both"), tol=tol)
-    solver = SufBatchSolver(problem.robot) if gradients and label in ("affine", "both") else None
+    j = judge_result(result, surrogate, rho_star=label in TRUE_LABELS, tol=tol)
+    solver = SufBatchSolver(problem.robot) if gradients and label in AFFINE_LABELS else None
     rows = []
     for k, state in enumerate(j.states):
         grads = gradient_columns(None)
         if solver is not None:
             grads = affine_with_gradients(solver, state, grad_rng, gradients)[1]
-        labels = {**affine_columns(j.affine_results[k] if label in ("affine", "both") else None), **grads,
-                  **true_columns(j.rho_star_results[k] if j.rho_star_results else None)}  # fmt: skip
+        labels = {**affine_columns(j.affine_results[k] if label in AFFINE_LABELS else None), **grads,
+                  **true_columns(j.rho_star_results[k] if j.rho_star_results else None),
+                  **label_cone(problem.robot, state, cone)}  # fmt: skip
         rows.append(
             _row(
                 problem.robot, state, traj.v[k], labels, source="plans", instance_id=instance_id,
@@ -178,6 +186,7 @@ def plan_rows(
     label: str = "affine",
     tol: float = DEFAULTS.rho_star_tol,
     gradients: int = 0,
+    cone: ForceCone | None = None,
 ) -> tuple[list[dict], ShardStats]:
     """Every knot of the ``objectives`` solutions of ``size`` random task instances.
 
@@ -208,7 +217,7 @@ def plan_rows(
                     planner = surrogate if get_objective(result.objective).needs_checkpoint else None
                     try:
                         rows += _knot_rows(result, instance_id, seed, shard, planner, label, tol, gradients,
-                                           grad_rng)  # fmt: skip
+                                           grad_rng, cone)  # fmt: skip
                     except InvalidState:  # a failed solve can stop anywhere, e.g. off the unit quaternion
                         if result is not failed:
                             raise
@@ -219,7 +228,14 @@ def plan_rows(
 
 
 def relabel_rows(
-    robot: Robot, parent: str, shard: int, label: str, tol: float, gradients: int = 0, seed: int = 0
+    robot: Robot,
+    parent: str,
+    shard: int,
+    label: str,
+    tol: float,
+    gradients: int = 0,
+    seed: int = 0,
+    cone: ForceCone | None = None,
 ) -> tuple[list[dict], ShardStats]:
     """The rows of shard ``shard`` of dataset ``parent``, with the labels ``label`` recomputed.
 
@@ -232,12 +248,14 @@ def relabel_rows(
     rows = []
     for row in table.to_pylist():
         state = state_from_row(robot, row)
-        if label in ("affine", "both"):
+        if label in AFFINE_LABELS:
             affine, grads = affine_with_gradients(solver, state, grad_rng, gradients)
             row.update(affine_columns(affine))
             if gradients:
                 row.update(grads)
-        if label in ("true", "both"):
+        if label in TRUE_LABELS:
             row.update(label_true(robot, state, label, tol))
+        if cone is not None:
+            row.update(label_cone(robot, state, cone))
         rows.append(row)
     return rows, ShardStats()

@@ -39,7 +39,8 @@ class CheckpointMeta:
     """How it was trained: datasets, split, optimiser, epochs, the command."""
     format: str = FORMAT
     target: str = "affine"
-    """What the model predicts: ``affine`` (ρ, DESIGN §3.1) or ``true`` (ρ* lower bound, DESIGN §3.2)."""
+    """What the model predicts: ``affine`` (ρ, DESIGN §3.1), ``true`` (ρ* lower bound, DESIGN §3.2) or
+    ``cone`` (∛ of the cone volume, DESIGN §4.1; its cone is ``training["cone"]``)."""
     members: int = 1
     """Networks in the ensemble (trained from different seeds)."""
     planning: dict = dataclasses.field(default_factory=dict)
@@ -135,6 +136,7 @@ def _metric_rows(metrics: dict, prefix: str = "") -> list[str]:
 TARGETS = {
     "affine": "the affine SUF ρ (DESIGN §3.1)",
     "true": "the true SUF ρ*, its certified lower bound (DESIGN §3.2)",
+    "cone": "∛vol(P′ ∩ C) [N], the cube root of the thesis' g_F cone volume (DESIGN §4.1)",
 }
 
 

@@ -5,8 +5,12 @@ from __future__ import annotations
 import dataclasses
 import json
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from surrogate.errors import require
+
+if TYPE_CHECKING:
+    from trajopt.metrics.cone_volume import ForceCone
 
 
 @dataclass(frozen=True)
@@ -73,9 +77,16 @@ class LearnConfig:
     """Directional derivatives of the affine SUF labelled per row (DESIGN §7); 0: none."""
     sobolev: float = 0.0
     """Weight of the gradient-label loss (needs ``gradients`` > 0)."""
+    cone: ForceCone | None = None
+    """Target ``cone``: the force cone of the cone-volume labels (DESIGN §4.1)."""
 
     def __post_init__(self) -> None:
-        require(self.target in ("affine", "true"), f"target must be affine or true, got {self.target!r}")
+        require(
+            self.target in ("affine", "true", "cone"),
+            f"target must be affine, true or cone, got {self.target!r}",
+        )
+        require((self.target == "cone") == (self.cone is not None),
+                "the cone target needs a force cone, and a force cone needs the cone target")  # fmt: skip
         require(min(self.stances, self.plans, self.round_plans, self.members, self.epochs,
                     self.finetune_epochs) >= 1, "sizes, members and epochs must be >= 1")  # fmt: skip
         require(self.max_rounds >= 1, "max_rounds must be >= 1 (round 0 is measured by round 1's plans)")
@@ -88,13 +99,13 @@ class LearnConfig:
 
     @property
     def label(self) -> str:
-        """Datagen labels: the affine SUF, plus ρ* bounds for a ``true`` target."""
-        return "affine" if self.target == "affine" else "both"
+        """Datagen labels: the affine SUF, plus ρ* bounds for a ``true`` target or the cone volume."""
+        return {"affine": "affine", "true": "both", "cone": "cone"}[self.target]
 
     def as_dict(self) -> dict:
         """JSON-ready form, compared on resume (fields added later appear only when set)."""
         out = json.loads(json.dumps(dataclasses.asdict(self)))
-        for name, default in {"gradients": 0, "sobolev": 0.0}.items():
+        for name, default in {"gradients": 0, "sobolev": 0.0, "cone": None}.items():
             if out.get(name) == default:
                 del out[name]
         return out

@@ -8,12 +8,13 @@ train / validation / test, so knots of one trajectory never straddle the split.
 from __future__ import annotations
 
 import hashlib
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from datagen.schema import LABELLED, TRUE_LABELLED
+from datagen.schema import CONE_LABELLED, LABELLED, TRUE_LABELLED
 from datagen.storage import CorruptDataset, manifest_sha256, read_dataset
 from surrogate.errors import InvalidConfig
 from surrogate.features import FeatureSpec, features_numpy
@@ -42,11 +43,14 @@ class TrainingData:
     """(rows, P, features) ``J_φ u``: each gradient label's direction carried into feature space."""
     grad_y: np.ndarray | None = None
     """(rows, P) ``dρ/du`` labels (NaN where a row has fewer or none; affine target only)."""
+    cone: dict | None = None
+    """Target ``cone``: the force cone of the labels (``ForceCone.as_dict``), one for all datasets."""
 
 
 TARGET_COLUMNS = {
     "affine": ("rho", "status", LABELLED),
     "true": ("rho_true_lower", "true_status", TRUE_LABELLED),
+    "cone": ("cone_root", "cone_status", CONE_LABELLED),
 }
 """Target → (label column, status column, statuses kept)."""
 
@@ -97,17 +101,21 @@ def load_training_data(folders: list[str | Path], target: str = "affine") -> Tra
             sources.append(cols["source"][i])
             objectives.append(cols["objective"][i] or "-")
     if not y:
-        hint = " (label them with suf datagen --label true or both)" if target == "true" else ""
+        hint = {"true": " (label them with suf datagen --label true or both)",
+                "cone": " (label them with suf datagen --label cone)"}.get(target, "")  # fmt: skip
         raise CorruptDataset(
             f"no rows labelled for target {target!r} in {', '.join(map(str, folders))}{hint}"
         )
+    cones = {json.dumps(m["config"]["cone"], sort_keys=True) for m in manifests if m["config"].get("cone")}
+    if target == "cone" and len(cones) > 1:
+        raise CorruptDataset(f"the datasets are labelled with different force cones: {sorted(cones)}")
     digest = hashlib.sha256("".join(manifest_sha256(Path(f)) for f in folders).encode()).hexdigest()
     grad_v, grad_y = _gradient_labels(spec, grads, len(y), len(X[0]))
     return TrainingData(
         X=np.array(X), y=np.array(y), groups=np.array(groups), sources=np.array(sources),
         objectives=np.array(objectives), spec=spec, robot=first["robot"], urdf_sha256=first["urdf_sha256"],
         robot_spec=first["robot_spec"], dataset_sha256=digest, dropped=dropped, target=target,
-        grad_v=grad_v, grad_y=grad_y,
+        grad_v=grad_v, grad_y=grad_y, cone=json.loads(cones.pop()) if target == "cone" else None,
     )  # fmt: skip
 
 

@@ -95,7 +95,7 @@ class LearnRun:
         dg = DatagenConfig(robot=cfg.robot, source=source, samples=samples, seed=seed,
                            objectives=tuple(objectives), checkpoint=str(checkpoint) if checkpoint else None,
                            instances=InstanceSamplerConfig(tasks=cfg.tasks, knots=cfg.knots),
-                           label=cfg.label, gradients=cfg.gradients)  # fmt: skip
+                           label=cfg.label, gradients=cfg.gradients, cone=cfg.cone)  # fmt: skip
         manifest = generate(dg, self.data(name), self.workers, progress=self.progress)
         self.steps[name] = {"rows": manifest["counts"]["rows"], "seconds": time.perf_counter() - start,
                             "plans": manifest["counts"]["plan_status"]}  # fmt: skip
@@ -154,6 +154,7 @@ def measure_round(folder: Path, target: str) -> dict:
         "suf-exact [N]": float(means["suf-exact"].mean()),
         "surrogate [N]": float(means["suf-surrogate"].mean()),
         "share of exact gain": gain / gain_exact if gain_exact > 0 else float("nan"),
+        "gain over torque [N]": gain / len(means) if len(means) else float("nan"),
         "below torque": int((means["suf-surrogate"] < means["torque"]).sum()),
     }
 
@@ -216,16 +217,19 @@ def learn(run: LearnRun) -> list[dict]:
     return rounds
 
 
-def best_round(rounds: list[dict]) -> dict:
-    """The measured round with the largest share of the exact gain (the later one on a tie)."""
-    score = [(r["share of exact gain"] if np.isfinite(r["share of exact gain"]) else -np.inf, r["round"])
-             for r in rounds]  # fmt: skip
+def best_round(rounds: list[dict], key: str = "share of exact gain") -> dict:
+    """The measured round with the largest ``key`` (the later one on a tie).
+
+    ``key``: the share of the exact gain, or for the cone target (where suf-exact is no
+    reference) the realised gain over torque.
+    """
+    score = [(r[key] if np.isfinite(r[key]) else -np.inf, r["round"]) for r in rounds]
     return rounds[max(range(len(rounds)), key=lambda i: score[i])]
 
 
 def ship(run: LearnRun, rounds: list[dict], out: Path) -> dict:
     """Write the best measured round's checkpoint to ``out``, its card recording every round."""
-    chosen = best_round(rounds)
+    chosen = best_round(rounds, "gain over torque [N]" if run.cfg.target == "cone" else "share of exact gain")
     source = run.checkpoint(chosen["round"])
     models, meta, trust = load_ensemble(source)
     records = [{**r, "shipped": r["round"] == chosen["round"]} for r in rounds]

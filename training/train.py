@@ -94,6 +94,7 @@ def train_surrogate(
         "rows": {"train": int(split.train.size), "val": int(val.size), "test": int(test.size)},
         "instances": int(np.unique(data.groups).size),
         "target": f"{target}: {TARGETS[target]}",
+        **({"cone": data.cone} if data.cone is not None else {}),
         "dropped rows by label status": data.dropped,
         "split": f"by task instance, 80/10/10, seed {split_seed}",
         "fit": asdict(fit_cfg),

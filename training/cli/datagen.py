@@ -30,6 +30,7 @@ def cmd_datagen(args: argparse.Namespace) -> int:
         shard_size=args.shard_size, objectives=tuple(args.objective), checkpoint=args.checkpoint,
         max_iter=args.max_iter, instances=InstanceSamplerConfig(tasks=tuple(args.task or ())),
         label=args.label, tol=args.tol, parent=args.parent, gradients=args.gradients,
+        cone=cone_of(args) if args.label == "cone" else None,
     )  # fmt: skip
     workers = args.workers or max(1, os.cpu_count() or 1)
     manifest = generate(cfg, args.out, workers, args.backend, args.address, progress=not args.quiet)
@@ -39,11 +40,27 @@ def cmd_datagen(args: argparse.Namespace) -> int:
     )
     rows = [("SUF " + k, v) for k, v in sorted(counts["suf_status"].items())]
     rows += [("ρ* " + k, v) for k, v in sorted(counts["true_suf_status"].items())]
+    rows += [("cone volume " + k, v) for k, v in sorted(counts.get("cone_status", {}).items())]
     rows += [("plan " + k, v) for k, v in sorted(counts["plan_status"].items())]
     rows += [("sampler rejected: " + k, v) for k, v in sorted(counts["sampler_rejections"].items())]
     print(markdown_table(("count", "n"), rows))
     print(f"\nwritten: {args.out}/manifest.json and shards")
     return 0
+
+
+def cone_of(args: argparse.Namespace):
+    """The force cone of ``--cone-axis``, ``--cone-angle`` and ``--cone-faces``."""
+    from trajopt.metrics.cone_volume import ForceCone
+
+    return ForceCone(tuple(args.cone_axis), args.cone_angle, args.cone_faces)
+
+
+def add_cone_arguments(p) -> None:
+    """``--cone-axis X Y Z``, ``--cone-angle DEG``, ``--cone-faces N`` (defaults: ForceCone's)."""
+    p.add_argument("--cone-axis", type=float, nargs=3, default=[1.0, 0.0, 0.0], metavar=("X", "Y", "Z"),
+                   help="label cone: axis of the expected push (world frame; default 1 0 0)")  # fmt: skip
+    p.add_argument("--cone-angle", type=float, default=30.0, help="label cone: half-angle [deg] (default 30)")
+    p.add_argument("--cone-faces", type=int, default=32, help="label cone: faces of the polyhedral cone")
 
 
 def register(sub, bench_sub) -> None:
@@ -55,7 +72,9 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--from", dest="parent", help="dataset source: the dataset folder to re-label")
     p.add_argument("--samples", type=nonnegative_int, default=0, help="stances, or task instances for plans")
     p.add_argument("--label", choices=LABELS, default="affine",
-                   help="SUF labels: affine (DESIGN §3.1), true ρ* bounds (§3.2), or both")  # fmt: skip
+                   help="SUF labels: affine (DESIGN §3.1), true ρ* bounds (§3.2), both, or cone (affine and "
+                   "the cone volume vol(P′ ∩ C), §4.1, fixed base)")  # fmt: skip
+    add_cone_arguments(p)
     p.add_argument(
         "--tol",
         type=positive_float,

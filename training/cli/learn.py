@@ -8,6 +8,7 @@ from pathlib import Path
 
 from surrogate.errors import InvalidConfig
 from training.cli.common import ROBOT_HELP, nonnegative_float, nonnegative_int, positive_float, positive_int
+from training.cli.datagen import add_cone_arguments, cone_of
 from trajopt.model.robots import load_robot
 
 
@@ -32,9 +33,9 @@ def cmd_learn(args: argparse.Namespace) -> int:
         plans=args.plans, round_plans=args.round_plans, max_rounds=args.max_rounds,
         hidden=tuple(args.hidden), members=args.members, kappa=args.kappa, trust_weight=args.trust_weight,
         plan_weight=args.plan_weight, error_tol=args.error_tol, seed=args.seed, gradients=args.gradients,
-        sobolev=args.sobolev,
+        sobolev=args.sobolev, cone=cone_of(args) if args.target == "cone" else None,
     )  # fmt: skip
-    suffix = "-true" if args.target == "true" else ""
+    suffix = "" if args.target == "affine" else f"-{args.target}"
     work = Path(args.work or Path("out") / "learn" / (robot.name + suffix))
     run = LearnRun(cfg, work, args.workers or max(1, os.cpu_count() or 1), 60.0 * args.budget_min,
                    progress=not args.quiet)  # fmt: skip
@@ -61,7 +62,9 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--robot", required=True, help=ROBOT_HELP)
     p.add_argument("--out", required=True, help="checkpoint folder to ship, e.g. checkpoints/NAME")
     p.add_argument("--work", help="datasets, round checkpoints and learn.json (default: out/learn/ROBOT)")
-    p.add_argument("--target", choices=("affine", "true"), default=d.target, help="label (DESIGN §3)")
+    p.add_argument("--target", choices=("affine", "true", "cone"), default=d.target,
+                   help="affine SUF, true SUF ρ* (DESIGN §3), or cone volume (§4.1, fixed base)")  # fmt: skip
+    add_cone_arguments(p)
     p.add_argument("--tasks", nargs="+", help="tasks to plan (default: the robot's registered tasks)")
     p.add_argument("--budget-min", type=positive_float, default=60.0,
                    help="stop before a round that would end after this many minutes (this run)")  # fmt: skip

@@ -14,6 +14,7 @@ import numpy as np
 
 from surrogate.cost import SurrogateCost
 from trajopt.defaults import DEFAULTS
+from trajopt.metrics.cone_volume import ConeVolumeResult, ForceCone, cone_volume
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState
 from trajopt.suf.affine import AffineSufResult, SufBatchSolver
@@ -44,7 +45,9 @@ class Judgement:
     prediction: np.ndarray | None = None
     """The surrogate's ρ̂ at every knot (None without a surrogate)."""
     target: str = ""
-    """The label the surrogate learned: ``affine`` or ``true``."""
+    """The label the surrogate learned: ``affine``, ``true`` or ``cone``."""
+    cone_results: tuple[ConeVolumeResult, ...] = ()
+    """``cone`` surrogates: the exact cone volume of every knot, for the checkpoint's cone."""
 
     @property
     def affine(self) -> np.ndarray:
@@ -74,8 +77,16 @@ class Judgement:
         """``ρ̂ − label`` per knot, the label being the exact value of the surrogate's target."""
         if self.prediction is None:
             return None
-        label = self.rho_star[:, 0] if self.target == "true" else self.affine
-        return self.prediction - label
+        return self.prediction - self.label
+
+    @property
+    def label(self) -> np.ndarray:
+        """The exact value of the surrogate's target per knot (affine SUF, ρ* lower bound, ∛cone volume)."""
+        if self.target == "true":
+            return self.rho_star[:, 0]
+        if self.target == "cone":
+            return np.array([np.cbrt(r.volume) if r.ok else np.nan for r in self.cone_results])
+        return self.affine
 
     def as_dict(self) -> dict:
         """JSON-ready summary."""
@@ -104,7 +115,14 @@ def judge(
     affine = tuple(SufBatchSolver(robot).solve_many(states))
     stars = tuple(true_suf_of_state(robot, s, tol) for s in states) if rho_star else ()
     prediction = predict_trajectory(surrogate, traj) if surrogate is not None else None
-    return Judgement(validation, states, affine, stars, prediction, surrogate.target if surrogate else "")
+    cones = ()
+    if surrogate is not None and surrogate.target == "cone":
+        stored = surrogate.meta.training["cone"]
+        cone = ForceCone(tuple(stored["axis"]), stored["half_angle_deg"], stored["faces"])
+        cones = tuple(cone_volume(robot, s, cone) for s in states)
+    return Judgement(
+        validation, states, affine, stars, prediction, surrogate.target if surrogate else "", cones
+    )
 
 
 def judge_result(result, surrogate: SurrogateCost | None = None, rho_star: bool = True,
