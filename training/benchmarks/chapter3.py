@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from surrogate.errors import PlanFailed
+from surrogate.errors import InvalidConfig, PlanFailed
 from trajopt.metrics.cone_volume import ForceCone, cone_volume
-from trajopt.model.robots import REGISTERED, Payload, load_robot
+from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.judge import judge_result
 from trajopt.transcription.solve import SolveOptions, solve_stage
@@ -45,10 +45,13 @@ class Chapter3Config:
     """What ``suf bench chapter3`` runs."""
 
     robot: str = "panda"
-    payload_kg: float = 2.0
+    payload_spec: str = "bench/specs/panda-2kg.toml"
+    """The same robot with the payload (a spec file)."""
     random_pairs: int = 5
     knots: int = 11
     cone: ForceCone = field(default_factory=ForceCone)
+    cone_checkpoints: tuple[str | None, str | None] = ("checkpoints/panda-cone", "checkpoints/panda-2kg-cone")
+    """g_F: the learned cone-volume surrogate of the robot without and with the payload (None: no g_F row)."""
 
 
 def instances(cfg: Chapter3Config) -> list:
@@ -82,16 +85,31 @@ def _judge(robot, result, cone: ForceCone) -> dict:
     }
 
 
+def _cone_surrogate(robot, path: str, cone: ForceCone):
+    """The g_F checkpoint, checked to predict the cone volume of the benchmark's cone."""
+    from trajopt.transcription.objectives.suf_surrogate import load_surrogate
+
+    surrogate = load_surrogate(robot, path)
+    stored = surrogate.meta.training.get("cone")
+    if surrogate.target != "cone" or stored != cone.as_dict():
+        raise InvalidConfig(f"{path} predicts {surrogate.target} (cone {stored}), not the cone volume of "
+                            f"{cone.as_dict()}")  # fmt: skip
+    return surrogate
+
+
+def _record(payload: str, name: str, label: str, objective: str, **values) -> dict:
+    return {"payload": payload, "instance": name, "label": label, "objective": objective, **values}
+
+
 def run_chapter3(cfg: Chapter3Config, progress: bool = True) -> dict:
     """Every objective on every instance, with and without the payload."""
     options = SolveOptions()
-    spec = REGISTERED[cfg.robot]
-    robots = {
-        "none": load_robot(spec),
-        f"{cfg.payload_kg:g} kg": load_robot(
-            dataclasses.replace(spec, name=f"{spec.name}+payload", payload=Payload(cfg.payload_kg))
-        ),
-    }
+    heavy = load_robot(cfg.payload_spec)
+    if heavy.spec.payload is None:
+        raise InvalidConfig(f"{cfg.payload_spec} has no payload")
+    robots = {"none": load_robot(cfg.robot), f"{heavy.spec.payload.mass:g} kg": heavy}
+    surrogates = {p: _cone_surrogate(robots[p], path, cfg.cone) if path else None
+                  for p, path in zip(robots, cfg.cone_checkpoints)}  # fmt: skip
     records = []
     jobs = [(p, name, task) for p in robots for name, task in instances(cfg)]
     for payload, name, task in tqdm(jobs, desc="chapter 3", unit="instance", disable=not progress):
@@ -100,49 +118,23 @@ def run_chapter3(cfg: Chapter3Config, progress: bool = True) -> dict:
             feasible = solve_stage(robot, task, "feasible", None, options=options)
             torque = solve_stage(robot, task, "torque", feasible, options=options)
         except PlanFailed as exc:
-            records.append(
-                {
-                    "payload": payload,
-                    "instance": name,
-                    "label": "g_A",
-                    "objective": "torque",
-                    "status": exc.result.status,
-                }
-            )
+            records.append(_record(payload, name, "g_A", "torque", status=exc.result.status))
             continue
-        for label, objective in OBJECTIVES.items():
+        runs = list(OBJECTIVES.items()) + ([("g_F", "suf-surrogate")] if surrogates[payload] else [])
+        for label, objective in runs:
+            own = surrogates[payload] if label == "g_F" else None
             try:
-                r = (
-                    torque
-                    if objective == "torque"
-                    else solve_stage(robot, task, objective, torque, options=options)
-                )
-                records.append(
-                    {
-                        "payload": payload,
-                        "instance": name,
-                        "label": label,
-                        "objective": objective,
-                        **_judge(robot, r, cfg.cone),
-                    }
-                )
+                r = torque
+                if objective != "torque":
+                    r = solve_stage(robot, task, objective, torque, options=options, surrogate=own)
+                records.append(_record(payload, name, label, objective, **_judge(robot, r, cfg.cone)))
             except PlanFailed as exc:
-                records.append(
-                    {
-                        "payload": payload,
-                        "instance": name,
-                        "label": label,
-                        "objective": objective,
-                        "status": exc.result.status,
-                        "iterations": exc.result.iterations,
-                        "ipopt_time": exc.result.wall_time,
-                    }
-                )
-    return {
-        "config": {**dataclasses.asdict(cfg), "cone": cfg.cone.as_dict()},
-        "records": records,
-        "machine": f"{platform.machine()}, Python {platform.python_version()}",
-    }
+                failed = {"status": exc.result.status, "iterations": exc.result.iterations,
+                          "ipopt_time": exc.result.wall_time}  # fmt: skip
+                records.append(_record(payload, name, label, objective, **failed))
+    return {"config": {**dataclasses.asdict(cfg), "cone": cfg.cone.as_dict()}, "records": records,
+            "no_g_F": [p for p in robots if surrogates[p] is None],
+            "machine": f"{platform.machine()}, Python {platform.python_version()}"}  # fmt: skip
 
 
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -179,6 +171,15 @@ def summarise(result: dict) -> list[dict]:
             for i in dict.fromkeys(r["instance"] for r in group)
             if (i, "g_E") in by and (i, "g_D") in by
         ]
+        volumes = {}
+        for (i, label), r in by.items():
+            volumes.setdefault(i, {})[label] = r["cone_volume_mean"]
+        for row in rows:
+            if row["payload"] == payload:
+                row["largest_cone_volume"] = sum(
+                    1 for v in volumes.values() if row["label"] in v and v[row["label"]] >= max(v.values())
+                )
+                row["instances"] = len(volumes)
         torque_time = next(r["ipopt_time"] for r in rows if r["payload"] == payload and r["label"] == "g_A")
         for r in rows:
             if r["payload"] == payload:
@@ -204,6 +205,7 @@ def tables(result: dict) -> str:
         "ρ* mean [N]",
         "ρ* min [N]",
         "cone volume mean [N³]",
+        "largest cone volume",
     )
     body = [
         (
@@ -220,6 +222,7 @@ def tables(result: dict) -> str:
             r["true_mean"],
             r["true_min"],
             r["cone_volume_mean"],
+            f"{r['largest_cone_volume']}/{r['instances']}",
         )
         for r in rows
     ]
@@ -228,9 +231,10 @@ def tables(result: dict) -> str:
     cone = cfg["cone"]
     text = (
         f"{cfg['robot']}, 1 s, {cfg['knots']} knots: the fixed arm-line instance and {cfg['random_pairs']} "
-        f"random target pairs (stream {CHAPTER3_STREAM}), without and with a {cfg['payload_kg']:g} kg point "
-        "payload at "
-        "the EE. Means over the solved instances; every objective warm-starts from the same torque plan. "
+        f"random target pairs (stream {CHAPTER3_STREAM}), without and with the payload of "
+        f"{cfg['payload_spec']}. Means over the solved instances; every objective warm-starts from the same "
+        "torque plan; g_F plans with the learned cone-volume surrogate (suf-surrogate, target cone). "
+        "'largest cone volume': instances where this objective's mean exact cone volume is the largest. "
         "Torque expenditure = Σ τᵀτ/(M−1). SUF, ρ* and the cone volume vol(P′ ∩ C) are exact, at every knot "
         f"after the solve; C: axis {cone['axis']}, half-angle {cone['half_angle_deg']:g}°, {cone['faces']} "
         f"faces. Machine: {result['machine']}.\n\n"
@@ -239,6 +243,8 @@ def tables(result: dict) -> str:
         + "; ".join(f"{p}: {m:+.2f} ± {s:.2f} N ({n} instances)" for p, (m, s, n) in gaps.items())
         + ".\n"
     )
+    if result.get("no_g_F"):
+        text += f"\nNo g_F row for payload {', '.join(result['no_g_F'])}: no cone checkpoint was given.\n"
     return text
 
 

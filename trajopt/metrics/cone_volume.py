@@ -98,12 +98,20 @@ def polytope_cone_volume(A: np.ndarray, b: np.ndarray, cone: ForceCone) -> ConeV
     return ConeVolumeResult(float(hull.volume), "solved", len(points))
 
 
+TORQUE_RTOL = 1e-6
+"""Relative excess of ``|τ|`` over ``τ_max`` still counted as at the limit (IPOPT's bound relaxation)."""
+
+
 def cone_volume(robot: Robot, state: StanceState, cone: ForceCone) -> ConeVolumeResult:
-    """``vol(P′(q, τ) ∩ C)`` of a fixed-base state (``invalid_state`` beyond a torque limit)."""
+    """``vol(P′(q, τ) ∩ C)`` of a fixed-base state (``invalid_state`` beyond a torque limit).
+
+    A torque at its limit (within :data:`TORQUE_RTOL`) puts the origin on the boundary of P′; the
+    volume is still that of ``P′ ∩ C``, found from its Chebyshev centre.
+    """
     if robot.spec.floating_base:
         raise InvalidConfig(f"the cone volume is defined for fixed-base robots; {robot.name} has a "
                             "floating base")  # fmt: skip
-    if np.any(np.abs(state.tau) > robot.tau_max + VIOLATION_TOL):
+    if np.any(np.abs(state.tau) > robot.tau_max * (1 + TORQUE_RTOL) + VIOLATION_TOL):
         return ConeVolumeResult(float("nan"), "invalid_state")
     J = stance_jacobians(robot, robot.model.createData(), state.q, (), robot.spec.ee_frame).J_e
     A = np.vstack([-J.T, J.T])  # τ − Jᵀf ≤ τ_max and −(τ − Jᵀf) ≤ τ_max
