@@ -56,6 +56,22 @@ def cmd_bench_vertex(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_chapter3(args: argparse.Namespace) -> int:
+    """The thesis' chapter-3 comparison (g_A–g_F on panda); writes Markdown, JSON and a PNG."""
+    from training.benchmarks.chapter3 import Chapter3Config, run_chapter3, tables, write_chapter3
+
+    checkpoints = tuple(None if c == "none" else c for c in args.cone_checkpoint)
+    cfg = Chapter3Config(
+        payload_spec=args.payload_spec, random_pairs=args.pairs, cone_checkpoints=checkpoints
+    )
+    result = run_chapter3(cfg, progress=not args.quiet)
+    out = Path(args.out)
+    write_chapter3(result, out)
+    print(tables(result))
+    print(f"written: {out}, {out.with_suffix('.json')} and {out.with_suffix('.png')}")
+    return 0
+
+
 def cmd_bench_trajopt(args: argparse.Namespace) -> int:
     """Benchmark the transcription on pick-place and write Markdown tables."""
     from training.benchmarks.transcription import bench_trajopt, tables, write_bench_trajopt
@@ -158,7 +174,7 @@ def cmd_bench_results(args: argparse.Namespace) -> int:
 
 
 def register(sub, bench_sub) -> None:
-    """Add ``suf bench suf|true-suf|vertex|trajopt|gap|compare|rounds``."""
+    """Add ``suf bench suf|true-suf|vertex|chapter3|trajopt|gap|compare|rounds``."""
     p = bench_sub.add_parser("suf", help="SUF solve time and batch throughput")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
     p.add_argument("--states", type=positive_int, default=1000, help="random stances to time")
@@ -194,6 +210,18 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--out", help="default: bench/vertex-ROBOT.md")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench_vertex, outputs={"out": "file"})
+
+    p = bench_sub.add_parser("chapter3", help="the thesis' g_A–g_F objectives on panda (docs/DESIGN.md §4.1)")
+    p.add_argument("--payload-spec", default="bench/specs/panda-2kg.toml", help="the robot with its payload")
+    p.add_argument(
+        "--pairs", type=nonnegative_int, default=5, help="random target pairs besides the fixed one"
+    )
+    cone = ["checkpoints/panda-cone", "checkpoints/panda-2kg-cone"]
+    p.add_argument("--cone-checkpoint", nargs=2, default=cone, metavar=("PLAIN", "PAYLOAD"),
+                   help="g_F surrogates without and with the payload ('none': no g_F row)")  # fmt: skip
+    p.add_argument("--out", default="bench/chapter3.md", help="Markdown report (JSON and PNG beside it)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_bench_chapter3, outputs={"out": "file"})
 
     p = bench_sub.add_parser("trajopt", help="trajectory optimisation timings on pick-place")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
