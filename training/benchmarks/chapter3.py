@@ -80,6 +80,7 @@ def _judge(robot, result, cone: ForceCone) -> dict:
         "true_mean": float(np.nanmean(j.rho_star[:, 0])),
         "true_min": float(np.nanmin(j.rho_star[:, 0])),
         "cone_volume_mean": float(np.mean([v.volume if v.ok else np.nan for v in volumes])),
+        "true_failed_knots": int(np.sum(~np.isfinite(j.rho_star[:, 0]))),
         "suf_profile": j.affine.tolist(),
         "time": (np.arange(len(j.states)) * result.trajectory.step).tolist(),
     }
@@ -162,6 +163,7 @@ def summarise(result: dict) -> list[dict]:
                 "true_mean",
                 "true_min",
                 "cone_volume_mean",
+                "true_failed_knots",
             ):
                 row[key] = float(np.mean([r[key] for r in ok])) if ok else float("nan")
             rows.append(row)
@@ -204,6 +206,7 @@ def tables(result: dict) -> str:
         "affine SUF min [N]",
         "ρ* mean [N]",
         "ρ* min [N]",
+        "ρ* failed knots",
         "cone volume mean [N³]",
         "largest cone volume",
     )
@@ -221,6 +224,7 @@ def tables(result: dict) -> str:
             r["suf_min"],
             r["true_mean"],
             r["true_min"],
+            r["true_failed_knots"],
             r["cone_volume_mean"],
             f"{r['largest_cone_volume']}/{r['instances']}",
         )
@@ -235,7 +239,9 @@ def tables(result: dict) -> str:
         f"{cfg['payload_spec']}. Means over the solved instances; every objective warm-starts from the same "
         "torque plan; g_F plans with the learned cone-volume surrogate (suf-surrogate, target cone). "
         "'largest cone volume': instances where this objective's mean exact cone volume is the largest. "
-        "Torque expenditure = Σ τᵀτ/(M−1). SUF, ρ* and the cone volume vol(P′ ∩ C) are exact, at every knot "
+        "Torque expenditure = Σ τᵀτ/(M−1). ρ* means are over the knots where its certified solve converged "
+        "('ρ* failed knots': mean count of the others). SUF, ρ* and the cone volume vol(P′ ∩ C) are exact, "
+        "at every knot "
         f"after the solve; C: axis {cone['axis']}, half-angle {cone['half_angle_deg']:g}°, {cone['faces']} "
         f"faces. Machine: {result['machine']}.\n\n"
         + markdown_table(header, body)

@@ -74,6 +74,11 @@ class ConeVolumeResult:
         return self.status == "solved"
 
 
+FLAT_DEPTH = 1e-6
+"""[N] An intersection whose deepest point is this close to its boundary is flat: volume 0 (its true
+volume is below depth × extent², under 1e-1 N³ here, against 1e4–1e6 N³ for a typical state)."""
+
+
 def polytope_cone_volume(A: np.ndarray, b: np.ndarray, cone: ForceCone) -> ConeVolumeResult:
     """Volume of ``{f : A f ≤ b} ∩ C``; 0 when the intersection has no interior."""
     n = cone.halfspaces()
@@ -88,7 +93,7 @@ def polytope_cone_volume(A: np.ndarray, b: np.ndarray, cone: ForceCone) -> ConeV
         return ConeVolumeResult(float("nan"), f"interior LP: {lp.message}")
     if lp.x[3] >= 1e6:
         return ConeVolumeResult(float("inf"), "unbounded")
-    if lp.x[3] <= 1e-9:
+    if lp.x[3] <= FLAT_DEPTH:
         return ConeVolumeResult(0.0, "solved")
     try:
         points = HalfspaceIntersection(np.column_stack([G, -h]), lp.x[:3]).intersections
