@@ -11,7 +11,7 @@ export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: demo test test-fast bench surrogate-speed results compare compare-true vertex ablation ablation-anymal ablation-panda checkpoints true-checkpoints gap install lint clean
+.PHONY: demo test test-fast bench surrogate-speed results compare compare-true vertex chapter3 cone-checkpoints ablation ablation-anymal ablation-panda checkpoints true-checkpoints gap install lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -80,6 +80,15 @@ checkpoints: install
 true-checkpoints: install
 	$(LEARN) --robot anymal_kinova --target true $(LEARN_anymal_kinova) --out checkpoints/anymal_kinova-true
 	$(LEARN) --robot panda --target true $(LEARN_panda) --out checkpoints/panda-true
+
+# The thesis' chapter 3 (issue 16): g_A–g_F on panda, without and with a 2 kg payload. g_F plans
+# with learned cone-volume surrogates (suf learn --target cone), one per robot spec.
+CONE_LEARN := --target cone --stances 20000 --plans 48 --round-plans 16 --max-rounds 4
+cone-checkpoints: install
+	$(LEARN) --robot panda $(CONE_LEARN) --out checkpoints/panda-cone
+	$(LEARN) --robot bench/specs/panda-2kg.toml $(CONE_LEARN) --out checkpoints/panda-2kg-cone
+chapter3: install
+	$(BIN)/suf bench chapter3 --out bench/chapter3.md
 
 # Which fidelity technique helps (DESIGN §7), on held-out tasks. anymal_kinova: planning
 # variants of the shipped checkpoint and of its round 0, and the checkpoint before suf learn.

@@ -41,6 +41,8 @@ SECTIONS = (
             "suf bench compare --robot panda --out bench/compare-panda.md"),
     Section("Planning for ρ*: suf-vertex against the learned ρ* planner (anymal_kinova)",
             "bench/compare-true-anymal_kinova.md", "make compare-true"),
+    Section("The thesis' chapter 3: objectives g_A–g_F on panda", "bench/chapter3.md", "make chapter3",
+            "g_F plans with the learned cone-volume surrogates (make cone-checkpoints)."),
     Section("Fidelity ablation: anymal_kinova", "bench/ablation-anymal_kinova.md", "make ablation"),
     Section("Fidelity ablation: panda (training variants)", "bench/ablation-panda.md", "make ablation"),
     Section("suf learn rounds: anymal_kinova (shipped)", "checkpoints/anymal_kinova/rounds.md",
