@@ -49,6 +49,11 @@ class CheckpointMeta:
     """``suf learn``: one record per round (data, error on its own plans, realised exact SUF)."""
 
 
+def spec_differences(a: dict, b: dict) -> list[str]:
+    """Fields in which two stored robot specs differ; an absent field equals ``None`` (added later)."""
+    return sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+
+
 def save_checkpoint(folder: str | Path, models, meta: CheckpointMeta, trust=None) -> Path:
     """Write ``model.pt`` and ``card.md`` of one :class:`~surrogate.network.torch_module.SufMLP` or a list.
 
@@ -221,10 +226,8 @@ def load_ensemble(
         differences.append(f"URDF sha256 is {meta.urdf_sha256[:12]}…, expected {urdf_sha256[:12]}…")
     if features is not None and features != meta.features:
         differences.append(f"features are {meta.features}, expected {features}")
-    if robot_spec is not None and robot_spec != meta.robot_spec:
-        keys = sorted(
-            k for k in set(robot_spec) | set(meta.robot_spec) if robot_spec.get(k) != meta.robot_spec.get(k)
-        )
+    keys = spec_differences(robot_spec, meta.robot_spec) if robot_spec is not None else []
+    if keys:
         differences.append(
             "robot spec differs in "
             + ", ".join(f"{k} ({meta.robot_spec.get(k)!r}, expected {robot_spec.get(k)!r})" for k in keys)

@@ -16,6 +16,7 @@ import numpy as np
 
 from datagen.schema import CONE_LABELLED, LABELLED, TRUE_LABELLED
 from datagen.storage import CorruptDataset, manifest_sha256, read_dataset
+from surrogate.checkpoint import spec_differences
 from surrogate.errors import InvalidConfig
 from surrogate.features import FeatureSpec, features_numpy
 
@@ -69,11 +70,8 @@ def load_training_data(folders: list[str | Path], target: str = "affine") -> Tra
     tables, manifests = zip(*(read_dataset(Path(f)) for f in folders))
     first = manifests[0]
     for f, m in zip(folders, manifests):
-        if (m["robot"], m["urdf_sha256"], m["robot_spec"]) != (
-            first["robot"],
-            first["urdf_sha256"],
-            first["robot_spec"],
-        ):
+        same_spec = not spec_differences(m["robot_spec"], first["robot_spec"])
+        if (m["robot"], m["urdf_sha256"]) != (first["robot"], first["urdf_sha256"]) or not same_spec:
             raise CorruptDataset(
                 f"{f} is for {m['robot']} (URDF {m['urdf_sha256'][:12]}…), "
                 f"{folders[0]} for {first['robot']} (URDF {first['urdf_sha256'][:12]}…): "

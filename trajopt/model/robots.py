@@ -96,8 +96,14 @@ class RobotSpec:
             raise InvalidRobotSpec(f"{self.name}: give both srdf and srdf_state, or neither")
 
     def as_dict(self) -> dict:
-        """JSON-ready form (tuples as lists), stored in datasets, checkpoints and trajectory files."""
-        return json.loads(json.dumps(dataclasses.asdict(self), default=str))
+        """JSON-ready form (tuples as lists), stored in datasets, checkpoints and trajectory files.
+
+        ``payload`` appears only when set, so specs stored before it existed still match.
+        """
+        out = json.loads(json.dumps(dataclasses.asdict(self), default=str))
+        if out["payload"] is None:
+            del out["payload"]
+        return out
 
     @classmethod
     def from_dict(cls, raw: dict) -> RobotSpec:
