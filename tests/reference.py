@@ -112,3 +112,28 @@ def sphere_directions(n):
 def sampled_rho_star(robot, state, directions=200):
     """``min_u h_F(u)`` over sampled directions: an upper estimate of ρ* (DESIGN §3.2) by brute force."""
     return min(support_lp(robot, state, u) for u in sphere_directions(directions))
+
+
+def cvxpy_best_force_suf(robot, q, contacts, mu, normals, frame=None):
+    """The best-force SUF written with cvxpy: §3.1 with λ free in static equilibrium (own gravity)."""
+    frame = frame or robot.spec.ee_frame
+    model = robot.model
+    g = pin.computeGeneralizedGravity(model, model.createData(), q)
+    J_s, J_e = jacobians(robot, q, contacts, frame)
+    nb, nc = robot.n_base, len(contacts)
+    rho, lam, K = cp.Variable(nonneg=True), cp.Variable(3 * nc), cp.Variable((3 * nc, 3))
+    tau = g[nb:] - J_s[:, nb:].T @ lam
+    K_tau = -(J_s[:, nb:].T @ K + rho * J_e[:, nb:].T)
+    cons = [J_s[:, :nb].T @ lam == g[:nb], J_s[:, :nb].T @ K + rho * J_e[:, :nb].T == 0]
+    for i in range(robot.nj):
+        cons += [
+            cp.norm(K_tau[i, :]) <= robot.tau_max[i] - tau[i],
+            cp.norm(K_tau[i, :]) <= robot.tau_max[i] + tau[i],
+        ]
+    for c in range(nc):
+        for a in pyramid(normals[c], mu, heading(q, robot.spec.floating_base)):
+            cons.append(a @ lam[3 * c : 3 * c + 3] + cp.norm(a @ K[3 * c : 3 * c + 3, :]) <= 0)
+    problem = cp.Problem(cp.Maximize(rho), cons)
+    problem.solve(solver=cp.CLARABEL)
+    assert problem.status == cp.OPTIMAL, problem.status
+    return float(rho.value)

@@ -1,0 +1,39 @@
+"""The best-force SUF (DESIGN §3.5): against a cvxpy formulation, never below the min-norm SUF, and
+achieved by the state it returns."""
+
+import numpy as np
+import pytest
+
+from tests.reference import cvxpy_best_force_suf
+from trajopt.model.equilibrium import static_equilibrium, static_residual
+from trajopt.suf.affine import SufBatchSolver
+from trajopt.suf.best_forces import best_force_suf
+
+
+def test_best_forces_match_cvxpy_and_beat_minimum_norm_forces(anymal, anymal_stances):
+    solver = SufBatchSolver(anymal)
+    checked = compared = 0
+    for state in anymal_stances[:8]:
+        still = static_equilibrium(anymal, state.q, state.contacts, state.mu, state.normals)
+        best = best_force_suf(anymal, state.q, state.contacts, state.mu, state.normals)
+        assert best.ok
+        try:
+            reference = cvxpy_best_force_suf(anymal, state.q, state.contacts, state.mu, state.normals)
+        except AssertionError:  # cvxpy's Clarabel stops at optimal_inaccurate on some stances
+            reference = None
+        if reference is not None:
+            assert best.rho == pytest.approx(reference, abs=1e-3, rel=1e-5)
+            compared += 1
+        minimum_norm = solver.solve(still)
+        assert best.rho >= minimum_norm.rho - 1e-6
+        assert static_residual(anymal, best.state) < 1e-6  # the forces hold the configuration still
+        assert solver.solve(best.state).rho == pytest.approx(best.rho, abs=1e-4)
+        checked += 1
+    assert checked == 8 and compared >= 4
+
+
+def test_on_a_fixed_base_there_is_no_force_to_choose(panda):
+    q = panda.q_nominal + np.random.default_rng(0).uniform(-0.3, 0.3, panda.model.nq)
+    best = best_force_suf(panda, q)
+    fixed = SufBatchSolver(panda).solve(static_equilibrium(panda, q)).rho
+    assert best.ok and best.rho == pytest.approx(fixed, abs=1e-6)

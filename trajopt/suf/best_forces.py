@@ -1,0 +1,119 @@
+"""The best-force SUF of a configuration: the affine SUF maximised over the contact forces too.
+
+``ρ_best(q) = max_{λ, K̄_λ, ρ} ρ`` subject to static equilibrium of ``λ`` and §3.1 at the
+state ``(q, τ(λ), λ)``, where ``τ(λ) = g_j(q) − J_s,jᵀλ`` (inverse dynamics, ``v = v̇ = 0``).
+For a fixed ``q`` every constraint is jointly convex in ``(λ, K̄_λ, ρ)`` (DESIGN §3.5):
+
+* base balance ``J_s,bᵀλ = g_b(q)`` and the recourse's ``J_s,bᵀK̄_λ + ρJ_e,bᵀ = 0`` are linear;
+* a torque row ``‖K̄_τ[i]‖ ≤ τ_max,i ∓ τ_i(λ)`` is a second-order cone whose norm side is
+  linear in ``(K̄_λ, ρ)`` and whose bound is affine in ``λ``;
+* a side face ``‖aᵀK̄_λ,c‖ ≤ −a·λ_c`` is a second-order cone in ``(K̄_λ, λ)`` (and implies
+  ``a·λ_c ≤ 0``; the four side faces imply the unilateral row).
+
+So ``ρ_best`` is one SOCP, solved here with Clarabel. With ``λ`` fixed at the minimum-norm
+forces it is the ordinary affine SUF, so ``ρ_best`` is never below it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import clarabel
+import numpy as np
+import scipy.sparse as sp
+
+from surrogate.errors import InvalidState
+from trajopt.model.friction import contact_pyramids
+from trajopt.model.kinematics import inverse_dynamics, stance_jacobians
+from trajopt.model.robots import Robot
+from trajopt.model.state import StanceState, make_state
+from trajopt.suf.affine import RETRY_STATUSES, careful_suf_settings
+from trajopt.suf.conic import solve_conic
+
+
+@dataclass(frozen=True)
+class BestForceResult:
+    """``ρ_best`` [N], its status, and the state with the forces that achieve it."""
+
+    rho: float
+    status: str
+    state: StanceState | None
+    """The configuration with the optimal ``λ`` and its torques ``τ(λ)`` (None unless solved)."""
+    K_lambda_bar: np.ndarray | None = None
+
+    @property
+    def ok(self) -> bool:
+        """True when ``rho`` is a solved value."""
+        return self.status == "solved"
+
+
+def best_force_suf(robot: Robot, q, contacts: tuple[str, ...] | None = None, mu: float | None = None,
+                   normals=None, frame: str | None = None) -> BestForceResult:  # fmt: skip
+    """``ρ_best(q)``: the largest affine SUF over contact forces that hold ``q`` still."""
+    nc = len(robot.spec.contact_frames if contacts is None else contacts)
+    blank = make_state(robot, q, np.zeros(robot.nj), np.zeros(3 * nc), contacts, mu, normals)
+    if nc == 0 and robot.spec.floating_base:
+        raise InvalidState("a floating-base robot with no contact cannot stand still")
+    data = robot.model.createData()
+    nv, nb, nj, m = robot.model.nv, robot.n_base, robot.nj, 3 * nc
+    g = inverse_dynamics(robot, data, blank.q, np.zeros(nv), np.zeros(nv), np.zeros((0, nv)), np.zeros(0))
+    jac = stance_jacobians(robot, data, blank.q, blank.contacts, frame or robot.spec.ee_frame)
+    J_s, J_e = jac.J_s, jac.J_e
+    n = 1 + 3 * m + m  # x = [ρ, vec(K̄_λ) column-major, λ]
+
+    def k_col(j: int) -> slice:
+        return slice(1 + j * m, 1 + (j + 1) * m)
+
+    lam_cols = slice(1 + 3 * m, n)
+    rows, rhs, cones = [], [], []
+
+    def add(block: np.ndarray, b: np.ndarray) -> None:
+        rows.append(block)
+        rhs.append(b)
+
+    # zero cone: recourse base balance (3 nb), then equilibrium (nb)
+    if nb:
+        for j in range(3):
+            block = np.zeros((nb, n))
+            block[:, 0], block[:, k_col(j)] = J_e[j, :nb], J_s[:, :nb].T
+            add(block, np.zeros(nb))
+        block = np.zeros((nb, n))
+        block[:, lam_cols] = J_s[:, :nb].T
+        add(block, g[:nb])
+        cones.append(clarabel.ZeroConeT(4 * nb))
+    block = np.zeros((1, n))  # ρ ≥ 0
+    block[0, 0] = -1.0
+    add(block, np.zeros(1))
+    cones.append(clarabel.NonnegativeConeT(1))
+    for i in range(nj):  # (τ_max ∓ τ_i(λ), K̄_τ[i, :]) with K̄_τ = −(J_s,jᵀK̄ + ρ J_e,jᵀ)
+        col = nb + i
+        for sign in (1.0, -1.0):
+            block = np.zeros((4, n))
+            block[0, lam_cols] = -sign * J_s[:, col]  # s_0 = τ_max − sign·(g_i − J_s[:, i]·λ)
+            for j in range(3):
+                block[1 + j, 0], block[1 + j, k_col(j)] = J_e[j, col], J_s[:, col]
+            add(block, np.r_[robot.tau_max[i] - sign * g[col], np.zeros(3)])
+            cones.append(clarabel.SecondOrderConeT(4))
+    P = contact_pyramids(blank.q, robot.spec.floating_base, blank.normals, blank.mu)
+    for c in range(nc):
+        for a in P[c][:4]:  # (−a·λ_c, aᵀK̄_λ,c)
+            block = np.zeros((4, n))
+            block[0, 1 + 3 * m + 3 * c : 1 + 3 * m + 3 * c + 3] = a
+            for j in range(3):
+                start = 1 + j * m + 3 * c
+                block[1 + j, start : start + 3] = -a
+            add(block, np.zeros(4))
+            cones.append(clarabel.SecondOrderConeT(4))
+    cost = np.zeros(n)
+    cost[0] = -1.0
+    problem = (sp.csc_matrix((n, n)), cost, sp.csc_matrix(np.vstack(rows)), np.concatenate(rhs), cones)
+    sol = solve_conic(*problem)
+    if str(sol.status) in RETRY_STATUSES:  # as the affine solver: once more with careful settings
+        sol = solve_conic(*problem, careful_suf_settings())
+    if not sol.converged:
+        return BestForceResult(float("nan"), str(sol.status), None)
+    lam = sol.x[lam_cols]
+    tau = g[nb:] - J_s[:, nb:].T @ lam
+    K = sol.x[1 : 1 + 3 * m].reshape(3, m).T
+    state = make_state(robot, blank.q, tau, lam, blank.contacts, blank.mu, blank.normals)
+    return BestForceResult(float(sol.x[0]), "solved", state, K)
