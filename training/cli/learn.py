@@ -48,7 +48,9 @@ def cmd_learn(args: argparse.Namespace) -> int:
         print(f"\nstopped by the budget ({args.budget_min:g} min) before round {before}")
     met = chosen["mean abs(ρ̂−ρ) [N]"] <= cfg.error_tol
     share, err = 100 * chosen["share of exact gain"], chosen["mean abs(ρ̂−ρ) [N]"]
-    print(f"\nshipped round {chosen['round']}: share of the exact gain {share:.0f} %, error on its own plans "
+    realised = (f"gain over torque {chosen['gain over torque [N]']:.2f} N" if cfg.target == "cone"
+                else f"share of the exact gain {share:.0f} %")  # fmt: skip
+    print(f"\nshipped round {chosen['round']}: {realised}, error on its own plans "
           f"{err:.2f} N ({'≤' if met else '>'} {cfg.error_tol:g} N), {chosen['below torque']} of "
           f"{chosen['compared']} plans below torque")  # fmt: skip
     print(f"written: {out}/model.pt, card.md, rounds.md, parity.png (work: {work})")
