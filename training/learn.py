@@ -249,12 +249,14 @@ def learn_summary(run: LearnRun, chosen: dict) -> str:
     total = sum(v["seconds"] for v in steps.values()) / 60
     times = ", ".join(f"{k} {v['seconds'] / 60:.1f}" for k, v in steps.items())
     cfg = run.cfg
+    realised = (f"gain of ∛vol over torque {chosen['gain over torque [N]']:.2f} N" if cfg.target == "cone"
+                else f"share of the exact gain {100 * chosen['share of exact gain']:.0f} %")  # fmt: skip
     return (
         f"`suf learn` of `{cfg.robot}` (target {cfg.target}): {cfg.stances} stances, {cfg.plans} plan "
         f"instances, {cfg.round_plans} fresh instances per round, {cfg.members} networks, κ {cfg.kappa}, "
         f"β {cfg.trust_weight}, plan-row weight {cfg.plan_weight}, seed {cfg.seed}. Finished steps took "
-        f"{total:.1f} min in all ({times} min). Shipped: round {chosen['round']}, share of the exact gain "
-        f"{100 * chosen['share of exact gain']:.0f} %, |ρ̂ − ρ| on its own plans "
+        f"{total:.1f} min in all ({times} min). Shipped: round {chosen['round']}, {realised}, "
+        "|ρ̂ − ρ| on its own plans "
         f"{chosen['mean abs(ρ̂−ρ) [N]']:.2f} N, {chosen['below torque']} of {chosen['compared']} plans "
         "below torque. Round r's row is measured on the fresh instances of round r + 1's dataset."
     )
