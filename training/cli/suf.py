@@ -107,12 +107,31 @@ def cmd_suf(args: argparse.Namespace) -> int:
         print(f"\nnote: the state is not in static equilibrium (residual {residual:.3g} N, N·m): its forces "
               "accelerate it, and its SUF is that of the moving state they imply")  # fmt: skip
     _print_explanations(result, locks)
+    best = _best_forces(robot, state, args.frame) if args.best_forces else None
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(
-            json.dumps(_payload(robot, state, result, true, locks, residual), indent=2) + "\n"
-        )
-    return 0 if result.ok else 1
+            json.dumps({**_payload(robot, state, result, true, locks, residual),
+                        **({"best_forces": best} if best is not None else {})}, indent=2) + "\n"
+        )  # fmt: skip
+    return 0 if result.ok and (best is None or best["status"] == "solved") else 1
+
+
+def _best_forces(robot, state, frame) -> dict:
+    """Print ``ρ_best`` of the state's configuration and the forces that reach it (DESIGN §3.5)."""
+    from trajopt.suf.best_forces import best_force_suf
+
+    best = best_force_suf(robot, state.q, state.contacts, state.mu, state.normals, frame)
+    print(f"\nBest-force SUF (docs/DESIGN.md §3.5): {best.rho:.3f} N ({best.status}); the forces and torques "
+          "of this configuration that reach it:\n")  # fmt: skip
+    if not best.ok:
+        return {"rho": best.rho, "status": best.status}
+    def forces(lam, i: int) -> str:
+        return " ".join(f"{x:+.2f}" for x in lam[3 * i : 3 * i + 3])
+
+    rows = [(c, forces(best.state.lam, i), forces(state.lam, i)) for i, c in enumerate(state.contacts)]
+    print(markdown_table(("contact", "best λ [N]", "this state's λ [N]"), rows))
+    return {"rho": best.rho, "status": best.status, "state": best.state.to_dict()}
 
 
 def register(sub, bench_sub) -> None:
@@ -135,5 +154,7 @@ def register(sub, bench_sub) -> None:
         default=DEFAULTS.rho_star_tol,
         help="--true: gap upper − lower to stop at [N]",
     )
+    p.add_argument("--best-forces", action="store_true", help="also the best-force SUF of the configuration: "
+                   "the affine SUF maximised over the contact forces (docs/DESIGN.md §3.5)")  # fmt: skip
     p.add_argument("--json", help="also write the result to this JSON file")
     p.set_defaults(func=cmd_suf, outputs={"json": "file"})

@@ -37,3 +37,15 @@ def test_on_a_fixed_base_there_is_no_force_to_choose(panda):
     best = best_force_suf(panda, q)
     fixed = SufBatchSolver(panda).solve(static_equilibrium(panda, q)).rho
     assert best.ok and best.rho == pytest.approx(fixed, abs=1e-6)
+
+
+def test_suf_command_prints_the_best_forces(tmp_path, capsys):
+    import json
+
+    from training.cli.main import main
+
+    assert main(["suf", "--best-forces", "--json", str(tmp_path / "s.json")]) == 0
+    out = capsys.readouterr().out
+    assert "Best-force SUF (docs/DESIGN.md §3.5): 54.537 N (solved)" in out and "best λ [N]" in out
+    payload = json.loads((tmp_path / "s.json").read_text())
+    assert payload["best_forces"]["rho"] == pytest.approx(54.537, abs=1e-3) and payload["rho"] < 44
