@@ -79,3 +79,16 @@ def test_chapter3_runs_every_objective_and_judges_each_by_the_exact_metrics(cone
     rows = summarise(result)
     assert all(len(r["gE_minus_gD"]) == 3 for r in rows)
     assert "No g_F row for payload 2 kg" in tables(result)
+
+
+@pytest.mark.slow
+def test_plan_judges_a_cone_surrogate_by_the_cone_volume(cone_learn, tmp_path, capsys):
+    import json
+
+    out = tmp_path / "plan"
+    args = ["plan", "--robot", "panda", "--task", "arm-line", "--objective", "suf-surrogate", "--knots", "6"]
+    code = main([*args, "--checkpoint", str(cone_learn / "ck"), "--no-html", "--out", str(out)])
+    text = capsys.readouterr().out
+    assert code == 0 and "exact ∛cone volume mean along the trajectory" in text
+    summary = json.loads((out / "summary.json").read_text())
+    assert ("WARNING" in text) == summary["below_warm_start"]  # the warning reads the cone volume

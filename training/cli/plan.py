@@ -41,15 +41,15 @@ def _load_surrogate(robot, objective: str, checkpoint: str | None, kappa=None, t
     return load_surrogate(robot, checkpoint).with_planning(kappa=kappa, trust_weight=trust_weight)
 
 
-def below_warm_start(chain, chain_suf) -> str | None:
-    """The one-line warning when a learned plan's exact SUF mean is below its warm start's (torque)."""
+def below_warm_start(chain, chain_suf, metric: str = "exact SUF mean") -> str | None:
+    """The one-line warning when a learned plan's exact metric mean is below its warm start's (torque)."""
     if not get_objective(chain[-1].objective).needs_checkpoint:
         return None
     torque = [m for r, m in zip(chain, chain_suf) if r.objective == "torque"]
     if not torque or not chain_suf[-1] < torque[0]:
         return None
     return (
-        f"WARNING: the {chain[-1].objective} plan's exact SUF mean {chain_suf[-1]:.2f} N is below its warm "
+        f"WARNING: the {chain[-1].objective} plan's {metric} {chain_suf[-1]:.2f} N is below its warm "
         f"start's (torque, {torque[0]:.2f} N): the surrogate was fooled; do not use this plan"
     )
 
@@ -105,9 +105,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
     chain_suf = [judge_result(r, rho_star=False).affine_stats["mean"] for r in chain[:-1]]
     judgement = judge_result(result, surrogate)
     chain_suf.append(judgement.affine_stats["mean"])
-    paths = write_outputs(
-        chain, judgement, Path(args.out), chain_suf, html=not args.no_html, meshes=args.meshes
-    )
+    learned = None  # a surrogate of another metric than the SUF (the cone volume) is judged by that metric
+    if surrogate is not None and surrogate.target == "cone":
+        learned = [float(np.nanmean(judge_result(r, surrogate, rho_star=False).label)) for r in chain[:-1]]
+        learned.append(float(np.nanmean(judgement.label)))
+    paths = write_outputs(chain, judgement, Path(args.out), chain_suf, html=not args.no_html,
+                          meshes=args.meshes, learned=learned)  # fmt: skip
     print(
         f"{robot.name} · {task.name} · {args.objective} · {result.problem.knots} knots "
         f"({args.dynamics} dynamics)\n"
@@ -125,7 +128,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
               f"{torque[0]:.2f} N ({gain:+.2f} N, {100 * gain / torque[0]:+.1f} %)")  # fmt: skip
     print("\n" + markdown_table(("check", "value"), _check_rows(judgement)))
     print("\nwritten: " + ", ".join(str(p) for p in paths.values()))
-    warning = below_warm_start(chain, chain_suf)
+    if learned is not None:
+        start = next(v for r, v in zip(chain, learned) if r.objective == "torque")
+        print(f"\n{args.objective} vs torque, exact ∛cone volume mean along the trajectory: "
+              f"{learned[-1]:.2f} N vs {start:.2f} N")  # fmt: skip
+    warning = (below_warm_start(chain, learned, "exact ∛cone volume mean") if learned is not None
+               else below_warm_start(chain, chain_suf))  # fmt: skip
     if warning:
         print(f"\n{warning}")
         print(warning, file=sys.stderr)

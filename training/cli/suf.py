@@ -126,6 +126,7 @@ def _best_forces(robot, state, frame) -> dict:
           "of this configuration that reach it:\n")  # fmt: skip
     if not best.ok:
         return {"rho": best.rho, "status": best.status}
+
     def forces(lam, i: int) -> str:
         return " ".join(f"{x:+.2f}" for x in lam[3 * i : 3 * i + 3])
 

@@ -16,15 +16,21 @@ from trajopt.transcription.judge import Judgement
 from trajopt.transcription.solve import TrajOptResult
 
 
-def summary(chain: list[TrajOptResult], judgement: Judgement, chain_suf: list[float]) -> dict:
-    """The JSON summary of the last solve of a chain (``chain_suf``: exact SUF mean of each solve)."""
+def summary(chain: list[TrajOptResult], judgement: Judgement, chain_suf: list[float],
+            learned: list[float] | None = None) -> dict:  # fmt: skip
+    """The JSON summary of the last solve of a chain (``chain_suf``: exact SUF mean of each solve).
+
+    ``learned``: the exact mean of the metric a surrogate learned, per solve, when that is not
+    the SUF (the cone volume); ``below_warm_start`` then compares it.
+    """
     result = chain[-1]
     problem = result.problem
     v, stars = judgement.validation, judgement.rho_star_stats
     lower = judgement.rho_star[:, 0]
-    torque = [m for r, m in zip(chain, chain_suf) if r.objective == "torque"]
+    values = learned if learned is not None else chain_suf
+    torque = [m for r, m in zip(chain, values) if r.objective == "torque"]
     return {
-        "below_warm_start": bool(torque and chain_suf[-1] < torque[0] and len(chain) > 1),
+        "below_warm_start": bool(torque and values[-1] < torque[0] and len(chain) > 1),
         "robot": problem.robot.name,
         "urdf_sha256": problem.robot.urdf_sha256,
         "task": problem.task.name,
@@ -97,6 +103,7 @@ def write_outputs(
     chain_suf: list[float],
     html: bool = True,
     meshes: bool = False,
+    learned: list[float] | None = None,
 ) -> dict[str, Path]:
     """Write every file of ``suf plan`` into ``out``; returns their paths."""
     out.mkdir(parents=True, exist_ok=True)
@@ -106,7 +113,9 @@ def write_outputs(
         "trajectory": traj.to_npz(out / "trajectory.npz"),
         "plot": plot_suf(result, judgement, out / "suf.png"),
     }
-    (out / "summary.json").write_text(json.dumps(summary(chain, judgement, chain_suf), indent=2) + "\n")
+    (out / "summary.json").write_text(
+        json.dumps(summary(chain, judgement, chain_suf, learned), indent=2) + "\n"
+    )
     paths["summary"] = out / "summary.json"
     if html:
         from trajopt.reports.viewer import write_animation_html
