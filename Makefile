@@ -78,7 +78,7 @@ checkpoints: install
 	$(LEARN) --robot panda $(LEARN_panda) --out checkpoints/panda | tee bench/learn-panda.md
 
 true-checkpoints: install
-	$(LEARN) --robot anymal_kinova --target true $(LEARN_anymal_kinova) --out checkpoints/anymal_kinova-true
+	$(LEARN) --robot anymal_kinova --target true $(LEARN_anymal_kinova) --budget-min 75 --out checkpoints/anymal_kinova-true
 	$(LEARN) --robot panda --target true $(LEARN_panda) --out checkpoints/panda-true
 
 # The thesis' chapter 3 (issue 16): g_A–g_F on panda, without and with a 2 kg payload. g_F plans
