@@ -53,8 +53,8 @@ results: install
 	$(BIN)/suf bench results
 
 compare: install
-	$(BIN)/suf bench compare --robot anymal_kinova --out bench/compare-anymal_kinova.md
-	$(BIN)/suf bench compare --robot panda --out bench/compare-panda.md
+	$(BIN)/suf bench compare --robot anymal_kinova --instances 5 --out bench/compare-anymal_kinova.md
+	$(BIN)/suf bench compare --robot panda --instances 5 --out bench/compare-panda.md
 
 # Planning for ρ* (issue 15): suf-vertex with 12 and 42 vertices against suf-surrogate-true,
 # 5 held-out instances of pick-place and hand-wheel at 21 knots; and the vertex rule per state.
