@@ -11,7 +11,9 @@ For a fixed ``q`` every constraint is jointly convex in ``(λ, K̄_λ, ρ)`` (DE
   ``a·λ_c ≤ 0``; the four side faces imply the unilateral row).
 
 So ``ρ_best`` is one SOCP, solved here with Clarabel. With ``λ`` fixed at the minimum-norm
-forces it is the ordinary affine SUF, so ``ρ_best`` is never below it.
+forces it is the ordinary affine SUF, so ``ρ_best`` is never below it. The true SUF needs no
+such analogue: ρ* of a static configuration does not depend on ``λ`` (DESIGN §3.5), so
+``ρ_best ≤ ρ*(q)``.
 """
 
 from __future__ import annotations
@@ -117,3 +119,4 @@ def best_force_suf(robot: Robot, q, contacts: tuple[str, ...] | None = None, mu:
     K = sol.x[1 : 1 + 3 * m].reshape(3, m).T
     state = make_state(robot, blank.q, tau, lam, blank.contacts, blank.mu, blank.normals)
     return BestForceResult(float(sol.x[0]), "solved", state, K)
+

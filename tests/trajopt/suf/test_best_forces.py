@@ -49,3 +49,14 @@ def test_suf_command_prints_the_best_forces(tmp_path, capsys):
     assert "Best-force SUF (docs/DESIGN.md §3.5): 54.537 N (solved)" in out and "best λ [N]" in out
     payload = json.loads((tmp_path / "s.json").read_text())
     assert payload["best_forces"]["rho"] == pytest.approx(54.537, abs=1e-3) and payload["rho"] < 44
+
+
+def test_the_true_suf_does_not_depend_on_the_forces_that_hold_the_configuration(anymal, anymal_stances):
+    from trajopt.suf.rho_star import true_suf_of_state
+
+    for state in anymal_stances[:3]:
+        best = best_force_suf(anymal, state.q, state.contacts, state.mu, state.normals)
+        still = static_equilibrium(anymal, state.q, state.contacts, state.mu, state.normals)
+        a, b = true_suf_of_state(anymal, still, 0.02), true_suf_of_state(anymal, best.state, 0.02)
+        assert a.ok and b.ok and abs(a.lower - b.lower) <= 0.05
+        assert best.rho <= b.upper + 1e-6  # ρ_best ≤ ρ*(q)
