@@ -248,8 +248,8 @@ def summarise(result: dict) -> list[dict]:
     keys = sorted({(r["robot"], r["task"]) for r in recs}, key=lambda k: (k[0] != "anymal_kinova", k))
     for robot, task in keys:
         group = [r for r in recs if r["robot"] == robot and r["task"] == task]
-        directions = tuple(int(r["objective"].rsplit("-", 1)[1]) for r in group
-                           if r["objective"].startswith("suf-vertex-"))  # fmt: skip
+        directions = tuple({int(r["objective"].rsplit("-", 1)[1]) for r in group
+                            if r["objective"].startswith("suf-vertex-")})  # fmt: skip
         present = [o for o in objective_labels(directions) if any(r["objective"] == o for r in group)]
         by = {o: [r for r in group if r["objective"] == o] for o in present}
         ok = {o: [r for r in by[o] if r["status"] in SOLVED] for o in present}
