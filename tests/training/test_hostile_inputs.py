@@ -374,3 +374,24 @@ def test_learn_and_its_options_refuse_bad_input(argv, match, tmp_path):
     extra = ["--out", out, "--work", tmp_path / "w"] if argv[0] == "learn" else ["--out", out]
     refused(suf(*argv, *extra), match=match)
     assert not (tmp_path / "w" / "learn.json").exists()
+
+
+def test_ctrl_c_inside_a_compiled_modules_import_is_still_one_line(monkeypatch, capsys):
+    """pybind11 turns a KeyboardInterrupt during a module's initialisation into ImportError."""
+    import builtins
+
+    from training.cli import entry
+
+    real_import = builtins.__import__
+
+    def interrupted(name, *args, **kwargs):
+        if name == "training.cli.main":
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as exc:
+                raise ImportError("initialization failed") from exc
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", interrupted)
+    assert entry.run() == 130
+    assert capsys.readouterr().err.strip() == entry.INTERRUPTED

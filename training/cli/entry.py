@@ -16,6 +16,11 @@ def run() -> int:
     except KeyboardInterrupt:
         print(INTERRUPTED, file=sys.stderr)
         return 130
+    except ImportError as exc:  # Ctrl-C inside a compiled module's initialisation (highspy, pinocchio)
+        if isinstance(exc.__cause__, KeyboardInterrupt) or isinstance(exc.__context__, KeyboardInterrupt):
+            print(INTERRUPTED, file=sys.stderr)
+            return 130
+        raise
 
 
 if __name__ == "__main__":
