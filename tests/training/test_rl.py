@@ -122,3 +122,50 @@ def test_the_shipped_policy_loads_and_acts_within_bounds():
     obs, _ = env.reset(seed=10_000)
     action, _ = model.predict(obs, deterministic=True)
     assert action.shape == (6,) and np.all(np.abs(action) <= 1 + 1e-6)
+
+
+@pytest.fixture(scope="module")
+def env_v1():
+    from training.rl.env import RobustStanceV1
+
+    return RobustStanceV1()
+
+
+def test_v1_passes_both_checkers_and_is_deterministic(env_v1):
+    from gymnasium.utils.env_checker import check_env as gym_check
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+
+    from training.rl.env import RobustStanceV1
+
+    e = gym.make("suf/RobustStance-v1")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym_check(e.unwrapped, skip_render_check=True)
+        sb3_check(RobustStanceV1(), warn=True)
+    assert env_v1.action_space.shape == (9,)
+    rollouts = []
+    for _ in range(2):
+        obs, _ = env_v1.reset(seed=11)
+        rewards = [env_v1.step(np.linspace(-1, 1, 9) * (-1) ** k)[1] for k in range(3)]
+        rollouts.append((obs, rewards, env_v1.now.q.copy()))
+    np.testing.assert_array_equal(rollouts[0][0], rollouts[1][0])
+    assert rollouts[0][1] == rollouts[1][1]
+    np.testing.assert_array_equal(rollouts[0][2], rollouts[1][2])
+
+
+def test_v1_arm_moves_with_the_gripper_on_target_and_the_reward_is_the_best_force_suf_change(env_v1):
+    from trajopt.model.kinematics import frame_positions
+    from trajopt.suf.best_forces import best_force_suf
+
+    robot = env_v1.robot
+    env_v1.reset(seed=5)
+    before = env_v1.now
+    _, r, *_ = env_v1.step(np.r_[np.zeros(6), 1.0, -1.0, 0.5])  # the arm alone
+    now = env_v1.now
+    arm = 7 + np.array(robot.limb_joints(robot.spec.ee_frame))
+    assert np.abs(now.q[arm] - before.q[arm]).max() > 1e-3  # the arm moved
+    ee = frame_positions(robot, robot.model.createData(), now.q, (robot.spec.ee_frame,))[0]
+    assert np.abs(ee - env_v1.episode.target).max() < 1e-6 and now.ik_residual < 1e-6
+    s = now.state
+    best = best_force_suf(robot, s.q, s.contacts, s.mu, s.normals).rho
+    assert now.suf == pytest.approx(best) and r == pytest.approx((now.suf - before.suf) / 10.0)

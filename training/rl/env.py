@@ -21,6 +21,7 @@ from training.rl.stance import (
     StanceEnvParams,
     StanceOutcome,
     action_step,
+    arm_null_space,
     clip_offset,
     exact_suf,
     move,
@@ -64,7 +65,7 @@ class RobustStanceEnv(gym.Env):
         self.solver = SufBatchSolver(self.robot)
         self._data = self.robot.model.createData()
         self.observation_space = observation_box(self.params, self.robot)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (6,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (6 + self.params.arm_null_space,), np.float32)
         self.episode = None
         self.now: StanceOutcome | None = None
         self.steps = 0
@@ -98,9 +99,15 @@ class RobustStanceEnv(gym.Env):
         """Move the base by the scaled action, re-solve IK and equilibrium, reward the SUF change."""
         if self.now is None:
             raise RuntimeError("call reset() before step()")
-        offset = clip_offset(self.now.offset + action_step(action, self.params), self.params)
+        action = np.asarray(action, float)
+        offset = clip_offset(self.now.offset + action_step(action[:6], self.params), self.params)
         prev = self.now
-        self.now = move(self.robot, self._data, self.episode, offset, prev.q, self.params, self.surrogate,
+        start = prev.q
+        if self.params.arm_null_space:  # v1: the arm moves in the null space of its EE position
+            cols, basis = arm_null_space(self.robot, self._data, prev.q, self.params.arm_null_space)
+            start = prev.q.copy()
+            start[cols] += basis @ (np.clip(action[6:], -1.0, 1.0) * self.params.step_arm)
+        self.now = move(self.robot, self._data, self.episode, offset, start, self.params, self.surrogate,
                         self.solver)  # fmt: skip
         self.steps += 1
         self.history.append(self.now.q.copy())
@@ -128,3 +135,17 @@ class RobustStanceEnv(gym.Env):
         Q = np.array(self.history)
         suf = np.full(len(Q), np.nan)
         return write_animation_html(self.robot, Q, suf, 1.0 / self.metadata["render_fps"], Path(path))
+
+
+class RobustStanceV1(RobustStanceEnv):
+    """``suf/RobustStance-v1``: base and arm null-space actions; the reward is the exact best-force SUF.
+
+    Actions: the v0 base offset change (6), then 3 arm motions along the null space of the
+    gripper's position (the gripper stays on target; IK re-solves the rest). The reward is the
+    change of ρ_best (DESIGN §3.5), the SUF the configuration allows with its best contact
+    forces, which the policy cannot choose but the controller can.
+    """
+
+    def __init__(self, params: StanceEnvParams | None = None, render_mode: str | None = None, **overrides):
+        base = params or StanceEnvParams(reward="best", arm_null_space=3)
+        super().__init__(base, render_mode, **overrides)

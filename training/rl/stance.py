@@ -20,7 +20,7 @@ from surrogate.cost import SurrogateCost
 from surrogate.errors import EquilibriumInfeasible, InvalidConfig
 from trajopt.model.equilibrium import static_equilibrium
 from trajopt.model.friction import slope_normal
-from trajopt.model.kinematics import frame_positions
+from trajopt.model.kinematics import frame_positions, stance_jacobians
 from trajopt.model.robots import Robot
 from trajopt.model.stances import nominal_on_slope
 from trajopt.model.state import StanceState
@@ -28,7 +28,8 @@ from trajopt.suf.affine import SufBatchSolver
 from trajopt.suf.validity import state_violations
 from trajopt.transcription.objectives.suf_surrogate import state_features
 
-REWARDS = ("surrogate", "exact")
+REWARDS = ("surrogate", "exact", "best")
+"""``best``: the exact best-force SUF ρ_best of the configuration (DESIGN §3.5), the v1 reward."""
 ROOT = Path(__file__).resolve().parents[2]
 """The project folder: a relative checkpoint path not found from the working directory is looked up here."""
 
@@ -66,12 +67,19 @@ class StanceEnvParams:
     """Reward lost per metre of IK residual (feet and gripper), at most ``limit_penalty`` a step."""
     limit_penalty: float = 1.0
     """Reward lost on a step whose state has no valid equilibrium or violates a limit."""
+    arm_null_space: int = 0
+    """v1: action entries that move the arm in the null space of its EE position (0 in v0)."""
+    step_arm: float = 0.05
+    """[rad] Largest arm motion per step along each null-space direction."""
 
     def __post_init__(self) -> None:
         if self.reward not in REWARDS:
             raise InvalidConfig(f"reward must be one of {REWARDS}, got {self.reward!r}")
         if self.episode_steps < 1 or len(self.pose_limit) != 6:
             raise InvalidConfig("episode_steps must be >= 1 and pose_limit has 6 entries")
+        if not 0 <= self.arm_null_space <= 3 or self.step_arm < 0:
+            raise InvalidConfig("arm_null_space must be in 0…3 (a 6-joint arm holding its EE position) "
+                                "and step_arm >= 0")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -179,6 +187,29 @@ def exact_suf(solver: SufBatchSolver, state: StanceState | None) -> float:
     return float(res.rho) if res.ok else 0.0
 
 
+def best_suf(robot: Robot, state: StanceState) -> float:
+    """Exact best-force SUF of the state's configuration (DESIGN §3.5); 0 for a failed solve."""
+    from trajopt.suf.best_forces import best_force_suf
+
+    res = best_force_suf(robot, state.q, state.contacts, state.mu, state.normals)
+    return float(res.rho) if res.ok else 0.0
+
+
+def arm_null_space(robot: Robot, data, q: np.ndarray, dims: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(arm joint indices into q, (n_arm, dims) basis)``: joint motions that leave the EE position still.
+
+    The basis is the right singular vectors of the EE's linear Jacobian on the arm joints with
+    the smallest singular values, signs fixed so that the largest entry is positive (a
+    deterministic basis for the policy).
+    """
+    arm = np.array(robot.limb_joints(robot.spec.ee_frame))
+    J = stance_jacobians(robot, data, q, (), robot.spec.ee_frame).J_e[:, robot.n_base + arm]
+    _, _, Vt = np.linalg.svd(J)
+    basis = Vt[-dims:].T if dims else np.zeros((len(arm), 0))
+    signs = np.sign(basis[np.argmax(np.abs(basis), axis=0), np.arange(basis.shape[1])])
+    return 7 + arm, basis * np.where(signs == 0, 1.0, signs)
+
+
 def move(
     robot: Robot,
     data,
@@ -198,7 +229,10 @@ def move(
     )
     valid = state is not None and not violations
     pred = predicted_suf(surrogate, robot, state) if valid else 0.0
-    suf = (pred if params.reward == "surrogate" else exact_suf(solver, state)) if valid else 0.0
+    suf = 0.0
+    if valid:
+        suf = {"surrogate": lambda: pred, "exact": lambda: exact_suf(solver, state),
+               "best": lambda: best_suf(robot, state)}[params.reward]()  # fmt: skip
     return StanceOutcome(offset, q, residual, state, violations, suf, pred)
 
 
