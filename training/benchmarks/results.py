@@ -66,6 +66,7 @@ SECTIONS = (
     Section("Shipped ρ* surrogate anymal_kinova", "checkpoints/anymal_kinova-true/card.md",
             "make true-checkpoints"),
     Section("Shipped ρ* surrogate panda", "checkpoints/panda-true/card.md", "make true-checkpoints"),
+    Section("RL environment step by part", "bench/rl_step.md", "suf rl bench --steps 200"),
     Section("RL policy on suf/RobustStance-v0", "checkpoints/rl-ppo-anymal_kinova/eval.md",
             "suf rl eval checkpoints/rl-ppo-anymal_kinova --episodes 100 --reference-episodes 10"),
 )  # fmt: skip

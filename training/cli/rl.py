@@ -95,6 +95,16 @@ def cmd_rl_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_rl_bench(args: argparse.Namespace) -> int:
+    """Time the environment step by part and write a Markdown table."""
+    from training.benchmarks.rl_step import bench_rl_step, write_bench_rl_step
+
+    out = Path(args.out)
+    print(write_bench_rl_step(bench_rl_step(args.steps, args.seed), out))
+    print(f"written: {out} and {out.with_suffix('.json')}")
+    return 0
+
+
 def register(sub, bench_sub) -> None:
     """Add ``suf rl``."""
     rl = sub.add_parser("rl", help="reinforcement learning on suf/RobustStance-v0 (stable-baselines3)")
@@ -136,3 +146,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--out", help="default: the run folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_rl_eval, outputs={"out": "folder"})
+    p = rl_sub.add_parser("bench", help="the environment step's time by part (v0 and v1)")
+    p.add_argument("--steps", type=positive_int, default=200, help="random steps per environment")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="rollout seed")
+    p.add_argument("--out", default="bench/rl_step.md", help="Markdown table (its JSON beside it)")
+    p.set_defaults(func=cmd_rl_bench, outputs={"out": "file"})
