@@ -169,3 +169,13 @@ def test_v1_arm_moves_with_the_gripper_on_target_and_the_reward_is_the_best_forc
     s = now.state
     best = best_force_suf(robot, s.q, s.contacts, s.mu, s.normals).rho
     assert now.suf == pytest.approx(best) and r == pytest.approx((now.suf - before.suf) / 10.0)
+
+
+def test_rl_bench_writes_every_part_for_both_versions(tmp_path):
+    from training.benchmarks.rl_step import PARTS, bench_rl_step, write_bench_rl_step
+
+    result = bench_rl_step(steps=2, seed=1)
+    assert [r["environment"] for r in result["rows"]] == ["v0, surrogate reward", "v0, exact reward",
+                                                          "v1, best-force reward"]  # fmt: skip
+    assert all(np.isfinite(r[p]) and r[p] > 0 for r in result["rows"] for p in PARTS)
+    assert "best-force SUF [ms]" in write_bench_rl_step(result, tmp_path / "s.md")
