@@ -95,3 +95,17 @@ def test_residual_torque_pushes_torques_towards_the_lower_limit(panda, chains):
 def test_force_polytope_refuses_a_floating_base(anymal):
     with pytest.raises(InvalidTask, match="fixed-base robots"):
         build_problem(anymal, get_task("pick-place"), "force-polytope", knots=6)
+
+
+def test_force_polytope_constraints_hold_exactly_up_to_the_closed_form_at_random_states(panda):
+    problem = build_problem(panda, get_task("arm-line"), "force-polytope", knots=6)
+    block = next(b for b in problem.blocks if b.name == "force polytope")
+    g = ca.Function("g", [problem.x], [problem.g[block.start : block.stop]])
+    Q = np.column_stack([pin.randomConfiguration(panda.model) for _ in range(6)])
+    rho = np.array([fixed_base_closed_form(panda, Q[:, k], np.zeros(panda.nj)) for k in range(5)])
+    for scale, feasible in ((1.0, True), (1.01, False)):
+        x = problem.x0.copy()
+        problem.pack(x, "q", Q)
+        problem.pack(x, "rho", scale * rho[None, :])
+        worst = np.array(g(x)).reshape(5, -1).max(axis=1)  # per knot: the binding joint's row
+        assert ((worst <= 1e-9) if feasible else (worst > 0)).all()
