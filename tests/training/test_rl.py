@@ -179,3 +179,18 @@ def test_rl_bench_writes_every_part_for_both_versions(tmp_path):
                                                           "v1, best-force reward"]  # fmt: skip
     assert all(np.isfinite(r[p]) and r[p] > 0 for r in result["rows"] for p in PARTS)
     assert "best-force SUF [ms]" in write_bench_rl_step(result, tmp_path / "s.md")
+
+
+def test_v1_trains_and_eval_refuses_it_with_one_line(tmp_path, capsys):
+    import json
+
+    out = tmp_path / "v1"
+    argv = ["rl", "train", "--env", "v1", "--timesteps", "128", "--envs", "1", "--quiet"]
+    assert main([*argv, "--out", str(out)]) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["env_id"] == "suf/RobustStance-v1" and record["params"]["reward"] == "best"
+    assert record["params"]["arm_null_space"] == 3
+    capsys.readouterr()
+    assert main(["rl", "eval", str(out), "--episodes", "1", "--quiet"]) == 2
+    assert "evaluation is not built yet" in capsys.readouterr().err
+    assert main(["rl", "train", "--env", "v1", "--reward", "exact", "--out", str(tmp_path / "x")]) == 2

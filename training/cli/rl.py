@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from surrogate.errors import InvalidConfig
 from training.cli.common import nonnegative_int, positive_int
 from trajopt.reports.tables import markdown_table
 
@@ -16,15 +17,21 @@ TIMESTEPS = 20_000
 
 
 def cmd_rl_train(args: argparse.Namespace) -> int:
-    """Train a policy on suf/RobustStance-v0 and write the run folder."""
+    """Train a policy on suf/RobustStance-v0 (or -v1) and write the run folder."""
     from training.rl.agents import train_policy
     from training.rl.stance import StanceEnvParams
 
-    params = StanceEnvParams(
-        reward=args.reward, **({"checkpoint": args.checkpoint} if args.checkpoint else {})
-    )
-    record = train_policy(params, args.out, args.algo, args.timesteps, args.envs, args.seed, not args.quiet)
-    print(f"{record['algo']} on suf/RobustStance-v0 ({args.reward} reward): {record['timesteps']} steps, "
+    own = {"checkpoint": args.checkpoint} if args.checkpoint else {}
+    if args.env == "v1":  # base + arm null space, the exact best-force SUF as reward
+        if args.reward != "surrogate":
+            raise InvalidConfig("v1's reward is the exact best-force SUF; --reward is an option of v0")
+        params = StanceEnvParams(reward="best", arm_null_space=3, **own)
+    else:
+        params = StanceEnvParams(reward=args.reward, **own)
+    env_id = f"suf/RobustStance-{args.env}"
+    record = train_policy(params, args.out, args.algo, args.timesteps, args.envs, args.seed, not args.quiet,
+                          env_id)  # fmt: skip
+    print(f"{record['algo']} on {env_id} ({params.reward} reward): {record['timesteps']} steps, "
           f"{record['n_envs']} envs, {record['wall_time']:.0f} s")  # fmt: skip
     print(f"written: {args.out}/model.zip, run.json, progress.csv, monitor/, learning_curve.png")
     return 0
@@ -50,6 +57,9 @@ def cmd_rl_eval(args: argparse.Namespace) -> int:
     from training.rl.evaluate import evaluate, time_to_return
 
     model, params, record = load_run(args.model)
+    if record.get("env_id", "suf/RobustStance-v0") != "suf/RobustStance-v0":
+        raise InvalidConfig(f"suf rl eval judges v0 policies by the affine SUF; {args.model} is a "
+                            f"{record['env_id']} run, whose evaluation is not built yet")  # fmt: skip
     result = evaluate(model, params, args.episodes, args.seed, args.reference_episodes, not args.quiet,
                       args.search_samples)  # fmt: skip
     result["run"] = record
@@ -111,6 +121,8 @@ def register(sub, bench_sub) -> None:
     rl_sub = rl.add_subparsers(dest="rl", required=True)
     p = rl_sub.add_parser("train", help="train a policy")
     p.add_argument("--algo", choices=("PPO", "SAC"), default="PPO", help="stable-baselines3 algorithm")
+    p.add_argument("--env", choices=("v0", "v1"), default="v0",
+                   help="v0: base moves, SUF reward; v1: base + arm null space, ρ_best reward")  # fmt: skip
     p.add_argument("--timesteps", type=positive_int, default=TIMESTEPS, help="environment steps to train for")
     p.add_argument(
         "--reward",

@@ -71,8 +71,13 @@ def train_policy(
     n_envs: int = 0,
     seed: int = 0,
     progress: bool = True,
+    env_id: str = "suf/RobustStance-v0",
 ) -> dict:
-    """Train ``timesteps`` steps of ``algo`` and save the policy; returns the run record (``run.json``)."""
+    """Train ``timesteps`` steps of ``algo`` and save the policy; returns the run record (``run.json``).
+
+    ``env_id`` is recorded; the environment is the one ``params`` define (v1: ``reward='best'``
+    with ``arm_null_space=3``).
+    """
     require(timesteps >= 1, f"timesteps must be >= 1, got {timesteps}")
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
@@ -94,7 +99,7 @@ def train_policy(
     venv.close()
     model.save(out / "model.zip")
     record = {
-        "env_id": "suf/RobustStance-v0", "params": dataclasses.asdict(params), "algo": algo,
+        "env_id": env_id, "params": dataclasses.asdict(params), "algo": algo,
         "timesteps": timesteps, "n_envs": n_envs, "seed": seed, "algo_kwargs": kwargs, "wall_time": wall,
         "versions": {n: importlib.metadata.version(n) for n in ("stable-baselines3", "gymnasium", "torch")},
         "command": " ".join(sys.argv),
