@@ -1,12 +1,15 @@
-"""What a row's labels are: the affine SUF (§3.1), the true SUF ρ* (§3.2), both, or the cone volume.
+"""What a row's labels are: the affine SUF (§3.1), the true SUF ρ* (§3.2), both, the cone volume, or ρ_best.
 
-The cone volume is the thesis' g_F metric (DESIGN §4.1), labelled with the affine SUF.
+The cone volume is the thesis' g_F metric (DESIGN §4.1), and ρ_best the best-force SUF of
+the row's configuration (DESIGN §3.5); each is labelled with the affine SUF.
 
 ``--label`` picks which are computed. Columns of a label that is not computed are NaN
 with status ``not_labelled`` in a fresh dataset; a relabelled dataset keeps its parent's.
 """
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 
@@ -15,13 +18,15 @@ from trajopt.model.contacts import AllContacts
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState, make_state
 from trajopt.suf.affine import AffineSufResult
+from trajopt.suf.best_forces import BestForceResult, best_force_suf
 from trajopt.suf.rho_star import TrueSufResult, true_suf_of_state
 from trajopt.suf.sensitivity import directional_derivatives, random_directions
 
-LABELS = ("affine", "true", "both", "cone")
-"""``cone``: the affine SUF and the cone volume vol(P′ ∩ C) of the dataset's force cone (fixed base)."""
+LABELS = ("affine", "true", "both", "cone", "best")
+"""``cone``: the affine SUF and the cone volume vol(P′ ∩ C) of the dataset's force cone (fixed base);
+``best``: the affine SUF and the best-force SUF ρ_best."""
 NOT_LABELLED = "not_labelled"
-AFFINE_LABELS = ("affine", "both", "cone")
+AFFINE_LABELS = ("affine", "both", "cone", "best")
 """Labels whose rows carry the affine SUF."""
 TRUE_LABELS = ("true", "both")
 """Labels whose rows carry the ρ* bounds."""
@@ -91,6 +96,23 @@ def cone_columns(result: ConeVolumeResult | None) -> dict:
 def label_cone(robot: Robot, state: StanceState, cone: ForceCone | None) -> dict:
     """Cone-volume columns of ``state`` for the force cone ``cone`` (``None``: not labelled)."""
     return cone_columns(cone_volume(robot, state, cone) if cone is not None else None)
+
+
+def best_columns(result: BestForceResult | None, seconds: float = float("nan")) -> dict:
+    """The best-force SUF columns of a row: ``ρ_best`` [N], its status and time (``None``: not labelled)."""
+    if result is None:
+        return {"rho_best": float("nan"), "best_status": NOT_LABELLED, "best_time": float("nan")}
+    return {"rho_best": float(result.rho) if result.ok else float("nan"), "best_status": result.status,
+            "best_time": float(seconds)}  # fmt: skip
+
+
+def label_best(robot: Robot, state: StanceState, label: str) -> dict:
+    """ρ_best columns of ``state``'s configuration, contacts, normals and μ when ``label`` is ``best``."""
+    if label != "best":
+        return best_columns(None)
+    start = time.perf_counter()
+    result = best_force_suf(robot, state.q, state.contacts, state.mu, state.normals)
+    return best_columns(result, time.perf_counter() - start)
 
 
 def label_true(robot: Robot, state: StanceState, label: str, tol: float) -> dict:

@@ -220,20 +220,20 @@ def _provenance(robot: Robot, cfg: DatagenConfig) -> dict:
 
 
 def _counts(folder: Path, entries: list[dict]) -> dict:
-    status, true_status, plans, rejected, cone = Counter(), Counter(), Counter(), Counter(), Counter()
+    status, true_status, plans, rejected, cone, best = (Counter() for _ in range(6))
     for e in entries:
         path = folder / e["file"]
-        names = ["status", "true_status"] + (
-            ["cone_status"] if "cone_status" in pq.read_schema(path).names else []
-        )
+        present = pq.read_schema(path).names
+        names = ["status", "true_status"] + [c for c in ("cone_status", "best_status") if c in present]
         cols = pq.read_table(path, columns=names).to_pydict()
         status.update(cols["status"])
         true_status.update(cols["true_status"])
         cone.update(cols.get("cone_status", []))
+        best.update(cols.get("best_status", []))
         plans.update(e.get("plans", {}))
         rejected.update(e.get("rejected", {}))
     return {"rows": sum(e["rows"] for e in entries), "suf_status": dict(status),
-            "true_suf_status": dict(true_status), "cone_status": dict(cone), "plan_status": dict(plans),
+            "true_suf_status": dict(true_status), "cone_status": dict(cone), "best_status": dict(best), "plan_status": dict(plans),
             "sampler_rejections": dict(rejected)}  # fmt: skip
 
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-SCHEMA_VERSION = "suf-dataset/4"
-"""4 added the cone-volume labels ``cone_volume``, ``cone_root``, ``cone_status``; 3 the gradient
+SCHEMA_VERSION = "suf-dataset/5"
+"""5 added the best-force SUF labels ``rho_best``, ``best_status``, ``best_time``; 4 added the cone-volume labels ``cone_volume``, ``cone_root``, ``cone_status``; 3 the gradient
 labels ``grad_dirs``, ``grad_rho``; 2 the ρ* columns."""
 
 _F64 = pa.float64()
@@ -55,6 +55,9 @@ SCHEMA = pa.schema(
         ("cone_volume", _F64),
         ("cone_root", _F64),
         ("cone_status", pa.string()),
+        ("rho_best", _F64),
+        ("best_status", pa.string()),
+        ("best_time", _F64),
     ]
 )
 
@@ -65,6 +68,8 @@ TRUE_LABELLED = ("converged",)
 """ρ* statuses whose bounds are certified within the tolerance."""
 CONE_LABELLED = ("solved",)
 """Cone-volume statuses whose volume is a computed value."""
+BEST_LABELLED = ("solved",)
+"""Best-force SUF statuses whose ``rho_best`` is a solved value."""
 
 
 def table_from_rows(rows: list[dict]) -> pa.Table:

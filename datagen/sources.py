@@ -19,6 +19,7 @@ from datagen.labels import (
     affine_columns,
     affine_with_gradients,
     gradient_columns,
+    label_best,
     label_cone,
     label_true,
     state_from_row,
@@ -134,7 +135,7 @@ def stance_rows(
         else:
             affine, grads = None, gradient_columns(None)
         labels = {**affine_columns(affine), **grads, **label_true(robot, state, label, tol),
-                  **label_cone(robot, state, cone)}  # fmt: skip
+                  **label_cone(robot, state, cone), **label_best(robot, state, label)}  # fmt: skip
         rows.append(
             _row(
                 robot, state, v, labels, source="stances", instance_id=f"stances/{seed}/{shard}/{i}",
@@ -162,7 +163,8 @@ def _knot_rows(result: TrajOptResult, instance_id: str, seed: int, shard: int, s
             grads = affine_with_gradients(solver, state, grad_rng, gradients)[1]
         labels = {**affine_columns(j.affine_results[k] if label in AFFINE_LABELS else None), **grads,
                   **true_columns(j.rho_star_results[k] if j.rho_star_results else None),
-                  **label_cone(problem.robot, state, cone)}  # fmt: skip
+                  **label_cone(problem.robot, state, cone),
+                  **label_best(problem.robot, state, label)}  # fmt: skip
         rows.append(
             _row(
                 problem.robot, state, traj.v[k], labels, source="plans", instance_id=instance_id,
@@ -257,5 +259,7 @@ def relabel_rows(
             row.update(label_true(robot, state, label, tol))
         if cone is not None:
             row.update(label_cone(robot, state, cone))
+        if label == "best":
+            row.update(label_best(robot, state, label))
         rows.append(row)
     return rows, ShardStats()

@@ -23,7 +23,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from datagen.labels import cone_columns, gradient_columns, true_columns
+from datagen.labels import best_columns, cone_columns, gradient_columns, true_columns
 from datagen.schema import SCHEMA
 from surrogate.errors import CorruptDataset
 
@@ -125,9 +125,12 @@ def manifest_sha256(folder: Path) -> str:
 
 
 def _upgraded(table: pa.Table) -> pa.Table:
-    """An older table in the current schema (/1: no ρ* or binding columns; /2: no gradients; /3: no cone)."""
+    """An older table in the current schema (/1: no ρ* or binding columns; /2: no gradients; /3: no cone;
+    /4: no ρ_best).
+    """
     n = table.num_rows
-    defaults = {"affine_binding": "", **true_columns(None), **gradient_columns(None), **cone_columns(None)}
+    defaults = {"affine_binding": "", **true_columns(None), **gradient_columns(None), **cone_columns(None),
+                **best_columns(None)}  # fmt: skip
     for name, value in defaults.items():
         if name not in table.column_names:
             table = table.append_column(SCHEMA.field(name), pa.array([value] * n, SCHEMA.field(name).type))

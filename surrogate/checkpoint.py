@@ -142,6 +142,7 @@ TARGETS = {
     "affine": "the affine SUF ρ (DESIGN §3.1)",
     "true": "the true SUF ρ*, its certified lower bound (DESIGN §3.2)",
     "cone": "∛vol(P′ ∩ C) [N], the cube root of the thesis' g_F cone volume (DESIGN §4.1)",
+    "best": "the best-force SUF ρ_best of the configuration (DESIGN §3.5)",
 }
 
 
@@ -224,7 +225,7 @@ def load_ensemble(
         differences.append(f"robot is {meta.robot!r}, expected {robot!r}")
     if urdf_sha256 is not None and urdf_sha256 != meta.urdf_sha256:
         differences.append(f"URDF sha256 is {meta.urdf_sha256[:12]}…, expected {urdf_sha256[:12]}…")
-    if features is not None and features != meta.features:
+    if features is not None and dataclasses.replace(features, version=meta.features.version) != meta.features:
         differences.append(f"features are {meta.features}, expected {features}")
     keys = spec_differences(robot_spec, meta.robot_spec) if robot_spec is not None else []
     if keys:

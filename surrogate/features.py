@@ -5,6 +5,10 @@ in the base frame, then per contact its stance flag, its force and its normal in
 frame, and μ. No position and no yaw enters, so the features (and the SUF, with pyramids
 that follow the base heading) do not change with a world translation or a base yaw on
 flat ground. For a fixed base the base frame is the world frame.
+
+``configuration-v1`` (the best-force SUF ρ_best, DESIGN §3.5): the same without torques and
+forces, which ρ_best chooses itself: joint positions, gravity in the base frame, per contact
+its stance flag and normal, and μ. ``τ`` and ``λ`` are accepted and ignored.
 """
 
 from __future__ import annotations
@@ -15,6 +19,13 @@ import casadi as ca
 import numpy as np
 
 FEATURE_VERSION = "base-frame-v1"
+CONFIGURATION_VERSION = "configuration-v1"
+FEATURE_VERSIONS = (FEATURE_VERSION, CONFIGURATION_VERSION)
+
+
+def feature_version(target: str) -> str:
+    """The feature version a target is learned on: ρ_best (``best``) from the configuration alone."""
+    return CONFIGURATION_VERSION if target == "best" else FEATURE_VERSION
 
 
 @dataclass(frozen=True)
@@ -26,17 +37,30 @@ class FeatureSpec:
     floating_base: bool
     version: str = FEATURE_VERSION
 
+    def __post_init__(self) -> None:
+        if self.version not in FEATURE_VERSIONS:
+            raise ValueError(f"feature version must be one of {FEATURE_VERSIONS}, got {self.version!r}")
+
+    @property
+    def uses_forces(self) -> bool:
+        """True when torques and contact forces are features (``base-frame-v1``)."""
+        return self.version == FEATURE_VERSION
+
     @property
     def dim(self) -> int:
         """Number of features."""
-        return 2 * self.n_joints + 3 + 7 * self.n_contacts + 1
+        if self.uses_forces:
+            return 2 * self.n_joints + 3 + 7 * self.n_contacts + 1
+        return self.n_joints + 3 + 4 * self.n_contacts + 1
 
     def names(self) -> list[str]:
         """One name per feature, in order."""
-        out = [f"q{i}" for i in range(self.n_joints)] + [f"tau{i}" for i in range(self.n_joints)]
+        out = [f"q{i}" for i in range(self.n_joints)]
+        out += [f"tau{i}" for i in range(self.n_joints)] if self.uses_forces else []
         out += ["g_x", "g_y", "g_z"]
         for c in range(self.n_contacts):
-            out += [f"stance{c}", f"lam{c}_x", f"lam{c}_y", f"lam{c}_z", f"n{c}_x", f"n{c}_y", f"n{c}_z"]
+            out += [f"stance{c}"] + ([f"lam{c}_x", f"lam{c}_y", f"lam{c}_z"] if self.uses_forces else [])
+            out += [f"n{c}_x", f"n{c}_y", f"n{c}_z"]
         return out + ["mu"]
 
 
@@ -69,10 +93,11 @@ def features_numpy(spec: FeatureSpec, q, tau, lam, stance, normals, mu) -> np.nd
     q, tau, lam = np.asarray(q, float), np.asarray(tau, float), np.asarray(lam, float)
     R = _rotation_np(q[3:7]) if spec.floating_base else np.eye(3)
     joints = q[7:] if spec.floating_base else q
-    parts = [joints, tau, R.T @ np.array([0.0, 0.0, -1.0])]
+    forces = spec.uses_forces
+    parts = [joints, *([tau] if forces else []), R.T @ np.array([0.0, 0.0, -1.0])]
     normals = np.asarray(normals, float).reshape(spec.n_contacts, 3)
     for c in range(spec.n_contacts):
-        parts += [[float(stance[c])], R.T @ lam[3 * c : 3 * c + 3], R.T @ normals[c]]
+        parts += [[float(stance[c])], *([R.T @ lam[3 * c : 3 * c + 3]] if forces else []), R.T @ normals[c]]
     parts.append([float(mu)])
     out = np.concatenate(parts)
     assert out.size == spec.dim
@@ -86,12 +111,17 @@ def features_casadi(spec: FeatureSpec, q, tau, lam, stance, normals, mu):
     """
     R = _rotation_ca(q[3:7]) if spec.floating_base else ca.DM.eye(3)
     joints = q[7:] if spec.floating_base else q
-    parts = [joints, tau, R.T @ ca.DM([0.0, 0.0, -1.0])]
+    forces = spec.uses_forces
+    parts = [joints, *([tau] if forces else []), R.T @ ca.DM([0.0, 0.0, -1.0])]
     if not isinstance(normals, (ca.SX, ca.MX)):
         normals = ca.DM(np.asarray(normals, float).reshape(-1))
     if not isinstance(stance, (ca.SX, ca.MX)):
         stance = ca.DM(np.asarray(stance, float).reshape(-1))
     for c in range(spec.n_contacts):
-        parts += [stance[c], R.T @ lam[3 * c : 3 * c + 3], R.T @ normals[3 * c : 3 * c + 3]]
+        parts += [
+            stance[c],
+            *([R.T @ lam[3 * c : 3 * c + 3]] if forces else []),
+            R.T @ normals[3 * c : 3 * c + 3],
+        ]
     parts.append(mu)
     return ca.vertcat(*parts)

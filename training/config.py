@@ -82,8 +82,8 @@ class LearnConfig:
 
     def __post_init__(self) -> None:
         require(
-            self.target in ("affine", "true", "cone"),
-            f"target must be affine, true or cone, got {self.target!r}",
+            self.target in ("affine", "true", "cone", "best"),
+            f"target must be affine, true, cone or best, got {self.target!r}",
         )
         require((self.target == "cone") == (self.cone is not None),
                 "the cone target needs a force cone, and a force cone needs the cone target")  # fmt: skip
@@ -100,7 +100,7 @@ class LearnConfig:
     @property
     def label(self) -> str:
         """Datagen labels: the affine SUF, plus ρ* bounds for a ``true`` target or the cone volume."""
-        return {"affine": "affine", "true": "both", "cone": "cone"}[self.target]
+        return {"affine": "affine", "true": "both", "cone": "cone", "best": "best"}[self.target]
 
     def as_dict(self) -> dict:
         """JSON-ready form, compared on resume (fields added later appear only when set)."""

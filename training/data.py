@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.schema import CONE_LABELLED, LABELLED, TRUE_LABELLED
+from datagen.schema import BEST_LABELLED, CONE_LABELLED, LABELLED, TRUE_LABELLED
 from datagen.storage import CorruptDataset, manifest_sha256, read_dataset
 from surrogate.checkpoint import spec_differences
 from surrogate.errors import InvalidConfig
-from surrogate.features import FeatureSpec, features_numpy
+from surrogate.features import FeatureSpec, feature_version, features_numpy
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,7 @@ TARGET_COLUMNS = {
     "affine": ("rho", "status", LABELLED),
     "true": ("rho_true_lower", "true_status", TRUE_LABELLED),
     "cone": ("cone_root", "cone_status", CONE_LABELLED),
+    "best": ("rho_best", "best_status", BEST_LABELLED),
 }
 """Target → (label column, status column, statuses kept)."""
 
@@ -60,7 +61,8 @@ def load_training_data(folders: list[str | Path], target: str = "affine") -> Tra
     """Read, check and featurise dataset folders; all must be of the same robot and URDF.
 
     ``target`` ``affine`` learns ``rho`` (DESIGN §3.1); ``true`` learns ``rho_true_lower``
-    (DESIGN §3.2), which needs datasets labelled with ``--label true`` or ``both``.
+    (DESIGN §3.2), which needs datasets labelled with ``--label true`` or ``both``; ``best`` learns
+    ``rho_best`` (DESIGN §3.5) on the configuration features, from ``--label best``.
     """
     if target not in TARGET_COLUMNS:
         raise InvalidConfig(f"target must be one of {tuple(TARGET_COLUMNS)}, got {target!r}")
@@ -81,6 +83,7 @@ def load_training_data(folders: list[str | Path], target: str = "affine") -> Tra
         n_joints=_n_joints(tables[0]),
         n_contacts=len(first["robot_spec"]["contact_frames"]),
         floating_base=bool(first["robot_spec"]["floating_base"]),
+        version=feature_version(target),
     )
     X, y, groups, sources, objectives, dropped = [], [], [], [], [], {}
     grads = []
@@ -100,7 +103,8 @@ def load_training_data(folders: list[str | Path], target: str = "affine") -> Tra
             objectives.append(cols["objective"][i] or "-")
     if not y:
         hint = {"true": " (label them with suf datagen --label true or both)",
-                "cone": " (label them with suf datagen --label cone)"}.get(target, "")  # fmt: skip
+                "cone": " (label them with suf datagen --label cone)",
+                "best": " (label them with suf datagen --label best)"}.get(target, "")  # fmt: skip
         raise CorruptDataset(
             f"no rows labelled for target {target!r} in {', '.join(map(str, folders))}{hint}"
         )

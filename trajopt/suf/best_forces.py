@@ -119,4 +119,3 @@ def best_force_suf(robot: Robot, q, contacts: tuple[str, ...] | None = None, mu:
     K = sol.x[1 : 1 + 3 * m].reshape(3, m).T
     state = make_state(robot, blank.q, tau, lam, blank.contacts, blank.mu, blank.normals)
     return BestForceResult(float(sol.x[0]), "solved", state, K)
-
