@@ -233,7 +233,8 @@ def _counts(folder: Path, entries: list[dict]) -> dict:
         plans.update(e.get("plans", {}))
         rejected.update(e.get("rejected", {}))
     return {"rows": sum(e["rows"] for e in entries), "suf_status": dict(status),
-            "true_suf_status": dict(true_status), "cone_status": dict(cone), "best_status": dict(best), "plan_status": dict(plans),
+            "true_suf_status": dict(true_status), "cone_status": dict(cone), "best_status": dict(best),
+            "plan_status": dict(plans),
             "sampler_rejections": dict(rejected)}  # fmt: skip
 
 

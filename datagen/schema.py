@@ -10,7 +10,8 @@ from __future__ import annotations
 import pyarrow as pa
 
 SCHEMA_VERSION = "suf-dataset/5"
-"""5 added the best-force SUF labels ``rho_best``, ``best_status``, ``best_time``; 4 added the cone-volume labels ``cone_volume``, ``cone_root``, ``cone_status``; 3 the gradient
+"""5 added the best-force SUF labels ``rho_best``, ``best_status``, ``best_time``;
+4 added the cone-volume labels ``cone_volume``, ``cone_root``, ``cone_status``; 3 the gradient
 labels ``grad_dirs``, ``grad_rho``; 2 the ρ* columns."""
 
 _F64 = pa.float64()
