@@ -125,8 +125,9 @@ def manifest_sha256(folder: Path) -> str:
 
 
 def _upgraded(table: pa.Table) -> pa.Table:
-    """An older table in the current schema (/1: no ρ* or binding columns; /2: no gradients; /3: no cone;
-    /4: no ρ_best).
+    """An older table in the current schema.
+
+    /1: no ρ* or binding columns; /2: no gradients; /3: no cone; /4: no ρ_best.
     """
     n = table.num_rows
     defaults = {"affine_binding": "", **true_columns(None), **gradient_columns(None), **cone_columns(None),

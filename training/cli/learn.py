@@ -65,7 +65,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--out", required=True, help="checkpoint folder to ship, e.g. checkpoints/NAME")
     p.add_argument("--work", help="datasets, round checkpoints and learn.json (default: out/learn/ROBOT)")
     p.add_argument("--target", choices=("affine", "true", "cone", "best"), default=d.target,
-                   help="affine SUF, true SUF ρ* (DESIGN §3), cone volume (§4.1, fixed base), or ρ_best (§3.5)")  # fmt: skip
+                   help="affine SUF, true SUF ρ* (DESIGN §3), cone volume (§4.1, fixed base), "
+                   "or ρ_best (§3.5)")  # fmt: skip
     add_cone_arguments(p)
     p.add_argument("--tasks", nargs="+", help="tasks to plan (default: the robot's registered tasks)")
     p.add_argument("--budget-min", type=positive_float, default=60.0,

@@ -67,7 +67,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--out", required=True, help="checkpoint folder, e.g. checkpoints/NAME")
     p.add_argument("--init", help="fine-tune this checkpoint (keeps its architecture and normalisation)")
     p.add_argument("--target", choices=("affine", "true", "cone", "best"), default="affine",
-                   help="affine SUF rho, true SUF rho_true_lower (§3.2), cone_root (§4.1), or rho_best (§3.5)")  # fmt: skip
+                   help="affine SUF rho, true SUF rho_true_lower (§3.2), cone_root (§4.1), "
+                   "or rho_best (§3.5)")  # fmt: skip
     p.add_argument(
         "--hidden",
         type=positive_int,
