@@ -73,7 +73,7 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--samples", type=nonnegative_int, default=0, help="stances, or task instances for plans")
     p.add_argument("--label", choices=LABELS, default="affine",
                    help="SUF labels: affine (DESIGN §3.1), true ρ* bounds (§3.2), both, cone (affine and "
-                   "the cone volume vol(P′ ∩ C), §4.1, fixed base), or best (affine and ρ_best, §3.5)")  # fmt: skip
+                   "vol(P′ ∩ C), §4.1, fixed base), best (affine and ρ_best, §3.5)")  # fmt: skip
     add_cone_arguments(p)
     p.add_argument(
         "--tol",
