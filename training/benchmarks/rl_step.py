@@ -1,8 +1,10 @@
 """``suf rl bench``: the environment step's time by part, on seeded random rollouts (v0 and v1).
 
-Each step's parts are timed on the state the environment itself reaches: IK (DLS, base
-fixed), the equilibrium QP (minimum-norm forces), the surrogate's SUF, the exact affine
-SUF and the exact best-force SUF ρ_best. ``step`` is the environment's whole ``step()``.
+Each step's parts are timed again on the state the environment itself reached: the compiled
+IK (:mod:`training.rl.ik`, from the step's start), the arm's null space (v1), the equilibrium
+QP (minimum-norm forces, v0 only), the network (v0: the SUF surrogate; v1: the ρ_best
+surrogate), the exact affine SUF and the exact best-force SUF ρ_best (one SOCP). ``step`` is
+the environment's whole ``step()``; a part a version does not run is still timed, for scale.
 """
 
 from __future__ import annotations
@@ -14,11 +16,21 @@ from pathlib import Path
 
 import numpy as np
 
-from training.rl.env import RobustStanceEnv, RobustStanceV1
-from training.rl.stance import base_configuration, best_suf, exact_suf, predicted_suf, solve_ik, stance_state
+from training.rl.env import RobustStanceEnv, RobustStanceV1, v1_params
+from training.rl.stance import (
+    base_configuration,
+    best_suf,
+    exact_suf,
+    ik_targets,
+    predicted_best,
+    predicted_suf,
+    resolve_checkpoint,
+    stance_state,
+)
 from trajopt.reports.tables import markdown_table
+from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
-PARTS = ("step", "IK", "equilibrium", "surrogate SUF", "exact SUF", "best-force SUF")
+PARTS = ("step", "IK", "null space", "equilibrium", "network", "exact SUF", "best-force SUF")
 
 
 def _timed(fn, *args):
@@ -27,32 +39,47 @@ def _timed(fn, *args):
     return out, time.perf_counter() - start
 
 
-def bench_rl_step(steps: int = 200, seed: int = 0) -> dict:
+def _environments(best_checkpoint: str):
+    yield "v0, surrogate reward", RobustStanceEnv()
+    yield "v0, exact reward", RobustStanceEnv(reward="exact")
+    yield "v1, exact ρ_best reward", RobustStanceV1()
+    if resolve_checkpoint(best_checkpoint).exists():
+        yield (
+            "v1, ρ_best surrogate reward",
+            RobustStanceV1(v1_params("best-surrogate", checkpoint=best_checkpoint)),
+        )
+
+
+def bench_rl_step(
+    steps: int = 200, seed: int = 0, best_checkpoint: str = "checkpoints/anymal_kinova-best"
+) -> dict:
     """Median milliseconds of each part, per environment version and reward."""
     rows = []
-    envs = (("v0, surrogate reward", RobustStanceEnv()),
-            ("v0, exact reward", RobustStanceEnv(reward="exact")),
-            ("v1, best-force reward", RobustStanceV1()))  # fmt: skip
-    for label, env in envs:
+    for label, env in _environments(best_checkpoint):
         rng = np.random.default_rng(seed)
         times = {p: [] for p in PARTS}
         env.reset(seed=seed)
+        network = env.surrogate or load_surrogate(env.robot, resolve_checkpoint(best_checkpoint))
         for k in range(steps):
             if k and k % env.params.episode_steps == 0:
                 env.reset(seed=seed + k)
             prev = env.now
             _, dt = _timed(env.step, rng.uniform(-1, 1, env.action_space.shape[0]))
             times["step"].append(dt)
+            times["null space"].append(_timed(env.ik.arm_null_space, prev.q, 3)[1])
             q0 = base_configuration(env.episode, env.now.offset, prev.q)
-            (q, _), dt = _timed(solve_ik, env.robot, env._data, q0, env.episode, env.params.ik_iterations)
+            solved, dt = _timed(env.ik.solve, q0, ik_targets(env.episode))
             times["IK"].append(dt)
-            state, dt = _timed(stance_state, env.robot, q, env.episode)
+            state, dt = _timed(stance_state, env.robot, solved.q, env.episode)
             times["equilibrium"].append(dt)
+            times["best-force SUF"].append(_timed(best_suf, env.robot, solved.q, env.episode)[1])
+            if network.target == "best":
+                times["network"].append(_timed(predicted_best, network, env.robot, solved.q, env.episode)[1])
             if state is None:
                 continue
-            times["surrogate SUF"].append(_timed(predicted_suf, env.surrogate, env.robot, state)[1])
+            if network.target != "best":
+                times["network"].append(_timed(predicted_suf, network, env.robot, state)[1])
             times["exact SUF"].append(_timed(exact_suf, env.solver, state)[1])
-            times["best-force SUF"].append(_timed(best_suf, env.robot, state)[1])
         rows.append({"environment": label, **{p: 1e3 * float(np.median(t)) for p, t in times.items()}})
     machine = f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, one thread"
     return {"steps": steps, "seed": seed, "rows": rows, "machine": machine}
@@ -65,8 +92,14 @@ def write_bench_rl_step(result: dict, out: Path) -> str:
     text = (
         f"# Environment step by part (`suf rl bench`)\n\n{result['steps']} random steps per row (seed "
         f"{result['seed']}), medians, {result['machine']}. 'step' is the whole `env.step()`; the parts are "
-        "timed again on the state it reached.\n\n" + markdown_table(header, body) + "\n"
+        "timed again on the state it reached; 'network' is the SUF surrogate on v0 rows and the ρ_best "
+        "surrogate on v1 rows.\n\n" + markdown_table(header, body) + "\n"
     )
+    steps = {r["environment"]: r["step"] for r in result["rows"]}
+    exact, learned = steps.get("v1, exact ρ_best reward"), steps.get("v1, ρ_best surrogate reward")
+    if exact and learned:
+        text += (f"\nv1 step: ρ_best surrogate reward {learned:.3f} ms, exact {exact:.3f} ms "
+                 f"({exact / learned:.1f}×).\n")  # fmt: skip
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     out.with_suffix(".json").write_text(json.dumps(result, indent=2) + "\n")

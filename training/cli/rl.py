@@ -19,15 +19,16 @@ TIMESTEPS = 20_000
 def cmd_rl_train(args: argparse.Namespace) -> int:
     """Train a policy on suf/RobustStance-v0 (or -v1) and write the run folder."""
     from training.rl.agents import train_policy
+    from training.rl.env import v1_params
     from training.rl.stance import StanceEnvParams
 
     own = {"checkpoint": args.checkpoint} if args.checkpoint else {}
-    if args.env == "v1":  # base + arm null space, the exact best-force SUF as reward
-        if args.reward != "surrogate":
-            raise InvalidConfig("v1's reward is the exact best-force SUF; --reward is an option of v0")
-        params = StanceEnvParams(reward="best", arm_null_space=3, **own)
+    if args.env == "v1":  # base + arm null space, a best-force SUF reward
+        params = v1_params(args.reward or "best", **own)
+    elif (args.reward or "surrogate") not in ("surrogate", "exact"):
+        raise InvalidConfig(f"v0's reward is surrogate or exact, got {args.reward!r} (best rewards are v1's)")
     else:
-        params = StanceEnvParams(reward=args.reward, **own)
+        params = StanceEnvParams(reward=args.reward or "surrogate", **own)
     env_id = f"suf/RobustStance-{args.env}"
     record = train_policy(params, args.out, args.algo, args.timesteps, args.envs, args.seed, not args.quiet,
                           env_id)  # fmt: skip
@@ -57,9 +58,8 @@ def cmd_rl_eval(args: argparse.Namespace) -> int:
     from training.rl.evaluate import evaluate, time_to_return
 
     model, params, record = load_run(args.model)
-    if record.get("env_id", "suf/RobustStance-v0") != "suf/RobustStance-v0":
-        raise InvalidConfig(f"suf rl eval judges v0 policies by the affine SUF; {args.model} is a "
-                            f"{record['env_id']} run, whose evaluation is not built yet")  # fmt: skip
+    if record.get("env_id", "suf/RobustStance-v0") == "suf/RobustStance-v1":
+        return _eval_v1(args, model, params, record)
     result = evaluate(model, params, args.episodes, args.seed, args.reference_episodes, not args.quiet,
                       args.search_samples)  # fmt: skip
     result["run"] = record
@@ -105,6 +105,54 @@ def cmd_rl_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _eval_v1(args: argparse.Namespace, model, params, record: dict) -> int:
+    """``suf rl eval`` of a v1 run: exact final ρ_best against nominal, random, search and optimiser."""
+    from training.rl.agents import write_card
+    from training.rl.evaluate import evaluate_v1, v1_summary
+
+    result = evaluate_v1(model, params, args.episodes, args.seed, args.search_samples,
+                         args.optimiser_evaluations, not args.quiet)  # fmt: skip
+    result["run"] = record
+    result["summary"] = summary = v1_summary(result)
+    rows = result["episodes"]
+    keys = ("policy", "nominal", "random", "best random posture", "optimiser")
+    table = [(k, len(rows), float(np.mean([r[k] for r in rows])), float(np.median([r[k] for r in rows])),
+              float(np.min([r[k] for r in rows]))) for k in keys]  # fmt: skip
+    text = f"# `suf rl eval {args.model}`: {args.episodes} seeded v1 episodes from seed {args.seed}\n\n"
+    text += ("Exact final ρ_best [N] (DESIGN §3.5) of each episode's last configuration. 'best random "
+             f"posture': the best of {args.search_samples} uniform postures (base offset and arm null "
+             "space, training/rl/posture.py); 'optimiser': Powell's method on the same 9 posture "
+             f"variables, at most {args.optimiser_evaluations} exact solves per episode.\n\n")  # fmt: skip
+    text += markdown_table(("controller", "episodes", "mean [N]", "median [N]", "min [N]"), table)
+    n = summary["episodes"]
+    text += (f"\n\n- policy beats nominal on {summary['policy beats nominal']}/{n} episodes; "
+             f"policy − nominal mean {summary['policy gain mean [N]']:+.2f} N, optimiser − nominal "
+             f"{summary['optimiser gain mean [N]']:+.2f} N: {100 * summary['share of optimiser gain']:.0f} % "
+             "of the optimiser's gain\n")  # fmt: skip
+    text += f"- policy ≥ best random posture on {summary['policy ≥ best random posture']}/{n} episodes\n"
+    text += (f"- inference {1e3 * result['inference_s']:.3f} ms per decision (median); the optimiser "
+             f"{summary['optimiser seconds mean']:.2f} s per episode (mean); env step "
+             f"{1e3 * result['step_time']:.2f} ms with the policy's reward ({params.reward})\n")  # fmt: skip
+    out = Path(args.out or args.model)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "eval.md").write_text(text)
+    (out / "eval.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
+    if out == Path(args.model):
+        write_card(out)
+    print(text)
+    print(f"written: {out}/eval.md and eval.json")
+    return 0
+
+
+def cmd_rl_curves(args: argparse.Namespace) -> int:
+    """Mean ± std learning curves across seeds, per algorithm: a PNG and its CSV."""
+    from training.rl.agents import seed_curves, seed_curves_outputs
+
+    png, csv = seed_curves_outputs(seed_curves(args.runs), Path(args.out))
+    print(f"written: {png} and {csv}")
+    return 0
+
+
 def cmd_rl_bench(args: argparse.Namespace) -> int:
     """Time the environment step by part and write a Markdown table."""
     from training.benchmarks.rl_step import bench_rl_step, write_bench_rl_step
@@ -124,13 +172,11 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--env", choices=("v0", "v1"), default="v0",
                    help="v0: base moves, SUF reward; v1: base + arm null space, ρ_best reward")  # fmt: skip
     p.add_argument("--timesteps", type=positive_int, default=TIMESTEPS, help="environment steps to train for")
-    p.add_argument(
-        "--reward",
-        choices=("surrogate", "exact"),
-        default="surrogate",
-        help="SUF of the reward: the surrogate's or the exact solver's",
-    )
-    p.add_argument("--checkpoint", help="surrogate checkpoint (default: checkpoints/anymal_kinova)")
+    p.add_argument("--reward", choices=("surrogate", "exact", "best", "best-surrogate"),
+                   help="v0: surrogate (default) or exact affine SUF; v1: best (exact ρ_best, default) or "
+                   "best-surrogate (the ρ_best network)")  # fmt: skip
+    p.add_argument("--checkpoint", help="surrogate checkpoint (default: checkpoints/anymal_kinova, "
+                   "v1: checkpoints/anymal_kinova-best)")  # fmt: skip
     p.add_argument(
         "--envs", type=nonnegative_int, default=0, help="vectorised environments (default: all cores)"
     )
@@ -151,13 +197,20 @@ def register(sub, bench_sub) -> None:
         help="episodes that also get a suf-exact solve",
     )
     p.add_argument("--search-samples", type=nonnegative_int, default=100,
-                   help="baseline: best exact SUF of N random base poses per episode (0: skip)")  # fmt: skip
+                   help="baseline: best exact SUF of N random base poses (v1: postures) per episode (0: skip "
+                   "on v0)")  # fmt: skip
+    p.add_argument("--optimiser-evaluations", type=positive_int, default=600,
+                   help="v1 baseline: exact ρ_best solves of the per-episode posture optimiser")  # fmt: skip
     p.add_argument(
         "--exact-run", help="a run trained with the exact reward, for the wall time to the same return"
     )
     p.add_argument("--out", help="default: the run folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_rl_eval, outputs={"out": "folder"})
+    p = rl_sub.add_parser("curves", help="learning curves of several runs: mean ± std across seeds")
+    p.add_argument("runs", nargs="+", help="run folders written by suf rl train")
+    p.add_argument("--out", default="bench/rl_curves.png", help="PNG (its CSV beside it)")
+    p.set_defaults(func=cmd_rl_curves, outputs={"out": "file"})
     p = rl_sub.add_parser("bench", help="the environment step's time by part (v0 and v1)")
     p.add_argument("--steps", type=positive_int, default=200, help="random steps per environment")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="rollout seed")

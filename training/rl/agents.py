@@ -1,9 +1,10 @@
-"""Training and evaluating stable-baselines3 policies on ``suf/RobustStance-v0``.
+"""Training and evaluating stable-baselines3 policies on ``suf/RobustStance-v0`` and ``-v1``.
 
 A run folder holds ``model.zip``, ``run.json`` (the environment's params, the algorithm,
 timesteps, seed, wall time, versions), ``monitor/*.monitor.csv`` (one per environment:
-return, length and wall time of every episode), ``progress.csv`` (SB3's logger),
-``learning_curve.png`` and ``card.md`` (with the evaluation once ``suf rl eval`` ran).
+return, length and wall time of every episode), ``progress.csv`` and TensorBoard event files
+(SB3's logger), ``learning_curve.png`` and ``card.md`` (with the evaluation once ``suf rl
+eval`` ran). :func:`seed_curves` puts several runs on one step grid, mean ± std per algorithm.
 """
 
 from __future__ import annotations
@@ -38,10 +39,12 @@ def make_env(params: StanceEnvParams, monitor_file: str | None = None):
     """A monitored :class:`~training.rl.env.RobustStanceEnv` (a picklable factory for vector envs)."""
     from stable_baselines3.common.monitor import Monitor
 
-    from training.rl.env import RobustStanceEnv
+    from training.rl.env import RobustStanceEnv, RobustStanceV1
+
+    env_class = RobustStanceV1 if params.arm_null_space else RobustStanceEnv
 
     def factory():
-        return Monitor(RobustStanceEnv(params), monitor_file)
+        return Monitor(env_class(params), monitor_file)
 
     return factory
 
@@ -75,7 +78,7 @@ def train_policy(
 ) -> dict:
     """Train ``timesteps`` steps of ``algo`` and save the policy; returns the run record (``run.json``).
 
-    ``env_id`` is recorded; the environment is the one ``params`` define (v1: ``reward='best'``
+    ``env_id`` is recorded; the environment is the one ``params`` define (v1: a ρ_best reward
     with ``arm_null_space=3``).
     """
     require(timesteps >= 1, f"timesteps must be >= 1, got {timesteps}")
@@ -92,7 +95,7 @@ def train_policy(
         {"n_steps": max(64, 512 // n_envs), "batch_size": 64} if algo == "PPO" else {"learning_starts": 500}
     )
     model = _algo(algo)("MlpPolicy", venv, seed=seed, verbose=0, device="cpu", **kwargs)
-    model.set_logger(configure(str(out), ["csv"]))
+    model.set_logger(configure(str(out), ["csv", "tensorboard"]))
     start = time.perf_counter()
     model.learn(total_timesteps=timesteps, callback=_progress_callback(timesteps, not progress))
     wall = time.perf_counter() - start
@@ -153,6 +156,52 @@ def learning_curve_png(run: Path, path: Path) -> Path:
     return path
 
 
+def seed_curves(runs: list[str | Path], points: int = 60, window: int = 50) -> dict:
+    """Smoothed episode return of each run on a common step grid, then mean and std per algorithm.
+
+    Returns ``{algo: {"steps": grid, "mean": …, "std": …, "runs": n}}``; the grid ends at the
+    shortest run of that algorithm.
+    """
+    by_algo: dict[str, list] = {}
+    for run in runs:
+        record = json.loads(Path(run, "run.json").read_text())
+        _, r, length = episodes(run)
+        by_algo.setdefault(record["algo"], []).append((np.cumsum(length), smoothed(r, window)))
+    out = {}
+    for algo, curves in sorted(by_algo.items()):
+        end = min(steps[-1] for steps, _ in curves)
+        grid = np.linspace(min(steps[0] for steps, _ in curves), end, points)
+        values = np.array([np.interp(grid, steps, ret) for steps, ret in curves])
+        out[algo] = {"steps": grid, "mean": values.mean(0), "std": values.std(0), "runs": len(curves)}
+    return out
+
+
+def seed_curves_outputs(curves: dict, png: Path) -> tuple[Path, Path]:
+    """The mean ± std curves as a PNG and a CSV beside it (``algo, steps, mean, std``)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.6), dpi=120)
+    lines = ["algo,steps,mean,std"]
+    for algo, c in curves.items():
+        ax.plot(c["steps"], c["mean"], label=f"{algo} ({c['runs']} seeds)")
+        ax.fill_between(c["steps"], c["mean"] - c["std"], c["mean"] + c["std"], alpha=0.25)
+        lines += [f"{algo},{s:.0f},{m:.6g},{d:.6g}" for s, m, d in zip(c["steps"], c["mean"], c["std"])]
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("episode return (50-episode mean)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png)
+    plt.close(fig)
+    csv = png.with_suffix(".csv")
+    csv.write_text("\n".join(lines) + "\n")
+    return png, csv
+
+
 def load_run(run: str | Path):
     """The policy and environment params of a run folder; :class:`CheckpointError` if it is not one."""
     run = Path(run)
@@ -178,7 +227,8 @@ def write_card(run: str | Path) -> Path:
     run = Path(run)
     record = json.loads((run / "run.json").read_text())
     p = record["params"]
-    source = f"the surrogate {p['checkpoint']}" if p["reward"] == "surrogate" else "the exact solver"
+    learned = p["reward"] in ("surrogate", "best-surrogate")
+    source = f"the surrogate {p['checkpoint']}" if learned else "the exact solver"
     lines = [
         f"# {record['algo']} policy for `{record['env_id']}` ({p['robot']})\n",
         f"- reward: `{p['reward']}` (SUF from {source})",

@@ -1,10 +1,12 @@
 """``suf/RobustStance-v0``: a thin gymnasium shell around :mod:`training.rl.stance`.
 
 Observation (float32): base offset (6), joint positions (n_j), gripper target minus its
-nominal position (3), slope [rad], μ, predicted SUF / ``suf_scale``. Action: base offset
-change in [−1, 1]⁶, scaled by the step sizes. Reward: :func:`~training.rl.stance.reward`.
-Episodes end by truncation after ``episode_steps``; ``info['exact_suf']`` is the exact
-affine SUF (DESIGN §3.1) on the last step, whatever the reward. All randomness comes from
+nominal position (3), slope [rad], μ, and in v0 the predicted SUF / ``suf_scale`` (v1 observes
+only what a robot knows: no prediction). Action: base offset change in [−1, 1]⁶, scaled by
+the step sizes (v1: then 3 arm null-space motions). Reward:
+:func:`~training.rl.stance.reward`. Episodes end by truncation after ``episode_steps``;
+``info['exact_suf']`` on the last step is the exact SUF the episode is judged by (v0 the
+affine SUF, DESIGN §3.1; v1 ρ_best, §3.5), whatever the reward. All randomness comes from
 ``self.np_random`` (seeded by ``reset(seed=...)``).
 """
 
@@ -17,13 +19,14 @@ import gymnasium as gym
 import numpy as np
 
 from surrogate.errors import InvalidConfig
+from training.rl.ik import CompiledIK
 from training.rl.stance import (
+    BEST_REWARDS,
     StanceEnvParams,
     StanceOutcome,
     action_step,
-    arm_null_space,
     clip_offset,
-    exact_suf,
+    exact_final,
     move,
     resolve_checkpoint,
     reward,
@@ -33,8 +36,19 @@ from trajopt.model.robots import load_robot
 from trajopt.suf.affine import SufBatchSolver
 from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
+V1_CHECKPOINT = "checkpoints/anymal_kinova-best"
+"""The shipped ρ_best surrogate (``suf learn --target best``) of v1's ``best-surrogate`` reward."""
 SUF_OBSERVATION_CAP = 1000.0
 """[N] The predicted SUF enters the observation clipped to ± this (a network can extrapolate)."""
+
+
+def v1_params(reward: str = "best", **overrides) -> StanceEnvParams:
+    """v1's params: base plus 3 arm null-space actions, a ρ_best reward (``best`` or ``best-surrogate``)."""
+    if reward not in BEST_REWARDS:
+        raise InvalidConfig(f"v1's reward must be one of {BEST_REWARDS}, got {reward!r}")
+    return StanceEnvParams(
+        **{"reward": reward, "arm_null_space": 3, "checkpoint": V1_CHECKPOINT, **overrides}
+    )
 
 
 def observation_box(params: StanceEnvParams, robot) -> gym.spaces.Box:
@@ -42,8 +56,8 @@ def observation_box(params: StanceEnvParams, robot) -> gym.spaces.Box:
     limit = np.asarray(params.pose_limit, float)
     lo_q, hi_q = robot.model.lowerPositionLimit[7:], robot.model.upperPositionLimit[7:]
     target = np.full(3, params.target_range)
-    cap = SUF_OBSERVATION_CAP / params.suf_scale
-    low = np.r_[-limit, lo_q, -target, 0.0, params.mu_range[0], -cap]
+    cap = [] if params.reward in BEST_REWARDS else [SUF_OBSERVATION_CAP / params.suf_scale]
+    low = np.r_[-limit, lo_q, -target, 0.0, params.mu_range[0], -np.array(cap)]
     high = np.r_[limit, hi_q, target, np.deg2rad(params.max_slope_deg), params.mu_range[1], cap]
     return gym.spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
@@ -61,9 +75,17 @@ class RobustStanceEnv(gym.Env):
         self.robot = load_robot(self.params.robot)
         if not self.robot.spec.floating_base:
             raise InvalidConfig(f"RobustStance needs a legged robot; {self.robot.name} has a fixed base")
-        self.surrogate = load_surrogate(self.robot, resolve_checkpoint(self.params.checkpoint))
+        needs_network = self.params.reward != "best"
+        self.surrogate = (
+            load_surrogate(self.robot, resolve_checkpoint(self.params.checkpoint)) if needs_network else None
+        )
+        wants_best = self.params.reward == "best-surrogate"
+        if self.surrogate is not None and (self.surrogate.target == "best") != wants_best:
+            raise InvalidConfig(f"reward {self.params.reward!r} needs a checkpoint of target "
+                                f"{'best' if wants_best else 'affine'}; {self.params.checkpoint} has target "
+                                f"{self.surrogate.target!r}")  # fmt: skip
         self.solver = SufBatchSolver(self.robot)
-        self._data = self.robot.model.createData()
+        self.ik = CompiledIK(self.robot)
         self.observation_space = observation_box(self.params, self.robot)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (6 + self.params.arm_null_space,), np.float32)
         self.episode = None
@@ -73,15 +95,19 @@ class RobustStanceEnv(gym.Env):
 
     def _obs(self) -> np.ndarray:
         p, e, now = self.params, self.episode, self.now
-        extra = [np.deg2rad(e.slope_deg), e.mu, now.suf_pred / p.suf_scale]
+        extra = [np.deg2rad(e.slope_deg), e.mu]
+        if p.reward not in BEST_REWARDS:
+            extra.append(now.suf_pred / p.suf_scale)
         obs = np.concatenate([now.offset, now.q[7:], e.target_offset, extra]).astype(np.float32)
         return np.clip(obs, self.observation_space.low, self.observation_space.high)
 
     def _info(self, final: bool) -> dict:
-        info = {"suf_pred": self.now.suf_pred, "ik_residual": self.now.ik_residual,
-                "violations": len(self.now.violations), "slope_deg": self.episode.slope_deg}  # fmt: skip
+        info = {"ik_residual": self.now.ik_residual, "violations": len(self.now.violations),
+                "slope_deg": self.episode.slope_deg}  # fmt: skip
+        if self.params.reward != "best":  # v0 and best-surrogate carry a network's prediction
+            info["suf_pred"] = self.now.suf_pred
         if final:
-            info["exact_suf"] = exact_suf(self.solver, self.now.state) if not self.now.violations else 0.0
+            info["exact_suf"] = exact_final(self.robot, self.solver, self.now, self.episode, self.params)
         return info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -89,7 +115,7 @@ class RobustStanceEnv(gym.Env):
         super().reset(seed=seed)
         self.episode = sample_episode(self.params, self.robot, self.np_random)
         e = self.episode
-        self.now = move(self.robot, self._data, e, np.zeros(6), e.q_nominal, self.params, self.surrogate,
+        self.now = move(self.robot, self.ik, e, np.zeros(6), e.q_nominal, self.params, self.surrogate,
                         self.solver)  # fmt: skip
         self.steps = 0
         self.history = [self.now.q.copy()]
@@ -104,10 +130,10 @@ class RobustStanceEnv(gym.Env):
         prev = self.now
         start = prev.q
         if self.params.arm_null_space:  # v1: the arm moves in the null space of its EE position
-            cols, basis = arm_null_space(self.robot, self._data, prev.q, self.params.arm_null_space)
+            basis = self.ik.arm_null_space(prev.q, self.params.arm_null_space)
             start = prev.q.copy()
-            start[cols] += basis @ (np.clip(action[6:], -1.0, 1.0) * self.params.step_arm)
-        self.now = move(self.robot, self._data, self.episode, offset, start, self.params, self.surrogate,
+            start[self.ik.arm_columns] += basis @ (np.clip(action[6:], -1.0, 1.0) * self.params.step_arm)
+        self.now = move(self.robot, self.ik, self.episode, offset, start, self.params, self.surrogate,
                         self.solver)  # fmt: skip
         self.steps += 1
         self.history.append(self.now.q.copy())
@@ -138,14 +164,15 @@ class RobustStanceEnv(gym.Env):
 
 
 class RobustStanceV1(RobustStanceEnv):
-    """``suf/RobustStance-v1``: base and arm null-space actions; the reward is the exact best-force SUF.
+    """``suf/RobustStance-v1``: base and arm null-space actions; the reward is the best-force SUF.
 
     Actions: the v0 base offset change (6), then 3 arm motions along the null space of the
     gripper's position (the gripper stays on target; IK re-solves the rest). The reward is the
     change of ρ_best (DESIGN §3.5), the SUF the configuration allows with its best contact
-    forces, which the policy cannot choose but the controller can.
+    forces, which the policy cannot choose but the controller can: exact by default,
+    ``reward='best-surrogate'`` for the shipped ρ_best network (:data:`V1_CHECKPOINT`).
     """
 
     def __init__(self, params: StanceEnvParams | None = None, render_mode: str | None = None, **overrides):
-        base = params or StanceEnvParams(reward="best", arm_null_space=3)
+        base = params or v1_params()
         super().__init__(base, render_mode, **overrides)

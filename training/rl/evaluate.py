@@ -1,7 +1,10 @@
-"""``suf rl eval``: a policy's exact final SUF against three references, and step times.
+"""``suf rl eval``: a policy's exact final SUF against references, and step times.
 
-The references are the nominal pose (no action), a random policy, and a one-knot
-``suf-exact`` optimisation of the same stance. Step times compare both rewards.
+v0: the references are the nominal pose (no action), a random policy, the best of random
+base poses and a one-knot ``suf-exact`` optimisation of the same stance; step times compare
+both rewards. v1 (:func:`evaluate_v1`): nominal, random policy, the best of random postures
+and a per-episode optimiser of the same posture variables (:mod:`training.rl.posture`), all
+by the exact ρ_best (DESIGN §3.5), and the policy's inference time per decision.
 
 Every SUF reported here is exact (DESIGN §3.1, Clarabel), computed at the final state of
 each seeded episode, never the network's prediction.
@@ -43,7 +46,7 @@ def best_random_pose(env: RobustStanceEnv, seed: int, samples: int, rng: np.rand
     e, limit = env.episode, np.asarray(env.params.pose_limit)
     best = exact_suf(env.solver, env.now.state) if not env.now.violations else 0.0
     for _ in range(samples):
-        o = move(env.robot, env._data, e, rng.uniform(-1, 1, 6) * limit, e.q_nominal, env.params,
+        o = move(env.robot, env.ik, e, rng.uniform(-1, 1, 6) * limit, e.q_nominal, env.params,
                  env.surrogate, env.solver)  # fmt: skip
         if o.ik_residual < 1e-6 and not o.violations:
             best = max(best, exact_suf(env.solver, o.state))
@@ -164,3 +167,80 @@ def time_to_return(run_a, run_b) -> dict:
         hit = np.flatnonzero(s >= level)
         out[name] = float(t[hit[0]]) if hit.size else float("nan")
     return out
+
+
+def inference_time(model, obs: np.ndarray, repeats: int = 200) -> float:
+    """Median seconds of one deterministic ``model.predict`` on one observation."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        model.predict(obs, deterministic=True)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def evaluate_v1(model, params: StanceEnvParams, episodes: int, seed: int, search_samples: int = 100,
+                optimiser_evaluations: int = 600, progress: bool = True) -> dict:  # fmt: skip
+    """Per-episode exact final ρ_best of policy, nominal, random policy, random postures and the optimiser."""
+    from training.rl.env import RobustStanceV1
+    from training.rl.posture import optimise_posture, random_postures
+
+    env = RobustStanceV1(params)
+    for name in ("observation_space", "action_space"):
+        ours, theirs = getattr(env, name).shape, getattr(model, name).shape
+        if ours != theirs:
+            raise InvalidConfig(f"the policy's {name} {theirs} does not match the environment's {ours}")
+    dims = env.action_space.shape[0]
+    rng = np.random.default_rng(seed)
+    rows = []
+    for i in tqdm(range(episodes), desc="rl eval v1", unit="episode", disable=not progress):
+        s = seed + i
+        trained, ret = rollout(env, s, lambda o: model.predict(o, deterministic=True)[0])
+        nominal, _ = rollout(env, s, lambda o: np.zeros(dims, np.float32))
+        randomly, _ = rollout(env, s, lambda o: rng.uniform(-1, 1, dims).astype(np.float32))
+        env.reset(seed=s)
+        e = env.episode
+        search = random_postures(env.robot, env.ik, e, env.params, search_samples, rng, dims)
+        best = optimise_posture(env.robot, env.ik, e, env.params, optimiser_evaluations, dims=dims)
+        rows.append({"seed": s, "policy": trained, "return": ret, "nominal": nominal, "random": randomly,
+                     "best random posture": search.rho, "optimiser": best.rho,
+                     "optimiser seconds": best.seconds, "optimiser evaluations": best.evaluations,
+                     "slope_deg": e.slope_deg, "mu": e.mu})  # fmt: skip
+    obs, _ = env.reset(seed=seed)
+    return {"episodes": rows, "inference_s": inference_time(model, obs), "step_time": step_time_v1(params)}
+
+
+def step_time_v1(params: StanceEnvParams, steps: int = 300, seed: int = 0) -> float:
+    """Median seconds per v1 ``env.step`` with random actions (the params' own reward)."""
+    from training.rl.env import RobustStanceV1
+
+    env = RobustStanceV1(params)
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    times = []
+    for _ in range(steps):
+        a = env.action_space.sample()
+        t0 = time.perf_counter()
+        _, _, term, trunc, _ = env.step(a)
+        times.append(time.perf_counter() - t0)
+        if term or trunc:
+            env.reset(seed=seed + len(times))
+    return float(np.median(times))
+
+
+def v1_summary(result: dict) -> dict:
+    """Shares and counts of a v1 evaluation: how often and by how much the policy beats nominal."""
+    rows = result["episodes"]
+    col = {k: np.array([r[k] for r in rows], float) for k in ("policy", "nominal", "optimiser",
+                                                              "best random posture", "random")}  # fmt: skip
+    headroom = col["optimiser"] - col["nominal"]
+    gain = col["policy"] - col["nominal"]
+    return {
+        "episodes": len(rows),
+        "policy beats nominal": int((gain > 0).sum()),
+        "policy gain mean [N]": float(gain.mean()),
+        "optimiser gain mean [N]": float(headroom.mean()),
+        "share of optimiser gain": float(gain.sum() / headroom.sum()) if headroom.sum() > 0 else float("nan"),
+        "policy ≥ best random posture": int((col["policy"] >= col["best random posture"]).sum()),
+        "optimiser seconds mean": float(np.mean([r["optimiser seconds"] for r in rows])),
+    }

@@ -1,11 +1,14 @@
 """The robust-stance problem as pure functions: episodes, base moves, IK, equilibrium, reward.
 
 The quadruped with an arm stands with its feet fixed on flat or sloped ground; its gripper
-holds a target drawn per episode. An action moves the base pose by a bounded step; damped
-least-squares IK on Pinocchio re-solves the joints so that the feet stay put and the
-gripper stays on target; static equilibrium with minimum-norm forces (docs/DESIGN.md §1–2)
-gives the forces and torques; the SUF (DESIGN §3.1) of that state, predicted or exact, is
-the robustness. :class:`training.rl.env.RobustStanceEnv` is a thin gymnasium shell.
+holds a target drawn per episode. An action moves the base pose by a bounded step (v1: and
+the arm along its gripper's null space); compiled damped least-squares IK
+(:mod:`training.rl.ik`) re-solves the joints so that the feet stay put and the gripper stays
+on target. v0: static equilibrium with minimum-norm forces (docs/DESIGN.md §1–2) gives the
+forces and torques, and the SUF (DESIGN §3.1) of that state, predicted or exact, is the
+robustness. v1: the robustness is the best-force SUF ρ_best of the configuration (DESIGN
+§3.5), exact (one SOCP) or predicted from the configuration alone, so a v1 step needs no
+equilibrium. :class:`training.rl.env.RobustStanceEnv` is a thin gymnasium shell.
 """
 
 from __future__ import annotations
@@ -18,9 +21,10 @@ import pinocchio as pin
 
 from surrogate.cost import SurrogateCost
 from surrogate.errors import EquilibriumInfeasible, InvalidConfig
+from training.rl.ik import CompiledIK
 from trajopt.model.equilibrium import static_equilibrium
 from trajopt.model.friction import slope_normal
-from trajopt.model.kinematics import frame_positions, stance_jacobians
+from trajopt.model.kinematics import frame_positions
 from trajopt.model.robots import Robot
 from trajopt.model.stances import nominal_on_slope
 from trajopt.model.state import StanceState
@@ -28,8 +32,10 @@ from trajopt.suf.affine import SufBatchSolver
 from trajopt.suf.validity import state_violations
 from trajopt.transcription.objectives.suf_surrogate import state_features
 
-REWARDS = ("surrogate", "exact", "best")
-"""``best``: the exact best-force SUF ρ_best of the configuration (DESIGN §3.5), the v1 reward."""
+REWARDS = ("surrogate", "exact", "best", "best-surrogate")
+"""v0: the affine SUF of the minimum-norm state, predicted or exact. v1: the best-force SUF
+ρ_best of the configuration (DESIGN §3.5), exact (``best``) or predicted (``best-surrogate``)."""
+BEST_REWARDS = ("best", "best-surrogate")
 ROOT = Path(__file__).resolve().parents[2]
 """The project folder: a relative checkpoint path not found from the working directory is looked up here."""
 
@@ -46,7 +52,8 @@ class StanceEnvParams:
 
     robot: str = "anymal_kinova"
     checkpoint: str = "checkpoints/anymal_kinova"
-    """Surrogate of the observation's predicted SUF and of ``reward='surrogate'``."""
+    """Surrogate of the v0 observation's predicted SUF and of ``reward='surrogate'`` or
+    ``'best-surrogate'`` (a ``best``-target checkpoint); not loaded for ``reward='best'``."""
     reward: str = "surrogate"
     episode_steps: int = 25
     step_translation: float = 0.01
@@ -60,7 +67,8 @@ class StanceEnvParams:
     sloped_fraction: float = 0.5
     max_slope_deg: float = 15.0
     mu_range: tuple[float, float] = (0.5, 1.0)
-    ik_iterations: int = 20
+    ik_calls: int = 8
+    """Most compiled IK calls per move (each 3 DLS iterations, :mod:`training.rl.ik`)."""
     suf_scale: float = 10.0
     """[N] SUF per unit of reward."""
     ik_penalty: float = 100.0
@@ -77,6 +85,8 @@ class StanceEnvParams:
             raise InvalidConfig(f"reward must be one of {REWARDS}, got {self.reward!r}")
         if self.episode_steps < 1 or len(self.pose_limit) != 6:
             raise InvalidConfig("episode_steps must be >= 1 and pose_limit has 6 entries")
+        if self.ik_calls < 1:
+            raise InvalidConfig(f"ik_calls must be >= 1, got {self.ik_calls}")
         if not 0 <= self.arm_null_space <= 3 or self.step_arm < 0:
             raise InvalidConfig("arm_null_space must be in 0…3 (a 6-joint arm holding its EE position) "
                                 "and step_arm >= 0")  # fmt: skip
@@ -112,6 +122,11 @@ class StanceOutcome:
     """SUF used by the reward (predicted or exact); 0 for an invalid state."""
     suf_pred: float
 
+    @property
+    def valid(self) -> bool:
+        """True when the state holds (v0: equilibrium within the limits; v1: ρ_best solved or predicted)."""
+        return not self.violations
+
 
 def sample_episode(params: StanceEnvParams, robot: Robot, rng: np.random.Generator) -> Episode:
     """Draw slope, μ and target; the nominal stance is rotated onto the slope (feet on it)."""
@@ -138,31 +153,9 @@ def base_configuration(episode: Episode, offset: np.ndarray, q_joints_from: np.n
     return q
 
 
-def solve_ik(
-    robot: Robot, data, q: np.ndarray, episode: Episode, iterations: int
-) -> tuple[np.ndarray, float]:
-    """Joints (base fixed) putting the feet on their footholds and the gripper on target, by DLS.
-
-    Returns the configuration and the largest remaining position error [m].
-    """
-    model = robot.model
-    frames = [robot.frame_id(f) for f in (*robot.spec.contact_frames, robot.spec.ee_frame)]
-    targets = np.vstack([episode.feet, episode.target[None]])
-    lo, hi = model.lowerPositionLimit[7:], model.upperPositionLimit[7:]
-    ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    q = q.copy()
-    err = np.inf
-    for _ in range(iterations + 1):
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        e = np.concatenate([t - data.oMf[f].translation for f, t in zip(frames, targets, strict=True)])
-        err = float(np.abs(e).max())
-        if err < 1e-7:
-            break
-        J = np.vstack([pin.getFrameJacobian(model, data, f, ref)[:3, 6:] for f in frames])
-        dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(J.shape[0]), e)
-        q[7:] = np.clip(q[7:] + dq, lo, hi)
-    return q, err
+def ik_targets(episode: Episode) -> np.ndarray:
+    """The stacked foot and gripper targets of :class:`~training.rl.ik.CompiledIK` (3 (n_c + 1))."""
+    return np.concatenate([episode.feet.ravel(), episode.target])
 
 
 def stance_state(robot: Robot, q: np.ndarray, episode: Episode) -> StanceState | None:
@@ -187,42 +180,49 @@ def exact_suf(solver: SufBatchSolver, state: StanceState | None) -> float:
     return float(res.rho) if res.ok else 0.0
 
 
-def best_suf(robot: Robot, state: StanceState) -> float:
-    """Exact best-force SUF of the state's configuration (DESIGN §3.5); 0 for a failed solve."""
+def best_suf(robot: Robot, q: np.ndarray, episode: Episode):
+    """Exact best-force SUF of ``q`` on the episode's ground (DESIGN §3.5): a :class:`BestForceResult`."""
     from trajopt.suf.best_forces import best_force_suf
 
-    res = best_force_suf(robot, state.q, state.contacts, state.mu, state.normals)
-    return float(res.rho) if res.ok else 0.0
+    contacts = robot.spec.contact_frames
+    return best_force_suf(robot, q, contacts, episode.mu, np.tile(episode.normal, (len(contacts), 1)))
 
 
-def arm_null_space(robot: Robot, data, q: np.ndarray, dims: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(arm joint indices into q, (n_arm, dims) basis)``: joint motions that leave the EE position still.
-
-    The basis is the right singular vectors of the EE's linear Jacobian on the arm joints with
-    the smallest singular values, signs fixed so that the largest entry is positive (a
-    deterministic basis for the policy).
-    """
-    arm = np.array(robot.limb_joints(robot.spec.ee_frame))
-    J = stance_jacobians(robot, data, q, (), robot.spec.ee_frame).J_e[:, robot.n_base + arm]
-    _, _, Vt = np.linalg.svd(J)
-    basis = Vt[-dims:].T if dims else np.zeros((len(arm), 0))
-    signs = np.sign(basis[np.argmax(np.abs(basis), axis=0), np.arange(basis.shape[1])])
-    return 7 + arm, basis * np.where(signs == 0, 1.0, signs)
+def predicted_best(surrogate: SurrogateCost, robot: Robot, q: np.ndarray, episode: Episode) -> float:
+    """A ``best``-target surrogate's ρ̂_best of ``q`` (configuration features: no τ or λ needed)."""
+    n = len(robot.spec.contact_frames)
+    normals = np.tile(episode.normal, (n, 1))
+    X = surrogate.features(q, np.zeros(robot.nj), np.zeros(3 * n), np.ones(n), normals, episode.mu)
+    return float(surrogate.predict(X[None])[0])
 
 
 def move(
     robot: Robot,
-    data,
+    ik: CompiledIK,
     episode: Episode,
     offset: np.ndarray,
     q_prev: np.ndarray,
     params: StanceEnvParams,
-    surrogate: SurrogateCost,
+    surrogate: SurrogateCost | None,
     solver: SufBatchSolver,
 ) -> StanceOutcome:
-    """The robot at base ``offset``: IK warm-started at ``q_prev``, equilibrium, SUF of the reward kind."""
-    q, residual = solve_ik(robot, data, base_configuration(episode, offset, q_prev), episode,
-                           params.ik_iterations)  # fmt: skip
+    """The robot at base ``offset``: IK warm-started at ``q_prev``, then the SUF of the reward kind.
+
+    v0 rewards solve the minimum-norm equilibrium; ``best`` solves ρ_best's SOCP (its state
+    carries the optimal forces); ``best-surrogate`` only evaluates the network.
+    """
+    solved = ik.solve(
+        base_configuration(episode, offset, q_prev), ik_targets(episode), max_calls=params.ik_calls
+    )
+    q = solved.q
+    if params.reward == "best-surrogate":
+        pred = predicted_best(surrogate, robot, q, episode)
+        return StanceOutcome(offset, q, solved.residual, None, (), pred, pred)
+    if params.reward == "best":
+        result = best_suf(robot, q, episode)
+        violations = () if result.ok else (f"no forces hold the pose within the limits ({result.status})",)
+        rho = float(result.rho) if result.ok else 0.0
+        return StanceOutcome(offset, q, solved.residual, result.state, violations, rho, float("nan"))
     state = stance_state(robot, q, episode)
     violations = (
         ("no equilibrium forces in the pyramids",) if state is None else state_violations(robot, state)
@@ -231,9 +231,19 @@ def move(
     pred = predicted_suf(surrogate, robot, state) if valid else 0.0
     suf = 0.0
     if valid:
-        suf = {"surrogate": lambda: pred, "exact": lambda: exact_suf(solver, state),
-               "best": lambda: best_suf(robot, state)}[params.reward]()  # fmt: skip
-    return StanceOutcome(offset, q, residual, state, violations, suf, pred)
+        suf = pred if params.reward == "surrogate" else exact_suf(solver, state)
+    return StanceOutcome(offset, q, solved.residual, state, violations, suf, pred)
+
+
+def exact_final(robot: Robot, solver: SufBatchSolver, outcome: StanceOutcome, episode: Episode,
+                params: StanceEnvParams) -> float:  # fmt: skip
+    """The exact SUF an episode is judged by: v0 the affine SUF (§3.1), v1 ρ_best (§3.5); 0 if invalid."""
+    if params.reward == "best":
+        return outcome.suf
+    if params.reward == "best-surrogate":
+        result = best_suf(robot, outcome.q, episode)
+        return float(result.rho) if result.ok else 0.0
+    return exact_suf(solver, outcome.state) if not outcome.violations else 0.0
 
 
 def reward(prev: StanceOutcome, now: StanceOutcome, params: StanceEnvParams) -> float:
