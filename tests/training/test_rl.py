@@ -7,7 +7,7 @@ import pytest
 import training.rl  # noqa: F401  (registers suf/RobustStance-v0)
 from training.cli.main import main
 from training.rl.env import RobustStanceEnv
-from training.rl.stance import StanceEnvParams, action_step, reward, solve_ik
+from training.rl.stance import StanceEnvParams, action_step, ik_targets, reward
 
 
 @pytest.fixture(scope="module")
@@ -67,8 +67,8 @@ def test_feet_and_gripper_stay_put_and_the_reward_is_the_suf_change(env):
     expected = (env.now.suf - first.suf) / p.suf_scale - p.ik_penalty * env.now.ik_residual
     assert r == pytest.approx(reward(first, env.now, p)) == pytest.approx(expected)
     # IK is a real solve: from a perturbed start it returns to the footholds and the target
-    q, err = solve_ik(env.robot, env.robot.model.createData(), env.now.q + 0.05, env.episode, 50)
-    assert err < 1e-6
+    solved = env.ik.solve(env.now.q + 0.05, ik_targets(env.episode))
+    assert solved.residual < 1e-6
 
 
 def test_last_step_carries_the_exact_suf_and_the_exact_reward_uses_it():
@@ -175,13 +175,15 @@ def test_rl_bench_writes_every_part_for_both_versions(tmp_path):
     from training.benchmarks.rl_step import PARTS, bench_rl_step, write_bench_rl_step
 
     result = bench_rl_step(steps=2, seed=1)
-    assert [r["environment"] for r in result["rows"]] == ["v0, surrogate reward", "v0, exact reward",
-                                                          "v1, best-force reward"]  # fmt: skip
+    names = [r["environment"] for r in result["rows"]]
+    assert names[:3] == ["v0, surrogate reward", "v0, exact reward", "v1, exact ρ_best reward"]
+    assert names[3:] == ["v1, ρ_best surrogate reward"]  # the shipped ρ_best network
     assert all(np.isfinite(r[p]) and r[p] > 0 for r in result["rows"] for p in PARTS)
-    assert "best-force SUF [ms]" in write_bench_rl_step(result, tmp_path / "s.md")
+    text = write_bench_rl_step(result, tmp_path / "s.md")
+    assert "best-force SUF [ms]" in text and "v1 step: ρ_best surrogate reward" in text
 
 
-def test_v1_trains_and_eval_refuses_it_with_one_line(tmp_path, capsys):
+def test_v1_train_records_its_env_and_refuses_a_v0_reward(tmp_path):
     import json
 
     out = tmp_path / "v1"
@@ -190,7 +192,4 @@ def test_v1_trains_and_eval_refuses_it_with_one_line(tmp_path, capsys):
     record = json.loads((out / "run.json").read_text())
     assert record["env_id"] == "suf/RobustStance-v1" and record["params"]["reward"] == "best"
     assert record["params"]["arm_null_space"] == 3
-    capsys.readouterr()
-    assert main(["rl", "eval", str(out), "--episodes", "1", "--quiet"]) == 2
-    assert "evaluation is not built yet" in capsys.readouterr().err
     assert main(["rl", "train", "--env", "v1", "--reward", "exact", "--out", str(tmp_path / "x")]) == 2

@@ -25,6 +25,8 @@ from surrogate.errors import CheckpointError, InvalidConfig, require
 from training.rl.stance import StanceEnvParams
 
 ALGOS = ("PPO", "SAC")
+RETIRED_PARAMS = ("ik_iterations",)
+"""Params of older run records that no longer exist: the compiled IK stops by tolerance (``ik_calls``)."""
 
 
 def _algo(name: str):
@@ -209,7 +211,7 @@ def load_run(run: str | Path):
         raise CheckpointError(f"{run} is not a run folder written by suf rl train")
     try:
         record = json.loads((run / "run.json").read_text())
-        raw = record["params"]
+        raw = {k: v for k, v in record["params"].items() if k not in RETIRED_PARAMS}
         params = StanceEnvParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in raw.items()})
         algo = _algo(record["algo"])
     except (OSError, ValueError, KeyError, TypeError) as exc:
