@@ -86,8 +86,8 @@ def test_best_labels_are_the_best_force_suf_and_not_below_the_static_affine(tmp_
     from trajopt.suf.best_forces import best_force_suf
 
     out = tmp_path / "best"
-    argv = ["datagen", "--robot", "anymal_kinova", "--source", "stances", "--samples", "12", "--label", "best",
-            "--seed", "5", "--workers", "1", "--quiet", "--out", str(out)]  # fmt: skip
+    argv = ["datagen", "--robot", "anymal_kinova", "--source", "stances", "--samples", "12",
+            "--label", "best", "--seed", "5", "--workers", "1", "--quiet", "--out", str(out)]  # fmt: skip
     assert main(argv) == 0
     table, manifest = read_dataset(out)
     rows = table.to_pylist()
