@@ -68,3 +68,45 @@ def mlp_numpy(arrays: MLPArrays, X: np.ndarray) -> np.ndarray:
         if i < last:
             h = activation_numpy(arrays.config.activation, h)
     return arrays.y_mean + arrays.y_std * h[:, 0]
+
+
+@dataclass(frozen=True)
+class StackedEnsemble:
+    """An ensemble's mean folded into one wider network, for a fast forward pass of one state.
+
+    Member ``i``'s input normalisation is folded into its first layer
+    (``W₁ᵢ/σᵢ``, ``b₁ᵢ − W₁ᵢμᵢ/σᵢ``), the hidden layers are stacked (first) and block-diagonal
+    (the rest), and the output layer carries each member's output scale divided by the
+    count. So ``mean(x)`` is ``mean_i mlp_numpy(member_i, x)``, the ensemble's prediction, in
+    one matrix-vector product per layer.
+    """
+
+    activation: str
+    weights: tuple[np.ndarray, ...]
+    biases: tuple[np.ndarray, ...]
+
+    @classmethod
+    def of(cls, members) -> StackedEnsemble:
+        """Fold ``members`` (:class:`MLPArrays` of equal configs)."""
+        from scipy.linalg import block_diag
+
+        configs = {(m.config.in_dim, tuple(m.config.hidden), m.config.activation) for m in members}
+        if len(configs) != 1:
+            raise InvalidConfig(f"folded members must share one architecture, got {sorted(configs)}")
+        n = len(members)
+        first = [m.weights[0] / m.x_std for m in members]
+        weights = [np.vstack(first)]
+        biases = [np.concatenate([m.biases[0] - W @ m.x_mean for m, W in zip(members, first)])]
+        for layer in range(1, len(members[0].weights) - 1):
+            weights.append(block_diag(*[m.weights[layer] for m in members]))
+            biases.append(np.concatenate([m.biases[layer] for m in members]))
+        weights.append(np.hstack([m.y_std * m.weights[-1] for m in members]) / n)
+        biases.append(np.array([np.mean([m.y_mean + m.y_std * m.biases[-1][0] for m in members])]))
+        return cls(members[0].config.activation, tuple(weights), tuple(biases))
+
+    def mean(self, x: np.ndarray) -> float:
+        """The members' mean ``ρ̂`` of one feature vector."""
+        h = np.asarray(x, float)
+        for W, b in zip(self.weights[:-1], self.biases[:-1], strict=True):
+            h = activation_numpy(self.activation, W @ h + b)
+        return float((self.weights[-1] @ h)[0] + self.biases[-1][0])

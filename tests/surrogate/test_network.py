@@ -168,3 +168,23 @@ def test_shipped_checkpoints_verify():
     for name in ("anymal_kinova", "panda", "anymal_kinova-true", "panda-true"):
         _, meta = load_checkpoint(Path("checkpoints") / name)
         assert meta.robot in name
+
+
+def test_a_folded_ensemble_predicts_the_members_mean():
+    from surrogate.network.arrays import MLPArrays, MLPConfig, StackedEnsemble, mlp_numpy
+
+    rng = np.random.default_rng(3)
+    cfg = MLPConfig(in_dim=5, hidden=(7, 6), activation="silu")
+
+    def member():
+        shapes = [(7, 5), (6, 7), (1, 6)]
+        weights, biases = [rng.normal(size=s) for s in shapes], [rng.normal(size=s[0]) for s in shapes]
+        scale = (rng.normal(size=5), rng.uniform(0.5, 2, 5), float(rng.normal()), float(rng.uniform(1, 3)))
+        return MLPArrays(cfg, weights, biases, *scale)
+
+    members = [member() for _ in range(3)]
+    folded = StackedEnsemble.of(members)
+    X = rng.normal(size=(20, 5))
+    expected = np.mean([mlp_numpy(m, X) for m in members], axis=0)
+    np.testing.assert_allclose([folded.mean(x) for x in X], expected, rtol=1e-12, atol=1e-12)
+    assert not np.allclose(expected, mlp_numpy(members[0], X))  # the members differ: the mean is a real test

@@ -127,7 +127,7 @@ def test_v1_with_the_shipped_rho_best_network_steps_and_reports_the_exact_value(
     obs, _ = e.reset(seed=8)
     assert obs.shape == e.observation_space.shape == (29,)
     for _ in range(e.params.episode_steps):
-        *_, trunc, info = e.step(np.full(9, 0.3, np.float32))
+        *_, trunc, info = e.step(np.full(9, 0.05, np.float32))
     exact = best_suf(e.robot, e.now.q, e.episode).rho
     assert trunc and info["exact_suf"] == pytest.approx(exact) and info["suf_pred"] == e.now.suf
     assert abs(info["suf_pred"] - exact) < 0.2 * exact  # a network of ρ_best, not of something else

@@ -3,8 +3,9 @@
 Each step's parts are timed again on the state the environment itself reached: the compiled
 IK (:mod:`training.rl.ik`, from the step's start), the arm's null space (v1), the equilibrium
 QP (minimum-norm forces, v0 only), the network (v0: the SUF surrogate; v1: the ρ_best
-surrogate), the exact affine SUF and the exact best-force SUF ρ_best (one SOCP). ``step`` is
-the environment's whole ``step()``; a part a version does not run is still timed, for scale.
+surrogate, folded into one network by :class:`~surrogate.network.arrays.StackedEnsemble`),
+the exact affine SUF and the exact best-force SUF ρ_best (one SOCP). ``step`` is the
+environment's whole ``step()``; a part a version does not run is still timed, for scale.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from surrogate.network.arrays import StackedEnsemble
 from training.rl.env import RobustStanceEnv, RobustStanceV1, v1_params
 from training.rl.stance import (
     base_configuration,
@@ -60,6 +62,7 @@ def bench_rl_step(
         times = {p: [] for p in PARTS}
         env.reset(seed=seed)
         network = env.surrogate or load_surrogate(env.robot, resolve_checkpoint(best_checkpoint))
+        stacked = StackedEnsemble.of(network.members) if network.target == "best" else None
         for k in range(steps):
             if k and k % env.params.episode_steps == 0:
                 env.reset(seed=seed + k)
@@ -74,7 +77,8 @@ def bench_rl_step(
             times["equilibrium"].append(dt)
             times["best-force SUF"].append(_timed(best_suf, env.robot, solved.q, env.episode)[1])
             if network.target == "best":
-                times["network"].append(_timed(predicted_best, network, env.robot, solved.q, env.episode)[1])
+                args = (network, env.robot, solved.q, env.episode, stacked)
+                times["network"].append(_timed(predicted_best, *args)[1])
             if state is None:
                 continue
             if network.target != "best":

@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 from surrogate.errors import InvalidConfig
+from surrogate.network.arrays import StackedEnsemble
 from training.rl.ik import CompiledIK
 from training.rl.stance import (
     BEST_REWARDS,
@@ -86,6 +87,7 @@ class RobustStanceEnv(gym.Env):
                                 f"{self.surrogate.target!r}")  # fmt: skip
         self.solver = SufBatchSolver(self.robot)
         self.ik = CompiledIK(self.robot)
+        self.stacked = StackedEnsemble.of(self.surrogate.members) if wants_best else None
         self.observation_space = observation_box(self.params, self.robot)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (6 + self.params.arm_null_space,), np.float32)
         self.episode = None
@@ -116,7 +118,7 @@ class RobustStanceEnv(gym.Env):
         self.episode = sample_episode(self.params, self.robot, self.np_random)
         e = self.episode
         self.now = move(self.robot, self.ik, e, np.zeros(6), e.q_nominal, self.params, self.surrogate,
-                        self.solver)  # fmt: skip
+                        self.solver, self.stacked)  # fmt: skip
         self.steps = 0
         self.history = [self.now.q.copy()]
         return self._obs(), self._info(final=False)
@@ -130,11 +132,11 @@ class RobustStanceEnv(gym.Env):
         prev = self.now
         start = prev.q
         if self.params.arm_null_space:  # v1: the arm moves in the null space of its EE position
-            basis = self.ik.arm_null_space(prev.q, self.params.arm_null_space)
+            basis = self.ik.arm_null_space(prev.q, self.params.arm_null_space, prev.arm_jacobian)
             start = prev.q.copy()
             start[self.ik.arm_columns] += basis @ (np.clip(action[6:], -1.0, 1.0) * self.params.step_arm)
         self.now = move(self.robot, self.ik, self.episode, offset, start, self.params, self.surrogate,
-                        self.solver)  # fmt: skip
+                        self.solver, self.stacked)  # fmt: skip
         self.steps += 1
         self.history.append(self.now.q.copy())
         truncated = self.steps >= self.params.episode_steps

@@ -6,6 +6,11 @@ stacked Jacobian is block-diagonal by limb. One call of :attr:`CompiledIK.functi
 returns the largest remaining position error; :meth:`CompiledIK.solve` repeats calls until the
 error is below ``tol`` or stops falling. Kinematics are :class:`~trajopt.model.symbolic.SymbolicRobot`'s
 (tested against Pinocchio). Limbs that share joints are solved as one block.
+
+The same call also returns the gripper limb's Jacobian at the result (the next step's null
+space). The ρ_best network is not compiled in: CasADi's scalar virtual machine evaluates its
+three 128 × 128 layers about 6× slower than NumPy's batched products (measured, 0.35 against
+0.06 ms).
 """
 
 from __future__ import annotations
@@ -46,6 +51,8 @@ class IKResult:
     q: np.ndarray
     residual: float
     calls: int
+    arm_jacobian: np.ndarray
+    """(3, n_arm) linear Jacobian of the gripper on its limb's joints at ``q``."""
 
 
 class CompiledIK:
@@ -87,31 +94,33 @@ class CompiledIK:
         for _ in range(UNROLLED):
             q = iterate(q)
         residual = ca.mmax(ca.fabs(ca.vertcat(*errors(q, sym.placements(q)))))
-        self.function = ca.Function("stance_ik", [q0, targets], [q, residual])
         arm = np.array(robot.limb_joints(robot.spec.ee_frame))
         self.arm_columns = nb + arm
         """Indices into ``q`` of the gripper's limb."""
         J_arm = sym.frame_jacobian(q0, robot.spec.ee_frame)[:, robot.n_base + arm]
         self.arm_jacobian = ca.Function("ee_arm_jacobian", [q0], [J_arm])
+        self.function = ca.Function("stance_ik", [q0, targets], [q, residual, self.arm_jacobian(q)])
 
-    def solve(self, q: np.ndarray, targets: np.ndarray, tol: float = 1e-10, max_calls: int = 8) -> IKResult:
+    def solve(self, q: np.ndarray, targets: np.ndarray, tol: float = 1e-9, max_calls: int = 8) -> IKResult:
         """Repeat the compiled iterations from ``q`` until the error is below ``tol`` or stagnates."""
         previous = np.inf
         for calls in range(1, max_calls + 1):  # noqa: B007 (returned)
-            out, res = self.function(q, targets)
+            out, res, J = self.function(q, targets)
             q, residual = np.asarray(out).ravel(), float(res)
             if residual < tol or residual > STAGNATION * previous:
                 break
             previous = residual
-        return IKResult(q, residual, calls)
+        return IKResult(q, residual, calls, np.asarray(J))
 
-    def arm_null_space(self, q: np.ndarray, dims: int) -> np.ndarray:
+    def arm_null_space(self, q: np.ndarray, dims: int, jacobian: np.ndarray | None = None) -> np.ndarray:
         """``(n_arm, dims)`` joint motions of the gripper's limb that leave its position still.
 
-        The right singular vectors of the gripper's linear Jacobian with the smallest singular
-        values, signs fixed so that each column's largest entry is positive (deterministic).
+        The right singular vectors of the gripper's linear Jacobian (``jacobian``, else
+        evaluated at ``q``) with the smallest singular values, signs fixed so that each
+        column's largest entry is positive (deterministic).
         """
-        _, _, Vt = np.linalg.svd(np.asarray(self.arm_jacobian(q)))
+        J = np.asarray(self.arm_jacobian(q)) if jacobian is None else jacobian
+        _, _, Vt = np.linalg.svd(J)
         basis = Vt[-dims:].T if dims else np.zeros((len(self.arm_columns), 0))
         signs = np.sign(basis[np.argmax(np.abs(basis), axis=0), np.arange(basis.shape[1])])
         return basis * np.where(signs == 0, 1.0, signs)

@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from surrogate.cost import SurrogateCost
 from surrogate.errors import EquilibriumInfeasible, InvalidConfig
+from surrogate.network.arrays import StackedEnsemble
 from training.rl.ik import CompiledIK
 from trajopt.model.equilibrium import static_equilibrium
 from trajopt.model.friction import slope_normal
@@ -121,6 +122,8 @@ class StanceOutcome:
     suf: float
     """SUF used by the reward (predicted or exact); 0 for an invalid state."""
     suf_pred: float
+    arm_jacobian: np.ndarray | None = None
+    """(3, n_arm) gripper Jacobian on its limb at ``q`` (from the IK call), for the next null space."""
 
     @property
     def valid(self) -> bool:
@@ -188,12 +191,16 @@ def best_suf(robot: Robot, q: np.ndarray, episode: Episode):
     return best_force_suf(robot, q, contacts, episode.mu, np.tile(episode.normal, (len(contacts), 1)))
 
 
-def predicted_best(surrogate: SurrogateCost, robot: Robot, q: np.ndarray, episode: Episode) -> float:
-    """A ``best``-target surrogate's ρ̂_best of ``q`` (configuration features: no τ or λ needed)."""
+def predicted_best(surrogate: SurrogateCost, robot: Robot, q: np.ndarray, episode: Episode,
+                   stacked: StackedEnsemble | None = None) -> float:  # fmt: skip
+    """A ``best``-target surrogate's ρ̂_best of ``q`` (configuration features: no τ or λ needed).
+
+    ``stacked``: the surrogate's members as one :class:`StackedEnsemble` (the same value, faster).
+    """
     n = len(robot.spec.contact_frames)
     normals = np.tile(episode.normal, (n, 1))
     X = surrogate.features(q, np.zeros(robot.nj), np.zeros(3 * n), np.ones(n), normals, episode.mu)
-    return float(surrogate.predict(X[None])[0])
+    return stacked.mean(X) if stacked is not None else float(surrogate.predict(X[None])[0])
 
 
 def move(
@@ -205,24 +212,24 @@ def move(
     params: StanceEnvParams,
     surrogate: SurrogateCost | None,
     solver: SufBatchSolver,
+    stacked: StackedEnsemble | None = None,
 ) -> StanceOutcome:
     """The robot at base ``offset``: IK warm-started at ``q_prev``, then the SUF of the reward kind.
 
     v0 rewards solve the minimum-norm equilibrium; ``best`` solves ρ_best's SOCP (its state
     carries the optimal forces); ``best-surrogate`` only evaluates the network.
     """
-    solved = ik.solve(
-        base_configuration(episode, offset, q_prev), ik_targets(episode), max_calls=params.ik_calls
-    )
-    q = solved.q
+    start = base_configuration(episode, offset, q_prev)
+    solved = ik.solve(start, ik_targets(episode), max_calls=params.ik_calls)
+    q, J = solved.q, solved.arm_jacobian
     if params.reward == "best-surrogate":
-        pred = predicted_best(surrogate, robot, q, episode)
-        return StanceOutcome(offset, q, solved.residual, None, (), pred, pred)
+        pred = predicted_best(surrogate, robot, q, episode, stacked)
+        return StanceOutcome(offset, q, solved.residual, None, (), pred, pred, J)
     if params.reward == "best":
         result = best_suf(robot, q, episode)
         violations = () if result.ok else (f"no forces hold the pose within the limits ({result.status})",)
         rho = float(result.rho) if result.ok else 0.0
-        return StanceOutcome(offset, q, solved.residual, result.state, violations, rho, float("nan"))
+        return StanceOutcome(offset, q, solved.residual, result.state, violations, rho, float("nan"), J)
     state = stance_state(robot, q, episode)
     violations = (
         ("no equilibrium forces in the pyramids",) if state is None else state_violations(robot, state)
@@ -232,7 +239,7 @@ def move(
     suf = 0.0
     if valid:
         suf = pred if params.reward == "surrogate" else exact_suf(solver, state)
-    return StanceOutcome(offset, q, solved.residual, state, violations, suf, pred)
+    return StanceOutcome(offset, q, solved.residual, state, violations, suf, pred, J)
 
 
 def exact_final(robot: Robot, solver: SufBatchSolver, outcome: StanceOutcome, episode: Episode,
@@ -262,4 +269,5 @@ def clip_offset(offset: np.ndarray, params: StanceEnvParams) -> np.ndarray:
 def action_step(action: np.ndarray, params: StanceEnvParams) -> np.ndarray:
     """Offset change of an action in [−1, 1]⁶."""
     a = np.clip(np.asarray(action, float), -1.0, 1.0)
-    return a * np.r_[np.full(3, params.step_translation), np.full(3, params.step_rotation)]
+    t, r = params.step_translation, params.step_rotation
+    return a * np.array([t, t, t, r, r, r])

@@ -37,6 +37,9 @@ class SolveOptions:
     print_level: int = 0
     expand: bool = True
     """Expand the MX graph to SX before solving (much faster evaluation)."""
+    ipopt: tuple[tuple[str, float | int | str], ...] = ()
+    """Further IPOPT options as ``(name, value)`` pairs (for example ``("mu_init", 1e-4)``); they override
+    the defaults above."""
 
     def __post_init__(self) -> None:
         require(self.max_iter >= 1, f"IPOPT max_iter must be >= 1, got {self.max_iter}")
@@ -101,6 +104,7 @@ def _solver(problem: TrajOptProblem, options: SolveOptions) -> ca.Function:
         "ipopt.mu_strategy": "adaptive",
         "print_time": False,
         "expand": options.expand,
+        **{f"ipopt.{name}": value for name, value in options.ipopt},
     }
     custom = get_objective(problem.objective).solver_setup(problem)
     if custom is not None:

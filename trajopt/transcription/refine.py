@@ -1,0 +1,169 @@
+"""Coarse-to-fine warm starts: a solution on a coarse mesh interpolated onto a finer one (DESIGN §4.2).
+
+Mesh-refinement practice: solve the chain on few knots, then solve only the final objective
+on each finer mesh, starting from the previous level's solution interpolated in time.
+Knot blocks (``q``, ``v``: ``M`` columns) are interpolated at the knot times, interval blocks
+(``τ``, ``λ``, ``ρ``, ``K`` …: ``M − 1`` columns, one per knot ``k < M − 1``) at their knot
+times too, clamped at the ends; the base quaternion is renormalised. Blocks of any other
+shape (footholds) are copied when their shapes agree. The objective's own warm start then
+completes its variables from the interpolated trajectory (for ``suf-exact``, the exact
+affine SUF at every fine knot), exactly as in the chain.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+from scipy.interpolate import CubicSpline
+
+from surrogate.errors import InvalidTask, PlanFailed
+from trajopt.model.contacts import stance_rows
+from trajopt.model.kinematics import inverse_dynamics, stance_jacobians
+from trajopt.model.robots import Robot
+from trajopt.transcription.initial_guess import warm_start
+from trajopt.transcription.objectives import get_objective
+from trajopt.transcription.problem import TrajOptProblem, build_problem
+from trajopt.transcription.solve import SolveOptions, TrajOptResult, plan, solve, trajectory_of
+from trajopt.transcription.tasks import Task
+from trajopt.transcription.trajectory import Trajectory
+
+
+@dataclass(frozen=True)
+class InterpolatedStart:
+    """What :func:`~trajopt.transcription.initial_guess.warm_start` reads of a previous solve."""
+
+    blocks: dict[str, np.ndarray]
+    trajectory: Trajectory
+
+
+def _resample(values: np.ndarray, times_from: np.ndarray, times_to: np.ndarray) -> np.ndarray:
+    return np.array([np.interp(times_to, times_from, row) for row in values])
+
+
+def _spline(values: np.ndarray, times_from: np.ndarray, times_to: np.ndarray) -> np.ndarray:
+    """Cubic spline through the columns (C²: the fine mesh's accelerations stay those of a smooth motion)."""
+    if values.shape[1] < 4:
+        return _resample(values, times_from, times_to)
+    return CubicSpline(times_from, values, axis=1)(times_to)
+
+
+def interpolate_blocks(coarse: TrajOptResult, problem: TrajOptProblem) -> dict[str, np.ndarray]:
+    """The coarse solution's blocks on ``problem``'s mesh (same task and duration, other knots)."""
+    Mc, Mf = coarse.problem.knots, problem.knots
+    duration = coarse.problem.task.duration
+    if abs(problem.task.duration - duration) > 1e-12:
+        raise InvalidTask(
+            f"a refined mesh keeps the duration: {problem.task.duration} s against {duration} s"
+        )
+    tc, tf = np.linspace(0.0, duration, Mc), np.linspace(0.0, duration, Mf)
+    out = {}
+    for name, (_, shape) in problem.layout.items():
+        if name not in coarse.blocks:
+            continue
+        block = coarse.blocks[name]
+        if block.shape[1] == Mc and shape[1] == Mf:
+            out[name] = (_spline if name == "q" else _resample)(block, tc, tf)
+        elif block.shape[1] == Mc - 1 and shape[1] == Mf - 1:
+            out[name] = _resample(block, tc[:-1], tf[:-1])
+        elif block.shape == shape:
+            out[name] = block.copy()
+    if "q" in out and problem.robot.spec.floating_base:
+        quat = out["q"][3:7]
+        out["q"][3:7] = quat / np.linalg.norm(quat, axis=0)
+    return out
+
+
+def consistent_dynamics(problem: TrajOptProblem, blocks: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Interpolated blocks made to satisfy the fine mesh's defects (DESIGN §4.2).
+
+    ``v_{k+1} = (q_{k+1} ⊖ q_k)/h`` closes the configuration defect; the stance forces get
+    the least-norm change that balances the base rows of inverse dynamics (floating base);
+    ``τ_k`` is then the joint rows of inverse dynamics. The interpolated forces stay where
+    they were wherever they already balance the base.
+    """
+    robot, M, h = problem.robot, problem.knots, problem.task.step
+    model, data = robot.model, robot.model.createData()
+    contacts = robot.spec.contact_frames
+    out = {name: value.copy() for name, value in blocks.items()}
+    Q, V, lam, tau = out["q"], out["v"], out["lam"], out["tau"]
+    for k in range(M - 1):
+        V[:, k + 1] = pin.difference(model, Q[:, k], Q[:, k + 1]) / h
+    nb = robot.n_base
+    for k in range(M - 1):
+        rows = stance_rows(contacts, problem.stance(k))
+        J = np.zeros((3 * len(contacts), model.nv))
+        if rows:
+            J[rows] = stance_jacobians(robot, data, Q[:, k], problem.stance(k), robot.spec.ee_frame).J_s
+        a = (V[:, k + 1] - V[:, k]) / h
+        residual = inverse_dynamics(robot, data, Q[:, k], V[:, k], a, J, lam[:, k])
+        if nb and rows:
+            Jb = J[rows, :nb]
+            lam[rows, k] += np.linalg.lstsq(Jb.T, residual[:nb], rcond=None)[0]
+            residual = inverse_dynamics(robot, data, Q[:, k], V[:, k], a, J, lam[:, k])
+        tau[:, k] = residual[nb:]
+    return out
+
+
+def refined_start(problem: TrajOptProblem, coarse: TrajOptResult) -> np.ndarray:
+    """Initial point on ``problem``'s mesh from a coarser solve of the same task."""
+    blocks = interpolate_blocks(coarse, problem)
+    missing = {"q", "v", "tau", "lam"} - set(blocks)
+    if missing:
+        raise InvalidTask(f"the coarse solve lacks the blocks {sorted(missing)} a refined start needs")
+    blocks = consistent_dynamics(problem, blocks)
+    return warm_start(problem, InterpolatedStart(blocks, trajectory_of(problem, blocks)))
+
+
+@dataclass
+class RefinedPlan:
+    """A coarse-to-fine plan: the coarse chain, then one solve of the objective per finer level."""
+
+    levels: tuple[int, ...]
+    chain: list[TrajOptResult]
+    """The full chain on the coarsest mesh."""
+    refined: list[TrajOptResult] = field(default_factory=list)
+    """The objective on each finer mesh, in order."""
+    wall_time: float = 0.0
+
+    @property
+    def final(self) -> TrajOptResult:
+        """The solve on the finest mesh."""
+        return (self.refined or self.chain)[-1]
+
+
+def plan_refined(
+    robot: Robot,
+    task: Task,
+    objective: str,
+    levels: tuple[int, ...],
+    options: SolveOptions | None = None,
+    surrogate=None,
+    dynamics: str = "inverse",
+    objective_options: dict | None = None,
+) -> RefinedPlan:
+    """The chain of ``objective`` on ``levels[0]`` knots, then ``objective`` alone on each finer level.
+
+    ``levels`` must increase. Raises :class:`~surrogate.errors.PlanFailed` on the first failed solve.
+    """
+    levels = tuple(int(k) for k in levels)
+    if len(levels) < 1 or any(b <= a for a, b in zip(levels, levels[1:])) or levels[0] < 3:
+        raise InvalidTask(f"refinement levels must increase from at least 3 knots, got {levels}")
+    start = time.perf_counter()
+    chain = plan(
+        robot, task, objective, levels[0], dynamics, options, surrogate, objective_options=objective_options
+    )
+    result = RefinedPlan(levels, chain)
+    model = surrogate if get_objective(objective).needs_checkpoint else None
+    previous = chain[-1]
+    for knots in levels[1:]:
+        problem = build_problem(robot, task, objective, knots, dynamics, model, options=objective_options)
+        solved = solve(problem, options, refined_start(problem, previous))
+        if not solved.success:
+            raise PlanFailed(solved)
+        result.refined.append(solved)
+        previous = solved
+    result.wall_time = time.perf_counter() - start
+    return result
