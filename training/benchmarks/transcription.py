@@ -1,9 +1,14 @@
-"""``suf bench trajopt``: timings of the transcription on pick-place (DESIGN §4–5).
+"""``suf bench trajopt``: the transcription's growth with the horizon (DESIGN §4–5).
 
-For 11, 21 and 41 knots it runs the warm-start chain feasible → torque → suf-exact and
-reports, per solve, IPOPT wall time, iterations, time per iteration, set-up time and the
-exact post-hoc SUF mean. It also times the Jacobians of the per-knot dynamics and SUF
-functions, and compares inverse with forward dynamics at 21 knots.
+For every task, objective and knot count (default pick-place and hand-wheel; torque,
+suf-exact and suf-surrogate; 11, 21, 41 and 81 knots) it runs the objective's warm-start
+chain, and for the SUF objectives also the coarse-to-fine chain (DESIGN §4.2: the chain on
+the coarsest mesh, then the objective alone on each finer one, warm-started by
+interpolation). Per solve: IPOPT time, iterations, time per iteration, set-up, the exact
+post-hoc SUF mean; per chain: the IPOPT time of all its solves. Growth exponents are
+least-squares slopes of log(time) and log(iterations) against log(intervals) over the knot
+counts run. It also times the Jacobians of the per-knot dynamics and SUF functions, and
+compares inverse with forward dynamics at 21 knots.
 """
 
 from __future__ import annotations
@@ -22,7 +27,8 @@ from trajopt.reports.tables import markdown_table
 from trajopt.transcription.constraints.dynamics import dynamics_defect
 from trajopt.transcription.constraints.suf import suf_constraints
 from trajopt.transcription.judge import judge_result
-from trajopt.transcription.solve import SolveOptions, plan
+from trajopt.transcription.refine import plan_refined
+from trajopt.transcription.solve import PlanFailed, SolveOptions, plan
 from trajopt.transcription.tasks import get_task
 
 
@@ -39,6 +45,11 @@ class SolveRow:
     time_per_iteration: float
     setup_time: float
     suf_mean: float
+    task: str = "pick-place"
+    mode: str = "chain"
+    """``chain`` (the objective's warm-start chain at this mesh) or ``refine`` (coarse-to-fine)."""
+    chain_time: float = float("nan")
+    """IPOPT seconds of every solve that led to this one (its chain, or the coarse chain and levels)."""
 
 
 def _time_call(fun: ca.Function, args: list[np.ndarray], repeats: int = 200) -> float:
@@ -71,80 +82,145 @@ def jacobian_timings(robot: Robot, h: float = 0.1) -> dict[str, float]:
     return out
 
 
-def bench_trajopt(robot: Robot, knots=(11, 21, 41), task_name: str = "pick-place") -> dict:
-    """Run the benchmark; returns rows and Jacobian timings."""
-    task = get_task(task_name)
-    jacobians = jacobian_timings(robot, task.step)
-    rows: list[SolveRow] = []
+def _row(r, task: str, mode: str, dynamics: str, chain_time: float) -> SolveRow:
+    check = judge_result(r, rho_star=False)
+    return SolveRow(r.problem.knots, r.objective, dynamics, r.status, r.wall_time, r.iterations,
+                    r.time_per_iteration, r.setup_time, check.affine_stats["mean"], task, mode,
+                    chain_time)  # fmt: skip
+
+
+def _failed(knots: int, objective: str, task: str, mode: str, exc: PlanFailed) -> SolveRow:
+    r = exc.result
+    return SolveRow(knots, objective, "inverse", r.status, r.wall_time, r.iterations, r.time_per_iteration,
+                    r.setup_time, float("nan"), task, mode, float("nan"))  # fmt: skip
+
+
+def bench_trajopt(robot: Robot, knots=(11, 21, 41, 81), tasks=("pick-place", "hand-wheel"),
+                  objectives=("torque", "suf-exact", "suf-surrogate"), surrogate=None,
+                  refine: bool = True, forward: bool = True, progress=None) -> dict:  # fmt: skip
+    """Run the benchmark; returns rows, Jacobian timings and the growth exponents.
+
+    ``suf-surrogate`` needs ``surrogate``; ``progress(text)`` is told what runs next.
+    """
+    knots = tuple(sorted(knots))
+    say = progress or (lambda text: None)
     options = SolveOptions()
+    rows: list[SolveRow] = []
+    for task_name in tasks:
+        task = get_task(task_name)
+        for objective in objectives:
+            model = surrogate if objective == "suf-surrogate" else None
+            for m in knots:
+                say(f"{task_name} {objective} {m} knots")
+                try:
+                    chain = plan(robot, task, objective, m, "inverse", options, model)
+                except PlanFailed as exc:
+                    rows.append(_failed(m, objective, task_name, "chain", exc))
+                    continue
+                total = sum(r.wall_time for r in chain)
+                rows += [
+                    _row(r, task_name, "chain", "inverse", total) for r in chain if r.objective == objective
+                ]
+            if refine and objective != "torque" and len(knots) > 1:
+                say(f"{task_name} {objective} coarse-to-fine {knots}")
+                try:
+                    refined = plan_refined(robot, task, objective, knots, options, model)
+                except PlanFailed as exc:
+                    rows.append(_failed(exc.result.problem.knots, objective, task_name, "refine", exc))
+                    continue
+                spent = sum(r.wall_time for r in refined.chain)
+                rows.append(_row(refined.chain[-1], task_name, "refine", "inverse", spent))
+                for restored, r in zip(
+                    refined.restorations or [None] * len(refined.refined), refined.refined
+                ):
+                    spent += r.wall_time + (restored.wall_time if restored is not None else 0.0)
+                    rows.append(_row(r, task_name, "refine", "inverse", spent))
+    if forward:
+        say("forward dynamics, torque, 21 knots")
+        task = get_task(tasks[0])
+        rows += [_row(r, tasks[0], "chain", "forward", float("nan"))
+                 for r in plan(robot, task, "torque", 21, "forward", options)]  # fmt: skip
+    jacobians = jacobian_timings(robot, get_task(tasks[0]).step)
+    return {"tasks": list(tasks), "robot": robot.name, "knots": list(knots), "rows": rows,
+            "jacobians": jacobians, "growth": growth(rows)}  # fmt: skip
 
-    def record(chain, dynamics):
-        for r in chain:
-            check = judge_result(r, rho_star=False)
-            rows.append(
-                SolveRow(
-                    r.problem.knots,
-                    r.objective,
-                    dynamics,
-                    r.status,
-                    r.wall_time,
-                    r.iterations,
-                    r.time_per_iteration,
-                    r.setup_time,
-                    check.affine_stats["mean"],
-                )  # fmt: skip
-            )
 
-    for m in knots:
-        record(plan(robot, task, "suf-exact", m, "inverse", options), "inverse")
-    record(plan(robot, task, "torque", 21, "forward", options), "forward")
-    return {
-        "task": task_name,
-        "robot": robot.name,
-        "rows": rows,
-        "jacobians": jacobians,
-    }
+def growth(rows: list[SolveRow]) -> list[dict]:
+    """Per task, objective and mode: log-log slopes of final-solve time, chain time and iterations."""
+    out = []
+    keys = sorted({(r.task, r.objective, r.mode) for r in rows if r.dynamics == "inverse"})
+    for task, objective, mode in keys:
+        sel = sorted((r for r in rows if (r.task, r.objective, r.mode, r.dynamics) == (task, objective, mode,
+                      "inverse") and np.isfinite(r.suf_mean)), key=lambda r: r.knots)  # fmt: skip
+        if len(sel) < 2:
+            continue
+        x = np.log([r.knots - 1 for r in sel])
+
+        def slope(values, x=x):
+            return float(np.polyfit(x, np.log(np.maximum(values, 1e-9)), 1)[0])
+
+        first, last = sel[0], sel[-1]
+        out.append({
+            "task": task, "objective": objective, "mode": mode, "knots": f"{first.knots}–{last.knots}",
+            "time exponent": slope([r.wall_time for r in sel]),
+            "chain time exponent": slope([r.chain_time for r in sel]),
+            "iteration exponent": slope([r.iterations for r in sel]),
+            "per-iteration exponent": slope([r.time_per_iteration for r in sel]),
+            "chain time ratio": last.chain_time / first.chain_time,
+            "iteration ratio": last.iterations / first.iterations,
+        })  # fmt: skip
+    return out
 
 
 def tables(result: dict) -> str:
     """Markdown report of :func:`bench_trajopt`."""
     rows = result["rows"]
     main = [r for r in rows if r.dynamics == "inverse"]
-    header = ("knots", "objective", "status", "IPOPT time [s]", "iterations", "time/iteration [ms]",
-              "set-up [s]", "exact SUF mean [N]")  # fmt: skip
-    body = [
-        (
-            r.knots,
-            r.objective,
-            r.status,
-            r.wall_time,
-            r.iterations,
-            1e3 * r.time_per_iteration,
-            r.setup_time,
-            r.suf_mean,
-        )
-        for r in main
+    header = ("task", "objective", "mode", "knots", "status", "IPOPT time [s]", "chain time [s]",
+              "iterations", "time/iteration [ms]", "set-up [s]", "exact SUF mean [N]")  # fmt: skip
+    body = [(r.task, r.objective, r.mode, r.knots, r.status, r.wall_time, r.chain_time, r.iterations,
+             1e3 * r.time_per_iteration, r.setup_time, r.suf_mean) for r in main]  # fmt: skip
+    g = result["growth"]
+    growth_body = [(d["task"], d["objective"], d["mode"], d["knots"], d["chain time exponent"],
+                    d["time exponent"], d["iteration exponent"], d["per-iteration exponent"],
+                    f"{d['chain time ratio']:.1f}×", f"{d['iteration ratio']:.2f}×") for d in g]  # fmt: skip
+    first = rows[0].task
+    dyn = [
+        r for r in rows if r.knots == 21 and r.objective == "torque" and r.task == first and r.mode == "chain"
     ]
-    ratios = []
-    for m in sorted({r.knots for r in main}):
-        by = {r.objective: r for r in main if r.knots == m}
-        ratios.append((m, by["suf-exact"].wall_time / by["feasible"].wall_time,
-                       by["suf-exact"].suf_mean / by["torque"].suf_mean - 1))  # fmt: skip
-    dyn = [r for r in rows if r.knots == 21 and r.objective in ("feasible", "torque")]
     text = [
-        f"# Trajectory optimisation benchmark ({result['robot']}, {result['task']})\n",
-        "Warm-start chain feasible → torque → suf-exact, inverse dynamics, IPOPT (MUMPS, exact Hessian).\n",
+        f"# Trajectory optimisation benchmark ({result['robot']}: {', '.join(result['tasks'])})\n",
+        "IPOPT (MUMPS, exact Hessian), inverse dynamics. 'chain': the objective's warm-start chain at "
+        "that mesh (feasible → torque → objective; 'chain time' adds their IPOPT times). 'refine': "
+        f"coarse-to-fine over {result['knots']} (the chain on the coarsest mesh, then the objective "
+        "alone on each finer mesh from the interpolated previous level; 'chain time' is everything "
+        "up to that level). The exact SUF is computed after the solve at every knot.\n",
         markdown_table(header, body),
-        "\n## suf-exact against feasible\n",
+        "\n## Growth with the horizon\n",
+        "Least-squares slopes of log(value) against log(intervals); ratios are last over first knot count.\n",
         markdown_table(
-            ("knots", "time ratio suf-exact / feasible", "SUF mean gain over torque"),
-            [(m, f"{t:.1f}×", f"{100 * g:+.1f} %") for m, t, g in ratios],
+            (
+                "task",
+                "objective",
+                "mode",
+                "knots",
+                "chain time exponent",
+                "final-solve time exponent",
+                "iteration exponent",
+                "per-iteration exponent",
+                "chain time ratio",
+                "iteration ratio",
+            ),
+            growth_body,
         ),  # fmt: skip
         "\n## Inverse against forward dynamics (21 knots)\n",
         markdown_table(
             ("dynamics", "objective", "status", "IPOPT time [s]", "iterations", "set-up [s]"),
-            [(r.dynamics, r.objective, r.status, r.wall_time, r.iterations, r.setup_time) for r in dyn],
-        ),
+            [
+                (r.dynamics, r.objective, r.status, r.wall_time, r.iterations, r.setup_time)
+                for r in dyn + [r for r in rows if r.dynamics == "forward"]
+            ],
+        ),  # fmt: skip
         "\n## Jacobian evaluation per knot\n",
         markdown_table(
             ("function", "time per Jacobian [µs]"), [(k, 1e6 * v) for k, v in result["jacobians"].items()]
@@ -153,9 +229,41 @@ def tables(result: dict) -> str:
     return "\n".join(text) + "\n"
 
 
+def growth_png(result: dict, path: Path) -> Path:
+    """Chain time and final-solve iterations against knots (log-log), one line per objective and mode."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [r for r in result["rows"] if r.dynamics == "inverse" and np.isfinite(r.suf_mean)]
+    tasks = result["tasks"]
+    fig, axes = plt.subplots(2, len(tasks), figsize=(4.5 * len(tasks), 6.4), dpi=110, squeeze=False)
+    for col, task in enumerate(tasks):
+        for key in sorted({(r.objective, r.mode) for r in rows if r.task == task}):
+            sel = sorted(
+                (r for r in rows if (r.task, r.objective, r.mode) == (task, *key)), key=lambda r: r.knots
+            )
+            k = [r.knots for r in sel]
+            axes[0, col].loglog(k, [r.chain_time for r in sel], "o-", label=" ".join(key))
+            axes[1, col].semilogx(k, [r.iterations for r in sel], "o-", label=" ".join(key))
+        axes[0, col].set_title(task)
+        axes[0, col].set_ylabel("chain IPOPT time [s]")
+        axes[1, col].set_ylabel("iterations (final solve)")
+        for ax in axes[:, col]:
+            ax.set_xlabel("knots")
+            ax.grid(alpha=0.3, which="both")
+        axes[0, col].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 def write_bench_trajopt(result: dict, out: Path) -> None:
-    """Write ``out`` (Markdown) and a JSON copy beside it."""
+    """Write ``out`` (Markdown), a JSON copy and the growth plot (PNG) beside it."""
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(tables(result))
     payload = {**result, "rows": [asdict(r) for r in result["rows"]]}
-    out.with_suffix(".json").write_text(json.dumps(payload, indent=2) + "\n")
+    out.with_suffix(".json").write_text(json.dumps(payload, indent=2, default=float) + "\n")
+    growth_png(result, out.with_suffix(".png"))

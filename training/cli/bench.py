@@ -76,10 +76,22 @@ def cmd_bench_trajopt(args: argparse.Namespace) -> int:
     """Benchmark the transcription on pick-place and write Markdown tables."""
     from training.benchmarks.transcription import bench_trajopt, tables, write_bench_trajopt
 
-    result = bench_trajopt(load_robot(args.robot), tuple(args.knots))
-    write_bench_trajopt(result, Path(args.out))
+    robot = load_robot(args.robot)
+    surrogate = None
+    if "suf-surrogate" in args.objectives:
+        from trajopt.transcription.objectives.suf_surrogate import load_surrogate
+
+        surrogate = load_surrogate(robot, args.checkpoint)
+
+    def say(text: str) -> None:
+        print(f"… {text}", flush=True)
+
+    result = bench_trajopt(robot, tuple(args.knots), tuple(args.tasks), tuple(args.objectives), surrogate,
+                           refine=not args.no_refine, progress=say)  # fmt: skip
+    out = Path(args.out)
+    write_bench_trajopt(result, out)
     print(tables(result))
-    print(f"written: {args.out} and {Path(args.out).with_suffix('.json')}")
+    print(f"written: {out}, {out.with_suffix('.json')} and {out.with_suffix('.png')}")
     return 0
 
 
@@ -223,9 +235,14 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench_chapter3, outputs={"out": "file"})
 
-    p = bench_sub.add_parser("trajopt", help="trajectory optimisation timings on pick-place")
+    p = bench_sub.add_parser("trajopt", help="growth of trajectory optimisation with the horizon")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
-    p.add_argument("--knots", type=knot_count, nargs="+", default=[11, 21, 41], help="knot counts to run")
+    p.add_argument("--knots", type=knot_count, nargs="+", default=[11, 21, 41, 81], help="knot counts to run")
+    p.add_argument("--tasks", nargs="+", default=["pick-place", "hand-wheel"], help="registered tasks")
+    p.add_argument("--objectives", nargs="+", default=["torque", "suf-exact", "suf-surrogate"],
+                   help="objectives (each with its warm-start chain)")  # fmt: skip
+    p.add_argument("--checkpoint", default="checkpoints/anymal_kinova", help="surrogate of suf-surrogate")
+    p.add_argument("--no-refine", action="store_true", help="skip the coarse-to-fine chains")
     p.add_argument("--out", default="bench/trajopt.md", help="Markdown table (its JSON beside it)")
     p.set_defaults(func=cmd_bench_trajopt, outputs={"out": "file"})
 

@@ -126,7 +126,14 @@ class RefinedPlan:
     """The full chain on the coarsest mesh."""
     refined: list[TrajOptResult] = field(default_factory=list)
     """The objective on each finer mesh, in order."""
+    restorations: list[TrajOptResult] = field(default_factory=list)
+    """The ``feasible`` solve before each refined one (empty without restoration)."""
     wall_time: float = 0.0
+
+    @property
+    def ipopt_time(self) -> float:
+        """IPOPT seconds of every solve."""
+        return sum(r.wall_time for r in (*self.chain, *self.restorations, *self.refined))
 
     @property
     def final(self) -> TrajOptResult:
@@ -143,9 +150,13 @@ def plan_refined(
     surrogate=None,
     dynamics: str = "inverse",
     objective_options: dict | None = None,
+    restore: bool = True,
 ) -> RefinedPlan:
     """The chain of ``objective`` on ``levels[0]`` knots, then ``objective`` alone on each finer level.
 
+    ``restore``: on each finer level, first solve ``feasible`` from the interpolated point
+    (interpolation breaks the finer mesh's defects; a start that violates them makes IPOPT
+    raise its barrier parameter and lose the warm start), then the objective from there.
     ``levels`` must increase. Raises :class:`~surrogate.errors.PlanFailed` on the first failed solve.
     """
     levels = tuple(int(k) for k in levels)
@@ -159,8 +170,17 @@ def plan_refined(
     model = surrogate if get_objective(objective).needs_checkpoint else None
     previous = chain[-1]
     for knots in levels[1:]:
+        start = previous
+        if restore:
+            feasible = build_problem(robot, task, "feasible", knots, dynamics)
+            restored = solve(feasible, options, refined_start(feasible, previous))
+            if not restored.success:
+                raise PlanFailed(restored)
+            result.restorations.append(restored)
+            start = restored
         problem = build_problem(robot, task, objective, knots, dynamics, model, options=objective_options)
-        solved = solve(problem, options, refined_start(problem, previous))
+        x0 = warm_start(problem, start) if restore else refined_start(problem, previous)
+        solved = solve(problem, options, x0)
         if not solved.success:
             raise PlanFailed(solved)
         result.refined.append(solved)
