@@ -90,6 +90,25 @@ cone-checkpoints: install
 chapter3: install
 	$(BIN)/suf bench chapter3 --out bench/chapter3.md
 
+# RobustStance-v1 (issue 17): the ρ_best surrogate (suf learn --target best); PPO and SAC × 3 seeds
+# on the exact ρ_best reward with their learning curves; the shipped policy (PPO, 100k steps) and
+# its evaluation against nominal, random postures and the per-episode optimiser; the step by part.
+RL_V1 := out/rl/v1
+best-checkpoint: install
+	$(LEARN) --robot anymal_kinova --target best --stances 30000 --plans 24 --round-plans 12 --max-rounds 3 \
+		--budget-min 40 --out checkpoints/anymal_kinova-best
+rl-v1: install
+	for seed in 0 1 2; do for algo in PPO SAC; do \
+		$(BIN)/suf rl train --env v1 --algo $$algo --seed $$seed --timesteps 30000 --envs 1 --quiet \
+			--out $(RL_V1)/$$algo-$$seed; done; done
+	$(BIN)/suf rl curves $(RL_V1)/PPO-0 $(RL_V1)/PPO-1 $(RL_V1)/PPO-2 $(RL_V1)/SAC-0 $(RL_V1)/SAC-1 \
+		$(RL_V1)/SAC-2 --out bench/rl_v1_curves.png
+	$(BIN)/suf rl train --env v1 --algo PPO --seed 0 --timesteps 100000 --envs 1 --quiet \
+		--reward $(RL_V1_REWARD) --out checkpoints/rl-ppo-v1
+	$(BIN)/suf rl eval checkpoints/rl-ppo-v1 --episodes 100
+	$(BIN)/suf rl bench --steps 300
+	$(BIN)/suf bench results
+
 # Which fidelity technique helps (DESIGN §7), on held-out tasks. anymal_kinova: planning
 # variants of the shipped checkpoint and of its round 0, and the checkpoint before suf learn.
 # panda (retraining is cheap there): from scratch on the final suf learn data, with plan-row

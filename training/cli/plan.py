@@ -76,6 +76,34 @@ def _check_rows(j) -> list[tuple]:
     return rows
 
 
+def refine_levels(text: str) -> tuple[int, ...]:
+    """``K1,K2,...`` → increasing knot counts (argparse type)."""
+    try:
+        levels = tuple(int(k) for k in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--refine takes knot counts like 11,21,41, got {text!r}") from None
+    if len(levels) < 2 or levels[0] < 3 or any(b <= a for a, b in zip(levels, levels[1:])):
+        raise argparse.ArgumentTypeError(
+            f"--refine needs at least two increasing knot counts >= 3, got {text!r}"
+        )
+    return levels
+
+
+def _refined_chain(robot, task, args, options, surrogate, own):
+    """The coarse-to-fine chain as one list: coarse chain, then (restoration, objective) per finer level."""
+    from trajopt.transcription.refine import plan_refined
+
+    if args.knots is not None and args.knots != args.refine[-1]:
+        raise InvalidTask(f"--knots {args.knots} differs from the finest --refine level {args.refine[-1]}")
+    if args.surrogate_form != "reduced":
+        raise InvalidTask("--refine plans with the reduced surrogate form only")
+    refined = plan_refined(robot, task, args.objective, args.refine, options, surrogate, args.dynamics, own)
+    steps = list(refined.chain)
+    for restored, solved in zip(refined.restorations, refined.refined):
+        steps += [restored, solved]
+    return steps
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     """Plan a task, judge it (Pinocchio, exact SUF, ρ*), write trajectory, summary, plot and 3-D view."""
     from trajopt.reports.plan_files import write_outputs
@@ -96,8 +124,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
             raise InvalidTask(f"--directions is an option of suf-vertex, not of {args.objective}")
         own["directions"] = args.directions
     try:
-        chain = plan(robot, task, args.objective, args.knots, args.dynamics, options, surrogate,
-                     args.surrogate_form, own)  # fmt: skip
+        if args.refine:
+            chain = _refined_chain(robot, task, args, options, surrogate, own)
+        else:
+            chain = plan(robot, task, args.objective, args.knots, args.dynamics, options, surrogate,
+                         args.surrogate_form, own)  # fmt: skip
     except PlanFailed as exc:  # exit 3: the solver ran and failed, unlike a bad input (2)
         print(f"error: {exc}", file=sys.stderr)
         return 3
@@ -115,10 +146,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
         f"{robot.name} · {task.name} · {args.objective} · {result.problem.knots} knots "
         f"({args.dynamics} dynamics)\n"
     )
-    rows = [
-        (r.objective, r.status, r.iterations, r.wall_time, r.setup_time, m) for r, m in zip(chain, chain_suf)
-    ]
-    header = ("solve", "status", "iterations", "IPOPT time [s]", "set-up [s]", "exact SUF mean [N]")
+    rows = [(r.objective, r.problem.knots, r.status, r.iterations, r.wall_time, r.setup_time, m)
+            for r, m in zip(chain, chain_suf)]  # fmt: skip
+    header = ("solve", "knots", "status", "iterations", "IPOPT time [s]", "set-up [s]", "exact SUF mean [N]")
     print(markdown_table(header,
                          rows))  # fmt: skip
     torque = [m for r, m in zip(chain, chain_suf) if r.objective == "torque"]
@@ -174,6 +204,10 @@ def register(sub, bench_sub) -> None:
         "start's (torque)"
     )  # fmt: skip
     p.add_argument("--knots", type=knot_count, help="number of knots M (default: the task's)")
+    p.add_argument("--refine", type=refine_levels, metavar="K1,K2,...",
+                   help="coarse-to-fine: the chain on K1 knots, then the objective on each finer mesh "
+                   "(after a feasibility solve) from the previous level, interpolated "
+                   "(DESIGN §4.2)")  # fmt: skip
     p.add_argument("--duration", type=positive_float, help="motion duration [s] (default: the task's)")
     p.add_argument("--slope", type=float, help="ground slope [deg] (pick-place-ramp)")
     p.add_argument(

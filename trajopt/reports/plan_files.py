@@ -59,6 +59,7 @@ def summary(chain: list[TrajOptResult], judgement: Judgement, chain_suf: list[fl
         "chain": [
             {
                 "objective": r.objective,
+                "knots": r.problem.knots if r.problem is not None else None,
                 "status": r.status,
                 "iterations": r.iterations,
                 "wall_time": r.wall_time,

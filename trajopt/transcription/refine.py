@@ -170,16 +170,16 @@ def plan_refined(
     model = surrogate if get_objective(objective).needs_checkpoint else None
     previous = chain[-1]
     for knots in levels[1:]:
-        start = previous
+        origin = previous
         if restore:
             feasible = build_problem(robot, task, "feasible", knots, dynamics)
             restored = solve(feasible, options, refined_start(feasible, previous))
             if not restored.success:
                 raise PlanFailed(restored)
             result.restorations.append(restored)
-            start = restored
+            origin = restored
         problem = build_problem(robot, task, objective, knots, dynamics, model, options=objective_options)
-        x0 = warm_start(problem, start) if restore else refined_start(problem, previous)
+        x0 = warm_start(problem, origin) if restore else refined_start(problem, previous)
         solved = solve(problem, options, x0)
         if not solved.success:
             raise PlanFailed(solved)
