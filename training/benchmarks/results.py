@@ -31,7 +31,8 @@ SECTIONS = (
     Section("Gap between ρ* and the affine SUF", "bench/gap.md", "make gap"),
     Section("Vertex rule per state: anymal_kinova", "bench/vertex-anymal_kinova.md", "make vertex"),
     Section("Vertex rule per state: panda", "bench/vertex-panda.md", "make vertex"),
-    Section("Trajectory optimisation", "bench/trajopt.md", "suf bench trajopt --out bench/trajopt.md"),
+    Section("Trajectory optimisation and its growth with the horizon", "bench/trajopt.md",
+            "suf bench trajopt --out bench/trajopt.md"),
     Section("Surrogate planner speed: reduced and lifted forms", "bench/surrogate_speed.md",
             "make surrogate-speed"),
     Section("Surrogate planner against the exact formulation: anymal_kinova",
@@ -66,9 +67,13 @@ SECTIONS = (
     Section("Shipped ρ* surrogate anymal_kinova", "checkpoints/anymal_kinova-true/card.md",
             "make true-checkpoints"),
     Section("Shipped ρ* surrogate panda", "checkpoints/panda-true/card.md", "make true-checkpoints"),
-    Section("RL environment step by part", "bench/rl_step.md", "suf rl bench --steps 200"),
+    Section("RL environment step by part", "bench/rl_step.md", "suf rl bench --steps 300"),
     Section("RL policy on suf/RobustStance-v0", "checkpoints/rl-ppo-anymal_kinova/eval.md",
             "suf rl eval checkpoints/rl-ppo-anymal_kinova --episodes 100 --reference-episodes 10"),
+    Section("suf learn rounds: anymal_kinova ρ_best surrogate (shipped, RobustStance-v1)",
+            "checkpoints/anymal_kinova-best/rounds.md", "make best-checkpoint"),
+    Section("RL policy on suf/RobustStance-v1", "checkpoints/rl-ppo-v1/eval.md", "make rl-v1",
+            "Learning curves of PPO and SAC, 3 seeds each: bench/rl_v1_curves.png and .csv."),
 )  # fmt: skip
 
 

@@ -107,13 +107,17 @@ def consistent_dynamics(problem: TrajOptProblem, blocks: dict[str, np.ndarray]) 
     return out
 
 
-def refined_start(problem: TrajOptProblem, coarse: TrajOptResult) -> np.ndarray:
-    """Initial point on ``problem``'s mesh from a coarser solve of the same task."""
+def refined_start(problem: TrajOptProblem, coarse: TrajOptResult, consistent: bool = False) -> np.ndarray:
+    """Initial point on ``problem``'s mesh from a coarser solve of the same task.
+
+    ``consistent``: repair the interpolated motion with :func:`consistent_dynamics` first.
+    """
     blocks = interpolate_blocks(coarse, problem)
     missing = {"q", "v", "tau", "lam"} - set(blocks)
     if missing:
         raise InvalidTask(f"the coarse solve lacks the blocks {sorted(missing)} a refined start needs")
-    blocks = consistent_dynamics(problem, blocks)
+    if consistent:
+        blocks = consistent_dynamics(problem, blocks)
     return warm_start(problem, InterpolatedStart(blocks, trajectory_of(problem, blocks)))
 
 
