@@ -87,7 +87,8 @@ def cmd_bench_trajopt(args: argparse.Namespace) -> int:
         print(f"… {text}", flush=True)
 
     result = bench_trajopt(robot, tuple(args.knots), tuple(args.tasks), tuple(args.objectives), surrogate,
-                           refine=not args.no_refine, progress=say)  # fmt: skip
+                           refine=not args.no_refine, progress=say,
+                           lever_knots=args.lever_knots or None)  # fmt: skip
     out = Path(args.out)
     write_bench_trajopt(result, out)
     print(tables(result))
@@ -243,6 +244,8 @@ def register(sub, bench_sub) -> None:
                    help="objectives (each with its warm-start chain)")  # fmt: skip
     p.add_argument("--checkpoint", default="checkpoints/anymal_kinova", help="surrogate of suf-surrogate")
     p.add_argument("--no-refine", action="store_true", help="skip the coarse-to-fine chains")
+    p.add_argument("--lever-knots", type=nonnegative_int, default=41,
+                   help="mesh of the lever table (suf-exact with each lever alone; 0: skip)")  # fmt: skip
     p.add_argument("--out", default="bench/trajopt.md", help="Markdown table (its JSON beside it)")
     p.set_defaults(func=cmd_bench_trajopt, outputs={"out": "file"})
 
