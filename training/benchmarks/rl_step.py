@@ -41,6 +41,15 @@ def _timed(fn, *args):
     return out, time.perf_counter() - start
 
 
+def _error_stats(errors: list[float]) -> dict | None:
+    """Mean |ρ̂ − ρ_best|, mean ρ̂ − ρ_best and their count on the visited states (None without any)."""
+    if not errors:
+        return None
+    e = np.asarray(errors)
+    return {"mean abs [N]": float(np.abs(e).mean()), "mean [N]": float(e.mean()),
+            "p90 abs [N]": float(np.percentile(np.abs(e), 90)), "states": int(e.size)}  # fmt: skip
+
+
 def _environments(best_checkpoint: str):
     yield "v0, surrogate reward", RobustStanceEnv()
     yield "v0, exact reward", RobustStanceEnv(reward="exact")
@@ -60,6 +69,7 @@ def bench_rl_step(
     for label, env in _environments(best_checkpoint):
         rng = np.random.default_rng(seed)
         times = {p: [] for p in PARTS}
+        errors: list[float] = []
         env.reset(seed=seed)
         network = env.surrogate or load_surrogate(env.robot, resolve_checkpoint(best_checkpoint))
         stacked = StackedEnsemble.of(network.members) if network.target == "best" else None
@@ -75,16 +85,21 @@ def bench_rl_step(
             times["IK"].append(dt)
             state, dt = _timed(stance_state, env.robot, solved.q, env.episode)
             times["equilibrium"].append(dt)
-            times["best-force SUF"].append(_timed(best_suf, env.robot, solved.q, env.episode)[1])
+            exact, dt = _timed(best_suf, env.robot, solved.q, env.episode)
+            times["best-force SUF"].append(dt)
             if network.target == "best":
                 args = (network, env.robot, solved.q, env.episode, stacked)
-                times["network"].append(_timed(predicted_best, *args)[1])
+                predicted, dt = _timed(predicted_best, *args)
+                times["network"].append(dt)
+                if exact.ok:
+                    errors.append(predicted - exact.rho)
             if state is None:
                 continue
             if network.target != "best":
                 times["network"].append(_timed(predicted_suf, network, env.robot, state)[1])
             times["exact SUF"].append(_timed(exact_suf, env.solver, state)[1])
-        rows.append({"environment": label, **{p: 1e3 * float(np.median(t)) for p, t in times.items()}})
+        rows.append({"environment": label, **{p: 1e3 * float(np.median(t)) for p, t in times.items()},
+                     "network error": _error_stats(errors)})  # fmt: skip
     machine = f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, one thread"
     return {"steps": steps, "seed": seed, "rows": rows, "machine": machine}
 
@@ -104,6 +119,12 @@ def write_bench_rl_step(result: dict, out: Path) -> str:
     if exact and learned:
         text += (f"\nv1 step: ρ_best surrogate reward {learned:.3f} ms, exact {exact:.3f} ms "
                  f"({exact / learned:.1f}×).\n")  # fmt: skip
+    for r in result["rows"]:
+        e = r.get("network error")
+        if e:
+            text += (f"\nThe ρ_best network on the {e['states']} states of '{r['environment']}': mean |ρ̂ − "
+                     f"ρ_best| {e['mean abs [N]']:.2f} N (90th percentile {e['p90 abs [N]']:.2f} N), "
+                     f"mean ρ̂ − ρ_best {e['mean [N]']:+.2f} N.\n")  # fmt: skip
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     out.with_suffix(".json").write_text(json.dumps(result, indent=2) + "\n")
