@@ -94,6 +94,7 @@ chapter3: install
 # on the exact ρ_best reward with their learning curves; the shipped policy (PPO, 100k steps) and
 # its evaluation against nominal, random postures and the per-episode optimiser; the step by part.
 RL_V1 := out/rl/v1
+RL_V1_REWARD := best
 best-checkpoint: install
 	$(LEARN) --robot anymal_kinova --target best --stances 30000 --plans 24 --round-plans 12 --max-rounds 3 \
 		--budget-min 40 --out checkpoints/anymal_kinova-best

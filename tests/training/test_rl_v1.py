@@ -167,10 +167,36 @@ def test_v1_eval_and_curves_from_two_seeds(tmp_path, capsys):
     assert main([*argv, "--quiet"]) == 0
     ev = json.loads((tmp_path / "v1-0" / "eval.json").read_text())
     for row in ev["episodes"]:
-        assert row["optimiser"] >= row["nominal"] > 0 and row["best random posture"] >= row["nominal"]
+        nominal = row["nominal"] - 1e-6  # the rollout's nominal: 25 IK re-solves, not one
+        assert row["optimiser"] >= nominal > 0 and row["best random posture"] >= nominal
     assert ev["summary"]["episodes"] == 2 and ev["inference_s"] > 0
     assert "optimiser" in (tmp_path / "v1-0" / "card.md").read_text()
     assert main(["rl", "curves", *runs, "--out", str(tmp_path / "curves.png")]) == 0
     csv = (tmp_path / "curves.csv").read_text().splitlines()
     assert csv[0] == "algo,steps,mean,std" and all(line.startswith("PPO,") for line in csv[1:])
     assert main(["rl", "train", "--env", "v0", "--reward", "best", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_the_shipped_v1_policy_is_hash_checked_and_acts_within_bounds(tmp_path):
+    import shutil
+
+    from surrogate.errors import CheckpointError
+    from training.rl.agents import load_run
+
+    model, params, record = load_run("checkpoints/rl-ppo-v1")
+    assert (
+        record["env_id"] == "suf/RobustStance-v1"
+        and params.reward == "best"
+        and record["timesteps"] == 100_000
+    )
+    env = RobustStanceV1(params)
+    obs, _ = env.reset(seed=10_000)
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (9,) and np.all(np.abs(action) <= 1 + 1e-6)
+    copy = tmp_path / "run"
+    shutil.copytree("checkpoints/rl-ppo-v1", copy)
+    data = bytearray((copy / "model.zip").read_bytes())
+    data[-100] ^= 0xFF
+    (copy / "model.zip").write_bytes(bytes(data))
+    with pytest.raises(CheckpointError, match="differs|not a policy"):
+        load_run(copy)

@@ -85,7 +85,7 @@ def bench_rl_step(
             times["IK"].append(dt)
             state, dt = _timed(stance_state, env.robot, solved.q, env.episode)
             times["equilibrium"].append(dt)
-            exact, dt = _timed(best_suf, env.robot, solved.q, env.episode)
+            exact, dt = _timed(best_suf, env.robot, solved.q, env.episode, env.best_solver)
             times["best-force SUF"].append(dt)
             if network.target == "best":
                 args = (network, env.robot, solved.q, env.episode, stacked)

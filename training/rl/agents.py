@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from surrogate.checkpoint import sha256_file
 from surrogate.errors import CheckpointError, InvalidConfig, require
 from training.rl.stance import StanceEnvParams
 
@@ -104,6 +105,7 @@ def train_policy(
     venv.close()
     model.save(out / "model.zip")
     record = {
+        "model_sha256": sha256_file(out / "model.zip"),
         "env_id": env_id, "params": dataclasses.asdict(params), "algo": algo,
         "timesteps": timesteps, "n_envs": n_envs, "seed": seed, "algo_kwargs": kwargs, "wall_time": wall,
         "versions": {n: importlib.metadata.version(n) for n in ("stable-baselines3", "gymnasium", "torch")},
@@ -218,6 +220,11 @@ def load_run(run: str | Path):
         raise CheckpointError(f"{run}/run.json cannot be read as a run record: {exc}") from exc
     if not zipfile.is_zipfile(run / "model.zip"):
         raise CheckpointError(f"{run}/model.zip is missing or not a policy archive")
+    expected = record.get("model_sha256")
+    if expected is None:
+        raise CheckpointError(f"{run}/run.json has no model_sha256: retrain, or add the archive's SHA-256")
+    if sha256_file(run / "model.zip") != expected:
+        raise CheckpointError(f"{run}/model.zip differs from run.json's model_sha256: the archive is corrupt")
     try:
         return algo.load(run / "model.zip", device="cpu"), params, record
     except Exception as exc:  # SB3 raises whatever the archive's parser hit

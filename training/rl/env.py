@@ -35,6 +35,7 @@ from training.rl.stance import (
 )
 from trajopt.model.robots import load_robot
 from trajopt.suf.affine import SufBatchSolver
+from trajopt.suf.best_forces import BestForceSolver
 from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
 V1_CHECKPOINT = "checkpoints/anymal_kinova-best"
@@ -87,6 +88,7 @@ class RobustStanceEnv(gym.Env):
                                 f"{self.surrogate.target!r}")  # fmt: skip
         self.solver = SufBatchSolver(self.robot)
         self.ik = CompiledIK(self.robot)
+        self.best_solver = BestForceSolver(self.robot)
         self.stacked = StackedEnsemble.of(self.surrogate.members) if wants_best else None
         self.observation_space = observation_box(self.params, self.robot)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (6 + self.params.arm_null_space,), np.float32)
@@ -109,16 +111,18 @@ class RobustStanceEnv(gym.Env):
         if self.params.reward != "best":  # v0 and best-surrogate carry a network's prediction
             info["suf_pred"] = self.now.suf_pred
         if final:
-            info["exact_suf"] = exact_final(self.robot, self.solver, self.now, self.episode, self.params)
+            info["exact_suf"] = exact_final(self.robot, self.solver, self.now, self.episode, self.params,
+                                            self.best_solver)  # fmt: skip
         return info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Draw an episode; the robot starts at the nominal base pose with the gripper on target."""
         super().reset(seed=seed)
+        self.best_solver.reset()  # an episode's ρ_best values depend on its own steps only
         self.episode = sample_episode(self.params, self.robot, self.np_random)
         e = self.episode
         self.now = move(self.robot, self.ik, e, np.zeros(6), e.q_nominal, self.params, self.surrogate,
-                        self.solver, self.stacked)  # fmt: skip
+                        self.solver, self.stacked, self.best_solver)  # fmt: skip
         self.steps = 0
         self.history = [self.now.q.copy()]
         return self._obs(), self._info(final=False)
@@ -136,7 +140,7 @@ class RobustStanceEnv(gym.Env):
             start = prev.q.copy()
             start[self.ik.arm_columns] += basis @ (np.clip(action[6:], -1.0, 1.0) * self.params.step_arm)
         self.now = move(self.robot, self.ik, self.episode, offset, start, self.params, self.surrogate,
-                        self.solver, self.stacked)  # fmt: skip
+                        self.solver, self.stacked, self.best_solver)  # fmt: skip
         self.steps += 1
         self.history.append(self.now.q.copy())
         truncated = self.steps >= self.params.episode_steps

@@ -18,6 +18,7 @@ from scipy.optimize import minimize
 from training.rl.ik import CompiledIK
 from training.rl.stance import Episode, StanceEnvParams, base_configuration, best_suf, ik_targets
 from trajopt.model.robots import Robot
+from trajopt.suf.best_forces import BestForceSolver
 
 ARM_RANGE = 0.6
 """[rad] Largest arm motion along each null-space direction of a posture."""
@@ -49,12 +50,12 @@ def posture_configuration(robot: Robot, ik: CompiledIK, episode: Episode, params
 
 
 def posture_value(robot: Robot, ik: CompiledIK, episode: Episode, params: StanceEnvParams,
-                  posture: np.ndarray) -> float:  # fmt: skip
+                  posture: np.ndarray, solver: BestForceSolver | None = None) -> float:  # fmt: skip
     """Exact ρ_best [N] of a posture; 0 if IK misses by more than :data:`IK_TOL` or nothing holds it."""
     q, residual = posture_configuration(robot, ik, episode, params, posture)
     if residual > IK_TOL:
         return 0.0
-    result = best_suf(robot, q, episode)
+    result = best_suf(robot, q, episode, solver)
     return float(result.rho) if result.ok else 0.0
 
 
@@ -62,10 +63,11 @@ def random_postures(robot: Robot, ik: CompiledIK, episode: Episode, params: Stan
                     rng: np.random.Generator, dims: int = 9) -> PostureSearch:  # fmt: skip
     """The best of the nominal posture and ``samples`` uniform draws."""
     start = time.perf_counter()
-    best_p, best = np.zeros(dims), posture_value(robot, ik, episode, params, np.zeros(dims))
+    solver = BestForceSolver(robot)
+    best_p, best = np.zeros(dims), posture_value(robot, ik, episode, params, np.zeros(dims), solver)
     for _ in range(samples):
         p = rng.uniform(-1, 1, dims)
-        value = posture_value(robot, ik, episode, params, p)
+        value = posture_value(robot, ik, episode, params, p, solver)
         if value > best:
             best_p, best = p, value
     return PostureSearch(best_p, best, samples + 1, time.perf_counter() - start)
@@ -81,11 +83,12 @@ def optimise_posture(robot: Robot, ik: CompiledIK, episode: Episode, params: Sta
     """
     t0 = time.perf_counter()
     seen: dict[bytes, float] = {}
+    solver = BestForceSolver(robot)
 
     def cost(p: np.ndarray) -> float:
         key = np.round(p, 12).tobytes()
         if key not in seen:
-            seen[key] = posture_value(robot, ik, episode, params, p)
+            seen[key] = posture_value(robot, ik, episode, params, p, solver)
         return -seen[key]
 
     x0 = np.zeros(dims) if start is None else np.asarray(start, float)

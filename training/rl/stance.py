@@ -30,6 +30,7 @@ from trajopt.model.robots import Robot
 from trajopt.model.stances import nominal_on_slope
 from trajopt.model.state import StanceState
 from trajopt.suf.affine import SufBatchSolver
+from trajopt.suf.best_forces import BestForceSolver
 from trajopt.suf.validity import state_violations
 from trajopt.transcription.objectives.suf_surrogate import state_features
 
@@ -183,12 +184,13 @@ def exact_suf(solver: SufBatchSolver, state: StanceState | None) -> float:
     return float(res.rho) if res.ok else 0.0
 
 
-def best_suf(robot: Robot, q: np.ndarray, episode: Episode):
-    """Exact best-force SUF of ``q`` on the episode's ground (DESIGN §3.5): a :class:`BestForceResult`."""
-    from trajopt.suf.best_forces import best_force_suf
+def best_suf(robot: Robot, q: np.ndarray, episode: Episode, solver: BestForceSolver | None = None):
+    """Exact best-force SUF of ``q`` on the episode's ground (DESIGN §3.5): a :class:`BestForceResult`.
 
-    contacts = robot.spec.contact_frames
-    return best_force_suf(robot, q, contacts, episode.mu, np.tile(episode.normal, (len(contacts), 1)))
+    ``solver``: a kept :class:`BestForceSolver` for the robot's contact frames (set up once).
+    """
+    solver = solver or BestForceSolver(robot)
+    return solver.solve(q, episode.mu, np.tile(episode.normal, (len(robot.spec.contact_frames), 1)))
 
 
 def predicted_best(surrogate: SurrogateCost, robot: Robot, q: np.ndarray, episode: Episode,
@@ -213,6 +215,7 @@ def move(
     surrogate: SurrogateCost | None,
     solver: SufBatchSolver,
     stacked: StackedEnsemble | None = None,
+    best_solver: BestForceSolver | None = None,
 ) -> StanceOutcome:
     """The robot at base ``offset``: IK warm-started at ``q_prev``, then the SUF of the reward kind.
 
@@ -226,7 +229,7 @@ def move(
         pred = predicted_best(surrogate, robot, q, episode, stacked)
         return StanceOutcome(offset, q, solved.residual, None, (), pred, pred, J)
     if params.reward == "best":
-        result = best_suf(robot, q, episode)
+        result = best_suf(robot, q, episode, best_solver)
         violations = () if result.ok else (f"no forces hold the pose within the limits ({result.status})",)
         rho = float(result.rho) if result.ok else 0.0
         return StanceOutcome(offset, q, solved.residual, result.state, violations, rho, float("nan"), J)
@@ -243,12 +246,12 @@ def move(
 
 
 def exact_final(robot: Robot, solver: SufBatchSolver, outcome: StanceOutcome, episode: Episode,
-                params: StanceEnvParams) -> float:  # fmt: skip
+                params: StanceEnvParams, best_solver: BestForceSolver | None = None) -> float:  # fmt: skip
     """The exact SUF an episode is judged by: v0 the affine SUF (§3.1), v1 ρ_best (§3.5); 0 if invalid."""
     if params.reward == "best":
         return outcome.suf
     if params.reward == "best-surrogate":
-        result = best_suf(robot, outcome.q, episode)
+        result = best_suf(robot, outcome.q, episode, best_solver)
         return float(result.rho) if result.ok else 0.0
     return exact_suf(solver, outcome.state) if not outcome.violations else 0.0
 

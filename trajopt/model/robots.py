@@ -296,9 +296,17 @@ class Robot:
     def frame_id(self, name: str, role: str = "frame") -> int:
         """Pinocchio id of a frame (a body frame where a joint frame has the same name).
 
-        Raises :class:`FrameNotFound` listing the valid names.
+        Raises :class:`FrameNotFound` listing the valid names. Found ids are kept per robot
+        (the search is a scan of every frame).
         """
-        return frame_index(self.model, name, role)
+        found = self._frame_ids
+        if name not in found:
+            found[name] = frame_index(self.model, name, role)
+        return found[name]
+
+    @cached_property
+    def _frame_ids(self) -> dict[str, int]:
+        return {}
 
     def check_contacts(self, contacts: tuple[str, ...]) -> tuple[str, ...]:
         """Validate a contact subset: each must be one of the spec's contact frames."""

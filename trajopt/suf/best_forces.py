@@ -30,7 +30,7 @@ from trajopt.model.kinematics import inverse_dynamics, stance_jacobians
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState, make_state
 from trajopt.suf.affine import RETRY_STATUSES, careful_suf_settings
-from trajopt.suf.conic import solve_conic
+from trajopt.suf.conic import PatternSolver, solve_conic
 
 
 @dataclass(frozen=True)
@@ -49,19 +49,10 @@ class BestForceResult:
         return self.status == "solved"
 
 
-def best_force_suf(robot: Robot, q, contacts: tuple[str, ...] | None = None, mu: float | None = None,
-                   normals=None, frame: str | None = None) -> BestForceResult:  # fmt: skip
-    """``ρ_best(q)``: the largest affine SUF over contact forces that hold ``q`` still."""
-    nc = len(robot.spec.contact_frames if contacts is None else contacts)
-    blank = make_state(robot, q, np.zeros(robot.nj), np.zeros(3 * nc), contacts, mu, normals)
-    if nc == 0 and robot.spec.floating_base:
-        raise InvalidState("a floating-base robot with no contact cannot stand still")
-    data = robot.model.createData()
-    nv, nb, nj, m = robot.model.nv, robot.n_base, robot.nj, 3 * nc
-    g = inverse_dynamics(robot, data, blank.q, np.zeros(nv), np.zeros(nv), np.zeros((0, nv)), np.zeros(0))
-    jac = stance_jacobians(robot, data, blank.q, blank.contacts, frame or robot.spec.ee_frame)
-    J_s, J_e = jac.J_s, jac.J_e
-    n = 1 + 3 * m + m  # x = [ρ, vec(K̄_λ) column-major, λ]
+def _assemble(robot: Robot, nc: int, g, J_s, J_e, P) -> tuple[np.ndarray, np.ndarray, list]:
+    """Dense ``A``, ``b`` and the cones of the SOCP in ``x = [ρ, vec(K̄_λ) column-major, λ]``."""
+    nb, nj, m = robot.n_base, robot.nj, 3 * nc
+    n = 1 + 3 * m + m
 
     def k_col(j: int) -> slice:
         return slice(1 + j * m, 1 + (j + 1) * m)
@@ -96,7 +87,6 @@ def best_force_suf(robot: Robot, q, contacts: tuple[str, ...] | None = None, mu:
                 block[1 + j, 0], block[1 + j, k_col(j)] = J_e[j, col], J_s[:, col]
             add(block, np.r_[robot.tau_max[i] - sign * g[col], np.zeros(3)])
             cones.append(clarabel.SecondOrderConeT(4))
-    P = contact_pyramids(blank.q, robot.spec.floating_base, blank.normals, blank.mu)
     for c in range(nc):
         for a in P[c][:4]:  # (−a·λ_c, aᵀK̄_λ,c)
             block = np.zeros((4, n))
@@ -106,16 +96,69 @@ def best_force_suf(robot: Robot, q, contacts: tuple[str, ...] | None = None, mu:
                 block[1 + j, start : start + 3] = -a
             add(block, np.zeros(4))
             cones.append(clarabel.SecondOrderConeT(4))
-    cost = np.zeros(n)
-    cost[0] = -1.0
-    problem = (sp.csc_matrix((n, n)), cost, sp.csc_matrix(np.vstack(rows)), np.concatenate(rhs), cones)
-    sol = solve_conic(*problem)
-    if str(sol.status) in RETRY_STATUSES:  # as the affine solver: once more with careful settings
-        sol = solve_conic(*problem, careful_suf_settings())
-    if not sol.converged:
-        return BestForceResult(float("nan"), str(sol.status), None)
-    lam = sol.x[lam_cols]
-    tau = g[nb:] - J_s[:, nb:].T @ lam
-    K = sol.x[1 : 1 + 3 * m].reshape(3, m).T
-    state = make_state(robot, blank.q, tau, lam, blank.contacts, blank.mu, blank.normals)
-    return BestForceResult(float(sol.x[0]), "solved", state, K)
+    return np.vstack(rows), np.concatenate(rhs), cones
+
+
+class BestForceSolver:
+    """ρ_best of many configurations with one contact set: the SOCP set up once, then updated.
+
+    The sparsity pattern of ``A`` is structural (computed once from all-ones Jacobians,
+    gravity and pyramids), so each :meth:`solve` only writes the new values into a kept
+    Clarabel solver (:class:`~trajopt.suf.conic.PatternSolver`). A solve that stops with a
+    retry status is solved again from scratch with the careful settings, as the affine solver
+    does.
+    """
+
+    def __init__(self, robot: Robot, contacts: tuple[str, ...] | None = None, frame: str | None = None):
+        self.robot = robot
+        self.contacts = tuple(robot.spec.contact_frames if contacts is None else contacts)
+        if not self.contacts and robot.spec.floating_base:
+            raise InvalidState("a floating-base robot with no contact cannot stand still")
+        self.frame = frame or robot.spec.ee_frame
+        self._data = robot.model.createData()
+        nc, nv = len(self.contacts), robot.model.nv
+        ones_A, _, cones = _assemble(robot, nc, np.ones(nv), np.ones((3 * nc, nv)), np.ones((3, nv)),
+                                     np.ones((nc, 5, 3)))  # fmt: skip
+        pattern = sp.csc_matrix(ones_A != 0)
+        pattern.sort_indices()
+        self._rows, self._cols = (
+            pattern.indices,
+            np.repeat(np.arange(pattern.shape[1]), np.diff(pattern.indptr)),
+        )
+        cost = np.zeros(pattern.shape[1])
+        cost[0] = -1.0
+        self._cost, self._cones, self._shape = cost, cones, pattern.shape
+        self._solver = PatternSolver(pattern.shape, pattern.indices, pattern.indptr, cost, cones)
+
+    def reset(self) -> None:
+        """The next solve starts a fresh Clarabel solver (bit-equal repeats from here on)."""
+        self._solver.reset()
+
+    def solve(self, q, mu: float | None = None, normals=None) -> BestForceResult:
+        """``ρ_best(q)`` with the solver's contacts (``mu``, ``normals`` as :func:`make_state`)."""
+        robot, nc = self.robot, len(self.contacts)
+        blank = make_state(robot, q, np.zeros(robot.nj), np.zeros(3 * nc), self.contacts, mu, normals)
+        nv, nb, m = robot.model.nv, robot.n_base, 3 * nc
+        zeros = np.zeros(nv)
+        g = inverse_dynamics(robot, self._data, blank.q, zeros, zeros, np.zeros((0, nv)), np.zeros(0))
+        jac = stance_jacobians(robot, self._data, blank.q, blank.contacts, self.frame)
+        P = contact_pyramids(blank.q, robot.spec.floating_base, blank.normals, blank.mu)
+        A, b, _ = _assemble(robot, nc, g, jac.J_s, jac.J_e, P)
+        sol = self._solver.solve(A[self._rows, self._cols], b)
+        if str(sol.status) in RETRY_STATUSES:  # as the affine solver: once more with careful settings
+            n = self._shape[1]
+            sol = solve_conic(sp.csc_matrix((n, n)), self._cost, sp.csc_matrix(A), b, self._cones,
+                              careful_suf_settings())  # fmt: skip
+        if not sol.converged:
+            return BestForceResult(float("nan"), str(sol.status), None)
+        lam = sol.x[1 + 3 * m :]
+        tau = g[nb:] - jac.J_s[:, nb:].T @ lam
+        K = sol.x[1 : 1 + 3 * m].reshape(3, m).T
+        state = make_state(robot, blank.q, tau, lam, blank.contacts, blank.mu, blank.normals)
+        return BestForceResult(float(sol.x[0]), "solved", state, K)
+
+
+def best_force_suf(robot: Robot, q, contacts: tuple[str, ...] | None = None, mu: float | None = None,
+                   normals=None, frame: str | None = None) -> BestForceResult:  # fmt: skip
+    """``ρ_best(q)``: the largest affine SUF over contact forces that hold ``q`` still (one solve)."""
+    return BestForceSolver(robot, contacts, frame).solve(q, mu, normals)

@@ -106,6 +106,14 @@ class PatternSolver:
         self._settings = settings or default_settings()
         self._solver: clarabel.DefaultSolver | None = None
 
+    def reset(self) -> None:
+        """Forget the kept solver: the next :meth:`solve` builds a fresh one.
+
+        An updated Clarabel solver's result can differ in the last digits (1e-11 relative)
+        with what it solved before; a caller that needs bit-equal repeats resets first.
+        """
+        self._solver = None
+
     def solve(self, A_data: np.ndarray, b: np.ndarray) -> ConicSolution:
         """Solve with the CSC values ``A_data`` (in the pattern's order) and ``b``."""
         b = np.asarray(b, float)

@@ -60,3 +60,23 @@ def test_the_true_suf_does_not_depend_on_the_forces_that_hold_the_configuration(
         a, b = true_suf_of_state(anymal, still, 0.02), true_suf_of_state(anymal, best.state, 0.02)
         assert a.ok and b.ok and abs(a.lower - b.lower) <= 0.05
         assert best.rho <= b.upper + 1e-6  # ρ_best ≤ ρ*(q)
+
+
+def test_a_kept_solver_gives_the_fresh_solves_values_on_many_stances():
+    from trajopt.model.robots import load_robot
+    from trajopt.model.stances import StanceSamplerConfig, sample_stances
+    from trajopt.suf.best_forces import BestForceSolver, best_force_suf
+
+    robot = load_robot("anymal_kinova")
+    stances, _ = sample_stances(robot, 6, np.random.default_rng(12), StanceSamplerConfig(lifted_fraction=0.0))
+    kept = BestForceSolver(robot)
+    values = []
+    for drawn in stances:
+        s = drawn.state
+        if s.contacts != robot.spec.contact_frames:
+            continue
+        again = kept.solve(s.q, s.mu, s.normals)
+        fresh = best_force_suf(robot, s.q, s.contacts, s.mu, s.normals)
+        assert again.ok and again.rho == pytest.approx(fresh.rho, rel=1e-7)
+        values.append(again.rho)
+    assert len(values) >= 3 and np.ptp(values) > 1.0  # different stances, different values: the update took
