@@ -74,39 +74,44 @@ def mlp_numpy(arrays: MLPArrays, X: np.ndarray) -> np.ndarray:
 class StackedEnsemble:
     """An ensemble's mean folded into one wider network, for a fast forward pass of one state.
 
-    Member ``i``'s input normalisation is folded into its first layer
-    (``W₁ᵢ/σᵢ``, ``b₁ᵢ − W₁ᵢμᵢ/σᵢ``), the hidden layers are stacked (first) and block-diagonal
-    (the rest), and the output layer carries each member's output scale divided by the
-    count. So ``mean(x)`` is ``mean_i mlp_numpy(member_i, x)``, the ensemble's prediction, in
-    one matrix-vector product per layer.
+    Member ``i``'s input normalisation is folded into its first layer (``W₁ᵢ/σᵢ``,
+    ``b₁ᵢ − W₁ᵢμᵢ/σᵢ``), whose rows are stacked; the later hidden layers are batched per
+    member, and the output layer carries each member's output scale divided by the count.
+    So ``mean(x)`` is ``mean_i mlp_numpy(member_i, x)``, the ensemble's prediction, with
+    one product per layer.
     """
 
     activation: str
-    weights: tuple[np.ndarray, ...]
-    biases: tuple[np.ndarray, ...]
+    first: tuple[np.ndarray, np.ndarray]
+    """(members·H₁, in) weights and (members·H₁,) biases."""
+    hidden: tuple[tuple[np.ndarray, np.ndarray], ...]
+    """Per later hidden layer: (members, out, in) weights and (members, out) biases."""
+    output: tuple[np.ndarray, float]
+    """(members·H_last,) weights and the bias of the mean."""
 
     @classmethod
     def of(cls, members) -> StackedEnsemble:
         """Fold ``members`` (:class:`MLPArrays` of equal configs)."""
-        from scipy.linalg import block_diag
-
         configs = {(m.config.in_dim, tuple(m.config.hidden), m.config.activation) for m in members}
         if len(configs) != 1:
             raise InvalidConfig(f"folded members must share one architecture, got {sorted(configs)}")
         n = len(members)
-        first = [m.weights[0] / m.x_std for m in members]
-        weights = [np.vstack(first)]
-        biases = [np.concatenate([m.biases[0] - W @ m.x_mean for m, W in zip(members, first)])]
-        for layer in range(1, len(members[0].weights) - 1):
-            weights.append(block_diag(*[m.weights[layer] for m in members]))
-            biases.append(np.concatenate([m.biases[layer] for m in members]))
-        weights.append(np.hstack([m.y_std * m.weights[-1] for m in members]) / n)
-        biases.append(np.array([np.mean([m.y_mean + m.y_std * m.biases[-1][0] for m in members])]))
-        return cls(members[0].config.activation, tuple(weights), tuple(biases))
+        scaled = [m.weights[0] / m.x_std for m in members]
+        first = (
+            np.vstack(scaled),
+            np.concatenate([m.biases[0] - W @ m.x_mean for m, W in zip(members, scaled)]),
+        )
+        hidden = tuple((np.stack([m.weights[k] for m in members]), np.stack([m.biases[k] for m in members]))
+                       for k in range(1, len(members[0].weights) - 1))  # fmt: skip
+        out_w = np.concatenate([m.y_std * m.weights[-1][0] for m in members]) / n
+        out_b = float(np.mean([m.y_mean + m.y_std * m.biases[-1][0] for m in members]))
+        return cls(members[0].config.activation, first, hidden, (out_w, out_b))
 
     def mean(self, x: np.ndarray) -> float:
         """The members' mean ``ρ̂`` of one feature vector."""
-        h = np.asarray(x, float)
-        for W, b in zip(self.weights[:-1], self.biases[:-1], strict=True):
-            h = activation_numpy(self.activation, W @ h + b)
-        return float((self.weights[-1] @ h)[0] + self.biases[-1][0])
+        W, b = self.first
+        h = activation_numpy(self.activation, W @ np.asarray(x, float) + b)
+        for W, b in self.hidden:
+            h = h.reshape(W.shape[0], -1, 1)
+            h = activation_numpy(self.activation, np.matmul(W, h)[:, :, 0] + b)
+        return float(self.output[0] @ h.ravel() + self.output[1])
