@@ -84,3 +84,19 @@ def test_an_out_of_range_option_is_one_error_line(capsys, tmp_path):
     code, _, err = run(capsys, "plan", "--task", "arm-line", "--knots", "2", "--out", str(tmp_path))
     assert code == 2 and "Traceback" not in err
     assert err.startswith("error: suf plan: argument --knots: must be >= 3")
+
+
+def test_plan_refine_runs_the_coarse_to_fine_chain_and_refuses_bad_levels(tmp_path, capsys):
+    import json
+
+    from training.cli.main import main as cli
+
+    out = tmp_path / "refined"
+    argv = ["plan", "--task", "pick-place", "--objective", "torque", "--no-html", "--out", str(out)]
+    assert cli([*argv, "--refine", "5,9"]) == 0
+    chain = json.loads((out / "summary.json").read_text())["chain"]
+    assert [(c["objective"], c["knots"]) for c in chain] == [("feasible", 5), ("torque", 5), ("feasible", 9),
+                                                               ("torque", 9)]  # fmt: skip
+    assert "| torque | 9 |" in capsys.readouterr().out
+    assert cli([*argv, "--refine", "9,5"]) == 2
+    assert cli([*argv, "--refine", "5,9", "--knots", "11"]) == 2
