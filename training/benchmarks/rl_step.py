@@ -1,6 +1,7 @@
 """``suf rl bench``: the environment step's time by part, on seeded random rollouts (v0 and v1).
 
-Each step's parts are timed again on the state the environment itself reached: the compiled
+The rollout is timed alone first, as training steps it ('step'); then each step's parts are
+timed again on the states it reached: the compiled
 IK (:mod:`training.rl.ik`, from the step's start), the arm's null space (v1), the equilibrium
 QP (minimum-norm forces, v0 only), the network (v0: the SUF surrogate; v1: the ρ_best
 surrogate, folded into one network by :class:`~surrogate.network.arrays.StackedEnsemble`),
@@ -73,22 +74,25 @@ def bench_rl_step(
         env.reset(seed=seed)
         network = env.surrogate or load_surrogate(env.robot, resolve_checkpoint(best_checkpoint))
         stacked = StackedEnsemble.of(network.members) if network.target == "best" else None
+        visited = []  # first the rollout alone (as training steps it), then the parts on its states
         for k in range(steps):
             if k and k % env.params.episode_steps == 0:
                 env.reset(seed=seed + k)
             prev = env.now
             _, dt = _timed(env.step, rng.uniform(-1, 1, env.action_space.shape[0]))
             times["step"].append(dt)
-            times["null space"].append(_timed(env.ik.arm_null_space, prev.q, 3)[1])
-            q0 = base_configuration(env.episode, env.now.offset, prev.q)
-            solved, dt = _timed(env.ik.solve, q0, ik_targets(env.episode))
+            visited.append((prev.q, env.now.offset, env.episode))
+        for q_prev, offset, episode in visited:
+            times["null space"].append(_timed(env.ik.arm_null_space, q_prev, 3)[1])
+            q0 = base_configuration(episode, offset, q_prev)
+            solved, dt = _timed(env.ik.solve, q0, ik_targets(episode))
             times["IK"].append(dt)
-            state, dt = _timed(stance_state, env.robot, solved.q, env.episode)
+            state, dt = _timed(stance_state, env.robot, solved.q, episode)
             times["equilibrium"].append(dt)
-            exact, dt = _timed(best_suf, env.robot, solved.q, env.episode, env.best_solver)
+            exact, dt = _timed(best_suf, env.robot, solved.q, episode, env.best_solver)
             times["best-force SUF"].append(dt)
             if network.target == "best":
-                args = (network, env.robot, solved.q, env.episode, stacked)
+                args = (network, env.robot, solved.q, episode, stacked)
                 predicted, dt = _timed(predicted_best, *args)
                 times["network"].append(dt)
                 if exact.ok:
@@ -110,9 +114,11 @@ def write_bench_rl_step(result: dict, out: Path) -> str:
     body = [(r["environment"], *(r[p] for p in PARTS)) for r in result["rows"]]
     text = (
         f"# Environment step by part (`suf rl bench`)\n\n{result['steps']} random steps per row (seed "
-        f"{result['seed']}), medians, {result['machine']}. 'step' is the whole `env.step()`; the parts are "
-        "timed again on the state it reached; 'network' is the SUF surrogate on v0 rows and the ρ_best "
-        "surrogate on v1 rows.\n\n" + markdown_table(header, body) + "\n"
+        f"{result['seed']}), medians, {result['machine']}. 'step' is the whole `env.step()` in a rollout "
+        "timed alone, as training runs it; the parts are timed afterwards on the states it reached, one "
+        "after another, so each pays for cold caches (the step's sum is less than theirs). 'null space' "
+        "evaluates the gripper Jacobian too (a step reuses the IK's); 'network' is the SUF surrogate on "
+        "v0 rows and the ρ_best surrogate on v1 rows.\n\n" + markdown_table(header, body) + "\n"
     )
     steps = {r["environment"]: r["step"] for r in result["rows"]}
     exact, learned = steps.get("v1, exact ρ_best reward"), steps.get("v1, ρ_best surrogate reward")

@@ -99,11 +99,29 @@ def _assemble(robot: Robot, nc: int, g, J_s, J_e, P) -> tuple[np.ndarray, np.nda
     return np.vstack(rows), np.concatenate(rhs), cones
 
 
+PATTERN_TOL = 1e-9
+"""Largest total magnitude of ``A`` entries outside the structural pattern that counts as rounding noise."""
+
+
+def _generic_configuration(robot: Robot, rng: np.random.Generator) -> np.ndarray:
+    """A random configuration: joints uniform in their limits (±π if unbounded), a random base rotation."""
+    nb = 7 if robot.spec.floating_base else 0
+    lo = np.maximum(robot.model.lowerPositionLimit[nb:], -np.pi)
+    hi = np.minimum(robot.model.upperPositionLimit[nb:], np.pi)
+    q = robot.q_nominal.copy()
+    q[nb:] = rng.uniform(lo, hi)
+    if nb:
+        quat = rng.normal(size=4)
+        q[3:7] = quat / np.linalg.norm(quat)
+    return q
+
+
 class BestForceSolver:
     """ρ_best of many configurations with one contact set: the SOCP set up once, then updated.
 
-    The sparsity pattern of ``A`` is structural (computed once from all-ones Jacobians,
-    gravity and pyramids), so each :meth:`solve` only writes the new values into a kept
+    The sparsity pattern of ``A`` is structural (computed once from the Jacobians' nonzeros
+    at two random configurations, with dense gravity and pyramids; a solve with an entry
+    outside it raises), so each :meth:`solve` only writes the new values into a kept
     Clarabel solver (:class:`~trajopt.suf.conic.PatternSolver`). A solve that stops with a
     retry status is solved again from scratch with the careful settings, as the affine solver
     does.
@@ -117,8 +135,14 @@ class BestForceSolver:
         self.frame = frame or robot.spec.ee_frame
         self._data = robot.model.createData()
         nc, nv = len(self.contacts), robot.model.nv
-        ones_A, _, cones = _assemble(robot, nc, np.ones(nv), np.ones((3 * nc, nv)), np.ones((3, nv)),
-                                     np.ones((nc, 5, 3)))  # fmt: skip
+        generic = np.zeros((3 * nc + 3, nv), bool)  # the Jacobians' structural nonzeros: two random poses
+        rng = np.random.default_rng(0)
+        for _ in range(2):
+            q = _generic_configuration(robot, rng)
+            jac = stance_jacobians(robot, self._data, q, self.contacts, self.frame)
+            generic |= np.abs(np.vstack([jac.J_s, jac.J_e])) > 1e-12
+        ones_A, _, cones = _assemble(robot, nc, np.ones(nv), generic[: 3 * nc].astype(float),
+                                     generic[3 * nc :].astype(float), np.ones((nc, 5, 3)))  # fmt: skip
         pattern = sp.csc_matrix(ones_A != 0)
         pattern.sort_indices()
         self._rows, self._cols = (
@@ -144,7 +168,10 @@ class BestForceSolver:
         jac = stance_jacobians(robot, self._data, blank.q, blank.contacts, self.frame)
         P = contact_pyramids(blank.q, robot.spec.floating_base, blank.normals, blank.mu)
         A, b, _ = _assemble(robot, nc, g, jac.J_s, jac.J_e, P)
-        sol = self._solver.solve(A[self._rows, self._cols], b)
+        values = A[self._rows, self._cols]
+        if np.abs(A).sum() - np.abs(values).sum() > PATTERN_TOL:  # rounding noise (1e-17) is dropped
+            raise InvalidState("the SOCP has entries outside its structural pattern (a non-tree Jacobian?)")
+        sol = self._solver.solve(values, b)
         if str(sol.status) in RETRY_STATUSES:  # as the affine solver: once more with careful settings
             n = self._shape[1]
             sol = solve_conic(sp.csc_matrix((n, n)), self._cost, sp.csc_matrix(A), b, self._cones,
