@@ -22,7 +22,9 @@ from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
 from trajopt.suf.vertex import DIRECTION_COUNTS
 from trajopt.transcription.constraints.dynamics import DYNAMICS
+from trajopt.transcription.constraints.suf import CONE_FORMS, NORM_SMOOTHING
 from trajopt.transcription.objectives import get_objective, objective_names
+from trajopt.transcription.objectives.suf_exact import DEFAULT_CONE_FORM
 from trajopt.transcription.objectives.suf_vertex import DEFAULT_DIRECTIONS
 from trajopt.transcription.problem import SURROGATE_FORMS
 from trajopt.transcription.tasks import TASKS, get_task
@@ -123,6 +125,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if args.objective != "suf-vertex":
             raise InvalidTask(f"--directions is an option of suf-vertex, not of {args.objective}")
         own["directions"] = args.directions
+    if args.cone_form is not None:
+        if args.objective != "suf-exact":
+            raise InvalidTask(f"--cone-form is an option of suf-exact, not of {args.objective}")
+        own["cone_form"] = args.cone_form
     try:
         if args.refine:
             chain = _refined_chain(robot, task, args, options, surrogate, own)
@@ -198,6 +204,10 @@ def register(sub, bench_sub) -> None:
     p.add_argument(
         "--directions", type=int, choices=tuple(DIRECTION_COUNTS), help="suf-vertex: vertices of the "
         f"geodesic polytope (default {DEFAULT_DIRECTIONS}; R/r 1.258, 1.070, 1.018, 1.005)"
+    )  # fmt: skip
+    p.add_argument(
+        "--cone-form", choices=CONE_FORMS, help="suf-exact: the §3.1 cones as ‖x‖² ≤ t² (squared) or "
+        f"√(‖x‖² + ε²) ≤ t (norm, ε = {NORM_SMOOTHING:g}) (default: {DEFAULT_CONE_FORM}; DESIGN §4.2)"
     )  # fmt: skip
     p.add_argument(
         "--strict", action="store_true", help="exit 3 when a learned plan's exact SUF mean is below its warm "

@@ -20,6 +20,7 @@ from trajopt.model.robots import Robot
 from trajopt.transcription.initial_guess import cold_start, warm_start
 from trajopt.transcription.objectives import get_objective
 from trajopt.transcription.problem import TrajOptProblem, build_problem
+from trajopt.transcription.scaling import scaled_nlp, variable_scales
 from trajopt.transcription.tasks import Task
 from trajopt.transcription.trajectory import Trajectory
 
@@ -40,6 +41,8 @@ class SolveOptions:
     ipopt: tuple[tuple[str, float | int | str], ...] = ()
     """Further IPOPT options as ``(name, value)`` pairs (for example ``("mu_init", 1e-4)``); they override
     the defaults above."""
+    scale_variables: bool = False
+    """Solve in ``y = x / s`` with the typical magnitudes of :mod:`trajopt.transcription.scaling`."""
 
     def __post_init__(self) -> None:
         require(self.max_iter >= 1, f"IPOPT max_iter must be >= 1, got {self.max_iter}")
@@ -92,7 +95,7 @@ def trajectory_of(problem: TrajOptProblem, blocks: dict[str, np.ndarray]) -> Tra
     )  # fmt: skip
 
 
-def _solver(problem: TrajOptProblem, options: SolveOptions) -> ca.Function:
+def _solver(problem: TrajOptProblem, options: SolveOptions, scales: np.ndarray) -> ca.Function:
     opts = {
         "ipopt.max_iter": options.max_iter,
         "ipopt.tol": options.tol,
@@ -107,10 +110,10 @@ def _solver(problem: TrajOptProblem, options: SolveOptions) -> ca.Function:
         **{f"ipopt.{name}": value for name, value in options.ipopt},
     }
     custom = get_objective(problem.objective).solver_setup(problem)
-    if custom is not None:
-        nlp, extra = custom
-        return ca.nlpsol("trajopt", "ipopt", nlp, {**opts, **extra})
-    return ca.nlpsol("trajopt", "ipopt", {"x": problem.x, "f": problem.f, "g": problem.g}, opts)
+    nlp, extra = custom if custom is not None else ({"x": problem.x, "f": problem.f, "g": problem.g}, {})
+    if options.scale_variables:
+        nlp, extra = scaled_nlp(nlp, extra, scales)
+    return ca.nlpsol("trajopt", "ipopt", nlp, {**opts, **extra})
 
 
 def solve(
@@ -119,14 +122,15 @@ def solve(
     """Solve with IPOPT from ``x0`` (default: the quasi-static guess)."""
     options = options or SolveOptions()
     start = time.perf_counter()
-    solver = _solver(problem, options)
+    s = variable_scales(problem) if options.scale_variables else np.ones(problem.x.shape[0])
+    solver = _solver(problem, options, s)
     setup = time.perf_counter() - start + problem.build_time
     x0 = cold_start(problem) if x0 is None else x0
     start = time.perf_counter()
-    sol = solver(x0=x0, lbx=problem.lbx, ubx=problem.ubx, lbg=problem.lbg, ubg=problem.ubg)
+    sol = solver(x0=x0 / s, lbx=problem.lbx / s, ubx=problem.ubx / s, lbg=problem.lbg, ubg=problem.ubg)
     wall = time.perf_counter() - start
     stats = solver.stats()
-    x = np.array(sol["x"]).ravel()
+    x = s * np.array(sol["x"]).ravel()
     g = np.array(sol["g"]).ravel()
     viol = np.maximum(problem.lbg - g, 0) + np.maximum(g - problem.ubg, 0)
     worst = sorted(

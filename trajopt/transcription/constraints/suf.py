@@ -5,17 +5,39 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from surrogate.errors import InvalidTask
 from trajopt.model.symbolic import SymbolicRobot
 from trajopt.transcription.constraints.contacts import pyramid_rows_sym
 
+CONE_FORMS = ("squared", "norm")
+"""How a cone ``‖x‖ ≤ t`` of §3.1 is written inside the NLP (``docs/DESIGN.md`` §4.2, §6)."""
 
-def suf_constraints(sym: SymbolicRobot, contacts, normals: np.ndarray, mu: float, frame: str) -> ca.Function:
-    """§3.1 at one knot, in squared form (NLP Problem 3; the choice is in ``docs/DESIGN.md`` §6).
+NORM_SMOOTHING = 1e-3
+"""ε of the ``norm`` form ``√(‖x‖² + ε²) ≤ t`` [N·m for a joint row, N for a face row]."""
 
-    Rows: base equalities (6·3, = 0), then per joint ``‖K̄_τ[i]‖² − (τ_U − τ_i)²`` and
-    ``‖K̄_τ[i]‖² − (τ_i − τ_L)²`` (≤ 0), then per side face ``‖aᵀK̄_λ,c‖² − (a·λ_c)²`` (≤ 0;
-    ``a·λ_c ≤ 0`` is the pyramid constraint). The unilateral rows are implied (see
-    :mod:`trajopt.suf.program`). ``K`` is ``vec(K̄_λ)`` column-major, (3 n_c) × 3.
+
+def cone_rows(x_sq, t, form: str):
+    """``‖x‖ ≤ t`` as a row ``≤ 0``, from ``x_sq = ‖x‖²``.
+
+    ``squared``: ``x_sq − t²``, with ``t ≥ 0`` imposed elsewhere. ``norm``: ``√(x_sq + ε²) − t``,
+    convex in ``(x, t)``, smooth at ``x = 0``, and at most ε tighter than the cone, so ρ stays a
+    certified lower bound.
+    """
+    if form == "squared":
+        return x_sq - t**2
+    if form == "norm":
+        return ca.sqrt(x_sq + NORM_SMOOTHING**2) - t
+    raise InvalidTask(f"cone form must be one of {CONE_FORMS}, got {form!r}")
+
+
+def suf_constraints(sym: SymbolicRobot, contacts, normals: np.ndarray, mu: float, frame: str,
+                    form: str = "squared") -> ca.Function:  # fmt: skip
+    """§3.1 at one knot (NLP Problem 3; the forms are in ``docs/DESIGN.md`` §4.2 and §6).
+
+    Rows: base equalities (6·3, = 0), then per joint the cones ``‖K̄_τ[i]‖ ≤ τ_U − τ_i`` and
+    ``‖K̄_τ[i]‖ ≤ τ_i − τ_L``, then per side face ``‖aᵀK̄_λ,c‖ ≤ −a·λ_c`` (``a·λ_c ≤ 0`` is the
+    pyramid constraint), each written by :func:`cone_rows` (≤ 0). The unilateral rows are
+    implied (see :mod:`trajopt.suf.program`). ``K`` is ``vec(K̄_λ)`` column-major, (3 n_c) × 3.
     """
     robot = sym.robot
     nc, nb = len(contacts), robot.n_base
@@ -31,12 +53,13 @@ def suf_constraints(sym: SymbolicRobot, contacts, normals: np.ndarray, mu: float
     K_tau = -(J_s[:, nb:].T @ Kbar + rho * J_e[:, nb:].T)
     sq = ca.sum2(K_tau * K_tau)
     hi = ca.DM(robot.tau_max)
-    torque = ca.vertcat(sq - (hi - tau) ** 2, sq - (hi + tau) ** 2)
+    torque = ca.vertcat(cone_rows(sq, hi - tau, form), cone_rows(sq, hi + tau, form))
     faces = []
     for c in range(nc):
         A = pyramid_rows_sym(q, normals[c], mu, robot.spec.floating_base)
         for k in range(4):
             a = A[k, :].T
-            faces.append(ca.sumsqr(a.T @ Kbar[3 * c : 3 * c + 3, :]) - ca.dot(a, lam[3 * c : 3 * c + 3]) ** 2)
+            spread = ca.sumsqr(a.T @ Kbar[3 * c : 3 * c + 3, :])
+            faces.append(cone_rows(spread, -ca.dot(a, lam[3 * c : 3 * c + 3]), form))
     g = ca.vertcat(*base, torque, *faces)
     return ca.Function("suf", [q, tau, lam, rho, K], [g])

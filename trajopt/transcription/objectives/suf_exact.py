@@ -5,9 +5,10 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from surrogate.errors import InvalidTask
 from trajopt.model.contacts import stance_rows
 from trajopt.suf.affine import SufBatchSolver
-from trajopt.transcription.constraints.suf import suf_constraints
+from trajopt.transcription.constraints.suf import CONE_FORMS, suf_constraints
 from trajopt.transcription.objectives.base import TORQUE_REGULARISER, Objective, torque_cost
 
 
@@ -17,12 +18,25 @@ def k_rows(all_contacts: tuple[str, ...], stance: tuple[str, ...]) -> list[int]:
     return [j * m + r for j in range(3) for r in feet]
 
 
+DEFAULT_CONE_FORM = "squared"
+"""How the §3.1 cones enter the NLP unless ``cone_form`` says otherwise (``docs/DESIGN.md`` §4.2)."""
+
+
+def cone_form_of(options: dict) -> str:
+    """The ``cone_form`` option (one of ``CONE_FORMS``)."""
+    form = options.get("cone_form", DEFAULT_CONE_FORM)
+    if form not in CONE_FORMS:
+        raise InvalidTask(f"suf-exact cone form must be one of {CONE_FORMS}, got {form!r}")
+    return form
+
+
 class SufExact(Objective):
     """Maximise ``Σ ρ_k/(M−1)`` subject to the affine-SUF constraints, plus the torque regulariser."""
 
     name = "suf-exact"
     chain = ("feasible", "torque")
-    summary = "maximise the exact affine SUF at every knot (the bilevel formulation)"
+    summary = "maximise the exact affine SUF at every knot (the bilevel formulation; --cone-form)"
+    option_names = ("cone_form",)
 
     def declare(self, c):
         """``rho`` (1 × M−1) and ``K`` (9 n_c × M−1)."""
@@ -31,9 +45,9 @@ class SufExact(Objective):
         c.extra["K"] = c.b.variable("K", 9 * nc, M - 1)
 
     def constrain_interval(self, c, stance, ks, lam, normals):
-        """§3.1 in squared form at the knots ``ks``."""
+        """§3.1 at the knots ``ks``, its cones in the ``cone_form`` option's form."""
         robot = c.robot
-        suf = suf_constraints(c.sym, stance, normals, c.mu, robot.spec.ee_frame)
+        suf = suf_constraints(c.sym, stance, normals, c.mu, robot.spec.ee_frame, cone_form_of(c.options))
         n_base_rows, n_rows = 3 * robot.n_base, suf.size1_out(0)
         lb = np.r_[np.zeros(n_base_rows), np.full(n_rows - n_base_rows, -np.inf)]
         K = c.extra["K"][k_rows(robot.spec.contact_frames, stance), :][:, ks]
