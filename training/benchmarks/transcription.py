@@ -97,12 +97,11 @@ def _failed(knots: int, objective: str, task: str, mode: str, exc: PlanFailed) -
 
 def bench_trajopt(robot: Robot, knots=(11, 21, 41, 81), tasks=("pick-place", "hand-wheel"),
                   objectives=("torque", "suf-exact", "suf-surrogate"), surrogate=None,
-                  refine: bool = True, forward: bool = True, progress=None,
-                  lever_knots: int | None = 41) -> dict:  # fmt: skip
+                  refine: bool = True, forward: bool = True, progress=None) -> dict:  # fmt: skip
     """Run the benchmark; returns rows, Jacobian timings, the growth exponents and the lever table.
 
-    ``suf-surrogate`` needs ``surrogate``; ``progress(text)`` is told what runs next;
-    ``lever_knots``: the mesh of :func:`lever_rows` (None: skip).
+    ``suf-surrogate`` needs ``surrogate``; ``progress(text)`` is told what runs next. The levers
+    are measured by :mod:`training.benchmarks.levers`.
     """
     knots = tuple(sorted(knots))
     say = progress or (lambda text: None)
@@ -137,10 +136,6 @@ def bench_trajopt(robot: Robot, knots=(11, 21, 41, 81), tasks=("pick-place", "ha
                 ):
                     spent += r.wall_time + (restored.wall_time if restored is not None else 0.0)
                     rows.append(_row(r, task_name, "refine", "inverse", spent))
-    levers = []
-    if lever_knots:
-        for task_name in tasks:
-            levers += lever_rows(robot, get_task(task_name), lever_knots, min(knots), say)
     if forward:
         say("forward dynamics, torque, 21 knots")
         task = get_task(tasks[0])
@@ -148,47 +143,7 @@ def bench_trajopt(robot: Robot, knots=(11, 21, 41, 81), tasks=("pick-place", "ha
                  for r in plan(robot, task, "torque", 21, "forward", options)]  # fmt: skip
     jacobians = jacobian_timings(robot, get_task(tasks[0]).step)
     return {"tasks": list(tasks), "robot": robot.name, "knots": list(knots), "rows": rows,
-            "jacobians": jacobians, "growth": growth(rows), "levers": levers,
-            "lever_knots": lever_knots}  # fmt: skip
-
-
-LEVERS = {
-    "chain (IPOPT defaults of the package)": {},
-    "chain, bound_push = bound_frac = 1e-6": {"ipopt": (("bound_push", 1e-6), ("bound_frac", 1e-6))},
-    "chain, mu_strategy monotone, mu_init 1e-2": {"ipopt": (("mu_strategy", "monotone"), ("mu_init", 1e-2))},
-    "chain, nlp_scaling_max_gradient 10": {"ipopt": (("nlp_scaling_max_gradient", 10.0),)},
-    "coarse-to-fine, interpolated start": {"refine": True, "restore": False},
-    "coarse-to-fine, feasibility restoration": {"refine": True, "restore": True},
-}
-"""Each lever alone, on suf-exact (DESIGN §4.2)."""
-
-
-def lever_rows(robot: Robot, task, knots: int, coarse: int, say) -> list[dict]:
-    """suf-exact at ``knots`` with each of :data:`LEVERS`: iterations of its final solve, chain time, SUF."""
-    out = []
-    for name, lever in LEVERS.items():
-        say(f"{task.name} lever: {name}")
-        options = SolveOptions(ipopt=lever.get("ipopt", ()))
-        try:
-            if lever.get("refine"):
-                refined = plan_refined(
-                    robot, task, "suf-exact", (coarse, knots), options, restore=lever["restore"]
-                )
-                final, total = refined.final, refined.ipopt_time
-            else:
-                chain = plan(robot, task, "suf-exact", knots, "inverse", options)
-                final, total = chain[-1], sum(r.wall_time for r in chain)
-        except PlanFailed as exc:
-            r = exc.result
-            out.append({"task": task.name, "lever": name, "status": r.status, "iterations": r.iterations,
-                        "IPOPT time [s]": r.wall_time, "chain time [s]": float("nan"),
-                        "exact SUF mean [N]": float("nan")})  # fmt: skip
-            continue
-        suf = judge_result(final, rho_star=False).affine_stats["mean"]
-        out.append({"task": task.name, "lever": name, "status": final.status, "iterations": final.iterations,
-                    "IPOPT time [s]": final.wall_time, "chain time [s]": total,
-                    "exact SUF mean [N]": suf})  # fmt: skip
-    return out
+            "jacobians": jacobians, "growth": growth(rows)}  # fmt: skip
 
 
 def growth(rows: list[SolveRow]) -> list[dict]:
@@ -259,17 +214,6 @@ def tables(result: dict) -> str:
             ),
             growth_body,
         ),  # fmt: skip
-        *(
-            [
-                f"\n## Levers, each alone: suf-exact at {result['lever_knots']} knots\n",
-                "'iterations' and 'IPOPT time' are the final suf-exact solve's; 'chain time' adds every "
-                "solve "
-                "before it (the chain, or the coarse chain, restoration and refined solve).\n",
-                markdown_table(tuple(result["levers"][0]), [tuple(d.values()) for d in result["levers"]]),
-            ]
-            if result.get("levers")
-            else []
-        ),
         "\n## Inverse against forward dynamics (21 knots)\n",
         markdown_table(
             ("dynamics", "objective", "status", "IPOPT time [s]", "iterations", "set-up [s]"),

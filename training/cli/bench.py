@@ -87,12 +87,30 @@ def cmd_bench_trajopt(args: argparse.Namespace) -> int:
         print(f"… {text}", flush=True)
 
     result = bench_trajopt(robot, tuple(args.knots), tuple(args.tasks), tuple(args.objectives), surrogate,
-                           refine=not args.no_refine, progress=say,
-                           lever_knots=args.lever_knots or None)  # fmt: skip
+                           refine=not args.no_refine, progress=say)  # fmt: skip
     out = Path(args.out)
     write_bench_trajopt(result, out)
     print(tables(result))
     print(f"written: {out}, {out.with_suffix('.json')} and {out.with_suffix('.png')}")
+    return 0
+
+
+def cmd_bench_levers(args: argparse.Namespace) -> int:
+    """Each lever against the iteration growth of suf-exact (and suf-surrogate with a checkpoint)."""
+    from training.benchmarks.levers import LEVERS, SURROGATE_LEVERS, bench_levers, tables, write_bench_levers
+
+    robot = load_robot(args.robot)
+    levers, surrogate = LEVERS, None
+    if args.checkpoint != "none":
+        from trajopt.transcription.objectives.suf_surrogate import load_surrogate
+
+        levers, surrogate = LEVERS + SURROGATE_LEVERS, load_surrogate(robot, args.checkpoint)
+    result = bench_levers(robot, tuple(args.knots), tuple(args.tasks), levers, surrogate,
+                          progress=lambda text: print(f"… {text}", flush=True))  # fmt: skip
+    out = Path(args.out)
+    write_bench_levers(result, out)
+    print(tables(result))
+    print(f"written: {out} and {out.with_suffix('.json')}")
     return 0
 
 
@@ -244,10 +262,17 @@ def register(sub, bench_sub) -> None:
                    help="objectives (each with its warm-start chain)")  # fmt: skip
     p.add_argument("--checkpoint", default="checkpoints/anymal_kinova", help="surrogate of suf-surrogate")
     p.add_argument("--no-refine", action="store_true", help="skip the coarse-to-fine chains")
-    p.add_argument("--lever-knots", type=nonnegative_int, default=41,
-                   help="mesh of the lever table (suf-exact with each lever alone; 0: skip)")  # fmt: skip
     p.add_argument("--out", default="bench/trajopt.md", help="Markdown table (its JSON beside it)")
     p.set_defaults(func=cmd_bench_trajopt, outputs={"out": "file"})
+
+    p = bench_sub.add_parser("levers", help="each lever against the SUF objectives' iteration growth")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
+    p.add_argument("--knots", type=knot_count, nargs="+", default=[11, 41, 81], help="knot counts to run")
+    p.add_argument("--tasks", nargs="+", default=["pick-place", "hand-wheel"], help="registered tasks")
+    p.add_argument("--checkpoint", default="checkpoints/anymal_kinova",
+                   help="surrogate of the suf-surrogate levers ('none': suf-exact only)")  # fmt: skip
+    p.add_argument("--out", default="bench/levers.md", help="Markdown table (its JSON beside it)")
+    p.set_defaults(func=cmd_bench_levers, outputs={"out": "file"})
 
     p = bench_sub.add_parser("gap", help="gap (ρ* − ρ_affine)/ρ* of datasets labelled --label both")
     p.add_argument("--data", nargs="+", required=True, help="dataset folders (stances and plans, any robots)")

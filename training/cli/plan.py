@@ -24,6 +24,7 @@ from trajopt.suf.vertex import DIRECTION_COUNTS
 from trajopt.transcription.constraints.dynamics import DYNAMICS
 from trajopt.transcription.constraints.suf import CONE_FORMS, NORM_SMOOTHING
 from trajopt.transcription.objectives import get_objective, objective_names
+from trajopt.transcription.objectives.base import DEFAULT_MOTION_WEIGHT
 from trajopt.transcription.objectives.suf_exact import DEFAULT_CONE_FORM
 from trajopt.transcription.objectives.suf_vertex import DEFAULT_DIRECTIONS
 from trajopt.transcription.problem import SURROGATE_FORMS
@@ -129,6 +130,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if args.objective != "suf-exact":
             raise InvalidTask(f"--cone-form is an option of suf-exact, not of {args.objective}")
         own["cone_form"] = args.cone_form
+    if args.motion_weight is not None:
+        if args.objective not in ("suf-exact", "suf-surrogate"):
+            raise InvalidTask(
+                f"--motion-weight is an option of suf-exact and suf-surrogate, not of {args.objective}"
+            )
+        own["motion_weight"] = args.motion_weight
     try:
         if args.refine:
             chain = _refined_chain(robot, task, args, options, surrogate, own)
@@ -208,6 +215,10 @@ def register(sub, bench_sub) -> None:
     p.add_argument(
         "--cone-form", choices=CONE_FORMS, help="suf-exact: the §3.1 cones as ‖x‖² ≤ t² (squared) or "
         f"√(‖x‖² + ε²) ≤ t (norm, ε = {NORM_SMOOTHING:g}) (default: {DEFAULT_CONE_FORM}; DESIGN §4.2)"
+    )  # fmt: skip
+    p.add_argument(
+        "--motion-weight", type=nonnegative_float, help="suf-exact, suf-surrogate: weight of Σ‖v_k‖²/(M−1) "
+        f"in the cost (default: {DEFAULT_MOTION_WEIGHT:g}; DESIGN §4.2)"
     )  # fmt: skip
     p.add_argument(
         "--strict", action="store_true", help="exit 3 when a learned plan's exact SUF mean is below its warm "

@@ -118,3 +118,20 @@ def test_a_scaled_reduced_plan_stays_at_the_unscaled_optimum(panda):
     assert scaled.success
     assert scaled.cost == pytest.approx(plain.cost, rel=1e-7)
     np.testing.assert_allclose(scaled.x, plain.x, atol=1e-4)
+
+
+def test_the_lever_benchmark_shares_the_start_and_reports_ratios(panda):
+    from training.benchmarks.levers import NORM, SQUARED, Lever, bench_levers, tables
+
+    levers = (Lever("squared", objective_options=SQUARED), Lever("norm", objective_options=NORM))
+    result = bench_levers(panda, knots=(6, 4), tasks=("arm-line",), levers=levers)
+    rows = result["rows"]
+    assert [(r.knots, r.lever) for r in rows] == [(4, "squared"), (4, "norm"), (6, "squared"), (6, "norm")]
+    assert all(r.status == "Solve_Succeeded" and r.chain_time > r.wall_time for r in rows)
+    first, last = rows[0], rows[2]
+    squared = result["summary"][0]
+    assert squared["iterations"] == f"{first.iterations} / {last.iterations}"
+    assert squared["iterations 6/4"] == f"{last.iterations / first.iterations:.2f}×"
+    # On a fixed base the SUF has a closed form the two cone forms share, up to ε.
+    assert abs(rows[2].suf_mean - rows[3].suf_mean) < 1e-2 * rows[2].suf_mean
+    assert "## Growth per lever" in tables(result)

@@ -7,6 +7,7 @@ from typing import ClassVar
 import casadi as ca
 import numpy as np
 
+from surrogate.errors import InvalidTask
 from trajopt.transcription.builder import Context
 
 TORQUE_REGULARISER = 1e-3
@@ -15,6 +16,24 @@ optimum is not unique once ρ reaches a cap no motion can move, and this picks t
 least-effort one. Measured on pick-place (21 / 41 knots): 1e-3 took 69 / 78 IPOPT iterations
 for a mean SUF of 62.1 / 63.7 N; 3e-4 took 97 / 221 for 64.0 / 65.8 N; 1e-5 took 1012
 iterations at 21 knots."""
+
+
+DEFAULT_MOTION_WEIGHT = 0.0
+"""Weight of :func:`~trajopt.transcription.objectives.base.motion_cost` unless ``motion_weight`` says
+otherwise in the SUF objectives (``docs/DESIGN.md`` §4.2)."""
+
+
+def motion_weight_of(options: dict) -> float:
+    """The ``motion_weight`` option (≥ 0)."""
+    w = options.get("motion_weight", DEFAULT_MOTION_WEIGHT)
+    if not (isinstance(w, (int, float)) and np.isfinite(w) and w >= 0):
+        raise InvalidTask(f"motion weight must be a finite number >= 0, got {w!r}")
+    return float(w)
+
+
+def motion_cost(c: Context) -> ca.MX:
+    """``Σ_k ‖v_k‖²/(M−1)`` over every knot: how much the robot moves (DESIGN §4.2)."""
+    return ca.sumsqr(c.V) / (c.task.knots - 1)
 
 
 def torque_cost(c: Context) -> ca.MX:

@@ -9,7 +9,13 @@ from surrogate.errors import InvalidTask
 from trajopt.model.contacts import stance_rows
 from trajopt.suf.affine import SufBatchSolver
 from trajopt.transcription.constraints.suf import CONE_FORMS, suf_constraints
-from trajopt.transcription.objectives.base import TORQUE_REGULARISER, Objective, torque_cost
+from trajopt.transcription.objectives.base import (
+    TORQUE_REGULARISER,
+    Objective,
+    motion_cost,
+    motion_weight_of,
+    torque_cost,
+)
 
 
 def k_rows(all_contacts: tuple[str, ...], stance: tuple[str, ...]) -> list[int]:
@@ -35,8 +41,8 @@ class SufExact(Objective):
 
     name = "suf-exact"
     chain = ("feasible", "torque")
-    summary = "maximise the exact affine SUF at every knot (the bilevel formulation; --cone-form)"
-    option_names = ("cone_form",)
+    summary = "maximise the exact affine SUF at every knot (the bilevel formulation)"
+    option_names = ("cone_form", "motion_weight")
 
     def declare(self, c):
         """``rho`` (1 × M−1) and ``K`` (9 n_c × M−1)."""
@@ -55,8 +61,10 @@ class SufExact(Objective):
         c.b.constrain("suf", out, np.tile(lb, len(ks)), np.zeros(n_rows * len(ks)))
 
     def cost(self, c):
-        """``−Σ ρ_k/(M−1)`` plus the regulariser."""
-        return -ca.sum2(c.extra["rho"]) / (c.task.knots - 1) + TORQUE_REGULARISER * torque_cost(c), {}
+        """``−Σ ρ_k/(M−1)`` plus the torque regulariser and ``motion_weight`` × the motion cost."""
+        f = -ca.sum2(c.extra["rho"]) / (c.task.knots - 1) + TORQUE_REGULARISER * torque_cost(c)
+        w = motion_weight_of(c.options)
+        return (f + w * motion_cost(c) if w else f), {}
 
     def set_bounds(self, p):
         """``ρ ≥ 0``; the gains of swing feet are 0."""

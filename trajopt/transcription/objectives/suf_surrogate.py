@@ -19,7 +19,13 @@ from surrogate.features import FeatureSpec
 from surrogate.network.casadi_export import hidden_widths, lifted_mlp
 from trajopt.model.contacts import AllContacts
 from trajopt.model.robots import Robot
-from trajopt.transcription.objectives.base import TORQUE_REGULARISER, Objective, torque_cost
+from trajopt.transcription.objectives.base import (
+    TORQUE_REGULARISER,
+    Objective,
+    motion_cost,
+    motion_weight_of,
+    torque_cost,
+)
 from trajopt.transcription.reduced_cost import ReducedCost, reduced_nlp
 
 
@@ -60,6 +66,7 @@ class SufSurrogate(Objective):
     chain = ("feasible", "torque")
     needs_checkpoint = True
     summary = "maximise the trained surrogate's SUF (needs --checkpoint)"
+    option_names = ("motion_weight",)
 
     def cost(self, c):
         """The network's sum over knots 0 … M−2, reduced (default) or lifted."""
@@ -76,7 +83,7 @@ class SufSurrogate(Objective):
         )
         cost = ReducedCost(c.surrogate, masks, np.tile(c.task.normal(), len(frames)), c.mu)
         V = ca.vertcat(ca.vec(c.Q[:, :K]), ca.vec(c.T), ca.vec(c.L))
-        f_rest = TORQUE_REGULARISER * torque_cost(c)
+        f_rest = TORQUE_REGULARISER * torque_cost(c) + motion_weight_of(c.options) * motion_cost(c)
         f = f_rest - cost.callbacks["sum"](V) / K
         return f, {"reduced": (cost, V, f_rest, -1.0 / K)}
 
@@ -108,7 +115,11 @@ class SufSurrogate(Objective):
         rho, residuals, nested = lifted_mlp(surrogate.arrays, ca.horzcat(*columns), Z)
         for layer, r in enumerate(residuals):
             c.b.constrain(f"surrogate layer {layer}", r, 0.0, 0.0)
-        f = -ca.sum2(rho) / K + TORQUE_REGULARISER * torque_cost(c)
+        f = (
+            -ca.sum2(rho) / K
+            + TORQUE_REGULARISER * torque_cost(c)
+            + motion_weight_of(c.options) * motion_cost(c)
+        )
         return f, {"lift": nested}
 
     def complete(self, problem, x0):
