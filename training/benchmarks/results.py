@@ -33,6 +33,8 @@ SECTIONS = (
     Section("Vertex rule per state: panda", "bench/vertex-panda.md", "make vertex"),
     Section("Trajectory optimisation and its growth with the horizon", "bench/trajopt.md",
             "suf bench trajopt --out bench/trajopt.md"),
+    Section("Levers against the iteration growth", "bench/levers.md",
+            "suf bench levers --out bench/levers.md"),
     Section("Surrogate planner speed: reduced and lifted forms", "bench/surrogate_speed.md",
             "make surrogate-speed"),
     Section("Surrogate planner against the exact formulation: anymal_kinova",
