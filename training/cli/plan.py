@@ -24,8 +24,7 @@ from trajopt.suf.vertex import DIRECTION_COUNTS
 from trajopt.transcription.constraints.dynamics import DYNAMICS
 from trajopt.transcription.constraints.suf import CONE_FORMS, NORM_SMOOTHING
 from trajopt.transcription.objectives import get_objective, objective_names
-from trajopt.transcription.objectives.base import DEFAULT_MOTION_WEIGHT
-from trajopt.transcription.objectives.suf_exact import DEFAULT_CONE_FORM
+from trajopt.transcription.objectives.suf_exact import DEFAULT_CONE_FORM, DEFAULT_MOTION_WEIGHT
 from trajopt.transcription.objectives.suf_vertex import DEFAULT_DIRECTIONS
 from trajopt.transcription.problem import SURROGATE_FORMS
 from trajopt.transcription.tasks import TASKS, get_task
@@ -218,7 +217,7 @@ def register(sub, bench_sub) -> None:
     )  # fmt: skip
     p.add_argument(
         "--motion-weight", type=nonnegative_float, help="suf-exact, suf-surrogate: weight of Σ‖v_k‖²/(M−1) "
-        f"in the cost (default: {DEFAULT_MOTION_WEIGHT:g}; DESIGN §4.2)"
+        f"in the cost (default: {DEFAULT_MOTION_WEIGHT:g} for suf-exact, 0 for suf-surrogate; DESIGN §4.2)"
     )  # fmt: skip
     p.add_argument(
         "--strict", action="store_true", help="exit 3 when a learned plan's exact SUF mean is below its warm "

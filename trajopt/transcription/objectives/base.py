@@ -18,14 +18,9 @@ for a mean SUF of 62.1 / 63.7 N; 3e-4 took 97 / 221 for 64.0 / 65.8 N; 1e-5 took
 iterations at 21 knots."""
 
 
-DEFAULT_MOTION_WEIGHT = 0.0
-"""Weight of :func:`~trajopt.transcription.objectives.base.motion_cost` unless ``motion_weight`` says
-otherwise in the SUF objectives (``docs/DESIGN.md`` §4.2)."""
-
-
-def motion_weight_of(options: dict) -> float:
-    """The ``motion_weight`` option (≥ 0)."""
-    w = options.get("motion_weight", DEFAULT_MOTION_WEIGHT)
+def motion_weight_of(options: dict, default: float) -> float:
+    """The ``motion_weight`` option (≥ 0), ``default`` when it is not given."""
+    w = options.get("motion_weight", default)
     if not (isinstance(w, (int, float)) and np.isfinite(w) and w >= 0):
         raise InvalidTask(f"motion weight must be a finite number >= 0, got {w!r}")
     return float(w)

@@ -24,8 +24,14 @@ def k_rows(all_contacts: tuple[str, ...], stance: tuple[str, ...]) -> list[int]:
     return [j * m + r for j in range(3) for r in feet]
 
 
-DEFAULT_CONE_FORM = "squared"
-"""How the §3.1 cones enter the NLP unless ``cone_form`` says otherwise (``docs/DESIGN.md`` §4.2)."""
+DEFAULT_CONE_FORM = "norm"
+"""How the §3.1 cones enter the NLP unless ``cone_form`` says otherwise (``docs/DESIGN.md`` §4.2):
+the smoothed norm, convex in the gains and slacks, took fewer iterations than the squared form
+at 41 and 81 knots on every task of ``bench/levers.md`` once combined with the motion term."""
+
+DEFAULT_MOTION_WEIGHT = 1e-2
+"""Weight of :func:`~trajopt.transcription.objectives.base.motion_cost` unless ``motion_weight``
+says otherwise: on a plateau of ρ it picks the plan that moves least (``docs/DESIGN.md`` §4.2)."""
 
 
 def cone_form_of(options: dict) -> str:
@@ -63,7 +69,7 @@ class SufExact(Objective):
     def cost(self, c):
         """``−Σ ρ_k/(M−1)`` plus the torque regulariser and ``motion_weight`` × the motion cost."""
         f = -ca.sum2(c.extra["rho"]) / (c.task.knots - 1) + TORQUE_REGULARISER * torque_cost(c)
-        w = motion_weight_of(c.options)
+        w = motion_weight_of(c.options, DEFAULT_MOTION_WEIGHT)
         return (f + w * motion_cost(c) if w else f), {}
 
     def set_bounds(self, p):

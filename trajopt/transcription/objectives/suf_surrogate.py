@@ -59,6 +59,10 @@ def predict_trajectory(surrogate: SurrogateCost, traj) -> np.ndarray:
     return surrogate.predict(trajectory_features(surrogate, traj))
 
 
+DEFAULT_MOTION_WEIGHT = 0.0
+"""The motion term is off for the learned cost: 1e-2 did not cut its iterations (``docs/DESIGN.md`` §4.2)."""
+
+
 class SufSurrogate(Objective):
     """Maximise ``Σ_k ρ̂(q_k, τ_k, λ_k)/(M−1)`` plus the torque regulariser."""
 
@@ -83,7 +87,9 @@ class SufSurrogate(Objective):
         )
         cost = ReducedCost(c.surrogate, masks, np.tile(c.task.normal(), len(frames)), c.mu)
         V = ca.vertcat(ca.vec(c.Q[:, :K]), ca.vec(c.T), ca.vec(c.L))
-        f_rest = TORQUE_REGULARISER * torque_cost(c) + motion_weight_of(c.options) * motion_cost(c)
+        f_rest = TORQUE_REGULARISER * torque_cost(c) + motion_weight_of(
+            c.options, DEFAULT_MOTION_WEIGHT
+        ) * motion_cost(c)
         f = f_rest - cost.callbacks["sum"](V) / K
         return f, {"reduced": (cost, V, f_rest, -1.0 / K)}
 
@@ -118,7 +124,7 @@ class SufSurrogate(Objective):
         f = (
             -ca.sum2(rho) / K
             + TORQUE_REGULARISER * torque_cost(c)
-            + motion_weight_of(c.options) * motion_cost(c)
+            + motion_weight_of(c.options, DEFAULT_MOTION_WEIGHT) * motion_cost(c)
         )
         return f, {"lift": nested}
 
