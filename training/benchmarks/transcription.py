@@ -27,6 +27,7 @@ from trajopt.reports.tables import markdown_table
 from trajopt.transcription.constraints.dynamics import dynamics_defect
 from trajopt.transcription.constraints.suf import suf_constraints
 from trajopt.transcription.judge import judge_result
+from trajopt.transcription.objectives.suf_exact import DEFAULT_CONE_FORM
 from trajopt.transcription.refine import plan_refined
 from trajopt.transcription.solve import PlanFailed, SolveOptions, plan
 from trajopt.transcription.tasks import get_task
@@ -68,7 +69,9 @@ def jacobian_timings(robot: Robot, h: float = 0.1) -> dict[str, float]:
     funcs = {
         "inverse dynamics defect": dynamics_defect(sym, contacts, h, "inverse"),
         "forward dynamics defect": dynamics_defect(sym, contacts, h, "forward"),
-        "SUF constraints": suf_constraints(sym, contacts, normals, robot.spec.friction, robot.spec.ee_frame),
+        "SUF constraints": suf_constraints(
+            sym, contacts, normals, robot.spec.friction, robot.spec.ee_frame, DEFAULT_CONE_FORM
+        ),
     }
     rng = np.random.default_rng(0)
     out = {}
@@ -187,7 +190,13 @@ def tables(result: dict) -> str:
                     f"{d['chain time ratio']:.1f}×", f"{d['iteration ratio']:.2f}×") for d in g]  # fmt: skip
     first = rows[0].task
     dyn = [
-        r for r in rows if r.knots == 21 and r.objective == "torque" and r.task == first and r.mode == "chain"
+        r
+        for r in rows
+        if r.knots == 21
+        and r.objective == "torque"
+        and r.task == first
+        and r.mode == "chain"
+        and r.dynamics == "inverse"
     ]
     text = [
         f"# Trajectory optimisation benchmark ({result['robot']}: {', '.join(result['tasks'])})\n",
