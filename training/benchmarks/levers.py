@@ -78,8 +78,12 @@ class LeverRow:
     suf_mean: float
 
 
+MAX_ITER = 500
+"""IPOPT iterations a lever's solve may take; one that needs more is reported as not converged."""
+
+
 def bench_levers(robot: Robot, knots=(11, 41, 81), tasks=("pick-place", "hand-wheel"), levers=LEVERS,
-                 surrogate=None, progress=None) -> dict:  # fmt: skip
+                 surrogate=None, progress=None, max_iter: int = MAX_ITER) -> dict:  # fmt: skip
     """Run every lever at every mesh of every task; ``surrogate`` is needed by suf-surrogate levers."""
     say = progress or (lambda text: None)
     knots = tuple(sorted(knots))
@@ -92,7 +96,7 @@ def bench_levers(robot: Robot, knots=(11, 41, 81), tasks=("pick-place", "hand-wh
             base = sum(r.wall_time for r in chain)
             for lever in levers:
                 say(f"{task_name} {m} knots: {lever.name}")
-                options = SolveOptions(ipopt=lever.ipopt, scale_variables=lever.scale_variables)
+                options = SolveOptions(max_iter, ipopt=lever.ipopt, scale_variables=lever.scale_variables)
                 model = surrogate if lever.objective == "suf-surrogate" else None
                 try:
                     own = dict(lever.objective_options)
@@ -104,7 +108,7 @@ def bench_levers(robot: Robot, knots=(11, 41, 81), tasks=("pick-place", "hand-wh
                 rows.append(LeverRow(task_name, lever.name, lever.objective, m, r.status, r.iterations,
                                      r.wall_time, base + r.wall_time, suf))  # fmt: skip
     return {"robot": robot.name, "tasks": list(tasks), "knots": list(knots), "rows": rows,
-            "summary": summary(rows)}  # fmt: skip
+            "summary": summary(rows), "max_iter": max_iter}  # fmt: skip
 
 
 def summary(rows: list[LeverRow]) -> list[dict]:
@@ -135,7 +139,8 @@ def tables(result: dict) -> str:
         f"# Levers against the iteration growth ({result['robot']}: {', '.join(result['tasks'])})\n",
         "Per task and mesh the torque chain (feasible → torque) is solved once; each lever's SUF solve "
         "starts from it. 'iterations' and 'IPOPT time' are the SUF solve's; 'chain time' adds the "
-        "torque chain. The exact SUF is computed after the solve at every knot.\n",
+        f"torque chain. The exact SUF is computed after the solve at every knot. A solve may take "
+        f"{result['max_iter']} IPOPT iterations.\n",
         "## Growth per lever\n",
         markdown_table(tuple(summary_rows[0]), [tuple(d.values()) for d in summary_rows]),
         "\n## Every solve\n",

@@ -106,7 +106,7 @@ def cmd_bench_levers(args: argparse.Namespace) -> int:
 
         levers, surrogate = LEVERS + SURROGATE_LEVERS, load_surrogate(robot, args.checkpoint)
     result = bench_levers(robot, tuple(args.knots), tuple(args.tasks), levers, surrogate,
-                          progress=lambda text: print(f"… {text}", flush=True))  # fmt: skip
+                          lambda text: print(f"… {text}", flush=True), args.max_iter)  # fmt: skip
     out = Path(args.out)
     write_bench_levers(result, out)
     print(tables(result))
@@ -271,6 +271,7 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--tasks", nargs="+", default=["pick-place", "hand-wheel"], help="registered tasks")
     p.add_argument("--checkpoint", default="checkpoints/anymal_kinova",
                    help="surrogate of the suf-surrogate levers ('none': suf-exact only)")  # fmt: skip
+    p.add_argument("--max-iter", type=positive_int, default=500, help="IPOPT iterations per lever solve")
     p.add_argument("--out", default="bench/levers.md", help="Markdown table (its JSON beside it)")
     p.set_defaults(func=cmd_bench_levers, outputs={"out": "file"})
 
