@@ -41,7 +41,8 @@ test-fast: install
 bench: install
 	$(BIN)/suf bench suf --out bench/suf.md
 	$(BIN)/suf bench trajopt --out bench/trajopt.md
-	$(BIN)/suf bench levers --out bench/levers.md
+	$(BIN)/suf bench levers --tasks pick-place --out bench/levers-pick-place.md
+	$(BIN)/suf bench levers --tasks hand-wheel --out bench/levers-hand-wheel.md
 	$(BIN)/suf bench results
 
 # The learned planner's forms against torque and suf-exact (about 20 minutes on 2 cores).
