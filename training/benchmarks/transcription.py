@@ -101,7 +101,7 @@ def _failed(knots: int, objective: str, task: str, mode: str, exc: PlanFailed) -
 def bench_trajopt(robot: Robot, knots=(11, 21, 41, 81), tasks=("pick-place", "hand-wheel"),
                   objectives=("torque", "suf-exact", "suf-surrogate"), surrogate=None,
                   refine: bool = True, forward: bool = True, progress=None) -> dict:  # fmt: skip
-    """Run the benchmark; returns rows, Jacobian timings, the growth exponents and the lever table.
+    """Run the benchmark; returns rows, Jacobian timings and the growth exponents.
 
     ``suf-surrogate`` needs ``surrogate``; ``progress(text)`` is told what runs next. The levers
     are measured by :mod:`training.benchmarks.levers`.

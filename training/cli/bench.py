@@ -105,6 +105,7 @@ def cmd_bench_levers(args: argparse.Namespace) -> int:
         from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
         levers, surrogate = LEVERS + SURROGATE_LEVERS, load_surrogate(robot, args.checkpoint)
+    levers = tuple(lever for lever in levers if not any(text in lever.name for text in args.without))
     result = bench_levers(robot, tuple(args.knots), tuple(args.tasks), levers, surrogate,
                           lambda text: print(f"… {text}", flush=True), args.max_iter)  # fmt: skip
     out = Path(args.out)
@@ -272,6 +273,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--checkpoint", default="checkpoints/anymal_kinova",
                    help="surrogate of the suf-surrogate levers ('none': suf-exact only)")  # fmt: skip
     p.add_argument("--max-iter", type=positive_int, default=500, help="IPOPT iterations per lever solve")
+    p.add_argument("--without", nargs="+", default=[], metavar="TEXT",
+                   help="leave out the levers whose name contains TEXT ('variable scaling')")  # fmt: skip
     p.add_argument("--out", default="bench/levers.md", help="Markdown table (its JSON beside it)")
     p.set_defaults(func=cmd_bench_levers, outputs={"out": "file"})
 
