@@ -27,7 +27,7 @@ def k_rows(all_contacts: tuple[str, ...], stance: tuple[str, ...]) -> list[int]:
 DEFAULT_CONE_FORM = "norm"
 """How the §3.1 cones enter the NLP unless ``cone_form`` says otherwise (``docs/DESIGN.md`` §4.2):
 the smoothed norm, convex in the gains and slacks, took fewer iterations than the squared form
-at 41 and 81 knots on every task of ``bench/levers.md`` once combined with the motion term."""
+at 41 and 81 knots on both tasks of ``bench/levers-*.md`` once combined with the motion term."""
 
 DEFAULT_MOTION_WEIGHT = 1e-2
 """Weight of :func:`~trajopt.transcription.objectives.base.motion_cost` unless ``motion_weight``
