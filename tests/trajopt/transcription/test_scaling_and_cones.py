@@ -135,3 +135,15 @@ def test_the_lever_benchmark_shares_the_start_and_reports_ratios(panda):
     # On a fixed base the SUF has a closed form the two cone forms share, up to ε.
     assert abs(rows[2].suf_mean - rows[3].suf_mean) < 1e-2 * rows[2].suf_mean
     assert "## Growth per lever" in tables(result)
+
+
+@pytest.mark.parametrize("flags, objective", [(["--cone-form", "norm"], "torque"),
+                                              (["--motion-weight", "0.1"], "suf-vertex")])  # fmt: skip
+def test_plan_cli_refuses_an_option_of_another_objective(tmp_path, capsys, panda, flags, objective):
+    from training.cli.main import main
+
+    code = main(["plan", "--task", "pick-place", "--objective", objective, *flags, "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2 and f"not of {objective}" in err
+    with pytest.raises(InvalidTask, match="motion weight"):
+        build_problem(panda, get_task("arm-line"), "suf-exact", knots=4, options={"motion_weight": -1.0})
