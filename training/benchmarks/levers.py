@@ -20,10 +20,11 @@ from trajopt.transcription.solve import PlanFailed, SolveOptions, plan, solve_st
 from trajopt.transcription.tasks import get_task
 
 SQUARED = (("cone_form", "squared"), ("motion_weight", 0.0))
+"""The formulation before this benchmark's levers: squared cones, no motion term."""
 NORM = (("cone_form", "norm"), ("motion_weight", 0.0))
 SQUARED_MOTION = (("cone_form", "squared"), ("motion_weight", 1e-2))
 NORM_MOTION = (("cone_form", "norm"), ("motion_weight", 1e-2))
-"""The formulation before this benchmark's levers: squared cones, no motion term."""
+"""The default formulation: smoothed-norm cones and the motion term."""
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,11 @@ LEVERS = (
     Lever(
         "norm cones, motion weight 1e-2", objective_options=(("cone_form", "norm"), ("motion_weight", 1e-2))
     ),
+    Lever(
+        "norm cones, motion weight 1e-2, MUMPS automatic ordering and MC64 scaling",
+        objective_options=NORM_MOTION,
+        ipopt=(("mumps_pivot_order", 7), ("mumps_permuting_scaling", 7)),
+    ),  # fmt: skip
     Lever(
         "norm cones, motion weight 1e-2, variable scaling",
         objective_options=(("cone_form", "norm"), ("motion_weight", 1e-2)),

@@ -200,8 +200,9 @@ def tables(result: dict) -> str:
     ]
     text = [
         f"# Trajectory optimisation benchmark ({result['robot']}: {', '.join(result['tasks'])})\n",
-        "IPOPT (MUMPS, exact Hessian), inverse dynamics. 'chain': the objective's warm-start chain at "
-        "that mesh (feasible → torque → objective; 'chain time' adds their IPOPT times). 'refine': "
+        "IPOPT (MUMPS with AMD ordering, exact Hessian), inverse dynamics. 'chain': the objective's "
+        "warm-start chain at that mesh (feasible → torque → objective; 'chain time' adds their IPOPT "
+        "times). 'refine': "
         f"coarse-to-fine over {result['knots']} (the chain on the coarsest mesh, then the objective "
         "alone on each finer mesh from the interpolated previous level; 'chain time' is everything "
         "up to that level). The exact SUF is computed after the solve at every knot.\n",

@@ -35,6 +35,11 @@ class SolveOptions:
     tol: float = 1e-6
     constr_viol_tol: float = 1e-8
     linear_solver: str = "mumps"
+    mumps_pivot_order: int = 0
+    """MUMPS fill-reducing ordering: 0 = AMD (IPOPT's default is 7, MUMPS's automatic choice). AMD cut the
+    linear-algebra time per iteration by about half on the package's banded KKT systems (DESIGN §4.2)."""
+    mumps_permuting_scaling: int = 0
+    """MUMPS column permutation and scaling (MC64): 0 = off (IPOPT's default is 7, automatic)."""
     print_level: int = 0
     expand: bool = True
     """Expand the MX graph to SX before solving (much faster evaluation)."""
@@ -47,6 +52,8 @@ class SolveOptions:
     def __post_init__(self) -> None:
         require(self.max_iter >= 1, f"IPOPT max_iter must be >= 1, got {self.max_iter}")
         require(self.tol > 0 and self.constr_viol_tol > 0, "IPOPT tolerances must be > 0")
+        for name in ("mumps_pivot_order", "mumps_permuting_scaling"):
+            require(getattr(self, name) in range(8), f"{name} must be 0 … 7, got {getattr(self, name)}")
 
 
 @dataclass
@@ -101,6 +108,14 @@ def _solver(problem: TrajOptProblem, options: SolveOptions, scales: np.ndarray) 
         "ipopt.tol": options.tol,
         "ipopt.constr_viol_tol": options.constr_viol_tol,
         "ipopt.linear_solver": options.linear_solver,
+        **(
+            {
+                "ipopt.mumps_pivot_order": options.mumps_pivot_order,
+                "ipopt.mumps_permuting_scaling": options.mumps_permuting_scaling,
+            }
+            if options.linear_solver == "mumps"
+            else {}
+        ),  # fmt: skip
         "ipopt.print_level": options.print_level,
         "ipopt.sb": "yes",
         "ipopt.hessian_approximation": "exact",

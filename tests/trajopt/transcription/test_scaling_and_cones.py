@@ -4,7 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from surrogate.errors import InvalidTask
+from surrogate.errors import InvalidConfig, InvalidTask
 from trajopt.model.symbolic import SymbolicRobot
 from trajopt.suf.affine import SufBatchSolver
 from trajopt.transcription.constraints.suf import NORM_SMOOTHING, cone_rows, suf_constraints
@@ -147,3 +147,17 @@ def test_plan_cli_refuses_an_option_of_another_objective(tmp_path, capsys, panda
     assert code == 2 and f"not of {objective}" in err
     with pytest.raises(InvalidTask, match="motion weight"):
         build_problem(panda, get_task("arm-line"), "suf-exact", knots=4, options={"motion_weight": -1.0})
+
+
+def test_the_mumps_ordering_changes_the_time_not_the_optimum(anymal):
+    task = get_task("pick-place")
+    amd = plan(anymal, task, "suf-exact", knots=8)[-1]
+    auto = plan(anymal, task, "suf-exact", knots=8,
+                options=SolveOptions(mumps_pivot_order=7, mumps_permuting_scaling=7))[-1]  # fmt: skip
+    assert amd.success and auto.success
+    np.testing.assert_allclose(amd.cost, auto.cost, rtol=1e-6)
+    np.testing.assert_allclose(amd.blocks["rho"], auto.blocks["rho"], rtol=1e-4, atol=1e-6)
+    with pytest.raises(InvalidConfig, match="mumps_pivot_order"):
+        SolveOptions(mumps_pivot_order=9)
+    with pytest.raises(InvalidConfig, match="mumps_permuting_scaling"):
+        SolveOptions(mumps_permuting_scaling=-1)
