@@ -41,7 +41,8 @@ test-fast: install
 bench: install
 	$(BIN)/suf bench suf --out bench/suf.md
 	$(BIN)/suf bench trajopt --out bench/trajopt.md
-	$(BIN)/suf bench levers --tasks pick-place --without "variable scaling" --out bench/levers-pick-place.md
+	$(BIN)/suf bench levers --tasks pick-place --without "squared, variable scaling" "1e-2, variable scaling" \
+		--out bench/levers-pick-place.md
 	$(BIN)/suf bench levers --tasks hand-wheel --out bench/levers-hand-wheel.md
 	$(BIN)/suf bench results
 

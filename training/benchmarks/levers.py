@@ -66,6 +66,13 @@ LEVERS = (
 SURROGATE_LEVERS = (
     Lever("suf-surrogate, no motion term", "suf-surrogate", (("motion_weight", 0.0),)),
     Lever("suf-surrogate, motion weight 1e-2", "suf-surrogate", (("motion_weight", 1e-2),)),
+    Lever("suf-surrogate, variable scaling", "suf-surrogate", (("motion_weight", 0.0),), (), True),
+    Lever(
+        "suf-surrogate, MUMPS automatic ordering and MC64 scaling",
+        "suf-surrogate",
+        (("motion_weight", 0.0),),
+        ipopt=(("mumps_pivot_order", 7), ("mumps_permuting_scaling", 7)),
+    ),  # fmt: skip
 )
 
 
