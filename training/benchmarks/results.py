@@ -34,8 +34,8 @@ SECTIONS = (
     Section("Trajectory optimisation and its growth with the horizon", "bench/trajopt.md",
             "suf bench trajopt --out bench/trajopt.md"),
     Section("Levers against the iteration growth: pick-place", "bench/levers-pick-place.md",
-            "suf bench levers --tasks pick-place --without 'variable scaling' "
-            "--out bench/levers-pick-place.md"),
+            "suf bench levers --tasks pick-place --without 'squared, variable scaling' "
+            "'1e-2, variable scaling' --out bench/levers-pick-place.md"),
     Section("Levers against the iteration growth: hand-wheel", "bench/levers-hand-wheel.md",
             "suf bench levers --tasks hand-wheel --out bench/levers-hand-wheel.md"),
     Section("Surrogate planner speed: reduced and lifted forms", "bench/surrogate_speed.md",
