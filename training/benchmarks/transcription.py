@@ -98,6 +98,10 @@ def _failed(knots: int, objective: str, task: str, mode: str, exc: PlanFailed) -
                     r.setup_time, float("nan"), task, mode, float("nan"))  # fmt: skip
 
 
+REFINE_MODES = {"duals": "refine", "restore": "refine, restore"}
+"""The coarse-to-fine starts the benchmark runs, and their mode names in the table."""
+
+
 def bench_trajopt(robot: Robot, knots=(11, 21, 41, 81), tasks=("pick-place", "hand-wheel"),
                   objectives=("torque", "suf-exact", "suf-surrogate"), surrogate=None,
                   refine: bool = True, forward: bool = True, progress=None) -> dict:  # fmt: skip
@@ -126,19 +130,19 @@ def bench_trajopt(robot: Robot, knots=(11, 21, 41, 81), tasks=("pick-place", "ha
                     _row(r, task_name, "chain", "inverse", total) for r in chain if r.objective == objective
                 ]
             if refine and objective != "torque" and len(knots) > 1:
-                say(f"{task_name} {objective} coarse-to-fine {knots}")
-                try:
-                    refined = plan_refined(robot, task, objective, knots, options, model)
-                except PlanFailed as exc:
-                    rows.append(_failed(exc.result.problem.knots, objective, task_name, "refine", exc))
-                    continue
-                spent = sum(r.wall_time for r in refined.chain)
-                rows.append(_row(refined.chain[-1], task_name, "refine", "inverse", spent))
-                for restored, r in zip(
-                    refined.restorations or [None] * len(refined.refined), refined.refined
-                ):
-                    spent += r.wall_time + (restored.wall_time if restored is not None else 0.0)
-                    rows.append(_row(r, task_name, "refine", "inverse", spent))
+                for start in REFINE_MODES:
+                    mode = REFINE_MODES[start]
+                    say(f"{task_name} {objective} coarse-to-fine {knots}, start {start}")
+                    try:
+                        refined = plan_refined(robot, task, objective, knots, options, model, start=start)
+                    except PlanFailed as exc:
+                        rows.append(_failed(exc.result.problem.knots, objective, task_name, mode, exc))
+                        continue
+                    spent = 0.0
+                    for r in refined.steps:
+                        spent += r.wall_time
+                        if r is refined.chain[-1] or any(r is level for level in refined.refined):
+                            rows.append(_row(r, task_name, mode, "inverse", spent))
     if forward:
         say("forward dynamics, torque, 21 knots")
         task = get_task(tasks[0])
@@ -204,8 +208,10 @@ def tables(result: dict) -> str:
         "warm-start chain at that mesh (feasible → torque → objective; 'chain time' adds their IPOPT "
         "times). 'refine': "
         f"coarse-to-fine over {result['knots']} (the chain on the coarsest mesh, then the objective "
-        "alone on each finer mesh from the interpolated previous level; 'chain time' is everything "
-        "up to that level). The exact SUF is computed after the solve at every knot.\n",
+        "alone on each finer mesh from the previous level's solution and multipliers, interpolated; "
+        "'refine, restore': from a feasibility solve started at the interpolated solution, primal only; "
+        "'chain time' is everything up to that level). The exact SUF is computed after the solve at "
+        "every knot.\n",
         markdown_table(header, body),
         "\n## Growth with the horizon\n",
         "Least-squares slopes of log(value) against log(intervals); ratios are last over first knot count.\n",

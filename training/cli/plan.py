@@ -27,6 +27,7 @@ from trajopt.transcription.objectives import get_objective, objective_names
 from trajopt.transcription.objectives.suf_exact import DEFAULT_CONE_FORM, DEFAULT_MOTION_WEIGHT
 from trajopt.transcription.objectives.suf_vertex import DEFAULT_DIRECTIONS
 from trajopt.transcription.problem import SURROGATE_FORMS
+from trajopt.transcription.refine import REFINE_STARTS
 from trajopt.transcription.tasks import TASKS, get_task
 
 
@@ -92,18 +93,16 @@ def refine_levels(text: str) -> tuple[int, ...]:
 
 
 def _refined_chain(robot, task, args, options, surrogate, own):
-    """The coarse-to-fine chain as one list: coarse chain, then (restoration, objective) per finer level."""
+    """The coarse-to-fine chain as one list: the coarse chain, then each finer level's solves."""
     from trajopt.transcription.refine import plan_refined
 
     if args.knots is not None and args.knots != args.refine[-1]:
         raise InvalidTask(f"--knots {args.knots} differs from the finest --refine level {args.refine[-1]}")
     if args.surrogate_form != "reduced":
         raise InvalidTask("--refine plans with the reduced surrogate form only")
-    refined = plan_refined(robot, task, args.objective, args.refine, options, surrogate, args.dynamics, own)
-    steps = list(refined.chain)
-    for restored, solved in zip(refined.restorations, refined.refined):
-        steps += [restored, solved]
-    return steps
+    refined = plan_refined(robot, task, args.objective, args.refine, options, surrogate, args.dynamics, own,
+                           args.refine_start)  # fmt: skip
+    return refined.steps
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -224,10 +223,17 @@ def register(sub, bench_sub) -> None:
         "start's (torque)"
     )  # fmt: skip
     p.add_argument("--knots", type=knot_count, help="number of knots M (default: the task's)")
-    p.add_argument("--refine", type=refine_levels, metavar="K1,K2,...",
-                   help="coarse-to-fine: the chain on K1 knots, then the objective on each finer mesh "
-                   "(after a feasibility solve) from the previous level, interpolated "
-                   "(DESIGN §4.2)")  # fmt: skip
+    p.add_argument(
+        "--refine",
+        type=refine_levels,
+        metavar="K1,K2,...",
+        help="coarse-to-fine: the chain on K1 knots, then the objective on each finer mesh "
+        "from the previous level, interpolated (DESIGN §4.2)",
+    )
+    p.add_argument("--refine-start", choices=REFINE_STARTS, default="duals",
+                   help="how each finer --refine level starts: 'duals' (default) the previous solution and "
+                   "its multipliers, interpolated; 'restore' a feasibility solve first, primal only; "
+                   "'primal' the interpolated solution alone")  # fmt: skip
     p.add_argument("--duration", type=positive_float, help="motion duration [s] (default: the task's)")
     p.add_argument("--slope", type=float, help="ground slope [deg] (pick-place-ramp)")
     p.add_argument(

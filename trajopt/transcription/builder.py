@@ -6,7 +6,7 @@ immutable-by-convention :class:`~trajopt.transcription.problem.TrajOptProblem`.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -19,11 +19,30 @@ from trajopt.transcription.tasks import Task
 
 @dataclass
 class Block:
-    """A named range of constraint rows."""
+    """A named range of constraint rows.
+
+    ``knots``: the knots the rows belong to, the same number of rows per knot, knot after knot
+    (a mapped constraint's columns); empty for a block that belongs to no knot. Coarse-to-fine
+    warm starts interpolate the multipliers along them, and scale them with the mesh as
+    ``point`` and ``costate_rows`` say (DESIGN §4.2).
+    """
 
     name: str
     start: int
     stop: int
+    knots: tuple[int, ...] = ()
+    point: bool = False
+    """A condition at one instant (an EE target, a swing clearance): its multipliers do not
+    scale with the mesh. Otherwise the block is a path constraint, imposed at every knot of a
+    span, and its multipliers are a density times the step."""
+    costate_rows: tuple[int, int] = (0, 0)
+    """Rows ``[a, b)`` of each knot that are a difference equation (``q_{k+1} − q_k ⊖ h v``):
+    their multipliers approximate the costate and do not scale with the mesh either."""
+
+    @property
+    def rows_per_knot(self) -> int:
+        """Rows of one knot (all rows for a block of no knot)."""
+        return (self.stop - self.start) // max(len(self.knots), 1)
 
 
 class Builder:
@@ -41,16 +60,25 @@ class Builder:
         self.offset += rows * cols
         return sym
 
-    def constrain(self, name: str, expr: ca.MX, lb: float | np.ndarray, ub: float | np.ndarray) -> None:
-        """``lb ≤ expr ≤ ub`` as a named block (skipped when empty)."""
+    def constrain(self, name: str, expr: ca.MX, lb: float | np.ndarray, ub: float | np.ndarray,
+                  knots: Sequence[int] = (), point: bool = False,
+                  costate_rows: tuple[int, int] = (0, 0)) -> None:  # fmt: skip
+        """``lb ≤ expr ≤ ub`` as a named block (skipped when empty); the rest: see :class:`Block`.
+
+        With ``knots``, ``expr`` has one column per knot (or is already their stacked columns).
+        """
         expr = ca.vec(expr)
         n = expr.shape[0]
         if n == 0:
             return
+        if knots and n % len(knots):
+            raise ValueError(f"constraint block {name!r}: {n} rows do not split over {len(knots)} knots")
         self.g.append(expr)
         self.lbg.append(np.broadcast_to(lb, (n,)).astype(float))
         self.ubg.append(np.broadcast_to(ub, (n,)).astype(float))
-        self.blocks.append(Block(name, self.rows, self.rows + n))
+        self.blocks.append(
+            Block(name, self.rows, self.rows + n, tuple(int(k) for k in knots), point, costate_rows)
+        )
         self.rows += n
 
 

@@ -12,6 +12,7 @@ affine SUF at every fine knot), exactly as in the chain.
 
 from __future__ import annotations
 
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -26,7 +27,7 @@ from trajopt.model.robots import Robot
 from trajopt.transcription.initial_guess import warm_start
 from trajopt.transcription.objectives import get_objective
 from trajopt.transcription.problem import TrajOptProblem, build_problem
-from trajopt.transcription.solve import SolveOptions, TrajOptResult, plan, solve, trajectory_of
+from trajopt.transcription.solve import Duals, SolveOptions, TrajOptResult, plan, solve, trajectory_of
 from trajopt.transcription.tasks import Task
 from trajopt.transcription.trajectory import Trajectory
 
@@ -52,8 +53,18 @@ def _spline(values: np.ndarray, times_from: np.ndarray, times_to: np.ndarray) ->
 
 def interpolate_blocks(coarse: TrajOptResult, problem: TrajOptProblem) -> dict[str, np.ndarray]:
     """The coarse solution's blocks on ``problem``'s mesh (same task and duration, other knots)."""
-    Mc, Mf = coarse.problem.knots, problem.knots
-    duration = coarse.problem.task.duration
+    return _resampled(coarse.blocks, coarse.problem, problem, values=True)
+
+
+def _resampled(blocks: dict[str, np.ndarray], coarse: TrajOptProblem, problem: TrajOptProblem,
+               values: bool) -> dict[str, np.ndarray]:  # fmt: skip
+    """``blocks`` of ``coarse``'s layout in time onto ``problem``'s mesh.
+
+    ``values``: they are a solution's values (``q`` by a cubic spline, the base quaternion
+    renormalised); otherwise (multipliers) every block is interpolated linearly.
+    """
+    Mc, Mf = coarse.knots, problem.knots
+    duration = coarse.task.duration
     if abs(problem.task.duration - duration) > 1e-12:
         raise InvalidTask(
             f"a refined mesh keeps the duration: {problem.task.duration} s against {duration} s"
@@ -61,19 +72,82 @@ def interpolate_blocks(coarse: TrajOptResult, problem: TrajOptProblem) -> dict[s
     tc, tf = np.linspace(0.0, duration, Mc), np.linspace(0.0, duration, Mf)
     out = {}
     for name, (_, shape) in problem.layout.items():
-        if name not in coarse.blocks:
+        if name not in blocks:
             continue
-        block = coarse.blocks[name]
+        block = blocks[name]
         if block.shape[1] == Mc and shape[1] == Mf:
-            out[name] = (_spline if name == "q" else _resample)(block, tc, tf)
+            out[name] = (_spline if name == "q" and values else _resample)(block, tc, tf)
         elif block.shape[1] == Mc - 1 and shape[1] == Mf - 1:
             out[name] = _resample(block, tc[:-1], tf[:-1])
         elif block.shape == shape:
             out[name] = block.copy()
-    if "q" in out and problem.robot.spec.floating_base:
+    if values and "q" in out and problem.robot.spec.floating_base:
         quat = out["q"][3:7]
         out["q"][3:7] = quat / np.linalg.norm(quat, axis=0)
     return out
+
+
+def _block_key(name: str) -> str:
+    """A constraint block's name without its knot (``EE position k=9`` → ``EE position``)."""
+    return re.sub(r" k=\d+$", "", name)
+
+
+def _columns_at(sources: list[tuple[np.ndarray, np.ndarray]], t: float) -> np.ndarray:
+    """A column at time ``t`` from ``(times, columns)`` pieces.
+
+    Interpolated in the piece that spans ``t``, else the nearest column of any piece.
+    """
+    for times, cols in sources:
+        if times[0] <= t <= times[-1]:
+            return np.array([np.interp(t, times, row) for row in cols])
+    times, cols = min(sources, key=lambda piece: min(abs(piece[0][0] - t), abs(piece[0][-1] - t)))
+    return cols[:, 0] if abs(times[0] - t) <= abs(times[-1] - t) else cols[:, -1]
+
+
+def interpolate_duals(coarse: TrajOptResult, problem: TrajOptProblem) -> Duals:
+    """The coarse solve's multipliers on ``problem``'s mesh (DESIGN §4.2).
+
+    Constraint rows: each block of the fine problem takes the coarse blocks of the same name
+    (its knot left out) and rows per knot, and interpolates their columns at its knots' times.
+    A block of no knot is copied when a coarse one has its size. Bound multipliers follow the
+    variable blocks, as :func:`interpolate_blocks` does the values. Rows that match nothing
+    start at zero.
+
+    Every cost is a mean over the knots, so the multiplier of a path constraint (one imposed
+    at every knot) is a density times the step: it is scaled by ``(M_coarse − 1)/(M_fine − 1)``,
+    and so are the bound multipliers. A point condition's, a difference equation's (the
+    costate; :class:`~trajopt.transcription.builder.Block`) and a fixed variable's (the
+    initial state) are kept as they are.
+    """
+    if coarse.duals is None or coarse.problem is None:
+        raise InvalidTask("the coarse solve has no multipliers to interpolate")
+    pc, Mc, Mf = coarse.problem, coarse.problem.knots, problem.knots
+    step_c, step_f = 1.0 / (Mc - 1), 1.0 / (Mf - 1)
+    scale = (Mc - 1) / (Mf - 1)
+    g = np.zeros(problem.g.shape[0])
+    for block in problem.blocks:
+        same = [
+            c for c in pc.blocks
+            if _block_key(c.name) == _block_key(block.name)
+            and (c.rows_per_knot, bool(c.knots)) == (block.rows_per_knot, bool(block.knots))
+        ]  # fmt: skip
+        if not same:
+            continue
+        if not block.knots:
+            g[block.start : block.stop] = coarse.duals.g[same[0].start : same[0].stop]
+            continue
+        pieces = [(step_c * np.array(c.knots), coarse.duals.g[c.start : c.stop].reshape(len(c.knots), -1).T)
+                  for c in same]  # fmt: skip
+        row_scale = np.full(block.rows_per_knot, 1.0 if block.point else scale)
+        row_scale[slice(*block.costate_rows)] = 1.0
+        cols = [row_scale * _columns_at(pieces, step_f * k) for k in block.knots]
+        g[block.start : block.stop] = np.concatenate(cols)
+    bounds = {name: pc.unpack(coarse.duals.x, name) for name in pc.layout}
+    x = np.zeros(problem.x.shape[0])
+    for name, value in _resampled(bounds, pc, problem, values=False).items():
+        problem.pack(x, name, value)
+    x[problem.lbx == problem.ubx] /= scale
+    return Duals(g, scale * x)
 
 
 def consistent_dynamics(problem: TrajOptProblem, blocks: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -121,6 +195,17 @@ def refined_start(problem: TrajOptProblem, coarse: TrajOptResult, consistent: bo
     return warm_start(problem, InterpolatedStart(blocks, trajectory_of(problem, blocks)))
 
 
+REFINE_STARTS = ("duals", "restore", "primal")
+"""How each finer level of :func:`plan_refined` starts (DESIGN §4.2):
+
+- ``duals`` (default): the previous level's solution and multipliers interpolated
+  (:func:`interpolate_duals`), IPOPT warm-started from both;
+- ``restore``: a ``feasible`` solve from the interpolated solution first, then the objective
+  from it, primal only;
+- ``primal``: the interpolated solution, primal only.
+"""
+
+
 @dataclass
 class RefinedPlan:
     """A coarse-to-fine plan: the coarse chain, then one solve of the objective per finer level."""
@@ -131,13 +216,22 @@ class RefinedPlan:
     refined: list[TrajOptResult] = field(default_factory=list)
     """The objective on each finer mesh, in order."""
     restorations: list[TrajOptResult] = field(default_factory=list)
-    """The ``feasible`` solve before each refined one (empty without restoration)."""
+    """The ``feasible`` solve before each refined one (start ``restore`` only)."""
     wall_time: float = 0.0
+
+    @property
+    def steps(self) -> list[TrajOptResult]:
+        """Every solve in order: the coarse chain, then per finer level its restoration (if any) and solve."""
+        restorations = self.restorations or [None] * len(self.refined)
+        out = list(self.chain)
+        for restored, solved in zip(restorations, self.refined):
+            out += [r for r in (restored, solved) if r is not None]
+        return out
 
     @property
     def ipopt_time(self) -> float:
         """IPOPT seconds of every solve."""
-        return sum(r.wall_time for r in (*self.chain, *self.restorations, *self.refined))
+        return sum(r.wall_time for r in self.steps)
 
     @property
     def final(self) -> TrajOptResult:
@@ -154,19 +248,19 @@ def plan_refined(
     surrogate=None,
     dynamics: str = "inverse",
     objective_options: dict | None = None,
-    restore: bool = True,
+    start: str = "duals",
 ) -> RefinedPlan:
     """The chain of ``objective`` on ``levels[0]`` knots, then ``objective`` alone on each finer level.
 
-    ``restore``: on each finer level, first solve ``feasible`` from the interpolated point
-    (interpolation breaks the finer mesh's defects; a start that violates them makes IPOPT
-    raise its barrier parameter and lose the warm start), then the objective from there.
-    ``levels`` must increase. Raises :class:`~surrogate.errors.PlanFailed` on the first failed solve.
+    ``start``: how each finer level starts, one of :data:`REFINE_STARTS`. ``levels`` must
+    increase. Raises :class:`~surrogate.errors.PlanFailed` on the first failed solve.
     """
     levels = tuple(int(k) for k in levels)
     if len(levels) < 1 or any(b <= a for a, b in zip(levels, levels[1:])) or levels[0] < 3:
         raise InvalidTask(f"refinement levels must increase from at least 3 knots, got {levels}")
-    start = time.perf_counter()
+    if start not in REFINE_STARTS:
+        raise InvalidTask(f"a refined level starts from one of {REFINE_STARTS}, got {start!r}")
+    begun = time.perf_counter()
     chain = plan(
         robot, task, objective, levels[0], dynamics, options, surrogate, objective_options=objective_options
     )
@@ -174,20 +268,22 @@ def plan_refined(
     model = surrogate if get_objective(objective).needs_checkpoint else None
     previous = chain[-1]
     for knots in levels[1:]:
-        origin = previous
-        if restore:
+        problem = build_problem(robot, task, objective, knots, dynamics, model, options=objective_options)
+        duals = None
+        if start == "restore":
             feasible = build_problem(robot, task, "feasible", knots, dynamics)
             restored = solve(feasible, options, refined_start(feasible, previous))
             if not restored.success:
                 raise PlanFailed(restored)
             result.restorations.append(restored)
-            origin = restored
-        problem = build_problem(robot, task, objective, knots, dynamics, model, options=objective_options)
-        x0 = warm_start(problem, origin) if restore else refined_start(problem, previous)
-        solved = solve(problem, options, x0)
+            x0 = warm_start(problem, restored)
+        else:
+            x0 = refined_start(problem, previous)
+            duals = interpolate_duals(previous, problem) if start == "duals" else None
+        solved = solve(problem, options, x0, duals)
         if not solved.success:
             raise PlanFailed(solved)
         result.refined.append(solved)
         previous = solved
-    result.wall_time = time.perf_counter() - start
+    result.wall_time = time.perf_counter() - begun
     return result

@@ -8,7 +8,7 @@ objective (for example feasible → torque → suf-exact) from a quasi-static in
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -56,6 +56,26 @@ class SolveOptions:
             require(getattr(self, name) in range(8), f"{name} must be 0 … 7, got {getattr(self, name)}")
 
 
+@dataclass(frozen=True)
+class Duals:
+    """IPOPT's multipliers of a solve: ``g`` of the constraint rows, ``x`` of the variable bounds."""
+
+    g: np.ndarray
+    x: np.ndarray
+
+
+WARM_START_IPOPT = (
+    ("warm_start_init_point", "yes"),
+    ("mu_init", 1e-4),
+    ("warm_start_bound_push", 1e-6),
+    ("warm_start_slack_bound_push", 1e-6),
+    ("warm_start_mult_bound_push", 1e-6),
+)
+"""IPOPT settings of a solve started from :class:`Duals` (DESIGN §4.2): IPOPT takes the start's
+multipliers and moves it only 1e-6 inside its bounds, and its barrier parameter starts near a
+converged solve's instead of at 0.1."""
+
+
 @dataclass
 class TrajOptResult:
     """One IPOPT solve: status, cost, timing, the trajectory and the raw variable blocks."""
@@ -78,6 +98,7 @@ class TrajOptResult:
     """Every variable block of the solution as its (column-major) matrix, for warm starts."""
     timings: dict = field(default_factory=dict)
     problem: TrajOptProblem | None = field(default=None, repr=False)
+    duals: Duals | None = field(default=None, repr=False)
 
     @property
     def time_per_iteration(self) -> float:
@@ -132,17 +153,33 @@ def _solver(problem: TrajOptProblem, options: SolveOptions, scales: np.ndarray) 
 
 
 def solve(
-    problem: TrajOptProblem, options: SolveOptions | None = None, x0: np.ndarray | None = None
+    problem: TrajOptProblem,
+    options: SolveOptions | None = None,
+    x0: np.ndarray | None = None,
+    duals: Duals | None = None,
 ) -> TrajOptResult:
-    """Solve with IPOPT from ``x0`` (default: the quasi-static guess)."""
+    """Solve with IPOPT from ``x0`` (default: the quasi-static guess).
+
+    ``duals``: start IPOPT's multipliers there too, with :data:`WARM_START_IPOPT` (before
+    ``options.ipopt``, which overrides them).
+    """
     options = options or SolveOptions()
+    if duals is not None:
+        require(
+            duals.g.shape == (problem.g.shape[0],) and duals.x.shape == (problem.x.shape[0],),
+            f"the multipliers' shapes {duals.g.shape}, {duals.x.shape} do not fit the problem's "
+            f"{problem.g.shape[0]} rows and {problem.x.shape[0]} variables",
+        )
+        options = replace(options, ipopt=WARM_START_IPOPT + tuple(options.ipopt))
     start = time.perf_counter()
     s = variable_scales(problem) if options.scale_variables else np.ones(problem.x.shape[0])
     solver = _solver(problem, options, s)
     setup = time.perf_counter() - start + problem.build_time
     x0 = cold_start(problem) if x0 is None else x0
     start = time.perf_counter()
-    sol = solver(x0=x0 / s, lbx=problem.lbx / s, ubx=problem.ubx / s, lbg=problem.lbg, ubg=problem.ubg)
+    start_duals = {} if duals is None else {"lam_g0": duals.g, "lam_x0": duals.x * s}
+    sol = solver(x0=x0 / s, lbx=problem.lbx / s, ubx=problem.ubx / s, lbg=problem.lbg, ubg=problem.ubg,
+                 **start_duals)  # fmt: skip
     wall = time.perf_counter() - start
     stats = solver.stats()
     x = s * np.array(sol["x"]).ravel()
@@ -164,6 +201,7 @@ def solve(
         setup_time=setup, cost=float(sol["f"]), max_violation=float(viol.max(initial=0.0)),
         worst_constraints=[w for w in worst if w[1] > 0], x=x, trajectory=trajectory_of(problem, blocks),
         blocks=blocks, timings=timings, problem=problem,
+        duals=Duals(np.array(sol["lam_g"]).ravel(), np.array(sol["lam_x"]).ravel() / s),
     )  # fmt: skip
 
 

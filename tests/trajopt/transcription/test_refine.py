@@ -1,16 +1,24 @@
 """Coarse-to-fine warm starts: interpolation onto a finer mesh, its consistency, the refined chain."""
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from surrogate.errors import InvalidTask
+from surrogate.errors import InvalidConfig, InvalidTask
 from trajopt.model.contacts import stance_rows
 from trajopt.model.kinematics import inverse_dynamics, stance_jacobians
 from trajopt.model.robots import load_robot
+from trajopt.transcription.builder import Builder
 from trajopt.transcription.problem import build_problem
-from trajopt.transcription.refine import consistent_dynamics, interpolate_blocks, plan_refined
-from trajopt.transcription.solve import plan
+from trajopt.transcription.refine import (
+    consistent_dynamics,
+    interpolate_blocks,
+    interpolate_duals,
+    plan_refined,
+    refined_start,
+)
+from trajopt.transcription.solve import Duals, plan, solve
 from trajopt.transcription.tasks import get_task
 
 
@@ -53,13 +61,74 @@ def test_refined_plan_solves_every_level_and_refuses_bad_levels():
     robot = load_robot("anymal_kinova")
     task = get_task("pick-place")
     refined = plan_refined(robot, task, "torque", (5, 9))
-    assert [r.problem.knots for r in refined.chain] == [5, 5]
-    assert [r.problem.knots for r in refined.restorations] == [9] and refined.restorations[
-        0
-    ].objective == "feasible"
+    assert [r.problem.knots for r in refined.chain] == [5, 5] and refined.restorations == []
     assert refined.final.problem.knots == 9 and refined.final.success and refined.final.objective == "torque"
-    solves = (*refined.chain, *refined.restorations, *refined.refined)
-    assert refined.ipopt_time == pytest.approx(sum(r.wall_time for r in solves))
+    assert refined.steps == [*refined.chain, *refined.refined]
+    assert refined.ipopt_time == pytest.approx(sum(r.wall_time for r in refined.steps))
+    restored = plan_refined(robot, task, "torque", (5, 9), start="restore")
+    assert [(r.problem.knots, r.objective) for r in restored.steps[2:]] == [(9, "feasible"), (9, "torque")]
     for bad in ((9, 5), (2, 9), ()):
         with pytest.raises(InvalidTask, match="levels"):
             plan_refined(robot, task, "torque", bad)
+    with pytest.raises(InvalidTask, match="starts from one of"):
+        plan_refined(robot, task, "torque", (5, 9), start="multipliers")
+
+
+@pytest.fixture(scope="module")
+def suf_meshes():
+    """suf-exact on pick-place at 11 and 21 knots, each from its own chain."""
+    robot = load_robot("anymal_kinova")
+    task = get_task("pick-place")
+    return robot, task, plan(robot, task, "suf-exact", 11)[-1], plan(robot, task, "suf-exact", 21)[-1]
+
+
+def test_duals_onto_the_same_mesh_are_the_solves_own(suf_meshes):
+    _, _, coarse, _ = suf_meshes
+    duals = interpolate_duals(coarse, coarse.problem)
+    np.testing.assert_allclose(duals.g, coarse.duals.g, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(duals.x, coarse.duals.x, rtol=0, atol=1e-12)
+
+
+def test_interpolated_duals_scale_with_the_mesh_as_their_blocks_say(suf_meshes):
+    """Path rows by the step ratio, point and costate rows kept: closer to the fine solve's own
+    multipliers than the same interpolation scaled the other way."""
+    _, _, coarse, fine = suf_meshes
+    duals = interpolate_duals(coarse, fine.problem)
+    ratio = (coarse.problem.knots - 1) / (fine.problem.knots - 1)
+    kinds = {"suf": [], "EE position": [], "costate": []}
+    for block in fine.problem.blocks:
+        rows = np.arange(block.start, block.stop).reshape(len(block.knots) or 1, -1)
+        if block.name == "suf":
+            kinds["suf"].append(rows.ravel())
+        elif block.name.startswith("EE position"):
+            kinds["EE position"].append(rows.ravel())
+        elif block.name.startswith("dynamics"):
+            kinds["costate"].append(rows[:, slice(*block.costate_rows)].ravel())
+    for kind, rows in kinds.items():
+        rows = np.concatenate(rows)
+        mapped, actual = duals.g[rows], fine.duals.g[rows]
+        other = mapped / ratio if kind == "suf" else mapped * ratio
+        error, other_error = (np.linalg.norm(m - actual) / np.linalg.norm(actual) for m in (mapped, other))
+        assert error < other_error, kind
+
+
+def test_a_dual_warm_start_at_a_solution_stays_there(suf_meshes):
+    """Restarted from its own solution and multipliers, IPOPT stops within a few iterations at the
+    same point; wrong signs or scales of the multipliers would send it off."""
+    robot, task, _, fine = suf_meshes
+    problem = build_problem(robot, task, "suf-exact", 21)
+    again = solve(problem, None, fine.x, interpolate_duals(fine, problem))
+    assert again.success and again.iterations <= 5
+    np.testing.assert_allclose(again.cost, fine.cost, rtol=1e-6)
+    np.testing.assert_allclose(again.blocks["rho"], fine.blocks["rho"], atol=1e-4)
+    with pytest.raises(InvalidConfig, match="multipliers' shapes"):
+        solve(problem, None, None, Duals(fine.duals.g[:-1], fine.duals.x))
+
+
+def test_a_block_must_split_evenly_over_its_knots():
+    b = Builder()
+    x = b.variable("x", 5, 1)
+    with pytest.raises(ValueError, match="do not split over 2 knots"):
+        b.constrain("odd", x, 0.0, 0.0, knots=(0, 1))
+    b.constrain("even", ca.vertcat(x, x[0]), 0.0, 0.0, knots=(0, 1))
+    assert b.blocks[0].rows_per_knot == 3

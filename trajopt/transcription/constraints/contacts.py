@@ -57,7 +57,7 @@ def constrain_friction(
     """Stance forces of the intervals ``ks`` inside their pyramids."""
     if stance:
         pyr = contact_constraints(c.sym, stance, normals, c.mu).map(len(ks))
-        c.b.constrain(f"friction {'+'.join(stance)}", pyr(c.Q[:, ks], lam), -np.inf, 0.0)
+        c.b.constrain(f"friction {'+'.join(stance)}", pyr(c.Q[:, ks], lam), -np.inf, 0.0, knots=ks)
 
 
 def constrain_feet(c: Context, feet0: np.ndarray, footholds: ca.MX | None) -> None:
@@ -71,17 +71,22 @@ def constrain_feet(c: Context, feet0: np.ndarray, footholds: ca.MX | None) -> No
         pos = frame_positions(c.sym, stance).map(len(ks))(c.Q[:, ks])
         if F is None:
             target = np.concatenate([feet0[contacts.index(f)] for f in stance])
-            c.b.constrain("stance feet", pos - np.tile(target[:, None], (1, len(ks))), 0.0, 0.0)
+            c.b.constrain("stance feet", pos - np.tile(target[:, None], (1, len(ks))), 0.0, 0.0, knots=ks)
             continue
         rows = []
         for i, foot in enumerate(stance):
             ci = contacts.index(foot)
             rows += [pos[3 * i, :] - F[0, ci], pos[3 * i + 1, :] - F[1, ci], pos[3 * i + 2, :] - feet0[ci, 2]]
-        c.b.constrain("stance feet", ca.vertcat(*rows), 0.0, 0.0)
+        c.b.constrain("stance feet", ca.vertcat(*rows), 0.0, 0.0, knots=ks)
     for foot, _ in task.swing:
         lifted = frame_positions(c.sym, (foot,))(c.Q[:, M - 2]) - feet0[contacts.index(foot)]
         c.b.constrain(
-            f"swing clearance {foot}", ca.dot(ca.DM(task.normal()), lifted), task.swing_clearance, np.inf
+            f"swing clearance {foot}",
+            ca.dot(ca.DM(task.normal()), lifted),
+            task.swing_clearance,
+            np.inf,
+            knots=(M - 2,),
+            point=True,
         )
     if F is not None:
-        c.b.constrain("base quaternion norm", ca.sumsqr(c.Q[3:7, 0]), 1.0, 1.0)
+        c.b.constrain("base quaternion norm", ca.sumsqr(c.Q[3:7, 0]), 1.0, 1.0, knots=(0,), point=True)

@@ -45,4 +45,5 @@ def constrain_dynamics(c: Context, stance: tuple[str, ...], ks: list[int], lam: 
     ks_next = [k + 1 for k in ks]
     fun = dynamics_defect(c.sym, stance, c.task.step, c.dynamics).map(len(ks))
     args = (c.Q[:, ks], c.V[:, ks], c.Q[:, ks_next], c.V[:, ks_next], c.T[:, ks], lam)
-    c.b.constrain(f"dynamics {'+'.join(stance) or 'fixed'}", fun(*args), 0.0, 0.0)
+    c.b.constrain(f"dynamics {'+'.join(stance) or 'fixed'}", fun(*args), 0.0, 0.0, knots=ks,
+                  costate_rows=(0 if c.dynamics == "forward" else c.sym.nv, c.sym.nv + c.sym.nq))  # fmt: skip

@@ -37,9 +37,9 @@ def constrain_end_effector(c: Context, data, q_init: np.ndarray) -> dict[int, np
     for k in range(1, M - 1):
         p, err = pose(c.Q[:, k])
         if k in targets:
-            c.b.constrain(f"EE position k={k}", p - targets[k], 0.0, 0.0)
+            c.b.constrain(f"EE position k={k}", p - targets[k], 0.0, 0.0, knots=(k,), point=True)
         elif task.plane:
-            c.b.constrain(f"EE plane k={k}", p[2] - p0[2], 0.0, 0.0)
+            c.b.constrain(f"EE plane k={k}", p[2] - p0[2], 0.0, 0.0, knots=(k,))
         if k in orient:
-            c.b.constrain(f"EE orientation k={k}", err, 0.0, 0.0)
+            c.b.constrain(f"EE orientation k={k}", err, 0.0, 0.0, knots=(k,), point=True)
     return targets

@@ -37,7 +37,7 @@ class ForcePolytope(Objective):
         zeros = ca.DM.zeros(c.robot.nj, len(ks))
         empty = ca.DM.zeros(0, len(ks))
         out = suf.map(len(ks))(c.Q[:, ks], zeros, empty, c.extra["rho"][:, ks], empty)
-        c.b.constrain("force polytope", out, -np.inf, 0.0)
+        c.b.constrain("force polytope", out, -np.inf, 0.0, knots=ks)
 
     def cost(self, c):
         """``−Σ ρ_k/(M−1)`` plus the regulariser."""

@@ -64,7 +64,7 @@ class SufExact(Objective):
         lb = np.r_[np.zeros(n_base_rows), np.full(n_rows - n_base_rows, -np.inf)]
         K = c.extra["K"][k_rows(robot.spec.contact_frames, stance), :][:, ks]
         out = suf.map(len(ks))(c.Q[:, ks], c.T[:, ks], lam, c.extra["rho"][:, ks], K)
-        c.b.constrain("suf", out, np.tile(lb, len(ks)), np.zeros(n_rows * len(ks)))
+        c.b.constrain("suf", out, np.tile(lb, len(ks)), np.zeros(n_rows * len(ks)), knots=ks)
 
     def cost(self, c):
         """``−Σ ρ_k/(M−1)`` plus the torque regulariser and ``motion_weight`` × the motion cost."""

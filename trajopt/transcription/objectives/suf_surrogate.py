@@ -120,7 +120,7 @@ class SufSurrogate(Objective):
             Z.append(c.b.variable(f"surrogate_z{layer}", width, K))
         rho, residuals, nested = lifted_mlp(surrogate.arrays, ca.horzcat(*columns), Z)
         for layer, r in enumerate(residuals):
-            c.b.constrain(f"surrogate layer {layer}", r, 0.0, 0.0)
+            c.b.constrain(f"surrogate layer {layer}", r, 0.0, 0.0, knots=range(K))
         f = (
             -ca.sum2(rho) / K
             + TORQUE_REGULARISER * torque_cost(c)

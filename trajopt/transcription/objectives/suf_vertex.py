@@ -64,10 +64,10 @@ class SufVertex(Objective):
         fn = vertex_constraints(c.sym, stance, normals, c.mu, robot.spec.ee_frame, vertices)
         D = c.extra["recourse"][recourse_rows(robot.spec.contact_frames, stance, N), :][:, ks]
         base, torque, friction = fn.map(len(ks))(c.Q[:, ks], c.T[:, ks], lam, c.extra["rho"][:, ks], D)
-        c.b.constrain("vertex-base", base, 0.0, 0.0)
+        c.b.constrain("vertex-base", base, 0.0, 0.0, knots=ks)
         tau_max = np.tile(robot.tau_max, N * len(ks))
-        c.b.constrain("vertex-torque", torque, -tau_max, tau_max)
-        c.b.constrain("vertex-friction", friction, -np.inf, 0.0)
+        c.b.constrain("vertex-torque", torque, -tau_max, tau_max, knots=ks)
+        c.b.constrain("vertex-friction", friction, -np.inf, 0.0, knots=ks)
 
     def cost(self, c):
         """``−Σ ρ_k/(M−1)`` plus the torque and recourse regularisers."""
