@@ -95,8 +95,11 @@ def test_plan_refine_runs_the_coarse_to_fine_chain_and_refuses_bad_levels(tmp_pa
     argv = ["plan", "--task", "pick-place", "--objective", "torque", "--no-html", "--out", str(out)]
     assert cli([*argv, "--refine", "5,9"]) == 0
     chain = json.loads((out / "summary.json").read_text())["chain"]
-    assert [(c["objective"], c["knots"]) for c in chain] == [("feasible", 5), ("torque", 5), ("feasible", 9),
-                                                               ("torque", 9)]  # fmt: skip
+    assert [(c["objective"], c["knots"]) for c in chain] == [("feasible", 5), ("torque", 5), ("torque", 9)]
     assert "| torque | 9 |" in capsys.readouterr().out
+    assert cli([*argv, "--refine", "5,9", "--refine-start", "restore"]) == 0
+    chain = json.loads((out / "summary.json").read_text())["chain"]
+    assert [(c["objective"], c["knots"]) for c in chain][2:] == [("feasible", 9), ("torque", 9)]
+    assert cli([*argv, "--refine", "5,9", "--refine-start", "multipliers"]) == 2
     assert cli([*argv, "--refine", "9,5"]) == 2
     assert cli([*argv, "--refine", "5,9", "--knots", "11"]) == 2

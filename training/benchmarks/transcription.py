@@ -98,8 +98,12 @@ def _failed(knots: int, objective: str, task: str, mode: str, exc: PlanFailed) -
                     r.setup_time, float("nan"), task, mode, float("nan"))  # fmt: skip
 
 
-REFINE_MODES = {"duals": "refine", "restore": "refine, restore"}
-"""The coarse-to-fine starts the benchmark runs, and their mode names in the table."""
+def refine_modes(knots: tuple[int, ...]) -> tuple[tuple[str, str, tuple[int, ...]], ...]:
+    """The coarse-to-fine chains the benchmark runs: (mode name in the table, start, levels)."""
+    modes = [("refine", "duals", knots), ("refine, restore", "restore", knots)]
+    if len(knots) > 2:
+        modes.append((f"refine from {knots[1]}", "duals", knots[1:]))
+    return tuple(modes)
 
 
 def bench_trajopt(robot: Robot, knots=(11, 21, 41, 81), tasks=("pick-place", "hand-wheel"),
@@ -130,11 +134,10 @@ def bench_trajopt(robot: Robot, knots=(11, 21, 41, 81), tasks=("pick-place", "ha
                     _row(r, task_name, "chain", "inverse", total) for r in chain if r.objective == objective
                 ]
             if refine and objective != "torque" and len(knots) > 1:
-                for start in REFINE_MODES:
-                    mode = REFINE_MODES[start]
-                    say(f"{task_name} {objective} coarse-to-fine {knots}, start {start}")
+                for mode, start, levels in refine_modes(knots):
+                    say(f"{task_name} {objective} coarse-to-fine {levels}, start {start}")
                     try:
-                        refined = plan_refined(robot, task, objective, knots, options, model, start=start)
+                        refined = plan_refined(robot, task, objective, levels, options, model, start=start)
                     except PlanFailed as exc:
                         rows.append(_failed(exc.result.problem.knots, objective, task_name, mode, exc))
                         continue
@@ -210,6 +213,7 @@ def tables(result: dict) -> str:
         f"coarse-to-fine over {result['knots']} (the chain on the coarsest mesh, then the objective "
         "alone on each finer mesh from the previous level's solution and multipliers, interpolated; "
         "'refine, restore': from a feasibility solve started at the interpolated solution, primal only; "
+        "'refine from K': as 'refine', from the second mesh; "
         "'chain time' is everything up to that level). The exact SUF is computed after the solve at "
         "every knot.\n",
         markdown_table(header, body),

@@ -92,23 +92,18 @@ def _block_key(name: str) -> str:
     return re.sub(r" k=\d+$", "", name)
 
 
-def _columns_at(sources: list[tuple[np.ndarray, np.ndarray]], t: float) -> np.ndarray:
-    """A column at time ``t`` from ``(times, columns)`` pieces.
-
-    Interpolated in the piece that spans ``t``, else the nearest column of any piece.
-    """
-    for times, cols in sources:
-        if times[0] <= t <= times[-1]:
-            return np.array([np.interp(t, times, row) for row in cols])
-    times, cols = min(sources, key=lambda piece: min(abs(piece[0][0] - t), abs(piece[0][-1] - t)))
-    return cols[:, 0] if abs(times[0] - t) <= abs(times[-1] - t) else cols[:, -1]
+def _columns_at(times: np.ndarray, columns: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """``columns`` (one per time) interpolated linearly at the times ``at``, clamped at the ends."""
+    order = np.argsort(times)
+    return np.array([np.interp(at, times[order], row[order]) for row in columns])
 
 
 def interpolate_duals(coarse: TrajOptResult, problem: TrajOptProblem) -> Duals:
     """The coarse solve's multipliers on ``problem``'s mesh (DESIGN §4.2).
 
     Constraint rows: each block of the fine problem takes the coarse blocks of the same name
-    (its knot left out) and rows per knot, and interpolates their columns at its knots' times.
+    (its knot left out) and rows per knot, and interpolates their columns linearly at its
+    knots' times (clamped at the ends).
     A block of no knot is copied when a coarse one has its size. Bound multipliers follow the
     variable blocks, as :func:`interpolate_blocks` does the values. Rows that match nothing
     start at zero.
@@ -136,12 +131,12 @@ def interpolate_duals(coarse: TrajOptResult, problem: TrajOptProblem) -> Duals:
         if not block.knots:
             g[block.start : block.stop] = coarse.duals.g[same[0].start : same[0].stop]
             continue
-        pieces = [(step_c * np.array(c.knots), coarse.duals.g[c.start : c.stop].reshape(len(c.knots), -1).T)
-                  for c in same]  # fmt: skip
-        row_scale = np.full(block.rows_per_knot, 1.0 if block.point else scale)
+        times = step_c * np.concatenate([c.knots for c in same])
+        columns = np.hstack([coarse.duals.g[c.start : c.stop].reshape(len(c.knots), -1).T for c in same])
+        row_scale = np.full((block.rows_per_knot, 1), 1.0 if block.point else scale)
         row_scale[slice(*block.costate_rows)] = 1.0
-        cols = [row_scale * _columns_at(pieces, step_f * k) for k in block.knots]
-        g[block.start : block.stop] = np.concatenate(cols)
+        fine = row_scale * _columns_at(times, columns, step_f * np.array(block.knots))
+        g[block.start : block.stop] = fine.ravel(order="F")
     bounds = {name: pc.unpack(coarse.duals.x, name) for name in pc.layout}
     x = np.zeros(problem.x.shape[0])
     for name, value in _resampled(bounds, pc, problem, values=False).items():

@@ -34,10 +34,11 @@ def constrain_end_effector(c: Context, data, q_init: np.ndarray) -> dict[int, np
     p0 = frame_positions(robot, data, q_init, (robot.spec.ee_frame,))[0]
     targets = {min(k, M - 2): p for k, p in task.ee_positions(p0).items()}
     orient = {min(task.knot(t.at), M - 2) for t in task.targets if t.hold_orientation}
+    path = task.hold_ee or task.circle_radius > 0  # a position at every knot, not a target at an instant
     for k in range(1, M - 1):
         p, err = pose(c.Q[:, k])
         if k in targets:
-            c.b.constrain(f"EE position k={k}", p - targets[k], 0.0, 0.0, knots=(k,), point=True)
+            c.b.constrain(f"EE position k={k}", p - targets[k], 0.0, 0.0, knots=(k,), point=not path)
         elif task.plane:
             c.b.constrain(f"EE plane k={k}", p[2] - p0[2], 0.0, 0.0, knots=(k,))
         if k in orient:
