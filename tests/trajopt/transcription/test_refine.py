@@ -16,7 +16,6 @@ from trajopt.transcription.refine import (
     interpolate_blocks,
     interpolate_duals,
     plan_refined,
-    refined_start,
 )
 from trajopt.transcription.solve import Duals, plan, solve
 from trajopt.transcription.tasks import get_task
