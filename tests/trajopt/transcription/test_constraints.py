@@ -14,6 +14,7 @@ from trajopt.transcription.constraints.suf import suf_constraints
 
 
 def _random_knot(robot, rng, contacts):
+    pin.seed(int(rng.integers(2**31)))  # Pinocchio draws from its own generator: seed it from ``rng``
     q = pin.randomConfiguration(robot.model, -np.ones(robot.model.nq), np.ones(robot.model.nq))
     q = np.where(np.isfinite(q), q, 0.0)
     if robot.spec.floating_base:
@@ -58,6 +59,8 @@ def test_pyramid_rows_follow_the_base_heading(anymal):
     normals /= np.linalg.norm(normals, axis=1)[:, None]
     f = contact_constraints(SymbolicRobot(anymal), contacts, normals, 0.6)
     q, *_, lam = _random_knot(anymal, rng, contacts)
+    # away from the reference's switch of helper axis (heading within 0.1 of a normal)
+    assert all(np.linalg.norm(np.cross(n, heading(q))) > 0.2 for n in normals)
     expected = np.concatenate(
         [pyramid(n, 0.6, heading(q)) @ lam[3 * c : 3 * c + 3] for c, n in enumerate(normals)]
     )
