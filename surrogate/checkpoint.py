@@ -146,6 +146,17 @@ TARGETS = {
 }
 
 
+def _concavity_line(meta: CheckpointMeta) -> str:
+    """The card's line on a network concave in some inputs (empty otherwise)."""
+    c = meta.config
+    if not c.concave_in:
+        return ""
+    names = meta.features.names()
+    listed = ", ".join(names[i] for i in c.concave_in)
+    return (f"- concave by construction in {len(c.concave_in)} inputs ({listed}); {c.context} context "
+            f"units per hidden layer (DESIGN §7.2)\n")  # fmt: skip
+
+
 def model_card(meta: CheckpointMeta, weights_sha256: str) -> str:
     """Markdown card of a checkpoint."""
     metrics = "\n".join(_metric_rows(meta.metrics))
@@ -167,6 +178,7 @@ def model_card(meta: CheckpointMeta, weights_sha256: str) -> str:
         f"- features: `{meta.features.version}`, {meta.features.dim} inputs\n"
         f"- MLP: hidden {list(meta.config.hidden)}, activation {meta.config.activation}; "
         f"{meta.members} member(s)\n"
+        f"{_concavity_line(meta)}"
         f"- planning cost: {planning} (DESIGN §7)\n\n"
         f"## Training\n\n{training}\n{rounds}"
         f"## Metrics (exact `{meta.target}` label vs prediction, newtons)\n\n"
@@ -210,7 +222,8 @@ def load_ensemble(
         raw = payload["meta"]
         meta = CheckpointMeta(
             **{**raw, "features": FeatureSpec(**raw["features"]),
-               "config": MLPConfig(**{**raw["config"], "hidden": tuple(raw["config"]["hidden"])})}
+               "config": MLPConfig(**{**raw["config"], "hidden": tuple(raw["config"]["hidden"]),
+                                      "concave_in": tuple(raw["config"].get("concave_in", ()))})}
         )  # fmt: skip
         states = payload["state_dicts"] if "state_dicts" in payload else [payload["state_dict"]]
         trust = TrustRegion.from_lists(payload["trust"]) if payload.get("trust") else None

@@ -53,6 +53,10 @@ class FeatureSpec:
             return 2 * self.n_joints + 3 + 7 * self.n_contacts + 1
         return self.n_joints + 3 + 4 * self.n_contacts + 1
 
+    def force_indices(self) -> tuple[int, ...]:
+        """Positions of the torque and contact-force features (the affine SUF is concave in them)."""
+        return tuple(i for i, n in enumerate(self.names()) if n.startswith(("tau", "lam")))
+
     def names(self) -> list[str]:
         """One name per feature, in order."""
         out = [f"q{i}" for i in range(self.n_joints)]

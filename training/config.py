@@ -79,6 +79,8 @@ class LearnConfig:
     """Weight of the gradient-label loss (needs ``gradients`` > 0)."""
     cone: ForceCone | None = None
     """Target ``cone``: the force cone of the cone-volume labels (DESIGN §4.1)."""
+    concave: bool = False
+    """Networks concave in the torques and forces by construction (softplus; DESIGN §7.2)."""
 
     def __post_init__(self) -> None:
         require(
@@ -94,6 +96,8 @@ class LearnConfig:
         require(min(self.kappa, self.trust_weight) >= 0 and self.plan_weight > 0, "weights must be >= 0")
         require(self.seed >= 0 and min(self.knots) >= 3, "seed must be >= 0 and knots >= 3")
         require(self.gradients >= 0 and self.sobolev >= 0, "gradients and sobolev must be >= 0")
+        require(not self.concave or self.target == "affine",
+                "concave networks are for the affine SUF, which is concave in the forces")  # fmt: skip
         require(self.sobolev == 0 or (self.gradients > 0 and self.target == "affine"),
                 "sobolev > 0 needs gradient labels (gradients > 0) of the affine target")  # fmt: skip
 
@@ -105,7 +109,7 @@ class LearnConfig:
     def as_dict(self) -> dict:
         """JSON-ready form, compared on resume (fields added later appear only when set)."""
         out = json.loads(json.dumps(dataclasses.asdict(self)))
-        for name, default in {"gradients": 0, "sobolev": 0.0, "cone": None}.items():
+        for name, default in {"gradients": 0, "sobolev": 0.0, "cone": None, "concave": False}.items():
             if out.get(name) == default:
                 del out[name]
         return out

@@ -87,6 +87,7 @@ def fit(
                 loss = loss + cfg.sobolev * _gradient_loss(model, Xt[idx], Gv[idx], Gy[idx], Gm[idx], g_scale)
             loss.backward()
             opt.step()
+            model.project()
             total += float(loss.detach()) * float(wt[idx].sum())
         model.eval()
         with torch.no_grad():

@@ -117,7 +117,7 @@ class LearnRun:
             [str(self.data(d)) for d in datasets], self.checkpoint(r), cfg.hidden, fit_cfg=fit_cfg,
             split_seed=cfg.seed, init=str(self.checkpoint(r - 1)) if r else None, progress=self.progress,
             target=cfg.target, members=cfg.members, plan_weight=cfg.plan_weight,
-            planning={"kappa": cfg.kappa, "trust_weight": cfg.trust_weight},
+            planning={"kappa": cfg.kappa, "trust_weight": cfg.trust_weight}, concave=cfg.concave,
         )  # fmt: skip
         self.steps[name] = {"rows": sum(meta.training["rows"].values()), "datasets": datasets,
                             "test rmse": meta.metrics["test"]["rmse"],

@@ -24,7 +24,7 @@ def train_surrogate(
     folders: list[str],
     out: str | Path,
     hidden: tuple[int, ...] = MLPConfig.__dataclass_fields__["hidden"].default,
-    activation: str = MLPConfig.__dataclass_fields__["activation"].default,
+    activation: str | None = None,
     fit_cfg: FitConfig | None = None,
     split_seed: int = 0,
     init: str | None = None,
@@ -34,6 +34,7 @@ def train_surrogate(
     plan_weight: float = 1.0,
     planning: dict | None = None,
     trust_quantile: float = 0.99,
+    concave: bool = False,
 ) -> tuple[list[SufMLP], CheckpointMeta]:
     """Train (or, with ``init``, fine-tune) a surrogate of ``target`` and write its checkpoint ``out``.
 
@@ -42,8 +43,12 @@ def train_surrogate(
     trust region is fitted to the training split's features; ``planning`` holds the
     planner's defaults (``kappa``, ``trust_weight``). Fine-tuning keeps the initial model's
     target and member count: an ``affine`` model does not become a ``true`` one by ``--init``
-    (its normalisation was fitted to the other label).
+    (its normalisation was fitted to the other label). ``concave``: networks concave in the
+    torques and forces by construction (softplus only; DESIGN §7.2). ``activation``: None
+    takes softplus for a concave network and the :class:`MLPConfig` default otherwise.
     """
+    if activation is None:
+        activation = "softplus" if concave else MLPConfig.__dataclass_fields__["activation"].default
     fit_cfg = fit_cfg or FitConfig()
     if members < 1 or plan_weight <= 0:
         raise InvalidConfig(f"members must be >= 1 and plan_weight > 0, got {members}, {plan_weight}")
@@ -55,6 +60,11 @@ def train_surrogate(
         )
     if init is not None:
         models, _, _ = load_ensemble(init, data.robot, data.urdf_sha256, data.spec, target, data.robot_spec)
+        init_concave = bool(models[0].config.concave_in)
+        if init_concave != concave:
+            shape = "is concave in the forces" if init_concave else "is not concave in the forces"
+            raise InvalidConfig(f"{init} {shape}: fine-tune it {'with' if init_concave else 'without'} "
+                                "--concave")  # fmt: skip
         if len(models) != members:
             raise InvalidConfig(f"{init} has {len(models)} members, not {members}: fine-tune with --members "
                                 f"{len(models)}")  # fmt: skip
@@ -62,7 +72,8 @@ def train_surrogate(
         Xt, yt = data.X[split.train], data.y[split.train]
         models = []
         for _ in range(members):
-            config = MLPConfig(in_dim=data.spec.dim, hidden=tuple(hidden), activation=activation)
+            shape = {"concave_in": data.spec.force_indices(), "context": min(hidden) // 2} if concave else {}
+            config = MLPConfig(in_dim=data.spec.dim, hidden=tuple(hidden), activation=activation, **shape)
             model = SufMLP(config).double()
             model.set_normalisation(Xt.mean(0), Xt.std(0), yt.mean(), yt.std())
             models.append(model)

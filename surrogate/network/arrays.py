@@ -25,6 +25,12 @@ class MLPConfig:
     """Width of each hidden layer."""
     activation: str = "silu"
     """Smooth activation: silu, tanh or softplus."""
+    concave_in: tuple[int, ...] = ()
+    """Inputs in which ``ρ̂`` is concave by construction (the torques and forces; DESIGN §7.2);
+    empty: no constraint. Needs softplus, which is convex and increasing."""
+    context: int = 0
+    """With ``concave_in``: the first ``context`` units of every hidden layer see the other
+    inputs only; the rest are convex in the ``concave_in`` inputs (:func:`weight_signs`)."""
 
     def __post_init__(self) -> None:
         if self.activation not in ACTIVATIONS:
@@ -33,6 +39,60 @@ class MLPConfig:
             )
         if self.in_dim < 1 or not self.hidden or min(self.hidden) < 1:
             raise InvalidConfig("in_dim and every hidden width must be >= 1")
+        if not self.concave_in:
+            if self.context:
+                raise InvalidConfig("context units need concave_in inputs")
+            return
+        if self.activation != "softplus":
+            raise InvalidConfig(f"a network concave in some inputs needs softplus, not {self.activation!r}")
+        if len(set(self.concave_in)) != len(self.concave_in) or not all(
+            0 <= i < self.in_dim for i in self.concave_in
+        ):
+            raise InvalidConfig(f"concave_in must list distinct inputs in 0…{self.in_dim - 1}")
+        if len(self.concave_in) == self.in_dim or not 0 < self.context < min(self.hidden):
+            raise InvalidConfig(
+                f"a partially concave network needs other inputs and 0 < context < {min(self.hidden)} "
+                f"units per layer, got {len(self.concave_in)} of {self.in_dim} inputs, context {self.context}"
+            )
+
+
+def weight_signs(config: MLPConfig) -> list[np.ndarray]:
+    """Allowed sign of every weight of a network concave in ``config.concave_in``.
+
+    One array per layer, shaped as its weight matrix: 0 the weight must be zero, +1 it must
+    be ≥ 0, −1 it must be ≤ 0, and NaN free. Hidden layer ``l`` has context units ``C`` (the
+    first ``config.context``) and convex units ``V``:
+
+    - the first layer's ``C`` rows ignore the ``concave_in`` inputs, so ``C`` units do not
+      depend on them, and ``V`` units are softplus of affine functions of them: convex;
+    - later layers: ``C`` rows ignore ``V`` units; ``V`` rows weigh ``V`` units by ≥ 0
+      (a softplus of a non-negative sum of convex functions is convex) and ``C`` units freely;
+    - the output weighs ``V`` units by ≤ 0: ``ρ̂`` is concave in those inputs.
+
+    The input and output standardisations are affine with positive scales and keep this.
+    Every entry is free when ``concave_in`` is empty.
+    """
+    widths = [config.in_dim, *config.hidden, 1]
+    signs = [np.full((widths[i + 1], widths[i]), np.nan) for i in range(len(widths) - 1)]
+    if not config.concave_in:
+        return signs
+    c = config.context
+    signs[0][:c, list(config.concave_in)] = 0.0
+    for W in signs[1:-1]:
+        W[:c, c:] = 0.0
+        W[c:, c:] = 1.0
+    signs[-1][:, c:] = -1.0
+    return signs
+
+
+def sign_violation(config: MLPConfig, weights: list[np.ndarray]) -> float:
+    """Largest violation of :func:`weight_signs` by ``weights`` (0: concave as configured)."""
+    worst = 0.0
+    for W, S in zip(weights, weight_signs(config), strict=True):
+        W = np.asarray(W, float)
+        worst = max(worst, float(np.max(np.abs(W[S == 0]), initial=0.0)),
+                    float(np.max(-W[S > 0], initial=0.0)), float(np.max(W[S < 0], initial=0.0)))  # fmt: skip
+    return worst
 
 
 @dataclass(frozen=True)

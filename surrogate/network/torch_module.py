@@ -6,7 +6,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from surrogate.network.arrays import MLPArrays, MLPConfig
+from surrogate.network.arrays import MLPArrays, MLPConfig, weight_signs
 
 
 def _activation(name: str) -> nn.Module:
@@ -30,6 +30,24 @@ class SufMLP(nn.Module):
         self.register_buffer("x_std", torch.ones(config.in_dim))
         self.register_buffer("y_mean", torch.zeros(()))
         self.register_buffer("y_std", torch.ones(()))
+        self.project()
+
+    @torch.no_grad()
+    def project(self) -> None:
+        """Put every weight back into its allowed sign (:func:`~surrogate.network.arrays.weight_signs`).
+
+        A no-op without ``config.concave_in``; training calls it after every step (projected
+        gradient), so the network stays concave in those inputs.
+        """
+        if not self.config.concave_in:
+            return
+        linears = [m for m in self.net if isinstance(m, nn.Linear)]
+        for layer, signs in zip(linears, weight_signs(self.config), strict=True):
+            S = torch.as_tensor(signs, dtype=layer.weight.dtype)
+            W = layer.weight
+            W.masked_fill_(S == 0, 0.0)
+            W.copy_(torch.where(S > 0, W.clamp(min=0.0), W))
+            W.copy_(torch.where(S < 0, W.clamp(max=0.0), W))
 
     def set_normalisation(self, x_mean, x_std, y_mean, y_std) -> None:
         """Store the standardisation of inputs and target (from the training split)."""

@@ -33,7 +33,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
         plans=args.plans, round_plans=args.round_plans, max_rounds=args.max_rounds,
         hidden=tuple(args.hidden), members=args.members, kappa=args.kappa, trust_weight=args.trust_weight,
         plan_weight=args.plan_weight, error_tol=args.error_tol, seed=args.seed, gradients=args.gradients,
-        sobolev=args.sobolev, cone=cone_of(args) if args.target == "cone" else None,
+        sobolev=args.sobolev, cone=cone_of(args) if args.target == "cone" else None, concave=args.concave,
     )  # fmt: skip
     suffix = "" if args.target == "affine" else f"-{args.target}"
     work = Path(args.work or Path("out") / "learn" / (robot.name + suffix))
@@ -79,6 +79,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--max-rounds", type=positive_int, default=d.max_rounds, help="most rounds")
     p.add_argument("--hidden", type=positive_int, nargs="+", default=list(d.hidden), help="hidden widths")
     p.add_argument("--members", type=positive_int, default=d.members, help="ensemble size K")
+    p.add_argument("--concave", action="store_true",
+                   help="networks concave in the torques and forces by design (DESIGN §7.2)")  # fmt: skip
     p.add_argument("--kappa", type=nonnegative_float, default=d.kappa,
                    help="planning cost: mean − kappa · spread of the ensemble")  # fmt: skip
     p.add_argument("--trust-weight", type=nonnegative_float, default=d.trust_weight,

@@ -32,7 +32,7 @@ def cmd_train(args: argparse.Namespace) -> int:
                     seed=args.seed, device=device, sobolev=args.sobolev)  # fmt: skip
     _, meta = train_surrogate(args.data, args.out, tuple(args.hidden), args.activation, cfg, args.seed,
                               args.init, progress=not args.quiet, target=args.target, members=args.members,
-                              plan_weight=args.plan_weight,
+                              plan_weight=args.plan_weight, concave=args.concave,
                               planning={"kappa": args.kappa, "trust_weight": args.trust_weight})  # fmt: skip
     m = meta.metrics["test"]
     print(
@@ -78,10 +78,12 @@ def register(sub, bench_sub) -> None:
     )
     p.add_argument(
         "--activation",
-        default=MLP_DEFAULTS.activation,
         choices=ACTIVATIONS,
-        help="smooth activation of the hidden layers",
+        help=f"smooth activation of the hidden layers (default: {MLP_DEFAULTS.activation}, softplus with "
+        "--concave)",
     )
+    p.add_argument("--concave", action="store_true",
+                   help="networks concave in the torques and forces by design (DESIGN §7.2)")  # fmt: skip
     p.add_argument(
         "--epochs", type=positive_int, default=FIT_DEFAULTS.epochs, help="most passes over the training split"
     )
