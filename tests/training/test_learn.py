@@ -141,3 +141,10 @@ def test_a_fooled_plan_is_flagged_and_strict_exits_3(interrupted_then_resumed, t
     summary = json.loads((tmp_path / "p1" / "summary.json").read_text())
     assert summary["below_warm_start"] is True
     assert main([*argv, "--strict", "--out", str(tmp_path / "p2")]) == 3
+
+
+def test_concave_networks_are_for_the_affine_suf_and_stay_out_of_old_configs():
+    assert "concave" not in TINY.as_dict()
+    assert LearnConfig(robot="panda", concave=True).as_dict()["concave"] is True
+    with pytest.raises(Exception, match="concave networks are for the affine SUF"):
+        LearnConfig(robot="panda", target="true", concave=True)

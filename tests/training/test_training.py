@@ -202,3 +202,31 @@ def test_the_true_suf_compare_runs_suf_vertex_and_the_true_surrogate_only(panda_
     # warm-started from suf-exact: its chain time includes suf-exact's solve
     assert vertex["chain_time"] > vertex["ipopt_time"] + result["records"][1]["ipopt_time"]
     assert "≥ +3 % over best exact" in true_tables(result) and result["inference"] == {}
+
+
+def test_a_concave_surrogate_trains_plans_and_refuses_a_mixed_fine_tune(panda_data, panda_checkpoint,
+                                                                        tmp_path):  # fmt: skip
+    from surrogate.errors import InvalidConfig
+    from surrogate.network.arrays import sign_violation
+    from surrogate.network.explicit import mlp_derivatives
+    from surrogate.network.torch_module import mlp_arrays
+
+    cfg = FitConfig(epochs=30, batch=32, patience=30)
+    (model,), meta = train_surrogate([str(panda_data)], tmp_path / "cc", hidden=(24, 24), fit_cfg=cfg,
+                                     progress=False, concave=True)  # fmt: skip
+    forces = list(meta.features.force_indices())
+    assert meta.config.activation == "softplus" and meta.config.concave_in == tuple(forces)
+    assert meta.config.context == 12 and sign_violation(meta.config, mlp_arrays(model).weights) == 0.0
+    data = load_training_data([str(panda_data)])
+    H = mlp_derivatives(mlp_arrays(model), data.X[:50]).hessian[:, forces][:, :, forces]
+    assert np.linalg.eigvalsh(H).max() <= 1e-9
+    assert meta.metrics["test"]["r2"] > 0.5
+    with pytest.raises(InvalidConfig, match="is concave in the forces: fine-tune it with --concave"):
+        train_surrogate([str(panda_data)], tmp_path / "ft", fit_cfg=cfg, init=str(tmp_path / "cc"),
+                        progress=False)  # fmt: skip
+    with pytest.raises(InvalidConfig, match="is not concave in the forces: fine-tune it without"):
+        train_surrogate([str(panda_data)], tmp_path / "ft", fit_cfg=cfg, init=str(panda_checkpoint[0]),
+                        progress=False, concave=True)  # fmt: skip
+    plan = ["plan", "--robot", "panda", "--task", "arm-line", "--objective", "suf-surrogate", "--knots", "5",
+            "--checkpoint", str(tmp_path / "cc"), "--no-html", "--out", str(tmp_path / "plan")]  # fmt: skip
+    assert main(plan) == 0
