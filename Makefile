@@ -11,7 +11,7 @@ export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: demo test test-fast bench surrogate-speed results compare compare-true vertex chapter3 cone-checkpoints ablation ablation-anymal ablation-panda checkpoints true-checkpoints gap install lint clean
+.PHONY: concave-checkpoint demo test test-fast bench surrogate-speed results compare compare-true vertex chapter3 cone-checkpoints ablation ablation-anymal ablation-panda checkpoints true-checkpoints gap install lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -83,6 +83,14 @@ checkpoints: install
 true-checkpoints: install
 	$(LEARN) --robot anymal_kinova --target true $(LEARN_anymal_kinova) --budget-min 75 --out checkpoints/anymal_kinova-true
 	$(LEARN) --robot panda --target true $(LEARN_panda) --out checkpoints/panda-true
+
+# Networks concave in the torques and forces (DESIGN §7.2), planned with κ = 0, and the
+# growth bench of the learned cost with them (DESIGN §4.2).
+concave-checkpoint: install
+	$(LEARN) --robot anymal_kinova --concave --kappa 0 $(LEARN_anymal_kinova) --budget-min 80 \
+		--out checkpoints/anymal_kinova-concave
+	$(BIN)/suf bench trajopt --objectives suf-surrogate --checkpoint checkpoints/anymal_kinova-concave \
+		--out bench/trajopt-concave.md
 
 # The thesis' chapter 3 (issue 16): g_A–g_F on panda, without and with a 2 kg payload. g_F plans
 # with learned cone-volume surrogates (suf learn --target cone), one per robot spec.

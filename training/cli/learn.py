@@ -35,7 +35,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
         plan_weight=args.plan_weight, error_tol=args.error_tol, seed=args.seed, gradients=args.gradients,
         sobolev=args.sobolev, cone=cone_of(args) if args.target == "cone" else None, concave=args.concave,
     )  # fmt: skip
-    suffix = "" if args.target == "affine" else f"-{args.target}"
+    suffix = ("" if args.target == "affine" else f"-{args.target}") + ("-concave" if args.concave else "")
     work = Path(args.work or Path("out") / "learn" / (robot.name + suffix))
     run = LearnRun(cfg, work, args.workers or max(1, os.cpu_count() or 1), 60.0 * args.budget_min,
                    progress=not args.quiet)  # fmt: skip
@@ -63,7 +63,8 @@ def register(sub, bench_sub) -> None:
     p = sub.add_parser("learn", help="datagen → train → rounds on the surrogate's own plans, for any robot")
     p.add_argument("--robot", required=True, help=ROBOT_HELP)
     p.add_argument("--out", required=True, help="checkpoint folder to ship, e.g. checkpoints/NAME")
-    p.add_argument("--work", help="datasets, round checkpoints and learn.json (default: out/learn/ROBOT)")
+    p.add_argument("--work", help="datasets, round checkpoints and learn.json (default: out/learn/ROBOT, "
+                   "with -TARGET and -concave when set)")
     p.add_argument("--target", choices=("affine", "true", "cone", "best"), default=d.target,
                    help="affine SUF, true SUF ρ* (DESIGN §3), cone volume (§4.1, fixed base), "
                    "or ρ_best (§3.5)")  # fmt: skip
