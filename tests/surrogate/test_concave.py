@@ -141,3 +141,14 @@ def test_a_concave_checkpoint_round_trips_its_shape(tmp_path):
     card = (folder / "card.md").read_text()
     assert "concave by construction in 12 inputs (tau0" in card and "lam1_z" in card
     assert sign_violation(meta2.config, mlp_arrays(loaded).weights) == 0.0
+
+
+def test_the_shipped_concave_checkpoint_keeps_its_signs():
+    from pathlib import Path
+
+    from surrogate.checkpoint import load_checkpoint_arrays
+
+    members, meta, _ = load_checkpoint_arrays(Path("checkpoints") / "anymal_kinova-concave", "anymal_kinova")
+    assert meta.config.concave_in == FeatureSpec(18, 4, True).force_indices() and len(members) == 3
+    assert meta.planning["kappa"] == 0.0
+    assert all(sign_violation(meta.config, m.weights) == 0.0 for m in members)

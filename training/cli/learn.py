@@ -63,8 +63,11 @@ def register(sub, bench_sub) -> None:
     p = sub.add_parser("learn", help="datagen → train → rounds on the surrogate's own plans, for any robot")
     p.add_argument("--robot", required=True, help=ROBOT_HELP)
     p.add_argument("--out", required=True, help="checkpoint folder to ship, e.g. checkpoints/NAME")
-    p.add_argument("--work", help="datasets, round checkpoints and learn.json (default: out/learn/ROBOT, "
-                   "with -TARGET and -concave when set)")
+    p.add_argument(
+        "--work",
+        help="datasets, round checkpoints and learn.json (default: out/learn/ROBOT, "
+        "with -TARGET and -concave when set)",
+    )
     p.add_argument("--target", choices=("affine", "true", "cone", "best"), default=d.target,
                    help="affine SUF, true SUF ρ* (DESIGN §3), cone volume (§4.1, fixed base), "
                    "or ρ_best (§3.5)")  # fmt: skip
