@@ -91,6 +91,9 @@ concave-checkpoint: install
 		--out checkpoints/anymal_kinova-concave
 	$(BIN)/suf bench trajopt --objectives suf-surrogate --checkpoint checkpoints/anymal_kinova-concave \
 		--out bench/trajopt-concave.md
+	$(BIN)/suf bench compare --robot anymal_kinova --checkpoint anymal_kinova=checkpoints/anymal_kinova-concave \
+		--no-true --instances 5 --out bench/compare-concave-anymal_kinova.md
+	$(BIN)/suf bench compare --robot anymal_kinova --no-true --instances 5 --out bench/compare-default-anymal_kinova.md
 
 # The thesis' chapter 3 (issue 16): g_A–g_F on panda, without and with a 2 kg payload. g_F plans
 # with learned cone-volume surrogates (suf learn --target cone), one per robot spec.
