@@ -16,6 +16,7 @@ from training.cli.common import (
     nonnegative_int,
     positive_float,
     positive_int,
+    seed_int,
 )
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import load_robot
@@ -210,7 +211,7 @@ def register(sub, bench_sub) -> None:
     p = bench_sub.add_parser("suf", help="SUF solve time and batch throughput")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
     p.add_argument("--states", type=positive_int, default=1000, help="random stances to time")
-    p.add_argument("--seed", type=nonnegative_int, default=0, help="stance sampler seed")
+    p.add_argument("--seed", type=seed_int, default=0, help="stance sampler seed")
     p.add_argument(
         "--repeats", type=positive_int, default=3, help="timed passes over the states; the best is kept"
     )
@@ -224,7 +225,7 @@ def register(sub, bench_sub) -> None:
     p.add_argument(
         "--states", type=positive_int, default=500, help="random stances (a quarter with a lifted foot)"
     )
-    p.add_argument("--seed", type=nonnegative_int, default=0, help="stance sampler seed")
+    p.add_argument("--seed", type=seed_int, default=0, help="stance sampler seed")
     p.add_argument(
         "--tol", type=positive_float, default=DEFAULTS.rho_star_tol, help="certified gap upper − lower [N]"
     )
@@ -236,7 +237,7 @@ def register(sub, bench_sub) -> None:
     p.add_argument(
         "--states", type=positive_int, default=200, help="random stances (a quarter with a lifted foot)"
     )
-    p.add_argument("--seed", type=nonnegative_int, default=0, help="stance sampler seed")
+    p.add_argument("--seed", type=seed_int, default=0, help="stance sampler seed")
     p.add_argument("--directions", type=int, nargs="+", choices=(12, 42, 162, 642), default=[12, 42, 162],
                    help="polytopes (vertex counts)")  # fmt: skip
     p.add_argument("--out", help="default: bench/vertex-ROBOT.md")

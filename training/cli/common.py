@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import tempfile
 from pathlib import Path
 
@@ -14,6 +15,12 @@ ROBOT_HELP = f"registered name ({', '.join(REGISTERED)}) or path to a robot spec
 __all__ = [
     "DEFAULT_ROBOT",
     "ROBOT_HELP",
+    "SEED_MAX",
+    "bounded_float",
+    "bounded_int",
+    "finite_float",
+    "ipopt_print_level",
+    "seed_int",
     "knot_count",
     "nonnegative_float",
     "nonnegative_int",
@@ -56,17 +63,28 @@ def writable_file(path: str | Path, what: str) -> Path:
     return p
 
 
-def _number(kind, low: float, strict: bool):
-    """An argparse ``type`` accepting ``kind`` values above ``low`` (or at it, unless ``strict``)."""
-    bound = f"> {low:g}" if strict else f">= {low:g}"
+def _number(kind, low: float | None, strict: bool, high: float | None = None):
+    """An argparse ``type`` accepting finite ``kind`` values above ``low`` (or at it, unless ``strict``).
+
+    ``inf`` and ``nan`` are refused for every float; ``high`` bounds the value from above
+    (inclusive), so that a size option is refused before anything is allocated.
+    """
+    show = str if kind is int else (lambda x: f"{x:g}")
+    parts = [] if low is None else [f"> {show(low)}" if strict else f">= {show(low)}"]
+    if high is not None:
+        parts.append(f"<= {show(high)}")
+    bound = " and ".join(parts) or "finite"
 
     def parse(text: str):
         try:
             value = kind(text)
-        except ValueError:
+        except (ValueError, OverflowError):
             kind_name = "an integer" if kind is int else "a number"
             raise argparse.ArgumentTypeError(f"{text!r} is not {kind_name}") from None
-        if not (value > low if strict else value >= low) or value != value:
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+        below = low is not None and not (value > low if strict else value >= low)
+        if below or (high is not None and value > high):
             raise argparse.ArgumentTypeError(f"must be {bound}, got {text}")
         return value
 
@@ -74,8 +92,24 @@ def _number(kind, low: float, strict: bool):
     return parse
 
 
+def bounded_int(low: int, high: int):
+    """An argparse ``type``: an integer in ``[low, high]``."""
+    return _number(int, low, strict=False, high=high)
+
+
+def bounded_float(low: float | None, high: float | None, strict: bool = False):
+    """An argparse ``type``: a finite float above ``low`` (``None``: no bound) and at most ``high``."""
+    return _number(float, low, strict=strict, high=high)
+
+
+SEED_MAX = 2**32 - 1
+"""Largest seed: NumPy's ``SeedSequence``, torch and Parquet's int64 columns all hold it."""
+
 positive_int = _number(int, 0, strict=True)
 nonnegative_int = _number(int, 0, strict=False)
 positive_float = _number(float, 0.0, strict=True)
 knot_count = _number(int, 3, strict=False)
 nonnegative_float = _number(float, 0.0, strict=False)
+finite_float = _number(float, None, strict=False)
+seed_int = bounded_int(0, SEED_MAX)
+ipopt_print_level = bounded_int(0, 12)

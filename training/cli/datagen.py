@@ -9,8 +9,19 @@ import sys
 from datagen.instances import InstanceSamplerConfig
 from datagen.labels import LABELS
 from datagen.run import DEFAULT_SHARD_SIZE, DatagenConfig, generate
-from training.cli.common import DEFAULT_ROBOT, ROBOT_HELP, nonnegative_int, positive_float, positive_int
+from training.cli.common import (
+    DEFAULT_ROBOT,
+    ROBOT_HELP,
+    bounded_float,
+    bounded_int,
+    finite_float,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+    seed_int,
+)
 from trajopt.defaults import DEFAULTS
+from trajopt.metrics.cone_volume import MAX_FACES, MIN_FACES
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.objectives import objective_names
 
@@ -57,10 +68,13 @@ def cone_of(args: argparse.Namespace):
 
 def add_cone_arguments(p) -> None:
     """``--cone-axis X Y Z``, ``--cone-angle DEG``, ``--cone-faces N`` (defaults: ForceCone's)."""
-    p.add_argument("--cone-axis", type=float, nargs=3, default=[1.0, 0.0, 0.0], metavar=("X", "Y", "Z"),
+    p.add_argument("--cone-axis", type=finite_float, nargs=3, default=[1.0, 0.0, 0.0],
+                   metavar=("X", "Y", "Z"),
                    help="label cone: axis of the expected push (world frame; default 1 0 0)")  # fmt: skip
-    p.add_argument("--cone-angle", type=float, default=30.0, help="label cone: half-angle [deg] (default 30)")
-    p.add_argument("--cone-faces", type=int, default=32, help="label cone: faces of the polyhedral cone")
+    p.add_argument("--cone-angle", type=bounded_float(0.0, 90.0, strict=True), default=30.0,
+                   help="label cone: half-angle [deg] (default 30)")  # fmt: skip
+    p.add_argument("--cone-faces", type=bounded_int(MIN_FACES, MAX_FACES), default=32,
+                   help="label cone: faces of the polyhedral cone")  # fmt: skip
 
 
 def register(sub, bench_sub) -> None:
@@ -83,7 +97,7 @@ def register(sub, bench_sub) -> None:
     )
     p.add_argument(
         "--seed",
-        type=nonnegative_int,
+        type=seed_int,
         default=0,
         help="dataset seed (with the shard index, it names every row)",
     )

@@ -7,7 +7,14 @@ import os
 from pathlib import Path
 
 from surrogate.errors import InvalidConfig
-from training.cli.common import ROBOT_HELP, nonnegative_float, nonnegative_int, positive_float, positive_int
+from training.cli.common import (
+    ROBOT_HELP,
+    nonnegative_float,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+    seed_int,
+)
 from training.cli.datagen import add_cone_arguments, cone_of
 from trajopt.model.robots import load_robot
 
@@ -98,7 +105,7 @@ def register(sub, bench_sub) -> None:
                    help="directional derivatives of the SUF labelled per row (envelope theorem)")  # fmt: skip
     p.add_argument("--sobolev", type=nonnegative_float, default=d.sobolev,
                    help="weight of the gradient-label loss (needs --gradients)")  # fmt: skip
-    p.add_argument("--seed", type=nonnegative_int, default=d.seed, help="seed of every dataset and network")
+    p.add_argument("--seed", type=seed_int, default=d.seed, help="seed of every dataset and network")
     p.add_argument("--overwrite", action="store_true", help="replace a checkpoint already in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_learn, outputs={"out": "folder", "work": "folder"})

@@ -11,9 +11,10 @@ import numpy as np
 from surrogate.errors import InvalidTask, PlanFailed
 from training.cli.common import (
     ROBOT_HELP,
+    finite_float,
+    ipopt_print_level,
     knot_count,
     nonnegative_float,
-    nonnegative_int,
     positive_float,
     positive_int,
 )
@@ -235,7 +236,7 @@ def register(sub, bench_sub) -> None:
                    "its multipliers, interpolated; 'restore' a feasibility solve first, primal only; "
                    "'primal' the interpolated solution alone")  # fmt: skip
     p.add_argument("--duration", type=positive_float, help="motion duration [s] (default: the task's)")
-    p.add_argument("--slope", type=float, help="ground slope [deg] (pick-place-ramp)")
+    p.add_argument("--slope", type=finite_float, help="ground slope [deg] (pick-place-ramp)")
     p.add_argument(
         "--dynamics", default="inverse", choices=DYNAMICS, help="dynamics defects of the transcription"
     )
@@ -246,7 +247,7 @@ def register(sub, bench_sub) -> None:
         help="IPOPT iteration limit per solve",
     )
     p.add_argument(
-        "--ipopt-print-level", type=nonnegative_int, default=0, help="IPOPT's own output, 0 (silent) to 12"
+        "--ipopt-print-level", type=ipopt_print_level, default=0, help="IPOPT's own output, 0 (silent) to 12"
     )
     p.add_argument("--no-html", action="store_true", help="skip the 3-D HTML animation")
     p.add_argument("--meshes", action="store_true", help="embed the visual meshes in the HTML (~100 MB)")

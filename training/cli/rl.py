@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from surrogate.errors import InvalidConfig
-from training.cli.common import nonnegative_int, positive_int
+from training.cli.common import nonnegative_int, positive_int, seed_int
 from trajopt.reports.tables import markdown_table
 
 TIMESTEPS = 20_000
@@ -180,7 +180,7 @@ def register(sub, bench_sub) -> None:
     p.add_argument(
         "--envs", type=nonnegative_int, default=0, help="vectorised environments (default: all cores)"
     )
-    p.add_argument("--seed", type=nonnegative_int, default=0, help="training seed")
+    p.add_argument("--seed", type=seed_int, default=0, help="training seed")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="run folder")
     p.set_defaults(func=cmd_rl_train, outputs={"out": "folder"})
@@ -188,7 +188,7 @@ def register(sub, bench_sub) -> None:
     p.add_argument("model", help="run folder written by suf rl train")
     p.add_argument("--episodes", type=positive_int, default=100, help="seeded evaluation episodes")
     p.add_argument(
-        "--seed", type=nonnegative_int, default=10_000, help="first evaluation seed (training uses others)"
+        "--seed", type=seed_int, default=10_000, help="first evaluation seed (training uses others)"
     )
     p.add_argument(
         "--reference-episodes",
@@ -213,6 +213,6 @@ def register(sub, bench_sub) -> None:
     p.set_defaults(func=cmd_rl_curves, outputs={"out": "file"})
     p = rl_sub.add_parser("bench", help="the environment step's time by part (v0 and v1)")
     p.add_argument("--steps", type=positive_int, default=200, help="random steps per environment")
-    p.add_argument("--seed", type=nonnegative_int, default=0, help="rollout seed")
+    p.add_argument("--seed", type=seed_int, default=0, help="rollout seed")
     p.add_argument("--out", default="bench/rl_step.md", help="Markdown table (its JSON beside it)")
     p.set_defaults(func=cmd_rl_bench, outputs={"out": "file"})

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from training.cli.common import DEFAULT_ROBOT, ROBOT_HELP, positive_float
+from training.cli.common import DEFAULT_ROBOT, ROBOT_HELP, finite_float, positive_float
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
@@ -143,7 +143,7 @@ def register(sub, bench_sub) -> None:
                    "without tau, forces and torques come from static equilibrium")  # fmt: skip
     p.add_argument("--contacts", help="comma-separated contact frames (default: all)")
     p.add_argument("--mu", type=positive_float, help="friction coefficient (default: the robot's)")
-    p.add_argument("--slope", type=float, default=0.0, help="ground slope [deg] for every contact")
+    p.add_argument("--slope", type=finite_float, default=0.0, help="ground slope [deg] for every contact")
     p.add_argument("--frame", help="frame where the force acts (default: the EE)")
     p.add_argument("--limb-lock", action="store_true", help="also lock each contact limb in turn")
     p.add_argument(

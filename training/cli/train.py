@@ -8,7 +8,7 @@ from pathlib import Path
 
 from surrogate.errors import InvalidConfig
 from surrogate.network.arrays import ACTIVATIONS, MLPConfig
-from training.cli.common import nonnegative_float, nonnegative_int, positive_float, positive_int
+from training.cli.common import nonnegative_float, positive_float, positive_int, seed_int
 from training.config import FIT_DEFAULTS
 from trajopt.reports.tables import markdown_table
 
@@ -95,7 +95,7 @@ def register(sub, bench_sub) -> None:
         default=FIT_DEFAULTS.patience,
         help="early stopping: epochs without improvement",
     )
-    p.add_argument("--seed", type=nonnegative_int, default=0, help="split and initialisation seed")
+    p.add_argument("--seed", type=seed_int, default=0, help="split and initialisation seed")
     p.add_argument("--sobolev", type=nonnegative_float, default=FIT_DEFAULTS.sobolev,
                    help="weight of the gradient-label loss (datasets made with --gradients)")  # fmt: skip
     p.add_argument("--members", type=positive_int, default=1,

@@ -22,6 +22,9 @@ from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState
 from trajopt.suf.validity import VIOLATION_TOL
 
+MIN_FACES, MAX_FACES = 3, 1024
+"""Faces of a label cone: 1,024 inscribe the circular cross-section to 6.3e-6 of its area, (2π/n)²/6."""
+
 
 @dataclass(frozen=True)
 class ForceCone:
@@ -32,12 +35,12 @@ class ForceCone:
     faces: int = 32
 
     def __post_init__(self) -> None:
-        if len(self.axis) != 3 or not np.linalg.norm(self.axis) > 0:
-            raise InvalidConfig(f"cone axis must be 3 numbers, not all 0; got {self.axis!r}")
+        if len(self.axis) != 3 or not np.all(np.isfinite(self.axis)) or not np.linalg.norm(self.axis) > 0:
+            raise InvalidConfig(f"cone axis must be 3 finite numbers, not all 0; got {self.axis!r}")
         if not 0 < self.half_angle_deg < 90:
             raise InvalidConfig(f"cone half-angle must be in (0, 90) degrees, got {self.half_angle_deg}")
-        if self.faces < 3:
-            raise InvalidConfig(f"a cone needs >= 3 faces, got {self.faces}")
+        if not MIN_FACES <= self.faces <= MAX_FACES:
+            raise InvalidConfig(f"a cone has {MIN_FACES} to {MAX_FACES} faces, got {self.faces}")
 
     def edges(self) -> np.ndarray:
         """(faces, 3) unit edge rays, counter-clockwise about the axis."""

@@ -1,0 +1,112 @@
+"""Output folders: one writer at a time, and written whole or not at all.
+
+Two guarantees every command that writes a folder relies on (DESIGN §8):
+
+- :func:`exclusive` holds an exclusive lock on a folder for the whole of a run. A second
+  writer is refused at once with one line; it never waits and never interleaves its files.
+  The lock is a sibling file ``.NAME.suf-lock`` (an OS lock through ``filelock``), so that
+  the folder itself can be replaced while it is held; the kernel releases it when the
+  process dies, even by ``kill -9``.
+- :func:`staged_folder` writes a folder into a temporary sibling and renames it into place
+  only when the run completes. Ctrl-C or an error leaves the previous folder untouched
+  and no half-written one. An existing folder is replaced whole (``overwrite``), and only
+  if it holds the same kind of output: a dataset is never replaced by a plan.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+from filelock import FileLock, Timeout
+
+from surrogate.errors import InvalidConfig
+
+LOCK_SUFFIX = ".suf-lock"
+
+
+def lock_path(folder: str | Path) -> Path:
+    """The lock file of ``folder``: ``.NAME.suf-lock`` beside it."""
+    folder = Path(folder).absolute()
+    return folder.parent / f".{folder.name}{LOCK_SUFFIX}"
+
+
+@contextlib.contextmanager
+def exclusive(folder: str | Path, what: str = "--out") -> Iterator[Path]:
+    """Hold the exclusive write lock of ``folder``; :class:`InvalidConfig` at once if another run holds it."""
+    path = lock_path(folder)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock = FileLock(path, timeout=0)
+    try:
+        lock.acquire()
+    except Timeout:
+        raise InvalidConfig(
+            f"{what} {folder} is being written by another suf process (it holds {path}); "
+            "wait for it to finish or choose another folder"
+        ) from None
+    try:
+        yield Path(folder)
+    finally:
+        lock.release()
+
+
+def is_empty_folder(path: Path) -> bool:
+    """``path`` does not exist, or is a folder with nothing in it."""
+    return not path.exists() or (path.is_dir() and not any(path.iterdir()))
+
+
+def check_replaceable(
+    out: Path, kind: str, is_kind: Callable[[Path], bool], overwrite: bool, what: str = "--out"
+) -> None:
+    """Refuse a non-empty ``out`` unless ``overwrite`` and it holds a ``kind`` (``is_kind(out)``)."""
+    if out.exists() and not out.is_dir():
+        raise InvalidConfig(f"{what} {out} exists and is not a folder")
+    if is_empty_folder(out):
+        return
+    if not is_kind(out):
+        raise InvalidConfig(
+            f"{what} {out} is not empty and does not hold a {kind}; refusing to replace it "
+            "(choose a new or empty folder)"
+        )
+    if not overwrite:
+        raise InvalidConfig(f"{what} {out} already holds a {kind}; pass --overwrite to replace it whole")
+
+
+def replace_folder(new: Path, out: Path) -> None:
+    """Put the finished folder ``new`` at ``out``, replacing whatever was there whole."""
+    if not out.exists():
+        os.replace(new, out)
+        return
+    old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+    os.replace(out, old / out.name)
+    os.replace(new, out)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def staged_folder(
+    out: str | Path,
+    kind: str,
+    is_kind: Callable[[Path], bool],
+    overwrite: bool = False,
+    what: str = "--out",
+) -> Iterator[Path]:
+    """Yield an empty temporary sibling of ``out``; on success it becomes ``out``, on any exception it goes.
+
+    Holds ``out``'s lock throughout. ``kind`` names what the folder holds (in messages);
+    ``is_kind`` recognises a folder of that kind, the only kind ``overwrite`` may replace.
+    """
+    out = Path(out)
+    with exclusive(out, what):
+        check_replaceable(out, kind, is_kind, overwrite, what)
+        out.absolute().parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=out.absolute().parent))
+        try:
+            yield staging
+            replace_folder(staging, out)
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
