@@ -1,14 +1,21 @@
-"""The installed ``suf`` script: Ctrl-C at any moment, imports included, is one line and exit 130."""
+"""The installed ``suf`` script: one thread per pool, and Ctrl-C at any moment is one line and exit 130.
+
+The thread environment is set here, before numpy or any other library is imported: a pool
+reads it when its library loads (:mod:`training.cli.threads`).
+"""
 
 from __future__ import annotations
 
 import sys
+
+from training.cli.threads import set_thread_environment
 
 INTERRUPTED = "error: interrupted (finished dataset shards and written files are kept)"
 
 
 def run() -> int:
     """Import and run :func:`training.cli.main.main`, turning Ctrl-C into one line and exit 130."""
+    set_thread_environment(1)
     try:
         from training.cli.main import main
 

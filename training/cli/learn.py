@@ -16,6 +16,7 @@ from training.cli.common import (
     seed_int,
 )
 from training.cli.datagen import add_cone_arguments, cone_of
+from training.cli.threads import add_threads_argument
 from trajopt.model.robots import load_robot
 
 
@@ -108,4 +109,5 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--seed", type=seed_int, default=d.seed, help="seed of every dataset and network")
     p.add_argument("--overwrite", action="store_true", help="replace a checkpoint already in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_threads_argument(p)
     p.set_defaults(func=cmd_learn, outputs={"out": "folder", "work": "folder"})

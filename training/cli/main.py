@@ -9,15 +9,15 @@ Commands import their heavy dependencies (torch, gymnasium) only when they run.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
 from surrogate.errors import SufError
-from training.cli import analyze, bench, datagen, learn, plan, rl, robots, suf, train
+from training.cli import analyze, bench, datagen, info, learn, plan, rl, robots, suf, train
 from training.cli.common import writable_file, writable_folder
 from training.cli.entry import INTERRUPTED
+from training.cli.threads import limit_threads
 
-GROUPS = (robots, suf, plan, analyze, datagen, train, learn, bench, rl)
+GROUPS = (robots, suf, plan, analyze, datagen, train, learn, bench, rl, info)
 
 
 class SufParser(argparse.ArgumentParser):
@@ -63,11 +63,11 @@ def check_outputs(args: argparse.Namespace) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``suf``: exit 0 on success, 2 on a package error, 130 on Ctrl-C."""
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # --help (0) or a parse error, already printed as one line (2)
         return int(exc.code or 0)
+    limit_threads(getattr(args, "threads", 1))
     try:
         check_outputs(args)
         return args.func(args)

@@ -10,6 +10,7 @@ import numpy as np
 
 from surrogate.errors import InvalidConfig
 from training.cli.common import nonnegative_int, positive_int, seed_int
+from training.cli.threads import add_threads_argument
 from trajopt.reports.tables import markdown_table
 
 TIMESTEPS = 20_000
@@ -183,6 +184,7 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--seed", type=seed_int, default=0, help="training seed")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="run folder")
+    add_threads_argument(p)
     p.set_defaults(func=cmd_rl_train, outputs={"out": "folder"})
     p = rl_sub.add_parser("eval", help="evaluate a trained policy by the exact final SUF")
     p.add_argument("model", help="run folder written by suf rl train")

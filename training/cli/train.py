@@ -9,6 +9,7 @@ from pathlib import Path
 from surrogate.errors import InvalidConfig
 from surrogate.network.arrays import ACTIVATIONS, MLPConfig
 from training.cli.common import nonnegative_float, positive_float, positive_int, seed_int
+from training.cli.threads import add_threads_argument
 from training.config import FIT_DEFAULTS
 from trajopt.reports.tables import markdown_table
 
@@ -110,4 +111,5 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--json", help="also write the metrics here")
     p.add_argument("--overwrite", action="store_true", help="replace a checkpoint already in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_threads_argument(p)
     p.set_defaults(func=cmd_train, outputs={"out": "folder", "json": "file"})
