@@ -19,6 +19,7 @@ from tqdm import tqdm
 
 from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rng, sample_instance
 from surrogate.errors import InvalidConfig, PlanFailed
+from training.benchmarks.machine import run_line
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.judge import judge_result
@@ -159,7 +160,7 @@ def tables(result: dict) -> str:
 def write_ablation(result: dict, out: Path) -> str:
     """Write ``out`` (Markdown) and its JSON; returns the Markdown."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    text = tables(result)
+    text = tables(result) + run_line()
     out.write_text("# Fidelity ablation (`suf bench ablation`)\n\n" + text)
     out.with_suffix(".json").write_text(json.dumps({**result, "summary": summarise(result)}, indent=2) + "\n")
     return text

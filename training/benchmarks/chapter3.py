@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import platform
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import numpy as np
 from tqdm import tqdm
 
 from surrogate.errors import InvalidConfig, PlanFailed
+from training.benchmarks.machine import run_conditions
 from trajopt.metrics.cone_volume import ForceCone, cone_volume
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
@@ -135,7 +135,7 @@ def run_chapter3(cfg: Chapter3Config, progress: bool = True) -> dict:
                 records.append(_record(payload, name, label, objective, **failed))
     return {"config": {**dataclasses.asdict(cfg), "cone": cfg.cone.as_dict()}, "records": records,
             "no_g_F": [p for p in robots if surrogates[p] is None],
-            "machine": f"{platform.machine()}, Python {platform.python_version()}"}  # fmt: skip
+            "machine": run_conditions()}  # fmt: skip
 
 
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")

@@ -23,6 +23,7 @@ from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rn
 from surrogate.cost import SurrogateCost
 from surrogate.errors import InvalidConfig, PlanFailed
 from training.benchmarks.inference import inference_timing
+from training.benchmarks.machine import run_conditions
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import Robot, load_robot
 from trajopt.reports.tables import markdown_table
@@ -196,7 +197,7 @@ def run_compare(cfg: CompareConfig, progress: bool = True) -> dict:
     """All records and inference timings, per robot."""
     options = SolveOptions()
     out: dict = {"config": asdict(cfg), "records": [], "inference": {}, "checkpoints": {},
-                 "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}",
+                 "machine": run_conditions(),
                  "python": platform.python_version()}  # fmt: skip
     jobs = [(r, t, i) for r, tasks in cfg.tasks.items() for t in tasks for i in range(cfg.instances)]
     robots = {name: load_robot(name) for name in cfg.tasks}

@@ -30,3 +30,8 @@ def run_conditions() -> str:
     if torch:
         parts.append(f"torch threads {torch[0]}")
     return ", ".join(parts)
+
+
+def run_line() -> str:
+    """The Markdown line that ends a benchmark table: where it ran, and with how many threads."""
+    return f"\nRun on {run_conditions()}.\n"

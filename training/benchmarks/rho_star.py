@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import json
-import platform
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
+from training.benchmarks.machine import run_conditions
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import Robot
 from trajopt.model.stances import StanceSamplerConfig, sample_stances
@@ -34,7 +34,7 @@ def bench_true_suf(
             ms.append(1e3 * res.wall_time)
             affine = solver.solve(drawn.state).rho
             gap.append(100 * (res.lower - affine) / res.lower if res.lower > 0 else np.nan)
-    machine = f"{platform.processor() or platform.machine()}, Python {platform.python_version()}"
+    machine = run_conditions()
     return {
         "robot": robot.name, "states": len(sampled), "seed": seed, "tol [N]": tol, "statuses": dict(status),
         "LPs median": float(np.median(lps)), "LPs p90": float(np.percentile(lps, 90)),

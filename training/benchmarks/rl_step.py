@@ -12,13 +12,13 @@ environment's whole ``step()``; a part a version does not run is still timed, fo
 from __future__ import annotations
 
 import json
-import platform
 import time
 from pathlib import Path
 
 import numpy as np
 
 from surrogate.network.arrays import StackedEnsemble
+from training.benchmarks.machine import run_conditions
 from training.rl.env import RobustStanceEnv, RobustStanceV1, v1_params
 from training.rl.stance import (
     base_configuration,
@@ -104,7 +104,7 @@ def bench_rl_step(
             times["exact SUF"].append(_timed(exact_suf, env.solver, state)[1])
         rows.append({"environment": label, **{p: 1e3 * float(np.median(t)) for p, t in times.items()},
                      "network error": _error_stats(errors)})  # fmt: skip
-    machine = f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, one thread"
+    machine = run_conditions()
     return {"steps": steps, "seed": seed, "rows": rows, "machine": machine}
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import platform
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -11,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from training.benchmarks.machine import run_conditions
 from trajopt.model.robots import Robot
 from trajopt.model.stances import StanceSamplerConfig, sample_stances
 from trajopt.reports.tables import markdown_table
@@ -49,7 +49,7 @@ class SufBenchResult:
             ),
             ("median interior-point iterations", self.median_iterations),
             ("statuses", ", ".join(f"{k}: {v}" for k, v in sorted(self.statuses.items()))),
-            ("machine", f"{platform.processor() or platform.machine()}, Python {platform.python_version()}"),
+            ("machine", run_conditions()),
         ]
         return markdown_table(("metric", "value"), rows)
 

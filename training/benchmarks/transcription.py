@@ -21,6 +21,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from training.benchmarks.machine import run_line
 from trajopt.model.robots import Robot
 from trajopt.model.symbolic import SymbolicRobot
 from trajopt.reports.tables import markdown_table
@@ -284,7 +285,7 @@ def growth_png(result: dict, path: Path) -> Path:
 def write_bench_trajopt(result: dict, out: Path) -> None:
     """Write ``out`` (Markdown), a JSON copy and the growth plot (PNG) beside it."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(tables(result))
+    out.write_text(tables(result) + run_line())
     payload = {**result, "rows": [asdict(r) for r in result["rows"]]}
     out.with_suffix(".json").write_text(json.dumps(payload, indent=2, default=float) + "\n")
     growth_png(result, out.with_suffix(".png"))

@@ -7,13 +7,13 @@ ratio ``ρ_vertex / ρ*`` against its guaranteed floor ``r/R``, and the LP time,
 from __future__ import annotations
 
 import json
-import platform
 import time
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
+from training.benchmarks.machine import run_conditions
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import Robot
 from trajopt.model.stances import StanceSamplerConfig, sample_stances
@@ -62,7 +62,7 @@ def bench_vertex(robot: Robot, n_states: int = 200, seed: int = 0, directions=(1
             "guaranteed floor r/R": 1.0 / res.ratio, "affine / ρ* median": float(np.median(affine / star)),
             "ms per LP median": float(np.median(rows[n]["ms"])),
         })  # fmt: skip
-    machine = f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, one thread"
+    machine = run_conditions()
     return {"robot": robot.name, "states": len(sampled), "seed": seed, "rows": table, "machine": machine}
 
 
