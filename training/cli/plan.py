@@ -60,6 +60,16 @@ def below_warm_start(chain, chain_suf, metric: str = "exact SUF mean") -> str | 
 
 def _check_rows(j) -> list[tuple]:
     v, stats, stars = j.validation, j.affine_stats, j.rho_star[:, 0]
+
+    def failed(results, what: str) -> list[tuple]:  # a knot left out of min / mean / max is said so
+        bad = [(k, r) for k, r in enumerate(results) if not r.ok]
+        if not bad:
+            return []
+        k, r = bad[0]
+        why = f"{r.status}: {r.violations[0]}" if r.violations else r.status
+        text = f"{len(bad)} of {len(results)}; first: knot {k}, {why}"
+        return [(f"knots without {what} (not in the min / mean / max)", text.replace("|", "\\|"))]
+
     rows = [
         ("max dynamics defect (Pinocchio RNEA) [N, N·m]", v.dynamics_defect),
         ("max configuration defect", v.configuration_defect),
@@ -69,8 +79,10 @@ def _check_rows(j) -> list[tuple]:
         ("max EE task error [m]", v.ee_error),
         ("limit violations (q, v, τ)", ", ".join(f"{x:.2g}" for x in v.limit_violation.values())),
         ("exact SUF min / mean / max [N]", f"{stats['min']:.2f} / {stats['mean']:.2f} / {stats['max']:.2f}"),
+        *failed(j.affine_results, "an exact SUF"),
         ("true SUF ρ* min / mean / max [N] (certified lower bound)",
          " / ".join(f"{f(stars):.2f}" for f in (np.nanmin, np.nanmean, np.nanmax))),
+        *failed(j.rho_star_results, "a certified ρ*"),
     ]  # fmt: skip
     if j.prediction is not None:
         err = j.prediction_error

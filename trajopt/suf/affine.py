@@ -25,7 +25,7 @@ from trajopt.suf.program import (
     face_margins,
     make_structure,
 )
-from trajopt.suf.validity import state_pyramids, state_violations, torque_slack
+from trajopt.suf.validity import clipped_margins, state_pyramids, state_violations, torque_slack
 
 PIN_TOL = 1e-5
 """A cone whose margin (N·m of torque slack, N of face margin) is at most this is written as
@@ -258,7 +258,7 @@ class SufBatchSolver:
     def assemble(self, state: StanceState, compiled: CompiledSuf) -> tuple[np.ndarray, np.ndarray]:
         """CSC values of ``A`` and the vector ``b`` of a program of structure ``compiled`` at ``state``."""
         pyramids = state_pyramids(self.robot, state)
-        margins = face_margins(pyramids, state.lam)
+        margins = clipped_margins(state, face_margins(pyramids, state.lam))
         slack = torque_slack(self.robot, state.tau)
         jac = stance_jacobians(self.robot, self._data, state.q, state.contacts, self.frame)
         J_e = jac.J_e if self._shape_T is None else self._shape_T @ jac.J_e
@@ -280,6 +280,7 @@ class SufBatchSolver:
         violations = state_violations(robot, state, margins)
         if violations:
             return _invalid(state, self.frame, violations, robot.nj)
+        margins = clipped_margins(state, margins)  # within the tolerance: on the boundary
         slack = torque_slack(robot, state.tau)
         fixed = self._fixed_rows(state, tuple(locked), slack, margins)
         compiled, solver = self._template(state.contacts, *fixed)

@@ -24,7 +24,8 @@ from trajopt.model.friction import FACE_NAMES
 from trajopt.model.kinematics import stance_jacobians
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState, make_state
-from trajopt.suf.validity import state_pyramids, state_violations
+from trajopt.suf.program import face_margins
+from trajopt.suf.validity import clipped_margins, state_pyramids, state_violations, torque_room
 
 RADIUS_CAP = 1e5
 """[N] A direction with no limit below this is capped here (reported in ``capped``)."""
@@ -81,8 +82,10 @@ class RadialLP:
         A[: nj + nb, 0] = 1.0  # placeholder: the t column is set per query
         A[: nj + nb, 1:] = Js
         A[nj + nb :, 1:] = G
-        lower = np.r_[-(robot.tau_max - state.tau), np.zeros(nb), np.full(n_pyr, -inf)]
-        upper = np.r_[robot.tau_max + state.tau, np.zeros(nb), -(G @ state.lam) if n_lam else []]
+        room_up, room_down = torque_room(robot, state.tau)  # margins within the tolerance clipped at 0
+        margins = clipped_margins(state, face_margins(P, state.lam)).ravel() if n_lam else []
+        lower = np.r_[-room_up, np.zeros(nb), np.full(n_pyr, -inf)]
+        upper = np.r_[room_down, np.zeros(nb), margins]
         self.rows = np.arange(nj + nb)
         self.row_names = (
             [f"torque {j}" for j in robot.actuated_joint_names]

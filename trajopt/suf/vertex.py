@@ -24,7 +24,8 @@ from surrogate.errors import InvalidConfig
 from trajopt.model.kinematics import stance_jacobians
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState
-from trajopt.suf.validity import state_pyramids, state_violations
+from trajopt.suf.program import face_margins
+from trajopt.suf.validity import clipped_margins, state_pyramids, state_violations, torque_room
 
 
 @dataclass(frozen=True)
@@ -116,7 +117,8 @@ def vertex_suf(robot: Robot, state: StanceState, directions: int = 12, frame: st
     rows_pyr = np.zeros((5 * len(state.contacts), m))
     for c in range(len(state.contacts)):
         rows_pyr[5 * c : 5 * c + 5, 3 * c : 3 * c + 3] = pyramids[c]
-    margins = -rows_pyr @ state.lam  # a·λ ≤ 0 ⇔ a·Δλ ≤ −a·λ
+    margins = clipped_margins(state, face_margins(pyramids, state.lam)).ravel()  # a·λ ≤ 0 ⇔ a·Δλ ≤ −a·λ
+    room_up, room_down = torque_room(robot, state.tau)  # within the tolerance clipped at 0
     for j, v in enumerate(poly.vertices):
         cols = slice(1 + j * m, 1 + (j + 1) * m)
         if nb:
@@ -126,7 +128,7 @@ def vertex_suf(robot: Robot, state: StanceState, directions: int = 12, frame: st
         torque = np.zeros((robot.nj, n))  # Δτ = −(Jsjᵀ Δλ + ρ Jejᵀ v)
         torque[:, cols], torque[:, 0] = -Jsj.T, -(Jej.T @ v)
         A_ub += [torque, -torque]
-        b_ub += [robot.tau_max - state.tau, robot.tau_max + state.tau]
+        b_ub += [room_up, room_down]
         names += [f"d{j} torque+ {x}" for x in robot.actuated_joint_names]
         names += [f"d{j} torque- {x}" for x in robot.actuated_joint_names]
         friction = np.zeros((rows_pyr.shape[0], n))

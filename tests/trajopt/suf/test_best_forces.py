@@ -8,6 +8,7 @@ from tests.reference import cvxpy_best_force_suf
 from trajopt.model.equilibrium import static_equilibrium, static_residual
 from trajopt.suf.affine import SufBatchSolver
 from trajopt.suf.best_forces import best_force_suf
+from trajopt.suf.conic import default_settings
 
 
 def test_best_forces_match_cvxpy_and_beat_minimum_norm_forces(anymal, anymal_stances):
@@ -62,6 +63,16 @@ def test_the_true_suf_does_not_depend_on_the_forces_that_hold_the_configuration(
         assert best.rho <= b.upper + 1e-6  # ρ_best ≤ ρ*(q)
 
 
+CLARABEL_REL_ACCURACY = 2 * default_settings().reduced_tol_gap_rel
+"""Two Clarabel solves of one SOCP agree to this (1e-4 relative), not to round-off.
+
+``BestForceSolver`` accepts Clarabel's ``AlmostSolved``, whose relative duality gap is at most
+``reduced_tol_gap_rel`` (5e-5); each answer is within its gap of the optimum, so two answers
+are within twice that of each other. A kept solver keeps its first equilibration and so takes
+another iterate path than a fresh one (3e-7 relative apart on an AMD EPYC, 4e-10 elsewhere).
+A stale update would be off by newtons: the stances' values differ by more than 1 N."""
+
+
 def test_a_kept_solver_gives_the_fresh_solves_values_on_many_stances():
     from trajopt.model.robots import load_robot
     from trajopt.model.stances import StanceSamplerConfig, sample_stances
@@ -77,6 +88,6 @@ def test_a_kept_solver_gives_the_fresh_solves_values_on_many_stances():
             continue
         again = kept.solve(s.q, s.mu, s.normals)
         fresh = best_force_suf(robot, s.q, s.contacts, s.mu, s.normals)
-        assert again.ok and again.rho == pytest.approx(fresh.rho, rel=1e-7)
+        assert again.ok and again.rho == pytest.approx(fresh.rho, rel=CLARABEL_REL_ACCURACY)
         values.append(again.rho)
     assert len(values) >= 3 and np.ptp(values) > 1.0  # different stances, different values: the update took
