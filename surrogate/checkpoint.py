@@ -11,10 +11,11 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from surrogate.errors import CheckpointError, CheckpointMismatch
+from surrogate.errors import CheckpointError, CheckpointMismatch, InvalidConfig
 from surrogate.features import FeatureSpec
 from surrogate.network.arrays import MLPArrays, MLPConfig
 
@@ -48,6 +49,35 @@ class CheckpointMeta:
     rounds: list = dataclasses.field(default_factory=list)
     """``suf learn``: one record per round (data, error on its own plans, realised exact SUF)."""
 
+    def __post_init__(self) -> None:
+        if isinstance(self.members, bool) or not isinstance(self.members, int) or self.members < 1:
+            raise InvalidConfig(f"members must be an integer >= 1, got {self.members!r}")
+        check_planning(self.planning, self.members)
+
+
+PLANNING_KEYS = ("kappa", "trust_weight")
+"""The planner's defaults a checkpoint may hold (:attr:`CheckpointMeta.planning`)."""
+
+
+def check_planning(planning: dict, members: int) -> None:
+    """:class:`InvalidConfig` unless every planning default is a finite number >= 0 that ``members`` can use.
+
+    A checkpoint every plan then fails on (``kappa`` inf, or ``kappa`` > 0 with one network)
+    is refused before it is trained or written, and when it is read.
+    """
+    if not isinstance(planning, dict):
+        raise InvalidConfig(f"planning must be a mapping of {PLANNING_KEYS}, got {planning!r}")
+    for key, value in planning.items():
+        if key not in PLANNING_KEYS:
+            raise InvalidConfig(f"unknown planning default {key!r}; known: {', '.join(PLANNING_KEYS)}")
+        number = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not number or not math.isfinite(value) or value < 0:
+            raise InvalidConfig(f"planning {key} must be a finite number >= 0, got {value!r}")
+    if planning.get("kappa", 0) > 0 and members < 2:
+        raise InvalidConfig(
+            f"planning kappa {planning['kappa']:g} > 0 weighs the ensemble's spread: it needs --members >= 2"
+        )
+
 
 def spec_differences(a: dict, b: dict) -> list[str]:
     """Fields in which two stored robot specs differ; an absent field equals ``None`` (added later)."""
@@ -68,6 +98,8 @@ def save_checkpoint(folder: str | Path, models, meta: CheckpointMeta, trust=None
         raise CheckpointError("meta.config differs from a model's own config")
     if meta.members != len(models):
         raise CheckpointError(f"meta.members is {meta.members}, but {len(models)} models were given")
+    if meta.planning.get("trust_weight", 0) > 0 and trust is None:
+        raise CheckpointError("planning trust_weight > 0 needs a trust region")
     payload = {
         "format": FORMAT,
         "state_dicts": [m.state_dict() for m in models],
@@ -99,6 +131,18 @@ def write_manifest(folder: str | Path) -> Path:
     tmp.write_text(json.dumps({"format": MANIFEST_FORMAT, "files": files}, indent=2) + "\n")
     tmp.replace(path)
     return path
+
+
+def is_checkpoint_folder(path: str | Path) -> bool:
+    """``path`` is a folder with a checkpoint manifest (:data:`MANIFEST_FORMAT`).
+
+    The only kind of folder a checkpoint may replace (:func:`surrogate.files.staged_folder`).
+    """
+    try:
+        manifest = json.loads((Path(path) / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(manifest, dict) and manifest.get("format") == MANIFEST_FORMAT
 
 
 def verify_manifest(folder: Path) -> None:
@@ -250,12 +294,50 @@ def load_ensemble(
         differences.append(f"target is {meta.target!r}, expected {target!r}")
     if differences:
         raise CheckpointMismatch(path, differences)
+    if meta.config.in_dim != meta.features.dim:
+        raise CheckpointError(f"{path}: the network takes {meta.config.in_dim} inputs, its features are "
+                              f"{meta.features.dim}")  # fmt: skip
     models = []
-    for state in states:
+    for i, state in enumerate(states):
+        check_state(state, meta.config, f"{path} member {i}")
         model = SufMLP(meta.config).double()
         model.load_state_dict(state)
         models.append(model.eval())
     return models, meta, trust
+
+
+def state_shapes(config: MLPConfig) -> dict[str, tuple[int, ...]]:
+    """The tensor shapes of a :class:`~surrogate.network.torch_module.SufMLP` state dict of ``config``.
+
+    Computed without building (or allocating) the network.
+    """
+    widths = (config.in_dim, *config.hidden, 1)
+    shapes: dict[str, tuple[int, ...]] = {}
+    for i in range(len(widths) - 1):  # nn.Sequential: Linear at 2i, its activation at 2i + 1
+        shapes[f"net.{2 * i}.weight"] = (widths[i + 1], widths[i])
+        shapes[f"net.{2 * i}.bias"] = (widths[i + 1],)
+    return {**shapes, "x_mean": (config.in_dim,), "x_std": (config.in_dim,), "y_mean": (), "y_std": ()}
+
+
+def check_state(state, config: MLPConfig, where: str) -> None:
+    """:class:`CheckpointError` unless ``state`` holds finite tensors of the shapes ``config`` implies."""
+    import torch
+
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise CheckpointError(f"{where}: the weights are not a state dict of tensors")
+    expected = state_shapes(config)
+    problems = [f"{k} missing" for k in expected if k not in state]
+    problems += [f"{k} unexpected" for k in state if k not in expected]
+    problems += [f"{k} is {tuple(state[k].shape)}, config says {shape}" for k, shape in expected.items()
+                 if k in state and tuple(state[k].shape) != shape]  # fmt: skip
+    if problems:
+        raise CheckpointError(
+            f"{where}: the weights do not fit its config (in_dim {config.in_dim}, hidden "
+            f"{list(config.hidden)}): " + "; ".join(problems[:4]) + (" …" if len(problems) > 4 else "")
+        )
+    bad = [k for k, v in state.items() if not v.is_floating_point() or not bool(torch.isfinite(v).all())]
+    if bad:
+        raise CheckpointError(f"{where}: non-finite or non-float weights in {', '.join(bad[:4])}")
 
 
 def load_checkpoint_arrays(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -11,6 +12,48 @@ from surrogate.errors import require
 
 if TYPE_CHECKING:
     from trajopt.metrics.cone_volume import ForceCone
+
+
+MAX_WIDTH = 4096
+"""Most units of one hidden layer."""
+MAX_LAYERS = 8
+"""Most hidden layers."""
+MAX_MEMBERS = 16
+"""Most networks of an ensemble."""
+MAX_HIDDEN_WEIGHTS = 50_000_000
+"""Most hidden-to-hidden weights over the ensemble (float64 with AdamW's state: about 1.6 GB)."""
+MAX_EPOCHS = 100_000
+MAX_BATCH = 1 << 20
+MAX_LR = 1.0
+"""Largest AdamW learning rate (the targets are standardised; anything larger diverges)."""
+DEVICES = ("cpu", "cuda")
+MAX_STANCES = 1_000_000
+"""Most random stances of one ``suf learn`` dataset (every row is held in memory to train)."""
+MAX_PLANS = 10_000
+"""Most task instances of one ``suf learn`` plans dataset (each is several IPOPT solves)."""
+MAX_ROUNDS = 100
+MAX_GRADIENTS = 64
+"""Most directional-derivative labels per row (each is a feature-sized vector held per row)."""
+
+
+def check_network(hidden: tuple[int, ...], members: int) -> None:
+    """:class:`InvalidConfig` unless the ensemble is within the bounds above (checked before allocating)."""
+    hidden = tuple(hidden)
+    require(1 <= len(hidden) <= MAX_LAYERS,
+            f"--hidden takes 1 to {MAX_LAYERS} layer widths, got {len(hidden)}")  # fmt: skip
+    require(all(isinstance(h, int) and 1 <= h <= MAX_WIDTH for h in hidden),
+            f"every --hidden width must be an integer in 1…{MAX_WIDTH}, got {list(hidden)}")  # fmt: skip
+    require(isinstance(members, int) and 1 <= members <= MAX_MEMBERS,
+            f"--members must be in 1…{MAX_MEMBERS}, got {members}")  # fmt: skip
+    weights = members * sum(a * b for a, b in zip(hidden, hidden[1:]))
+    require(weights <= MAX_HIDDEN_WEIGHTS,
+            f"{members} network(s) of hidden {list(hidden)} have {weights:,} hidden weights, more than "
+            f"{MAX_HIDDEN_WEIGHTS:,}; use fewer or narrower layers")  # fmt: skip
+
+
+def _finite(**values: float) -> None:
+    bad = [f"{k} {v}" for k, v in values.items() if not math.isfinite(v)]
+    require(not bad, f"must be finite: {', '.join(bad)}")
 
 
 @dataclass(frozen=True)
@@ -30,13 +73,16 @@ class FitConfig:
     """Weight of the gradient-label loss (Sobolev training, DESIGN §7); 0: values only."""
 
     def __post_init__(self) -> None:
-        require(
-            self.epochs >= 1 and self.batch >= 1 and self.patience >= 1,
-            "epochs, batch and patience must be >= 1",
-        )
+        sizes = (self.epochs <= MAX_EPOCHS, self.patience <= MAX_EPOCHS, self.batch <= MAX_BATCH)
+        require(min(self.epochs, self.batch, self.patience) >= 1 and all(sizes),
+                f"epochs and patience must be in 1…{MAX_EPOCHS}, batch in 1…{MAX_BATCH}")  # fmt: skip
+        _finite(lr=self.lr, weight_decay=self.weight_decay, sobolev=self.sobolev)
         require(self.sobolev >= 0, f"sobolev must be >= 0, got {self.sobolev}")
-        require(self.lr > 0 and self.weight_decay >= 0, "lr must be > 0 and weight_decay >= 0")
+        require(0 < self.lr <= MAX_LR and self.weight_decay >= 0,
+                f"lr must be in (0, {MAX_LR:g}] and weight_decay >= 0, got {self.lr:g}, "
+                f"{self.weight_decay:g}")  # fmt: skip
         require(self.seed >= 0, "seed must be >= 0")
+        require(self.device in DEVICES, f"device must be one of {', '.join(DEVICES)}, got {self.device!r}")
 
 
 FIT_DEFAULTS = FitConfig()
@@ -91,15 +137,34 @@ class LearnConfig:
                 "the cone target needs a force cone, and a force cone needs the cone target")  # fmt: skip
         require(min(self.stances, self.plans, self.round_plans, self.members, self.epochs,
                     self.finetune_epochs) >= 1, "sizes, members and epochs must be >= 1")  # fmt: skip
-        require(self.max_rounds >= 1, "max_rounds must be >= 1 (round 0 is measured by round 1's plans)")
+        require(self.stances <= MAX_STANCES and max(self.plans, self.round_plans) <= MAX_PLANS,
+                f"stances must be <= {MAX_STANCES:,} and plans <= {MAX_PLANS:,}")  # fmt: skip
+        require(1 <= self.max_rounds <= MAX_ROUNDS,
+                f"max_rounds must be in 1…{MAX_ROUNDS} (round 0 is measured by round 1's plans)")  # fmt: skip
+        _finite(kappa=self.kappa, trust_weight=self.trust_weight, plan_weight=self.plan_weight,
+                error_tol=self.error_tol, rise_tol=self.rise_tol, sobolev=self.sobolev)  # fmt: skip
         require(self.error_tol > 0 and self.rise_tol >= 0, "error_tol must be > 0 and rise_tol >= 0")
         require(min(self.kappa, self.trust_weight) >= 0 and self.plan_weight > 0, "weights must be >= 0")
-        require(self.seed >= 0 and min(self.knots) >= 3, "seed must be >= 0 and knots >= 3")
-        require(self.gradients >= 0 and self.sobolev >= 0, "gradients and sobolev must be >= 0")
+        require(self.kappa == 0 or self.members >= 2,
+                f"kappa {self.kappa:g} > 0 weighs the ensemble's spread: it needs --members >= 2 "
+                "(or --kappa 0)")  # fmt: skip
+        require(self.seed >= 0 and self.knots and min(self.knots) >= 3, "seed must be >= 0 and knots >= 3")
+        require(0 <= self.gradients <= MAX_GRADIENTS and self.sobolev >= 0,
+                f"gradients must be in 0…{MAX_GRADIENTS} and sobolev >= 0")  # fmt: skip
+        check_network(self.hidden, self.members)
+        require(not self.concave or min(self.hidden) >= 2,
+                "a concave network needs every hidden layer at least 2 units wide")  # fmt: skip
         require(not self.concave or self.target == "affine",
                 "concave networks are for the affine SUF, which is concave in the forces")  # fmt: skip
         require(self.sobolev == 0 or (self.gradients > 0 and self.target == "affine"),
                 "sobolev > 0 needs gradient labels (gradients > 0) of the affine target")  # fmt: skip
+        self.fit_config(0), self.fit_config(1)  # the derived optimiser settings are valid too
+
+    def fit_config(self, r: int) -> FitConfig:
+        """The optimiser settings of round ``r``: round 0 trains, later rounds fine-tune."""
+        first = r == 0
+        return FitConfig(epochs=self.epochs if first else self.finetune_epochs, patience=40 if first else 20,
+                         seed=self.seed, sobolev=self.sobolev)  # fmt: skip
 
     @property
     def label(self) -> str:

@@ -57,6 +57,17 @@ TARGET_COLUMNS = {
 """Target → (label column, status column, statuses kept)."""
 
 
+def check_dataset_folders(folders: list[str | Path], what: str = "--data") -> None:
+    """:class:`CorruptDataset` unless every one of ``folders`` is an existing folder (before any work)."""
+    if not folders:
+        raise InvalidConfig(f"{what}: give at least one dataset folder")
+    for f in map(Path, folders):
+        if not f.exists():
+            raise CorruptDataset(f"{what} {f} does not exist; give a dataset folder written by suf datagen")
+        if not f.is_dir():
+            raise CorruptDataset(f"{what} {f} is a file, not a dataset folder written by suf datagen")
+
+
 def load_training_data(folders: list[str | Path], target: str = "affine") -> TrainingData:
     """Read, check and featurise dataset folders; all must be of the same robot and URDF.
 
@@ -67,8 +78,7 @@ def load_training_data(folders: list[str | Path], target: str = "affine") -> Tra
     if target not in TARGET_COLUMNS:
         raise InvalidConfig(f"target must be one of {tuple(TARGET_COLUMNS)}, got {target!r}")
     label, status_column, kept = TARGET_COLUMNS[target]
-    if not folders:
-        raise InvalidConfig("give at least one dataset folder")
+    check_dataset_folders(folders)
     tables, manifests = zip(*(read_dataset(Path(f)) for f in folders))
     first = manifests[0]
     for f, m in zip(folders, manifests):
@@ -111,10 +121,15 @@ def load_training_data(folders: list[str | Path], target: str = "affine") -> Tra
     cones = {json.dumps(m["config"]["cone"], sort_keys=True) for m in manifests if m["config"].get("cone")}
     if target == "cone" and len(cones) > 1:
         raise CorruptDataset(f"the datasets are labelled with different force cones: {sorted(cones)}")
+    X = np.array(X)
+    bad = ~np.isfinite(X).all(axis=1)
+    if bad.any():
+        raise CorruptDataset(f"{int(bad.sum())} labelled rows of {', '.join(map(str, folders))} have "
+                             "non-finite features (NaN or inf in q, tau, lam, normals or mu)")  # fmt: skip
     digest = hashlib.sha256("".join(manifest_sha256(Path(f)) for f in folders).encode()).hexdigest()
-    grad_v, grad_y = _gradient_labels(spec, grads, len(y), len(X[0]))
+    grad_v, grad_y = _gradient_labels(spec, grads, len(y), X.shape[1])
     return TrainingData(
-        X=np.array(X), y=np.array(y), groups=np.array(groups), sources=np.array(sources),
+        X=X, y=np.array(y), groups=np.array(groups), sources=np.array(sources),
         objectives=np.array(objectives), spec=spec, robot=first["robot"], urdf_sha256=first["urdf_sha256"],
         robot_spec=first["robot_spec"], dataset_sha256=digest, dropped=dropped, target=target,
         grad_v=grad_v, grad_y=grad_y, cone=json.loads(cones.pop()) if target == "cone" else None,

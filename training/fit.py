@@ -9,6 +9,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from surrogate.errors import SolverFailed
 from surrogate.network.torch_module import SufMLP
 from training.config import FitConfig
 
@@ -57,6 +58,8 @@ def fit(
     the training rows' ``(J_φ u, dρ/du)`` (:class:`~training.data.TrainingData`); with
     ``cfg.sobolev`` > 0 the loss adds ``sobolev · mean((∇ρ̂ · J_φ u − dρ/du)² / s²)`` over the
     labelled directions, ``s`` their standard deviation. Early stopping reads the value loss.
+    :class:`~surrogate.errors.SolverFailed` if no epoch had a finite validation loss: the
+    untrained network is never returned as a trained one.
     """
     torch.manual_seed(cfg.seed)
     device = torch.device(cfg.device)
@@ -101,8 +104,13 @@ def fit(
         if epoch - history.best_epoch >= cfg.patience:
             history.stopped_early = True
             break
-    model.load_state_dict(best_state)
     model.to("cpu")
+    if history.best_epoch < 0:
+        raise SolverFailed(
+            f"{desc}: training diverged, the validation loss was NaN or inf in all {len(history.val)} epochs "
+            f"(lr {cfg.lr:g}); nothing was written: lower --lr or check the data"
+        )
+    model.load_state_dict(best_state)
     return history
 
 

@@ -10,7 +10,8 @@
    of the exact gain rose by less than ``rise_tol`` over the round before, at
    ``max_rounds``, or when the budget would be overrun by the next round (estimated
    from the last one). The measured round with the largest share is shipped; an
-   unmeasured network never is.
+   unmeasured network never is, nor (unless asked) one that planned below torque on any
+   of its own measured plans (:func:`choose_round`).
 
 Every step writes its result into ``WORK/learn.json`` when it finishes; datasets resume
 shard by shard. Re-running the same command continues from the last finished step.
@@ -31,14 +32,77 @@ from tqdm import tqdm
 from datagen.instances import InstanceSamplerConfig
 from datagen.run import DatagenConfig, generate
 from datagen.storage import read_dataset
-from surrogate.checkpoint import load_ensemble, save_checkpoint
-from surrogate.errors import InvalidConfig
-from training.config import FitConfig, LearnConfig
+from surrogate.checkpoint import is_checkpoint_folder, load_ensemble, save_checkpoint
+from surrogate.errors import InvalidConfig, SolverFailed
+from surrogate.files import staged_folder
+from training.config import LearnConfig
 from training.data import TARGET_COLUMNS
+from trajopt.model.robots import REGISTERED
 from trajopt.reports.tables import markdown_table
+from trajopt.transcription.tasks import TASKS
 
 STATE_FILE = "learn.json"
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+BELOW_TOL = 1e-6
+"""Relative margin by which a surrogate plan's mean exact SUF must fall short of its torque plan's to
+count as below torque (the labels' accuracy; equal plans are not below)."""
+
+
+class NothingToShip(SolverFailed):
+    """``suf learn`` ran but no round may be shipped: none was measured, or each planned below torque."""
+
+
+def is_learn_work(path: Path) -> bool:
+    """The only folders a run may work in: empty, or holding a ``suf learn`` run.
+
+    That is ``learn.json``, or only the ``data`` of an interrupted first step.
+    """
+    path = Path(path)
+    if not path.exists():
+        return True
+    if not path.is_dir():
+        return False
+    names = {p.name for p in path.iterdir()}
+    return STATE_FILE in names or names <= {"data"}
+
+
+ROUND_OBJECTIVES = ("torque", "suf-exact", "suf-surrogate")
+
+
+def datagen_config(cfg: LearnConfig, source: str, samples: int, seed: int, objectives,
+                   checkpoint=None) -> DatagenConfig:  # fmt: skip
+    """The configuration of one of the run's datasets."""
+    return DatagenConfig(robot=cfg.robot, source=source, samples=samples, seed=seed,
+                         objectives=tuple(objectives), checkpoint=str(checkpoint) if checkpoint else None,
+                         instances=InstanceSamplerConfig(tasks=cfg.tasks, knots=cfg.knots),
+                         label=cfg.label, gradients=cfg.gradients, cone=cfg.cone)  # fmt: skip
+
+
+def validate(cfg: LearnConfig, robot) -> None:
+    """Refuse, before any work, a run that would fail later.
+
+    Every dataset's configuration, the tasks on this robot and the cone target's base (the
+    networks and optimiser settings are checked by :class:`LearnConfig` itself).
+    """
+    base = cfg.seed * 1000
+    datagen_config(cfg, "stances", cfg.stances, base + 1, ("torque",))
+    datagen_config(cfg, "plans", cfg.plans, base + 2, ("torque", "suf-exact"))
+    datagen_config(cfg, "plans", cfg.round_plans, base + 100 + cfg.max_rounds, ROUND_OBJECTIVES, "round-0")
+    if cfg.cone is not None and robot.spec.floating_base:
+        raise InvalidConfig(f"--target cone: cone-volume labels are defined for fixed-base robots; "
+                            f"{robot.name} has a floating base")  # fmt: skip
+    names = InstanceSamplerConfig(tasks=cfg.tasks, knots=cfg.knots).task_names(robot)
+    if not names:
+        raise InvalidConfig(f"no registered task is written for {robot.name}'s base; name some with --tasks")
+    for name in names:
+        task = TASKS[name]
+        written_for = REGISTERED.get(task.robot)
+        if written_for is not None and written_for.floating_base != robot.spec.floating_base:
+            raise InvalidConfig(f"--tasks: task {name} is written for {task.robot}, not for {robot.name}")
+        feet = [foot for foot, _ in task.swing if foot not in robot.spec.contact_frames]
+        if feet:
+            raise InvalidConfig(f"--tasks: task {name} swings {feet}; {robot.name}'s contacts: "
+                                f"{list(robot.spec.contact_frames)}")  # fmt: skip
 
 
 @dataclass
@@ -57,15 +121,25 @@ class LearnRun:
         # absolute: the round datasets' configs name the checkpoint that planned them by path,
         # so the same work folder reached from another directory resumes
         self.work = Path(self.work).resolve()
+        if not is_learn_work(self.work):
+            raise InvalidConfig(f"--work {self.work} is not empty and holds no suf learn run ({STATE_FILE}); "
+                                "choose a new or empty folder")  # fmt: skip
         self.work.mkdir(parents=True, exist_ok=True)
         path = self.work / STATE_FILE
         if path.exists():
-            state = json.loads(path.read_text())
-            if state.get("config") != self.cfg.as_dict():
+            try:
+                state = json.loads(path.read_text())
+                config, steps = state.get("config"), state["steps"]
+            except (ValueError, KeyError, TypeError, AttributeError) as exc:
+                raise InvalidConfig(f"{path} is not a suf learn state file ({exc}); use a new --work "
+                                    "folder") from exc  # fmt: skip
+            if config != self.cfg.as_dict():
                 raise InvalidConfig(
                     f"{self.work} holds a suf learn run with another configuration; use a new --work folder"
                 )
-            self.steps = state["steps"]
+            self.steps = steps
+        else:
+            self.save()  # the folder is now this run's (is_learn_work)
 
     def save(self) -> None:
         """Write ``learn.json`` atomically."""
@@ -90,12 +164,8 @@ class LearnRun:
         """Build (or finish) one dataset; a finished step is not revisited."""
         if name in self.steps:
             return self.steps[name]
-        cfg = self.cfg
         start = time.perf_counter()
-        dg = DatagenConfig(robot=cfg.robot, source=source, samples=samples, seed=seed,
-                           objectives=tuple(objectives), checkpoint=str(checkpoint) if checkpoint else None,
-                           instances=InstanceSamplerConfig(tasks=cfg.tasks, knots=cfg.knots),
-                           label=cfg.label, gradients=cfg.gradients, cone=cfg.cone)  # fmt: skip
+        dg = datagen_config(self.cfg, source, samples, seed, objectives, checkpoint)
         manifest = generate(dg, self.data(name), self.workers, progress=self.progress)
         self.steps[name] = {"rows": manifest["counts"]["rows"], "seconds": time.perf_counter() - start,
                             "plans": manifest["counts"]["plan_status"]}  # fmt: skip
@@ -111,13 +181,12 @@ class LearnRun:
 
         cfg = self.cfg
         start = time.perf_counter()
-        epochs = cfg.epochs if r == 0 else cfg.finetune_epochs
-        fit_cfg = FitConfig(epochs=epochs, patience=40 if r == 0 else 20, seed=cfg.seed, sobolev=cfg.sobolev)
         _, meta = train_surrogate(
-            [str(self.data(d)) for d in datasets], self.checkpoint(r), cfg.hidden, fit_cfg=fit_cfg,
+            [str(self.data(d)) for d in datasets], self.checkpoint(r), cfg.hidden, fit_cfg=cfg.fit_config(r),
             split_seed=cfg.seed, init=str(self.checkpoint(r - 1)) if r else None, progress=self.progress,
             target=cfg.target, members=cfg.members, plan_weight=cfg.plan_weight,
             planning={"kappa": cfg.kappa, "trust_weight": cfg.trust_weight}, concave=cfg.concave,
+            overwrite=True,  # an unfinished step's round: the run's own folder, replaced whole
         )  # fmt: skip
         self.steps[name] = {"rows": sum(meta.training["rows"].values()), "datasets": datasets,
                             "test rmse": meta.metrics["test"]["rmse"],
@@ -143,6 +212,7 @@ def measure_round(folder: Path, target: str) -> dict:
     sur = df[df.objective == "suf-surrogate"]
     err = sur.rho_pred - sur[label]
     gain_exact = float((means["suf-exact"] - means["torque"]).sum())
+    margin = BELOW_TOL * means["torque"].abs()
     gain = float((means["suf-surrogate"] - means["torque"]).sum())
     return {
         "instances": int(df.instance_id.nunique()),
@@ -155,7 +225,7 @@ def measure_round(folder: Path, target: str) -> dict:
         "surrogate [N]": float(means["suf-surrogate"].mean()),
         "share of exact gain": gain / gain_exact if gain_exact > 0 else float("nan"),
         "gain over torque [N]": gain / len(means) if len(means) else float("nan"),
-        "below torque": int((means["suf-surrogate"] < means["torque"]).sum()),
+        "below torque": int((means["suf-surrogate"] < means["torque"] - margin).sum()),
     }
 
 
@@ -192,8 +262,8 @@ def learn(run: LearnRun) -> list[dict]:
     for r in range(1, cfg.max_rounds + 1):
         name = f"round-{r}"
         step(f"plans with round {r - 1}")
-        done = run.datagen(name, "plans", cfg.round_plans, base + 100 + r,
-                           ("torque", "suf-exact", "suf-surrogate"), run.checkpoint(r - 1))  # fmt: skip
+        done = run.datagen(name, "plans", cfg.round_plans, base + 100 + r, ROUND_OBJECTIVES,
+                           run.checkpoint(r - 1))  # fmt: skip
         bar.update()
         datasets.append(name)
         record = {"round": r - 1, "rows": run.steps[f"train-{r - 1}"]["rows"],
@@ -227,19 +297,57 @@ def best_round(rounds: list[dict], key: str = "share of exact gain") -> dict:
     return rounds[max(range(len(rounds)), key=lambda i: score[i])]
 
 
-def ship(run: LearnRun, rounds: list[dict], out: Path) -> dict:
-    """Write the best measured round's checkpoint to ``out``, its card recording every round."""
-    chosen = best_round(rounds, "gain over torque [N]" if run.cfg.target == "cone" else "share of exact gain")
+def score_key(target: str) -> str:
+    """What ranks the rounds: the share of the exact gain, or for the cone target the gain over torque."""
+    return "gain over torque [N]" if target == "cone" else "share of exact gain"
+
+
+def is_measured(record: dict, target: str) -> bool:
+    """The round's own plans were compared (all three objectives solved) and its scores are finite."""
+    keys = ("mean abs(ρ̂−ρ) [N]", score_key(target))
+    return record.get("compared", 0) >= 1 and all(np.isfinite(record[k]) for k in keys)
+
+
+def choose_round(rounds: list[dict], target: str, where: Path, below_torque: bool = True) -> dict:
+    """The round to ship: the best measured one (:func:`best_round`).
+
+    Unless ``below_torque``, only among the rounds that planned no instance below torque.
+    :class:`NothingToShip` says why none can be, and where (``where``) the round checkpoints are.
+    """
+    measured = [r for r in rounds if is_measured(r, target)]
+    if not measured:
+        plans = sum(r.get("instances", 0) for r in rounds)
+        raise NothingToShip(
+            f"no round was measured: none of the {plans} fresh instances planned by the rounds was solved by "
+            f"torque, suf-exact and suf-surrogate alike, so nothing was shipped (round checkpoints: {where})"
+        )
+    allowed = measured if below_torque else [r for r in measured if r["below torque"] == 0]
+    if not allowed:
+        best = best_round(measured, score_key(target))
+        counts = ", ".join(f"round {r['round']}: {r['below torque']} of {r['compared']}" for r in measured)
+        raise NothingToShip(
+            f"every measured round planned below torque on some of its own plans ({counts}); nothing was "
+            f"shipped: pass --ship-below-torque to ship round {best['round']} anyway, or find it in "
+            f"{where / ('round-' + str(best['round']))}"
+        )
+    return best_round(allowed, score_key(target))
+
+
+def ship(run: LearnRun, rounds: list[dict], out: Path, overwrite: bool = False,
+         below_torque: bool = True) -> dict:  # fmt: skip
+    """Write the round :func:`choose_round` picks to ``out`` (replaced whole); the card lists every round."""
+    chosen = choose_round(rounds, run.cfg.target, run.work, below_torque)
     source = run.checkpoint(chosen["round"])
     models, meta, trust = load_ensemble(source)
     records = [{**r, "shipped": r["round"] == chosen["round"]} for r in rounds]
     training = {**meta.training, "learn": {"work": str(run.work), "config": run.cfg.as_dict(),
                                            "shipped round": chosen["round"]}}  # fmt: skip
     meta = dataclasses.replace(meta, rounds=records, training=training)
-    out.mkdir(parents=True, exist_ok=True)
-    save_checkpoint(out, models, meta, trust)
-    shutil.copy(source / "parity.png", out / "parity.png")
-    (out / "rounds.md").write_text(learn_summary(run, chosen) + "\n\n" + rounds_markdown(records) + "\n")
+    with staged_folder(out, "checkpoint", is_checkpoint_folder, overwrite) as stage:
+        save_checkpoint(stage, models, meta, trust)
+        shutil.copy(source / "parity.png", stage / "parity.png")
+        summary = learn_summary(run, chosen) + "\n\n" + rounds_markdown(records) + "\n"
+        (stage / "rounds.md").write_text(summary)
     return chosen
 
 

@@ -9,12 +9,20 @@ from pathlib import Path
 
 import numpy as np
 
-from surrogate.checkpoint import TARGETS, CheckpointMeta, load_ensemble, save_checkpoint
-from surrogate.errors import InvalidConfig
+from surrogate.checkpoint import (
+    TARGETS,
+    CheckpointMeta,
+    check_planning,
+    is_checkpoint_folder,
+    load_ensemble,
+    save_checkpoint,
+)
+from surrogate.errors import InvalidConfig, SolverFailed
+from surrogate.files import check_replaceable, exclusive, staged_folder
 from surrogate.network.arrays import MLPConfig
 from surrogate.network.torch_module import SufMLP, predict
 from surrogate.planning import fit_trust_region
-from training.config import FitConfig
+from training.config import FitConfig, check_network
 from training.data import load_training_data, split_by_instance
 from training.fit import fit
 from training.metrics import gradient_metrics, metrics_by, parity_plot, regression_metrics
@@ -35,8 +43,13 @@ def train_surrogate(
     planning: dict | None = None,
     trust_quantile: float = 0.99,
     concave: bool = False,
+    overwrite: bool = False,
 ) -> tuple[list[SufMLP], CheckpointMeta]:
     """Train (or, with ``init``, fine-tune) a surrogate of ``target`` and write its checkpoint ``out``.
+
+    ``out`` is locked for the whole run and checked first: it must be new, empty, or (with
+    ``overwrite``) a checkpoint, which is then replaced whole once training has finished
+    (:func:`surrogate.files.staged_folder`); an interrupted or failed run leaves it untouched.
 
     ``members`` networks are trained from seeds ``fit_cfg.seed + i`` (an ensemble,
     ``docs/DESIGN.md`` §7); rows of optimised plans weigh ``plan_weight`` in the loss; the
@@ -47,11 +60,45 @@ def train_surrogate(
     torques and forces by construction (softplus only; DESIGN §7.2). ``activation``: None
     takes softplus for a concave network and the :class:`MLPConfig` default otherwise.
     """
+    out = Path(out)
+    with exclusive(out, "--out"):
+        check_replaceable(out, "checkpoint", is_checkpoint_folder, overwrite)
+        models, meta, trust, parity = _train(folders, hidden, activation, fit_cfg, split_seed, init,
+                                             progress, target, members, plan_weight, planning,
+                                             trust_quantile, concave)  # fmt: skip
+    with staged_folder(out, "checkpoint", is_checkpoint_folder, overwrite) as stage:
+        save_checkpoint(stage, models, meta, trust)
+        y, pred, sources, title = parity
+        parity_plot(y, pred, sources, stage / "parity.png", title)
+    return models, meta
+
+
+def check_device(device: str) -> None:
+    """:class:`InvalidConfig` unless ``device`` is ``cpu``, or ``cuda`` where torch sees a GPU."""
+    if device not in ("cpu", "cuda"):
+        raise InvalidConfig(f"--device must be cpu, cuda or auto, got {device!r}")
+    if device == "cuda":
+        import torch
+
+        if not torch.cuda.is_available():
+            raise InvalidConfig("--device cuda: torch sees no CUDA device on this machine; use --device cpu "
+                                "or auto")  # fmt: skip
+
+
+def _train(folders, hidden, activation, fit_cfg, split_seed, init, progress, target, members, plan_weight,
+           planning, trust_quantile, concave):  # fmt: skip
+    """Everything :func:`train_surrogate` does but write: the models, meta, trust region and parity data."""
     if activation is None:
         activation = "softplus" if concave else MLPConfig.__dataclass_fields__["activation"].default
     fit_cfg = fit_cfg or FitConfig()
-    if members < 1 or plan_weight <= 0:
-        raise InvalidConfig(f"members must be >= 1 and plan_weight > 0, got {members}, {plan_weight}")
+    if plan_weight <= 0 or not np.isfinite(plan_weight):
+        raise InvalidConfig(f"plan_weight must be finite and > 0, got {plan_weight}")
+    check_network(tuple(hidden), members)
+    if concave and min(hidden) < 2:
+        raise InvalidConfig("a concave network needs every hidden layer at least 2 units wide")
+    planning = dict(planning or {})
+    check_planning(planning, members)
+    check_device(fit_cfg.device)
     data = load_training_data(folders, target)
     split = split_by_instance(data.groups, split_seed)
     if min(split.train.size, split.val.size, split.test.size) == 0:
@@ -91,6 +138,9 @@ def train_surrogate(
     test, val = split.test, split.val
     ensemble = lambda X: np.mean([predict(m, X) for m in models], axis=0)  # noqa: E731
     pred_test = ensemble(data.X[test])
+    if not np.isfinite(ensemble(data.X)).all():
+        raise SolverFailed("training diverged: the trained networks predict NaN or inf on some rows; "
+                           "nothing was written: lower --lr or check the data")  # fmt: skip
     metrics = {
         "test": regression_metrics(data.y[test], pred_test),
         "val": regression_metrics(data.y[val], ensemble(data.X[val])),
@@ -121,9 +171,7 @@ def train_surrogate(
     meta = CheckpointMeta(
         robot=data.robot, urdf_sha256=data.urdf_sha256, robot_spec=data.robot_spec, features=data.spec,
         config=model.config, dataset_sha256=data.dataset_sha256, metrics=metrics, training=training,
-        target=target, members=members, planning=dict(planning or {}),
+        target=target, members=members, planning=planning,
     )  # fmt: skip
-    save_checkpoint(out, models, meta, trust)
-    parity_plot(data.y[test], pred_test, data.sources[test], Path(out) / "parity.png",
-                f"{data.robot} ({target}): test split, RMSE {metrics['test']['rmse']:.2f} N")  # fmt: skip
-    return models, meta
+    title = f"{data.robot} ({target}): test split, RMSE {metrics['test']['rmse']:.2f} N"
+    return models, meta, trust, (data.y[test], pred_test, data.sources[test], title)

@@ -4,19 +4,29 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 
-from surrogate.errors import InvalidConfig
+from surrogate.errors import InvalidConfig, SolverFailed
 from training.cli.common import (
     ROBOT_HELP,
+    bounded_int,
     nonnegative_float,
     nonnegative_int,
     positive_float,
-    positive_int,
     seed_int,
 )
 from training.cli.datagen import add_cone_arguments, cone_of
 from training.cli.threads import add_threads_argument
+from training.config import (
+    MAX_GRADIENTS,
+    MAX_LAYERS,
+    MAX_MEMBERS,
+    MAX_PLANS,
+    MAX_ROUNDS,
+    MAX_STANCES,
+    MAX_WIDTH,
+)
 from trajopt.model.robots import load_robot
 
 
@@ -29,12 +39,13 @@ def _defaults():
 
 def cmd_learn(args: argparse.Namespace) -> int:
     """Run (or continue) the loop, print the rounds table, ship the best measured round to --out."""
+    from surrogate.checkpoint import is_checkpoint_folder
+    from surrogate.files import check_replaceable
     from training.config import LearnConfig
-    from training.learn import LearnRun, learn, rounds_markdown, ship
+    from training.learn import validate
 
     out = Path(args.out)
-    if (out / "model.pt").exists() and not args.overwrite:
-        raise InvalidConfig(f"{out} already holds a checkpoint; pass --overwrite to replace it")
+    check_replaceable(out, "checkpoint", is_checkpoint_folder, args.overwrite)
     robot = load_robot(args.robot)  # a bad robot or spec fails here, before any work
     cfg = LearnConfig(
         robot=args.robot, target=args.target, tasks=tuple(args.tasks or ()), stances=args.stances,
@@ -43,12 +54,36 @@ def cmd_learn(args: argparse.Namespace) -> int:
         plan_weight=args.plan_weight, error_tol=args.error_tol, seed=args.seed, gradients=args.gradients,
         sobolev=args.sobolev, cone=cone_of(args) if args.target == "cone" else None, concave=args.concave,
     )  # fmt: skip
+    validate(cfg, robot)
     suffix = ("" if args.target == "affine" else f"-{args.target}") + ("-concave" if args.concave else "")
     work = Path(args.work or Path("out") / "learn" / (robot.name + suffix))
-    run = LearnRun(cfg, work, args.workers or max(1, os.cpu_count() or 1), 60.0 * args.budget_min,
-                   progress=not args.quiet)  # fmt: skip
-    rounds = learn(run)
-    chosen = ship(run, rounds, out)
+    _check_apart(out, work)
+    try:
+        return _run(args, cfg, robot, out, work)
+    except SolverFailed as exc:  # it ran, and failed or found nothing to ship: exit 3
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
+
+
+def _check_apart(out: Path, work: Path) -> None:
+    """--out and --work are separate folders, neither inside the other (shipping replaces --out whole)."""
+    a, b = out.resolve(), work.resolve()
+    if a == b or a in b.parents or b in a.parents:
+        raise InvalidConfig(f"--out {out} and --work {work} overlap; give the checkpoint a folder of its own")
+
+
+def _run(args: argparse.Namespace, cfg, robot, out: Path, work: Path) -> int:
+    """The loop under the locks of --work (whole run) and --out (until it is shipped), then the ship."""
+    from surrogate.files import exclusive
+    from training.learn import LearnRun, choose_round, learn, rounds_markdown, ship
+
+    with exclusive(work, "--work"):
+        with exclusive(out, "--out"):  # a second writer is refused at once, not after the run
+            run = LearnRun(cfg, work, args.workers or max(1, os.cpu_count() or 1), 60.0 * args.budget_min,
+                           progress=not args.quiet)  # fmt: skip
+            rounds = learn(run)
+            choose_round(rounds, cfg.target, run.work, args.ship_below_torque)  # exit 3: --out untouched
+        chosen = ship(run, rounds, out, args.overwrite, args.ship_below_torque)
     print(f"\n{robot.name} · suf learn · target {cfg.target} · {run.elapsed() / 60:.1f} min this run\n")
     print(rounds_markdown([{**r, "shipped": r["round"] == chosen["round"]} for r in rounds]))
     if "budget" in run.steps:
@@ -84,13 +119,16 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--budget-min", type=positive_float, default=60.0,
                    help="stop before a round that would end after this many minutes (this run)")  # fmt: skip
     p.add_argument("--workers", type=nonnegative_int, default=0, help="datagen workers (default: all cores)")
-    p.add_argument("--stances", type=positive_int, default=d.stances, help="random stances labelled")
-    p.add_argument("--plans", type=positive_int, default=d.plans, help="task instances (torque, suf-exact)")
-    p.add_argument("--round-plans", type=positive_int, default=d.round_plans,
+    p.add_argument("--stances", type=bounded_int(1, MAX_STANCES), default=d.stances,
+                   help="random stances labelled")  # fmt: skip
+    p.add_argument("--plans", type=bounded_int(1, MAX_PLANS), default=d.plans,
+                   help="task instances (torque, suf-exact)")  # fmt: skip
+    p.add_argument("--round-plans", type=bounded_int(1, MAX_PLANS), default=d.round_plans,
                    help="fresh task instances planned by each round's surrogate")  # fmt: skip
-    p.add_argument("--max-rounds", type=positive_int, default=d.max_rounds, help="most rounds")
-    p.add_argument("--hidden", type=positive_int, nargs="+", default=list(d.hidden), help="hidden widths")
-    p.add_argument("--members", type=positive_int, default=d.members, help="ensemble size K")
+    p.add_argument("--max-rounds", type=bounded_int(1, MAX_ROUNDS), default=d.max_rounds, help="most rounds")
+    p.add_argument("--hidden", type=bounded_int(1, MAX_WIDTH), nargs="+", default=list(d.hidden),
+                   help=f"hidden widths (at most {MAX_LAYERS} layers)")  # fmt: skip
+    p.add_argument("--members", type=bounded_int(1, MAX_MEMBERS), default=d.members, help="ensemble size K")
     p.add_argument("--concave", action="store_true",
                    help="networks concave in the torques and forces by design (DESIGN §7.2)")  # fmt: skip
     p.add_argument("--kappa", type=nonnegative_float, default=d.kappa,
@@ -102,12 +140,16 @@ def register(sub, bench_sub) -> None:
         "--error-tol", type=positive_float, default=d.error_tol,
         help="[N] stop once the error on its own plans is below this and the gain stops rising",
     )  # fmt: skip
-    p.add_argument("--gradients", type=nonnegative_int, default=d.gradients,
+    p.add_argument("--gradients", type=bounded_int(0, MAX_GRADIENTS), default=d.gradients,
                    help="directional derivatives of the SUF labelled per row (envelope theorem)")  # fmt: skip
     p.add_argument("--sobolev", type=nonnegative_float, default=d.sobolev,
                    help="weight of the gradient-label loss (needs --gradients)")  # fmt: skip
     p.add_argument("--seed", type=seed_int, default=d.seed, help="seed of every dataset and network")
-    p.add_argument("--overwrite", action="store_true", help="replace a checkpoint already in --out")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace a checkpoint in --out whole (never another kind of folder)")  # fmt: skip
+    p.add_argument("--ship-below-torque", action="store_true",
+                   help="ship the best measured round even if it planned below torque on some of its own "
+                   "plans (otherwise such rounds are not shipped, and without another, exit 3)")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     add_threads_argument(p)
     p.set_defaults(func=cmd_learn, outputs={"out": "folder", "work": "folder"})

@@ -4,13 +4,23 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
-from surrogate.errors import InvalidConfig
+from surrogate.errors import SolverFailed
 from surrogate.network.arrays import ACTIVATIONS, MLPConfig
-from training.cli.common import nonnegative_float, positive_float, positive_int, seed_int
+from training.cli.common import bounded_float, bounded_int, nonnegative_float, seed_int
 from training.cli.threads import add_threads_argument
-from training.config import FIT_DEFAULTS
+from training.config import (
+    FIT_DEFAULTS,
+    MAX_BATCH,
+    MAX_EPOCHS,
+    MAX_LAYERS,
+    MAX_LR,
+    MAX_MEMBERS,
+    MAX_WIDTH,
+    check_network,
+)
 from trajopt.reports.tables import markdown_table
 
 MLP_DEFAULTS = MLPConfig(in_dim=1)
@@ -18,23 +28,35 @@ MLP_DEFAULTS = MLPConfig(in_dim=1)
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    """Train a surrogate and print its test metrics."""
+    """Train a surrogate and print its test metrics (exit 3 if training diverged)."""
+    from surrogate.checkpoint import check_planning, is_checkpoint_folder
+    from surrogate.files import check_replaceable
     from training.config import FitConfig
-    from training.train import train_surrogate
+    from training.data import check_dataset_folders
+    from training.train import check_device, train_surrogate
 
-    if (Path(args.out) / "model.pt").exists() and not args.overwrite:
-        raise InvalidConfig(f"{args.out} already holds a checkpoint; pass --overwrite to replace it")
+    # every refusal before the data loads: --out, --data, the network's size, the planner, the device
+    check_replaceable(Path(args.out), "checkpoint", is_checkpoint_folder, args.overwrite)
+    check_dataset_folders(args.data)
+    check_network(tuple(args.hidden), args.members)
+    planning = {"kappa": args.kappa, "trust_weight": args.trust_weight}
+    check_planning(planning, args.members)
     device = args.device
     if device == "auto":
         import torch
 
         device = "cuda" if torch.cuda.is_available() else "cpu"
+    check_device(device)
     cfg = FitConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, patience=args.patience,
                     seed=args.seed, device=device, sobolev=args.sobolev)  # fmt: skip
-    _, meta = train_surrogate(args.data, args.out, tuple(args.hidden), args.activation, cfg, args.seed,
-                              args.init, progress=not args.quiet, target=args.target, members=args.members,
-                              plan_weight=args.plan_weight, concave=args.concave,
-                              planning={"kappa": args.kappa, "trust_weight": args.trust_weight})  # fmt: skip
+    try:
+        _, meta = train_surrogate(args.data, args.out, tuple(args.hidden), args.activation, cfg, args.seed,
+                                  args.init, progress=not args.quiet, target=args.target,
+                                  members=args.members, plan_weight=args.plan_weight, concave=args.concave,
+                                  planning=planning, overwrite=args.overwrite)  # fmt: skip
+    except SolverFailed as exc:  # training ran and diverged: exit 3, as a failed solve
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
     m = meta.metrics["test"]
     print(
         f"\n{meta.robot} surrogate of the {meta.target} SUF, {meta.training['rows']} rows, device {device}\n"
@@ -72,10 +94,10 @@ def register(sub, bench_sub) -> None:
                    "or rho_best (§3.5)")  # fmt: skip
     p.add_argument(
         "--hidden",
-        type=positive_int,
+        type=bounded_int(1, MAX_WIDTH),
         nargs="+",
         default=list(MLP_DEFAULTS.hidden),
-        help="width of each hidden layer",
+        help=f"width of each hidden layer (at most {MAX_LAYERS} layers)",
     )
     p.add_argument(
         "--activation",
@@ -85,31 +107,34 @@ def register(sub, bench_sub) -> None:
     )
     p.add_argument("--concave", action="store_true",
                    help="networks concave in the torques and forces by design (DESIGN §7.2)")  # fmt: skip
-    p.add_argument(
-        "--epochs", type=positive_int, default=FIT_DEFAULTS.epochs, help="most passes over the training split"
-    )
-    p.add_argument("--batch", type=positive_int, default=FIT_DEFAULTS.batch, help="mini-batch size")
-    p.add_argument("--lr", type=positive_float, default=FIT_DEFAULTS.lr, help="AdamW learning rate")
+    p.add_argument("--epochs", type=bounded_int(1, MAX_EPOCHS), default=FIT_DEFAULTS.epochs,
+                   help="most passes over the training split")  # fmt: skip
+    p.add_argument("--batch", type=bounded_int(1, MAX_BATCH), default=FIT_DEFAULTS.batch,
+                   help="mini-batch size")  # fmt: skip
+    p.add_argument("--lr", type=bounded_float(0.0, MAX_LR, strict=True), default=FIT_DEFAULTS.lr,
+                   help="AdamW learning rate")  # fmt: skip
     p.add_argument(
         "--patience",
-        type=positive_int,
+        type=bounded_int(1, MAX_EPOCHS),
         default=FIT_DEFAULTS.patience,
         help="early stopping: epochs without improvement",
     )
     p.add_argument("--seed", type=seed_int, default=0, help="split and initialisation seed")
     p.add_argument("--sobolev", type=nonnegative_float, default=FIT_DEFAULTS.sobolev,
                    help="weight of the gradient-label loss (datasets made with --gradients)")  # fmt: skip
-    p.add_argument("--members", type=positive_int, default=1,
+    p.add_argument("--members", type=bounded_int(1, MAX_MEMBERS), default=1,
                    help="ensemble size K (networks from seeds seed…seed+K−1; DESIGN §7)")  # fmt: skip
-    p.add_argument("--plan-weight", type=positive_float, default=1.0,
+    p.add_argument("--plan-weight", type=bounded_float(0.0, None, strict=True), default=1.0,
                    help="loss weight of rows from optimised plans (stances weigh 1)")  # fmt: skip
     p.add_argument("--kappa", type=nonnegative_float, default=0.0,
                    help="planner default: cost = mean − kappa · spread of the ensemble")  # fmt: skip
     p.add_argument("--trust-weight", type=nonnegative_float, default=0.0,
                    help="planner default: β of the trust-region penalty β·max(0, d − r)² [N]")  # fmt: skip
-    p.add_argument("--device", default="auto", help="cpu, cuda, or auto")
+    p.add_argument("--device", choices=("cpu", "cuda", "auto"), default="auto",
+                   help="where to train; auto: cuda when torch sees a GPU, else cpu")  # fmt: skip
     p.add_argument("--json", help="also write the metrics here")
-    p.add_argument("--overwrite", action="store_true", help="replace a checkpoint already in --out")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace a checkpoint in --out whole (never another kind of folder)")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_threads_argument(p)
     p.set_defaults(func=cmd_train, outputs={"out": "folder", "json": "file"})
