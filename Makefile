@@ -109,9 +109,10 @@ chapter3: install
 # its evaluation against nominal, random postures and the per-episode optimiser; the step by part.
 RL_V1 := out/rl/v1
 RL_V1_REWARD := best
+# Its shipped round 0 planned 1 of 11 measured instances below torque: shipping it needs the flag.
 best-checkpoint: install
 	$(LEARN) --robot anymal_kinova --target best --stances 30000 --plans 24 --round-plans 12 --max-rounds 3 \
-		--budget-min 40 --out checkpoints/anymal_kinova-best
+		--budget-min 40 --ship-below-torque --out checkpoints/anymal_kinova-best
 rl-v1: install
 	for seed in 0 1 2; do for algo in PPO SAC; do \
 		$(BIN)/suf rl train --env v1 --algo $$algo --seed $$seed --timesteps 30000 --envs 1 --quiet \
