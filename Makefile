@@ -27,7 +27,7 @@ install: $(VENV)/.installed
 # The main job: plan pick-place on anymal_kinova with the shipped surrogate, judged by the exact SUF.
 demo: install
 	$(BIN)/suf plan --task pick-place --knots 21 --objective suf-surrogate \
-	    --checkpoint checkpoints/anymal_kinova --out out/demo | tee bench/demo.md
+	    --checkpoint checkpoints/anymal_kinova --overwrite --out out/demo | tee bench/demo.md
 
 test: install
 	$(BIN)/ruff check .

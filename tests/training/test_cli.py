@@ -92,7 +92,8 @@ def test_plan_refine_runs_the_coarse_to_fine_chain_and_refuses_bad_levels(tmp_pa
     from training.cli.main import main as cli
 
     out = tmp_path / "refined"
-    argv = ["plan", "--task", "pick-place", "--objective", "torque", "--no-html", "--out", str(out)]
+    argv = ["plan", "--task", "pick-place", "--objective", "torque", "--no-html", "--overwrite",
+            "--out", str(out)]  # fmt: skip
     assert cli([*argv, "--refine", "5,9"]) == 0
     chain = json.loads((out / "summary.json").read_text())["chain"]
     assert [(c["objective"], c["knots"]) for c in chain] == [("feasible", 5), ("torque", 5), ("torque", 9)]

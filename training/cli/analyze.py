@@ -10,17 +10,32 @@ import numpy as np
 from training.cli.common import nonnegative_int
 from trajopt.reports.tables import markdown_table
 
+ANALYSIS_FILES = ("suf_true.png", "limb_lock.png", "frames.png", "polytope.png", "polytope.html",
+                  "analysis.json")  # fmt: skip
+"""Every file ``suf analyze`` may write into its folder."""
+
+
+def is_analysis_folder(path: Path) -> bool:
+    """``path`` is a folder written by ``suf analyze``: its files only, with ``analysis.json``."""
+    names = {p.name for p in Path(path).iterdir()} if Path(path).is_dir() else set()
+    return "analysis.json" in names and names <= set(ANALYSIS_FILES)
+
 
 def cmd_analyze(args: argparse.Namespace) -> int:
     """Robustness views of a saved trajectory: PNGs, JSON and an HTML 3-D view."""
+    from surrogate.files import check_replaceable, staged_folder
     from trajopt.reports.analysis import analyse, load_trajectory
     from trajopt.reports.analysis_views import write_analysis
 
+    out = Path(args.out)
+    check_replaceable(out, "robustness analysis", is_analysis_folder, args.overwrite)  # before any work
     robot, traj, note = load_trajectory(args.trajectory, args.robot)
     if note:
         print(note)
     a = analyse(robot, traj, tuple(args.frame or ()), args.knot)
-    paths = write_analysis(robot, traj, a, Path(args.out))
+    with staged_folder(out, "robustness analysis", is_analysis_folder, overwrite=args.overwrite) as staging:
+        written = write_analysis(robot, traj, a, staging)
+    paths = {name: out / path.name for name, path in written.items()}
     p = a.polytope
     rows = [
         ("knots", len(a.t)),
@@ -54,5 +69,6 @@ def register(sub, bench_sub) -> None:
     p.add_argument(
         "--robot", help="judge with this robot (a name or .toml) instead of the one stored in the file"
     )
-    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--out", required=True, help="output folder (written whole when the analysis is done)")
+    p.add_argument("--overwrite", action="store_true", help="replace an analysis already in --out, whole")
     p.set_defaults(func=cmd_analyze, outputs={"out": "folder"})

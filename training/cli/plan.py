@@ -118,12 +118,26 @@ def _refined_chain(robot, task, args, options, surrogate, own):
     return refined.steps
 
 
+def _write_plan(args, chain, judgement, chain_suf, learned) -> dict[str, Path]:
+    """Write the plan's files into a staging folder that replaces ``--out`` whole once complete."""
+    from surrogate.files import staged_folder
+    from trajopt.reports.plan_files import is_plan_folder, write_outputs
+
+    out = Path(args.out)
+    with staged_folder(out, "plan", is_plan_folder, overwrite=args.overwrite) as staging:
+        written = write_outputs(chain, judgement, staging, chain_suf, html=not args.no_html,
+                                meshes=args.meshes, learned=learned)  # fmt: skip
+    return {name: out / path.name for name, path in written.items()}
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     """Plan a task, judge it (Pinocchio, exact SUF, ρ*), write trajectory, summary, plot and 3-D view."""
-    from trajopt.reports.plan_files import write_outputs
+    from surrogate.files import check_replaceable
+    from trajopt.reports.plan_files import is_plan_folder
     from trajopt.transcription.judge import judge_result
     from trajopt.transcription.solve import SolveOptions, plan
 
+    check_replaceable(Path(args.out), "plan", is_plan_folder, args.overwrite)  # before any work
     task = get_task(args.task)
     if args.slope is not None:
         task = task.with_options(slope_deg=args.slope)
@@ -164,8 +178,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if surrogate is not None and surrogate.target == "cone":
         learned = [float(np.nanmean(judge_result(r, surrogate, rho_star=False).label)) for r in chain[:-1]]
         learned.append(float(np.nanmean(judgement.label)))
-    paths = write_outputs(chain, judgement, Path(args.out), chain_suf, html=not args.no_html,
-                          meshes=args.meshes, learned=learned)  # fmt: skip
+    paths = _write_plan(args, chain, judgement, chain_suf, learned)
     print(
         f"{robot.name} · {task.name} · {args.objective} · {result.problem.knots} knots "
         f"({args.dynamics} dynamics)\n"
@@ -263,5 +276,6 @@ def register(sub, bench_sub) -> None:
     )
     p.add_argument("--no-html", action="store_true", help="skip the 3-D HTML animation")
     p.add_argument("--meshes", action="store_true", help="embed the visual meshes in the HTML (~100 MB)")
-    p.add_argument("--out", default="out/plan", help="output folder")
+    p.add_argument("--out", default="out/plan", help="output folder (written whole when the plan is done)")
+    p.add_argument("--overwrite", action="store_true", help="replace a plan already in --out, whole")
     p.set_defaults(func=cmd_plan, outputs={"out": "folder"})

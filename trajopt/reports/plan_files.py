@@ -15,6 +15,15 @@ from trajopt import __version__
 from trajopt.transcription.judge import Judgement
 from trajopt.transcription.solve import TrajOptResult
 
+PLAN_FILES = ("trajectory.npz", "summary.json", "suf.png", "animation.html")
+"""Every file ``suf plan`` may write into its folder."""
+
+
+def is_plan_folder(path: Path) -> bool:
+    """``path`` is a folder written by ``suf plan``: plan files only, with a trajectory or a summary."""
+    names = {p.name for p in Path(path).iterdir()} if Path(path).is_dir() else set()
+    return bool(names) and names <= set(PLAN_FILES) and bool(names & {"trajectory.npz", "summary.json"})
+
 
 def summary(chain: list[TrajOptResult], judgement: Judgement, chain_suf: list[float],
             learned: list[float] | None = None) -> dict:  # fmt: skip
@@ -106,7 +115,10 @@ def write_outputs(
     meshes: bool = False,
     learned: list[float] | None = None,
 ) -> dict[str, Path]:
-    """Write every file of ``suf plan`` into ``out``; returns their paths."""
+    """Write every file of ``suf plan`` into ``out``; returns their paths.
+
+    ``out`` is written in place: the CLI passes a staging folder that replaces ``--out`` whole.
+    """
     out.mkdir(parents=True, exist_ok=True)
     result = chain[-1]
     traj = result.trajectory.with_results(suf=judgement.affine, suf_true=judgement.rho_star)

@@ -7,7 +7,11 @@ objective (for example feasible → torque → suf-exact) from a quasi-static in
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 
 import casadi as ca
@@ -123,8 +127,10 @@ def trajectory_of(problem: TrajOptProblem, blocks: dict[str, np.ndarray]) -> Tra
     )  # fmt: skip
 
 
-def _solver(problem: TrajOptProblem, options: SolveOptions, scales: np.ndarray) -> ca.Function:
+def _solver(problem: TrajOptProblem, options: SolveOptions, scales: np.ndarray,
+            stop: ca.Callback) -> ca.Function:  # fmt: skip
     opts = {
+        "iteration_callback": stop,
         "ipopt.max_iter": options.max_iter,
         "ipopt.tol": options.tol,
         "ipopt.constr_viol_tol": options.constr_viol_tol,
@@ -152,6 +158,76 @@ def _solver(problem: TrajOptProblem, options: SolveOptions, scales: np.ndarray) 
     return ca.nlpsol("trajopt", "ipopt", nlp, {**opts, **extra})
 
 
+class _StopOnCtrlC(ca.Callback):
+    """IPOPT's iteration callback: stop the solve (``User_Requested_Stop``) once Ctrl-C was pressed."""
+
+    def __init__(self, nx: int, ng: int, seen: list):
+        ca.Callback.__init__(self)
+        self.nx, self.ng, self.seen = nx, ng, seen
+        self.construct("stop_on_ctrl_c", {})
+
+    def get_n_in(self):
+        """Inputs: the outputs of ``nlpsol`` (CasADi's iteration-callback interface)."""
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        """One output: non-zero stops IPOPT."""
+        return 1
+
+    def get_name_in(self, i):
+        """``nlpsol``'s output names."""
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        """The stop flag."""
+        return "stop"
+
+    def get_sparsity_in(self, i):
+        """Dense ``x``, ``f``, ``g`` and multipliers; the parameters are empty."""
+        name = ca.nlpsol_out(i)
+        n = {"f": 1, "x": self.nx, "lam_x": self.nx, "g": self.ng, "lam_g": self.ng}.get(name)
+        return ca.Sparsity.dense(n) if n is not None else ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        """1 (stop) once Ctrl-C was recorded."""
+        return [1 if self.seen else 0]
+
+
+@contextlib.contextmanager
+def _ctrl_c_recorded(seen: list) -> Iterator[None]:
+    """While IPOPT runs, Ctrl-C is recorded in ``seen`` instead of raised.
+
+    Raised inside CasADi, ``KeyboardInterrupt`` is swallowed and IPOPT returns
+    ``NonIpopt_Exception_Thrown`` (a "failed" plan, exit 3, and a CasADi warning); recorded,
+    it stops IPOPT at its next iteration (:class:`_StopOnCtrlC`) and the caller re-raises it.
+    Only the main thread with a Python SIGINT handler is wrapped.
+    """
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.getsignal(signal.SIGINT) if main else None
+    if not callable(previous):
+        yield
+        return
+    signal.signal(signal.SIGINT, lambda signum, frame: seen.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _run_solver(solver: ca.Function, seen: list, **inputs) -> dict:
+    """``solver(**inputs)``; ``KeyboardInterrupt`` when Ctrl-C came during it, whatever IPOPT returned."""
+    with _ctrl_c_recorded(seen):
+        try:
+            sol = solver(**inputs)
+        except Exception:
+            if seen:
+                raise KeyboardInterrupt from None
+            raise
+    if seen:
+        raise KeyboardInterrupt
+    return sol
+
+
 def solve(
     problem: TrajOptProblem,
     options: SolveOptions | None = None,
@@ -173,13 +249,15 @@ def solve(
         options = replace(options, ipopt=WARM_START_IPOPT + tuple(options.ipopt))
     start = time.perf_counter()
     s = variable_scales(problem) if options.scale_variables else np.ones(problem.x.shape[0])
-    solver = _solver(problem, options, s)
+    seen: list = []  # Ctrl-C during the solve (see _ctrl_c_recorded)
+    stop = _StopOnCtrlC(problem.x.shape[0], problem.g.shape[0], seen)
+    solver = _solver(problem, options, s, stop)
     setup = time.perf_counter() - start + problem.build_time
     x0 = cold_start(problem) if x0 is None else x0
     start = time.perf_counter()
     start_duals = {} if duals is None else {"lam_g0": duals.g, "lam_x0": duals.x * s}
-    sol = solver(x0=x0 / s, lbx=problem.lbx / s, ubx=problem.ubx / s, lbg=problem.lbg, ubg=problem.ubg,
-                 **start_duals)  # fmt: skip
+    sol = _run_solver(solver, seen, x0=x0 / s, lbx=problem.lbx / s, ubx=problem.ubx / s, lbg=problem.lbg,
+                      ubg=problem.ubg, **start_duals)  # fmt: skip
     wall = time.perf_counter() - start
     stats = solver.stats()
     x = s * np.array(sol["x"]).ravel()
