@@ -3,6 +3,7 @@ through the installed ``suf`` (issue 28 §3): one ``error:`` line, the documente
 lost or half-written output folder. Each case is a subprocess, as a user runs it."""
 
 import hashlib
+import json
 import os
 import pty
 import re
@@ -15,6 +16,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.slow  # one subprocess per case: `make test` runs them, `make test-fast` does not
@@ -157,3 +159,110 @@ def test_ctrl_c_inside_ipopt_leaves_a_reused_out_as_it_was(html_plan, tmp_path):
     before = digest(out)
     refused(interrupt_in_ipopt([*SLOW_PLAN, "--overwrite", "--out", out]), code=130, match="interrupted")
     assert digest(out) == before and not leftovers(out)
+
+
+# -- item 5: robot specs ----------------------------------------------------------------------
+PANDA = {
+    "urdf": "panda_description/urdf/panda.urdf",
+    "floating_base": False,
+    "ee_frame": "panda_hand_tcp",
+    "srdf": "panda_description/srdf/panda.srdf",
+    "srdf_state": "default",
+    "locked_joints": ["panda_finger_joint1", "panda_finger_joint2"],
+}
+ANYMAL = {
+    "urdf": "anymal_b_simple_description/robots/anymal-kinova.urdf",
+    "floating_base": True,
+    "contact_frames": ["LF_FOOT", "LH_FOOT", "RF_FOOT", "RH_FOOT"],
+    "ee_frame": "j2s6s200_end_effector",
+    "srdf": "anymal_b_simple_description/srdf/anymal-kinova.srdf",
+    "srdf_state": "standing_with_arm_up",
+}
+
+
+def toml_value(v):
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + " }"
+    return repr(v)  # inf and nan are TOML floats
+
+
+def spec_file(tmp_path, name, base, **fields):
+    path = tmp_path / f"{name}.toml"
+    path.write_text("".join(f"{k} = {toml_value(v)}\n" for k, v in {"name": name, **base, **fields}.items()))
+    return path
+
+
+@pytest.mark.parametrize(
+    "base, fields, match",
+    [
+        (PANDA, {"base_pose": [0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 1.0]}, "base_pose is for a floating base only"),
+        (ANYMAL, {"locked_joints": ["root_joint"]}, "floating base cannot be locked"),
+        (PANDA, {"payload": {"mass": float("inf")}}, "payload mass must be a number > 0 kg (finite)"),
+        (PANDA, {"payload": {"mass": float("nan")}}, "payload mass must be a number > 0 kg (finite)"),
+        (PANDA, {"payload": {"mass": 1.0, "offset": [0.0, 0.0, float("inf")]}}, "payload offset"),
+        (PANDA, {"payload": {"mass": 1.0, "radius": float("inf")}}, "payload radius and length"),
+        (PANDA, {"payload": {"mass": 1e300, "length": 1e200}}, "no finite inertia"),
+        (PANDA, {"friction": float("inf")}, "friction must be a finite number > 0"),
+        (PANDA, {"friction": float("nan")}, "friction must be a finite number > 0"),
+        (PANDA, {"torque_limits": {"panda_joint1": float("inf")}}, "torque_limits must be finite"),
+        (PANDA, {"torque_limits": {"panda_joint1": -5.0}}, "torque_limits must be finite numbers > 0"),
+        (PANDA, {"nominal": {"panda_joint1": float("nan")}}, "nominal joint values must be finite"),
+        (PANDA, {"nominal": {"panda_joint1": 100.0}}, "outside its position limits"),
+        (ANYMAL, {"base_pose": [0.0, 0.0, float("inf"), 0.0, 0.0, 0.0, 1.0]}, "7 finite numbers"),
+        (ANYMAL, {"base_pose": [0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0]}, "quaternion"),
+    ],
+)  # fmt: skip
+def test_a_bad_robot_spec_is_refused_at_load_in_one_line(tmp_path, base, fields, match):
+    spec = spec_file(tmp_path, "bad", base, **fields)
+    refused(suf("robots", "--robot", spec), match=match)
+    refused(suf("suf", "--robot", spec), match=match)
+
+
+def test_a_good_floating_base_pose_is_still_accepted(tmp_path):
+    spec = spec_file(tmp_path, "posed", ANYMAL, base_pose=[0.0, 0.0, 0.47, 0.0, 0.0, 0.0, 1.0])
+    ok(suf("robots", "--robot", spec))
+
+
+# -- item 7: state and trajectory files, parser bounds -----------------------------------------
+def test_a_binary_state_file_is_one_error_line(tmp_path):
+    state = tmp_path / "state.json"
+    state.write_bytes(bytes(range(256)) * 4)
+    refused(suf("suf", "--state", state), match="cannot read state file")
+
+
+@pytest.mark.parametrize(
+    "key, value, match",
+    [
+        ("mu", np.array("abc"), "mu must be one finite number > 0"),
+        ("mu", np.array("0.7"), "mu must be one finite number > 0"),
+        ("mu", np.array([0.7, 0.7]), "mu must be one finite number > 0"),
+        ("mu", np.array(np.nan), "mu must be one finite number > 0"),
+        ("step", np.array(-0.1), "step must be one finite number > 0"),
+        ("q", np.array("q"), "q must be a 2-D array of numbers"),
+        ("q", np.zeros(3), "q must be a 2-D array of numbers"),
+        ("tau", "nan", "tau holds non-finite values"),
+        ("contacts", np.array([1.0, 2.0]), "contacts must be a list of frame names"),
+    ],
+)  # fmt: skip
+def test_a_trajectory_with_a_bad_field_is_one_error_line(html_plan, tmp_path, key, value, match):
+    npz = dict(np.load(html_plan / "trajectory.npz"))
+    npz[key] = np.full_like(npz[key], np.nan) if isinstance(value, str) and value == "nan" else value
+    bad = tmp_path / "trajectory.npz"
+    np.savez(bad, **npz)
+    refused(suf("analyze", bad, "--out", tmp_path / "a"), match=match)
+    assert not (tmp_path / "a").exists()
+
+
+@pytest.mark.parametrize(
+    "option", [["--duration", "inf"], ["--duration", "nan"], ["--ipopt-print-level", "13"],
+               ["--ipopt-print-level", "4294967296"], ["--ipopt-print-level", "-1"]],
+)  # fmt: skip
+def test_plan_refuses_an_out_of_range_option_in_the_parser(tmp_path, option):
+    refused(suf(*QUICK_PLAN, *option, "--out", tmp_path / "p"), match=option[0])
+    assert not (tmp_path / "p").exists()

@@ -31,6 +31,14 @@ def robots_dir() -> Path:
     return Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
 
 
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _is_finite(x) -> bool:
+    return _is_number(x) and bool(np.isfinite(x))
+
+
 @dataclass(frozen=True)
 class Payload:
     """A rigid payload held at the EE frame: a point mass, or a solid cylinder along the frame's z axis."""
@@ -45,19 +53,26 @@ class Payload:
     """Centre of mass in the EE frame [m]."""
 
     def __post_init__(self) -> None:
-        if not (_is_number(self.mass) and self.mass > 0):
-            raise InvalidRobotSpec(f"payload mass must be a number > 0 kg, got {self.mass!r}")
-        if not all(_is_number(x) and x >= 0 for x in (self.radius, self.length)):
-            raise InvalidRobotSpec(f"payload radius and length must be >= 0 m, got {self.radius}, "
-                                   f"{self.length}")  # fmt: skip
-        if len(self.offset) != 3 or not all(_is_number(x) for x in self.offset):
-            raise InvalidRobotSpec(f"payload offset must be 3 numbers [m], got {self.offset!r}")
+        if not (_is_finite(self.mass) and self.mass > 0):
+            raise InvalidRobotSpec(f"payload mass must be a number > 0 kg (finite), got {self.mass!r}")
+        if not all(_is_finite(x) and x >= 0 for x in (self.radius, self.length)):
+            raise InvalidRobotSpec(f"payload radius and length must be finite numbers >= 0 m, got "
+                                   f"{self.radius!r}, {self.length!r}")  # fmt: skip
+        if len(self.offset) != 3 or not all(_is_finite(x) for x in self.offset):
+            raise InvalidRobotSpec(f"payload offset must be 3 finite numbers [m], got {self.offset!r}")
+        with np.errstate(over="ignore"):
+            finite = np.all(np.isfinite(self._rotational())) and np.isfinite(self.mass * np.sum(self.offset))
+        if not finite:
+            raise InvalidRobotSpec(f"payload of {self.mass:g} kg with these dimensions has no finite inertia")
+
+    def _rotational(self) -> np.ndarray:
+        """Rotational inertia about the centre of mass [kg m²] (the cylinder's axis along z)."""
+        m, r, h = self.mass, self.radius, self.length
+        return np.diag([m * (3 * r * r + h * h) / 12, m * (3 * r * r + h * h) / 12, m * r * r / 2])
 
     def inertia(self) -> pin.Inertia:
         """Spatial inertia about the EE frame's origin (the cylinder's axis along z)."""
-        m, r, h = self.mass, self.radius, self.length
-        rotational = np.diag([m * (3 * r * r + h * h) / 12, m * (3 * r * r + h * h) / 12, m * r * r / 2])
-        return pin.Inertia(m, np.array(self.offset, float), rotational)
+        return pin.Inertia(self.mass, np.array(self.offset, float), self._rotational())
 
 
 @dataclass(frozen=True)
@@ -86,14 +101,34 @@ class RobotSpec:
     """A payload at the EE frame, part of the model: dynamics, SUF and every objective see it."""
 
     def __post_init__(self) -> None:
-        if not self.friction > 0:
-            raise InvalidRobotSpec(f"{self.name}: friction must be > 0, got {self.friction}")
+        if not (_is_finite(self.friction) and self.friction > 0):
+            raise InvalidRobotSpec(f"{self.name}: friction must be a finite number > 0, got "
+                                   f"{self.friction!r}")  # fmt: skip
         if self.floating_base and not self.contact_frames:
             raise InvalidRobotSpec(f"{self.name}: a floating-base robot needs contact_frames")
-        if self.base_pose is not None and len(self.base_pose) != 7:
-            raise InvalidRobotSpec(f"{self.name}: base_pose needs 7 numbers (xyz + quat xyzw)")
+        self._check_base_pose()
+        bad = {k: v for k, v in self.nominal.items() if not _is_finite(v)}
+        if bad:
+            raise InvalidRobotSpec(f"{self.name}: nominal joint values must be finite numbers, got {bad}")
+        bad = {k: v for k, v in self.torque_limits.items() if not (_is_finite(v) and v > 0)}
+        if bad:
+            raise InvalidRobotSpec(f"{self.name}: torque_limits must be finite numbers > 0 [N·m], got {bad}")
         if (self.srdf is None) != (self.srdf_state is None):
             raise InvalidRobotSpec(f"{self.name}: give both srdf and srdf_state, or neither")
+
+    def _check_base_pose(self) -> None:
+        """``base_pose``: a floating base only, 7 finite numbers with a non-zero quaternion."""
+        pose = self.base_pose
+        if pose is None:
+            return
+        if not self.floating_base:
+            raise InvalidRobotSpec(f"{self.name}: base_pose is for a floating base only; this spec has "
+                                   "floating_base = false (set the joints with nominal)")  # fmt: skip
+        if len(pose) != 7 or not all(_is_finite(v) for v in pose):
+            raise InvalidRobotSpec(f"{self.name}: base_pose needs 7 finite numbers (xyz + quat xyzw), got "
+                                   f"{pose!r}")  # fmt: skip
+        if not np.linalg.norm(np.asarray(pose[3:], float)) > 1e-9:
+            raise InvalidRobotSpec(f"{self.name}: base_pose quaternion (the last 4 numbers) must be non-zero")
 
     def as_dict(self) -> dict:
         """JSON-ready form (tuples as lists), stored in datasets, checkpoints and trajectory files.
@@ -134,10 +169,6 @@ REGISTERED: Mapping[str, RobotSpec] = MappingProxyType(
     }
 )
 DEFAULT_ROBOT = "anymal_kinova"
-
-
-def _is_number(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
 def _names(where: str, key: str, value) -> tuple[str, ...]:
@@ -191,7 +222,10 @@ def spec_from_mapping(raw: dict, where: str) -> RobotSpec:
             if not isinstance(values["offset"], (list, tuple)):
                 raise InvalidRobotSpec(f"{where}: payload offset must be 3 numbers, got {values['offset']!r}")
             values["offset"] = tuple(values["offset"])
-        out["payload"] = Payload(**values)
+        try:
+            out["payload"] = Payload(**values)
+        except InvalidRobotSpec as exc:
+            raise InvalidRobotSpec(f"{where}: {exc}") from None
     if "friction" in out:
         if not _is_number(out["friction"]):
             raise InvalidRobotSpec(f"{where}: friction must be a number, got {out['friction']!r}")
@@ -360,6 +394,15 @@ def _joint_id(model: pin.Model, name: str) -> int:
     return model.getJointId(name)
 
 
+def _lockable_joint(spec: RobotSpec, model: pin.Model, name: str) -> int:
+    """Id of a joint in ``locked_joints``; the floating base's own joint cannot be locked."""
+    jid = _joint_id(model, name)
+    if spec.floating_base and model.joints[jid].idx_v < 6:
+        raise InvalidRobotSpec(f"{spec.name}: locked_joints names {name!r}, the floating base's joint; a "
+                               "floating base cannot be locked (set floating_base = false for a fixed base)")
+    return jid
+
+
 def nominal_configuration(spec: RobotSpec, model: pin.Model) -> np.ndarray:
     """The configuration of the spec's SRDF state (or neutral), with its joint overrides and base pose."""
     q = pin.neutral(model)
@@ -373,6 +416,10 @@ def nominal_configuration(spec: RobotSpec, model: pin.Model) -> np.ndarray:
         joint = model.joints[_joint_id(model, name)]
         if joint.nq != 1:
             raise InvalidRobotSpec(f"nominal value for multi-DoF joint {name!r} is not supported")
+        low, high = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+        if not low - 1e-9 <= value <= high + 1e-9:
+            raise InvalidRobotSpec(f"{spec.name}: nominal {name} = {value:g} is outside its position limits "
+                                   f"[{low:g}, {high:g}]")  # fmt: skip
         q[joint.idx_q] = float(value)
     if spec.base_pose is not None:
         q[:7] = spec.base_pose
@@ -392,7 +439,7 @@ def load_robot(name_or_path: str | Path | RobotSpec) -> Robot:
         raise InvalidRobotSpec(f"Pinocchio cannot parse {urdf}: {exc}") from exc
     q_full = nominal_configuration(spec, model)
     if spec.locked_joints:
-        lock = [_joint_id(model, name) for name in spec.locked_joints]
+        lock = [_lockable_joint(spec, model, name) for name in spec.locked_joints]
         reduced = pin.buildReducedModel(model, lock, q_full)
         q_nominal = pin.neutral(reduced)
         for jid in range(1, reduced.njoints):

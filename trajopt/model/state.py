@@ -123,7 +123,7 @@ def load_state_json(robot: Robot, path: str | Path) -> dict:
     """Read a state JSON file: keys ``q`` (required), ``tau``, ``lam``, ``contacts``, ``mu``, ``normals``."""
     try:
         raw = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError) as exc:  # ValueError: not JSON, or not UTF-8 text (a binary file)
         raise InvalidState(f"cannot read state file {path}: {exc}") from exc
     allowed = {"q", "tau", "lam", "contacts", "mu", "normals"}
     if not isinstance(raw, dict) or "q" not in raw or set(raw) - allowed:

@@ -161,10 +161,41 @@ class Trajectory:
             spec = json.loads(str(npz["robot_spec"]))
         except (KeyError, ValueError) as exc:
             raise BadTrajectory(f"{path} holds no readable robot spec: {exc}") from exc
+        missing = sorted(set(known) - set(npz) - {"urdf_sha256"})
+        if missing:
+            raise BadTrajectory(f"{path} lacks the keys {missing}: not a trajectory written by suf plan")
+        arrays = {k: _numeric(path, k, npz[k], ndim) for k, ndim in _NDIM.items()}
+        contacts = npz["contacts"]
+        if contacts.ndim != 1 or contacts.dtype.kind != "U":
+            raise BadTrajectory(f"{path}: contacts must be a list of frame names, got {contacts.dtype} "
+                                f"of shape {contacts.shape}")  # fmt: skip
+        step, mu = _positive(path, "step", npz["step"]), _positive(path, "mu", npz["mu"])
         return cls(
-            robot=str(npz["robot"]), contacts=tuple(str(c) for c in npz["contacts"]), step=float(npz["step"]),
-            **{k: npz[k] for k in _ARRAYS if k != "stance"}, stance=npz["stance"].astype(bool),
-            mu=float(npz["mu"]), task=str(npz["task"]), objective=str(npz["objective"]), robot_spec=spec,
+            robot=str(npz["robot"]), contacts=tuple(str(c) for c in contacts), step=step,
+            **{k: arrays[k] for k in _ARRAYS if k != "stance"}, stance=arrays["stance"].astype(bool),
+            mu=mu, task=str(npz["task"]), objective=str(npz["objective"]), robot_spec=spec,
             urdf_sha256=str(npz.get("urdf_sha256", "")),
             results={k: v for k, v in npz.items() if k not in known},
         )  # fmt: skip
+
+
+_NDIM = {"q": 2, "v": 2, "tau": 2, "lam": 2, "stance": 2, "normals": 3}
+"""Dimensions of each array of ``trajectory.npz``."""
+
+
+def _numeric(path: Path, key: str, value: np.ndarray, ndim: int) -> np.ndarray:
+    """``value`` as a finite float array of ``ndim`` dimensions; :class:`BadTrajectory` otherwise."""
+    if value.dtype.kind not in "biuf" or value.ndim != ndim:
+        raise BadTrajectory(f"{path}: {key} must be a {ndim}-D array of numbers, got {value.dtype} of shape "
+                            f"{value.shape}")  # fmt: skip
+    value = value.astype(float)
+    if not np.all(np.isfinite(value)):
+        raise BadTrajectory(f"{path}: {key} holds non-finite values")
+    return value
+
+
+def _positive(path: Path, key: str, value: np.ndarray) -> float:
+    """The finite positive number stored under ``key``; :class:`BadTrajectory` otherwise."""
+    if value.shape != () or value.dtype.kind not in "iuf" or not (np.isfinite(value) and value > 0):
+        raise BadTrajectory(f"{path}: {key} must be one finite number > 0, got {value!r}"[:300])
+    return float(value)
