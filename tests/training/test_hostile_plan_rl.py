@@ -266,3 +266,24 @@ def test_a_trajectory_with_a_bad_field_is_one_error_line(html_plan, tmp_path, ke
 def test_plan_refuses_an_out_of_range_option_in_the_parser(tmp_path, option):
     refused(suf(*QUICK_PLAN, *option, "--out", tmp_path / "p"), match=option[0])
     assert not (tmp_path / "p").exists()
+
+
+# -- item 6: a surrogate is judged against its own target ------------------------------------------
+def test_a_best_checkpoints_error_is_against_rho_best_not_the_affine_suf(tmp_path):
+    from trajopt.model.robots import RobotSpec, load_robot
+    from trajopt.suf.best_forces import best_force_suf
+    from trajopt.transcription.trajectory import Trajectory
+
+    out = tmp_path / "plan"
+    ok(suf("plan", "--task", "pick-place", "--knots", "5", "--objective", "suf-surrogate", "--checkpoint",
+           "checkpoints/anymal_kinova-best", "--no-html", "--out", out))  # fmt: skip
+    summary = json.loads((out / "summary.json").read_text())
+    traj = Trajectory.from_npz(out)
+    robot = load_robot(RobotSpec.from_dict(traj.robot_spec))
+    rho_best = [best_force_suf(robot, s.q, s.contacts, s.mu, s.normals).rho for s in traj.states(robot)]
+    judged = summary["surrogate"]
+    assert judged["target"] == "best"
+    # Clarabel certifies ρ_best to about 1e-6 relative: 1e-3 N is far inside any other label's distance
+    assert judged["label_mean"] == pytest.approx(np.mean(rho_best), abs=1e-3)
+    assert judged["error_mean"] == pytest.approx(judged["prediction_mean"] - np.mean(rho_best), abs=1e-3)
+    assert abs(np.mean(rho_best) - summary["suf_mean"]) > 1.0  # the affine SUF is another number here

@@ -13,11 +13,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from surrogate.cost import SurrogateCost
+from surrogate.errors import InvalidConfig
 from trajopt.defaults import DEFAULTS
 from trajopt.metrics.cone_volume import ConeVolumeResult, ForceCone, cone_volume
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState
 from trajopt.suf.affine import AffineSufResult, SufBatchSolver
+from trajopt.suf.best_forces import BestForceResult, BestForceSolver
 from trajopt.suf.rho_star import TrueSufResult, true_suf_of_state
 from trajopt.transcription.objectives.suf_surrogate import predict_trajectory
 from trajopt.transcription.trajectory import Trajectory
@@ -45,9 +47,11 @@ class Judgement:
     prediction: np.ndarray | None = None
     """The surrogate's ρ̂ at every knot (None without a surrogate)."""
     target: str = ""
-    """The label the surrogate learned: ``affine``, ``true`` or ``cone``."""
+    """The label the surrogate learned: ``affine``, ``true``, ``cone`` or ``best``."""
     cone_results: tuple[ConeVolumeResult, ...] = ()
     """``cone`` surrogates: the exact cone volume of every knot, for the checkpoint's cone."""
+    best_results: tuple[BestForceResult, ...] = ()
+    """``best`` surrogates: ρ_best of every knot's configuration, contacts, μ and normals (DESIGN §3.5)."""
 
     @property
     def affine(self) -> np.ndarray:
@@ -81,12 +85,16 @@ class Judgement:
 
     @property
     def label(self) -> np.ndarray:
-        """The exact value of the surrogate's target per knot (affine SUF, ρ* lower bound, ∛cone volume)."""
+        """The exact value of the surrogate's target per knot (affine, ρ* lower, ∛cone volume, ρ_best)."""
         if self.target == "true":
             return self.rho_star[:, 0]
         if self.target == "cone":
             return np.array([np.cbrt(r.volume) if r.ok else np.nan for r in self.cone_results])
-        return self.affine
+        if self.target == "best":
+            return np.array([r.rho if r.ok else np.nan for r in self.best_results], float)
+        if self.target in ("affine", ""):
+            return self.affine
+        raise InvalidConfig(f"no exact label for a surrogate target {self.target!r}")
 
     def as_dict(self) -> dict:
         """JSON-ready summary."""
@@ -96,6 +104,7 @@ class Judgement:
         if self.prediction is not None:
             err = self.prediction_error
             out["surrogate"] = {"target": self.target, "prediction_mean": float(np.nanmean(self.prediction)),
+                                "label_mean": summary_stats(self.label)["mean"],
                                 "error_mean": float(np.nanmean(err)),
                                 "error_abs_max": float(np.nanmax(np.abs(err)))}  # fmt: skip
         return out
@@ -120,9 +129,21 @@ def judge(
         stored = surrogate.meta.training["cone"]
         cone = ForceCone(tuple(stored["axis"]), stored["half_angle_deg"], stored["faces"])
         cones = tuple(cone_volume(robot, s, cone) for s in states)
+    best = best_of_states(robot, states) if surrogate is not None and surrogate.target == "best" else ()
     return Judgement(
-        validation, states, affine, stars, prediction, surrogate.target if surrogate else "", cones
+        validation, states, affine, stars, prediction, surrogate.target if surrogate else "", cones, best
     )
+
+
+def best_of_states(robot: Robot, states: tuple[StanceState, ...]) -> tuple[BestForceResult, ...]:
+    """ρ_best of each state's configuration with its contacts, μ and normals (one solver per contact set)."""
+    solvers: dict[tuple[str, ...], BestForceSolver] = {}
+    out = []
+    for s in states:
+        if s.contacts not in solvers:
+            solvers[s.contacts] = BestForceSolver(robot, s.contacts)
+        out.append(solvers[s.contacts].solve(s.q, s.mu, s.normals))
+    return tuple(out)
 
 
 def judge_result(result, surrogate: SurrogateCost | None = None, rho_star: bool = True,
