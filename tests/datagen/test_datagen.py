@@ -9,6 +9,7 @@ import pandas as pd
 import pyarrow.dataset as pads
 import pyarrow.parquet as pq
 import pytest
+from accuracy import TWO_SUF_RTOL
 
 from datagen.run import DatagenConfig, generate
 from datagen.schema import COLUMNS
@@ -64,7 +65,7 @@ def test_rows_are_exact_sufs_of_the_stored_states(tmp_path, anymal):
             reference = cvxpy_suf(anymal, _stored_state(anymal, row))
         except AssertionError:  # cvxpy reports optimal_inaccurate on some states
             continue
-        assert row.rho == pytest.approx(reference, rel=1e-5)
+        assert row.rho == pytest.approx(reference, rel=TWO_SUF_RTOL)  # two conic solves
         compared += 1
     assert compared >= 3
 

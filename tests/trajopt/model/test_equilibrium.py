@@ -6,6 +6,7 @@ from reference import jacobians, pyramid
 
 from surrogate.errors import EquilibriumInfeasible
 from trajopt.model.equilibrium import static_equilibrium
+from trajopt.suf.validity import violation_tol
 
 
 def test_forces_balance_gravity_wrench(anymal):
@@ -46,7 +47,8 @@ def test_sloped_normals_keep_forces_in_pyramids(anymal):
     normal = np.array([-np.sin(0.3), 0.0, np.cos(0.3)])
     state = static_equilibrium(anymal, anymal.q_nominal, normals=np.tile(normal, (4, 1)), mu=0.7)
     for c in range(4):
-        assert np.all(pyramid(normal, 0.7) @ state.lam[3 * c : 3 * c + 3] <= 1e-8)
+        lam_c = state.lam[3 * c : 3 * c + 3]  # inside to the validity tolerance
+        assert np.all(pyramid(normal, 0.7) @ lam_c <= violation_tol(np.linalg.norm(lam_c)))
 
 
 def test_two_feet_on_one_side_cannot_stand(anymal):

@@ -3,6 +3,7 @@ import pinocchio as pin
 from reference import heading, jacobians, pyramid
 
 from trajopt.model.stances import StanceSamplerConfig, sample_stances
+from trajopt.suf.validity import violation_tol
 
 
 def test_stances_are_valid_equilibria(anymal, anymal_stances):
@@ -18,7 +19,8 @@ def test_stances_are_valid_equilibria(anymal, anymal_stances):
         np.testing.assert_allclose(residual[:6], 0, atol=1e-6)
         np.testing.assert_allclose(residual[6:], s.tau, atol=1e-9)
         for c, normal in enumerate(s.normals):
-            assert np.all(pyramid(normal, s.mu, heading(s.q)) @ s.lam[3 * c : 3 * c + 3] <= 1e-8)
+            lam_c = s.lam[3 * c : 3 * c + 3]  # inside to the validity tolerance
+            assert np.all(pyramid(normal, s.mu, heading(s.q)) @ lam_c <= violation_tol(np.linalg.norm(lam_c)))
 
 
 def test_feet_in_contact_lie_on_the_ground_plane(anymal):

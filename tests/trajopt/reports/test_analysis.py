@@ -2,6 +2,7 @@ import json
 
 import numpy as np
 import pytest
+from accuracy import TWO_SUF_RTOL
 
 from training.cli.main import main
 
@@ -97,7 +98,7 @@ def test_analyze_rebuilds_the_robot_the_plan_was_made_with(tmp_path, capsys):
     planned = np.load(plan / "trajectory.npz")["suf"]
     assert main(["analyze", str(plan), "--knot", "1", "--out", str(tmp_path / "a")]) == 0
     judged = np.array(json.loads((tmp_path / "a" / "analysis.json").read_text())["affine"])
-    np.testing.assert_allclose(judged, planned, rtol=1e-6)
+    np.testing.assert_allclose(judged, planned, rtol=TWO_SUF_RTOL)  # two SUF solves of each knot
     assert main(["analyze", str(plan), "--robot", "panda", "--knot", "1", "--out", str(tmp_path / "b")]) == 0
     assert "differs from the panda the trajectory was planned with" in capsys.readouterr().out
     registered = np.array(json.loads((tmp_path / "b" / "analysis.json").read_text())["affine"])

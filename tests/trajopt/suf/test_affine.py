@@ -4,6 +4,7 @@ import cvxpy as cp
 import numpy as np
 import pinocchio as pin
 import pytest
+from accuracy import SUF_RTOL, TWO_SUF_RTOL
 from reference import cvxpy_suf, heading, jacobians, pyramid, support_lp
 
 from surrogate.errors import FrameNotFound, InvalidState
@@ -31,7 +32,7 @@ def test_closed_form_on_random_arm_states(panda):
         tau = rng.uniform(-0.9, 0.9) * panda.tau_max * rng.uniform(0, 1, panda.nj)
         result = solver.solve(make_state(panda, q, tau))
         assert result.ok
-        assert result.rho == pytest.approx(fixed_base_closed_form(panda, q, tau), rel=1e-6)
+        assert result.rho == pytest.approx(fixed_base_closed_form(panda, q, tau), rel=SUF_RTOL)
 
 
 def test_matches_cvxpy_on_random_quadruped_states(anymal, anymal_stances):
@@ -41,13 +42,13 @@ def test_matches_cvxpy_on_random_quadruped_states(anymal, anymal_stances):
     for state in anymal_stances:
         result = solver.solve(state)
         assert result.ok, result.status
-        assert result.rho == pytest.approx(cvxpy_suf(anymal, state), rel=1e-5)
+        assert result.rho == pytest.approx(cvxpy_suf(anymal, state), rel=TWO_SUF_RTOL)
 
 
 def test_matches_cvxpy_with_another_conic_solver(anymal):
     state = static_equilibrium(anymal, anymal.q_nominal)
     rho_scs = cvxpy_suf(anymal, state, solver=cp.SCS, eps_abs=1e-10, eps_rel=1e-10, max_iters=200_000)
-    assert affine_suf(anymal, state.q, state.tau, state.lam).rho == pytest.approx(rho_scs, rel=1e-4)
+    assert affine_suf(anymal, state.q, state.tau, state.lam).rho == pytest.approx(rho_scs, rel=TWO_SUF_RTOL)
 
 
 def test_brute_force_support_never_below_rho(any_robot, anymal_stances, panda_stances):
@@ -87,7 +88,7 @@ def test_batch_equals_single_solves(anymal, anymal_stances):
     batch = SufBatchSolver(anymal).solve_many(anymal_stances[:8])
     for state, result in zip(anymal_stances[:8], batch):
         single = affine_suf(anymal, state.q, state.tau, state.lam, state.contacts, state.mu, state.normals)
-        assert result.rho == pytest.approx(single.rho, rel=1e-7, abs=1e-8)  # solver tolerance
+        assert result.rho == pytest.approx(single.rho, rel=TWO_SUF_RTOL)  # kept vs fresh: two solves
 
 
 def test_compiled_gather_reproduces_dense_assembly(anymal, anymal_stances):
@@ -113,7 +114,7 @@ def test_compiled_gather_reproduces_dense_assembly(anymal, anymal_stances):
 def test_friction_monotone_in_mu(anymal):
     state = static_equilibrium(anymal, anymal.q_nominal, mu=0.5)
     rhos = [affine_suf(anymal, state.q, state.tau, state.lam, mu=mu).rho for mu in (0.5, 0.7, 1.0, 2.0)]
-    assert all(a <= b + 1e-7 for a, b in zip(rhos, rhos[1:]))
+    assert all(a <= b * (1 + TWO_SUF_RTOL) for a, b in zip(rhos, rhos[1:]))  # equal where μ does not bind
     assert rhos[-1] > rhos[0]
 
 
@@ -125,7 +126,7 @@ def test_base_yaw_and_translation_do_not_change_flat_ground_suf(anymal, anymal_s
     q[:7] = pin.SE3ToXYZQUAT(yaw * base)
     lam = (state.lam.reshape(-1, 3) @ yaw.rotation.T).ravel()
     rotated = affine_suf(anymal, q, state.tau, lam, state.contacts, state.mu, state.normals)
-    assert rotated.rho == pytest.approx(SufBatchSolver(anymal).solve(state).rho, rel=1e-6)
+    assert rotated.rho == pytest.approx(SufBatchSolver(anymal).solve(state).rho, rel=TWO_SUF_RTOL)
 
 
 def test_limb_lock_never_raises_suf(anymal, anymal_stances):
@@ -135,12 +136,13 @@ def test_limb_lock_never_raises_suf(anymal, anymal_stances):
     locks = limb_lock_analysis(solver, state)
     assert [lk.contact for lk in locks] == list(state.contacts)
     for lock in locks:
-        assert lock.status == "solved" and lock.rho <= full + 1e-7
+        assert lock.status == "solved" and lock.rho <= full * (1 + TWO_SUF_RTOL)  # equal if the lock is free
         locked = solver.solve(state, locked=(lock.contact,))
         c = state.contacts.index(lock.contact)
-        assert np.abs(locked.K_lambda_bar[3 * c : 3 * c + 3]).max() < 1e-8
+        scale = max(1.0, np.abs(locked.K_lambda_bar).max())  # zero-cone rows: tol_feas 1e-8 relative
+        assert np.abs(locked.K_lambda_bar[3 * c : 3 * c + 3]).max() < 1e-8 * scale
         legs = list(anymal.limb_joints(lock.contact))
-        assert np.abs(locked.K_tau_bar[legs]).max() < 1e-8
+        assert np.abs(locked.K_tau_bar[legs]).max() < 1e-8 * scale
 
 
 def test_suf_at_another_frame_matches_cvxpy(anymal):
@@ -148,14 +150,14 @@ def test_suf_at_another_frame_matches_cvxpy(anymal):
     for frame in ("base", "LF_KFE", anymal.spec.ee_frame):
         result = affine_suf(anymal, state.q, state.tau, state.lam, frame=frame)
         assert result.frame == frame
-        assert result.rho == pytest.approx(cvxpy_suf(anymal, state, frame=frame), rel=1e-5)
+        assert result.rho == pytest.approx(cvxpy_suf(anymal, state, frame=frame), rel=TWO_SUF_RTOL)
 
 
 def test_ellipsoid_shape_scales_the_radius(any_robot):
     state = static_equilibrium(any_robot, any_robot.q_nominal)
     ball = affine_suf(any_robot, state.q, state.tau, state.lam).rho
     twice = affine_suf(any_robot, state.q, state.tau, state.lam, shape=2 * np.eye(3)).rho
-    assert twice == pytest.approx(ball / 2, rel=1e-6)
+    assert twice == pytest.approx(ball / 2, rel=TWO_SUF_RTOL)
 
 
 def test_invalid_states_are_reported(anymal):
@@ -241,7 +243,7 @@ def test_states_with_zero_margin_cones_solve(anymal):
             reference = cvxpy_suf(anymal, st)
         except AssertionError:  # cvxpy reports optimal_inaccurate on some of these
             continue
-        assert result.rho == pytest.approx(reference, rel=1e-5)
+        assert result.rho == pytest.approx(reference, rel=TWO_SUF_RTOL)
         compared += 1
     assert compared >= 2
 
@@ -277,4 +279,4 @@ def test_statuses_mean_the_same_on_a_robot_nobody_tuned_for(tmp_path):
             reference = cvxpy_suf(robot, st)
         except AssertionError:
             continue
-        assert result.rho == pytest.approx(reference, rel=1e-4)
+        assert result.rho == pytest.approx(reference, rel=TWO_SUF_RTOL)

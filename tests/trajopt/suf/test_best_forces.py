@@ -4,6 +4,7 @@ achieved by the state it returns."""
 import numpy as np
 import pytest
 
+from tests.accuracy import SUF_RTOL
 from tests.reference import cvxpy_best_force_suf
 from trajopt.model.equilibrium import static_equilibrium, static_residual
 from trajopt.suf.affine import SufBatchSolver
@@ -23,12 +24,12 @@ def test_best_forces_match_cvxpy_and_beat_minimum_norm_forces(anymal, anymal_sta
         except AssertionError:  # cvxpy's Clarabel stops at optimal_inaccurate on some stances
             reference = None
         if reference is not None:
-            assert best.rho == pytest.approx(reference, abs=1e-3, rel=1e-5)
+            assert best.rho == pytest.approx(reference, rel=CLARABEL_REL_ACCURACY)
             compared += 1
         minimum_norm = solver.solve(still)
         assert best.rho >= minimum_norm.rho - 1e-6
         assert static_residual(anymal, best.state) < 1e-6  # the forces hold the configuration still
-        assert solver.solve(best.state).rho == pytest.approx(best.rho, abs=1e-4)
+        assert solver.solve(best.state).rho == pytest.approx(best.rho, rel=CLARABEL_REL_ACCURACY + SUF_RTOL)
         checked += 1
     assert checked == 8 and compared >= 4
 

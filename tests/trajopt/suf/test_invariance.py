@@ -5,6 +5,7 @@ from functools import cache
 
 import numpy as np
 import pinocchio as pin
+from accuracy import TWO_SUF_RTOL
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -55,7 +56,7 @@ def test_translated_and_yawed_states_have_the_same_suf(index, x, y, z, yaw):
     solver = SufBatchSolver(robot)
     a, b = solver.solve(state), solver.solve(_moved(robot, state, np.array([x, y, z]), yaw))
     assert a.status == b.status
-    assert np.isclose(a.rho, b.rho, rtol=1e-6, atol=1e-9, equal_nan=True)
+    assert np.isclose(a.rho, b.rho, rtol=TWO_SUF_RTOL, atol=1e-9, equal_nan=True)  # two solves
     ta, tb = (
         true_suf_of_state(robot, state),
         true_suf_of_state(robot, _moved(robot, state, np.array([x, y, z]), yaw)),

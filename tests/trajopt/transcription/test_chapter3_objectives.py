@@ -5,6 +5,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
+from accuracy import SUF_RTOL
 
 from surrogate.errors import InvalidTask
 from tests.reference import jacobians
@@ -82,7 +83,7 @@ def test_force_polytope_rho_is_the_closed_form_with_zero_torque(panda, chains):
         fixed_base_closed_form(panda, chains["suf-exact"][-1].blocks["q"][:, k], np.zeros(7))
         for k in range(10)
     ]
-    assert (exact[:10] <= np.array(static) + 1e-6).all()
+    assert (exact[:10] <= np.array(static) * (1 + SUF_RTOL)).all()  # equal where τ = 0 binds nothing
 
 
 @pytest.mark.slow

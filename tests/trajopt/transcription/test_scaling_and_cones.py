@@ -3,6 +3,7 @@
 import casadi as ca
 import numpy as np
 import pytest
+from accuracy import IPOPT_TOL
 
 from surrogate.errors import InvalidConfig, InvalidTask
 from trajopt.model.symbolic import SymbolicRobot
@@ -75,7 +76,7 @@ def test_scaling_changes_the_iterates_not_the_optimum(panda):
     plain = solve(problem)
     scaled = solve(problem, SolveOptions(scale_variables=True), x0=plain.x)
     assert plain.success and scaled.success
-    assert scaled.cost == pytest.approx(plain.cost, rel=1e-7)
+    assert scaled.cost == pytest.approx(plain.cost, rel=IPOPT_TOL)  # two IPOPT stops at one optimum
     np.testing.assert_allclose(scaled.blocks["tau"], plain.blocks["tau"], atol=1e-4)
     assert scaled.max_violation < 1e-8
 
@@ -116,7 +117,7 @@ def test_a_scaled_reduced_plan_stays_at_the_unscaled_optimum(panda):
     plain = plan(panda, task, "suf-surrogate", knots=6, surrogate=surrogate)[-1]
     scaled = solve(plain.problem, SolveOptions(scale_variables=True), x0=plain.x)
     assert scaled.success
-    assert scaled.cost == pytest.approx(plain.cost, rel=1e-7)
+    assert scaled.cost == pytest.approx(plain.cost, rel=IPOPT_TOL)  # two IPOPT stops at one optimum
     np.testing.assert_allclose(scaled.x, plain.x, atol=1e-4)
 
 
@@ -155,7 +156,7 @@ def test_the_mumps_ordering_changes_the_time_not_the_optimum(anymal):
     auto = plan(anymal, task, "suf-exact", knots=8,
                 options=SolveOptions(mumps_pivot_order=7, mumps_permuting_scaling=7))[-1]  # fmt: skip
     assert amd.success and auto.success
-    np.testing.assert_allclose(amd.cost, auto.cost, rtol=1e-6)
+    np.testing.assert_allclose(amd.cost, auto.cost, rtol=IPOPT_TOL)
     np.testing.assert_allclose(amd.blocks["rho"], auto.blocks["rho"], rtol=1e-4, atol=1e-6)
     with pytest.raises(InvalidConfig, match="mumps_pivot_order"):
         SolveOptions(mumps_pivot_order=9)
