@@ -8,10 +8,12 @@ kill therefore loses no finished shard and never duplicates one.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import importlib.metadata
 import json
+import os
 import platform
 import sys
 import time
@@ -30,17 +32,22 @@ from datagen.labels import LABELS, TRUE_LABELS
 from datagen.schema import SCHEMA_VERSION, table_from_rows
 from datagen.sources import MotionConfig, plan_rows, relabel_rows, stance_rows
 from datagen.storage import (
+    MANIFEST,
     CorruptDataset,
+    is_dataset,
     manifest_sha256,
     read_manifest,
     shard_entry,
     shard_indices,
     shard_owner,
     shard_path,
+    shard_stats,
     write_manifest,
     write_shard,
 )
+from datagen.workers import start_worker, workers_inherit_no_ctrl_c
 from surrogate.errors import InvalidConfig, MissingDependency, require
+from surrogate.files import exclusive
 from trajopt.defaults import DEFAULTS
 from trajopt.metrics.cone_volume import ForceCone
 from trajopt.model.robots import Robot, load_robot
@@ -50,6 +57,15 @@ from trajopt.transcription.solve import SolveOptions
 SOURCES = ("stances", "plans", "dataset")
 DEFAULT_SHARD_SIZE = {"stances": 250, "plans": 2, "dataset": 0}
 """Rows per shard for ``stances``; task instances per shard for ``plans``."""
+MAX_SAMPLES = 10**8
+"""Most stances or task instances of one dataset."""
+MAX_SHARD_SIZE = {"stances": 100_000, "plans": 1_000, "dataset": 0}
+"""Most work units per shard: one shard's rows are held in memory while it is built
+(a plan instance gives up to a few hundred rows)."""
+MAX_SHARDS = 100_000
+"""Most shards of one dataset (the manifest lists each; ``shard-NNNNN.parquet`` has five digits)."""
+MAX_GRADIENTS = 256
+"""Most directional derivatives per row (each stores a direction of |θ| numbers)."""
 
 
 @dataclass(frozen=True)
@@ -99,12 +115,29 @@ class DatagenConfig:
         if self.samples < 1 and self.source != "dataset":
             raise InvalidConfig("samples must be >= 1")
         require(self.shard_size >= 0, f"shard_size must be >= 0 (0: the default), got {self.shard_size}")
+        self._check_sizes()
         require(
             self.tol > 0 and self.max_iter >= 1 and self.seed >= 0 and self.gradients >= 0,
             "tol must be > 0, max_iter >= 1, seed >= 0, gradients >= 0",
         )
         if self.source == "plans" and ("suf-surrogate" in self.objectives) != (self.checkpoint is not None):
             raise InvalidConfig("the suf-surrogate objective needs --checkpoint, and --checkpoint needs it")
+
+    def _check_sizes(self) -> None:
+        """Refuse sizes past the ``MAX_*`` bounds of this module, before anything is allocated."""
+        if self.gradients > MAX_GRADIENTS:
+            raise InvalidConfig(f"gradients must be <= {MAX_GRADIENTS} per row, got {self.gradients}")
+        if self.source == "dataset":
+            return
+        if self.samples > MAX_SAMPLES:
+            raise InvalidConfig(f"samples must be <= {MAX_SAMPLES}, got {self.samples}")
+        if self.size > MAX_SHARD_SIZE[self.source]:
+            raise InvalidConfig(f"shard size of the {self.source} source must be <= "
+                                f"{MAX_SHARD_SIZE[self.source]}, got {self.size}")  # fmt: skip
+        shards = -(-self.samples // self.size)
+        if shards > MAX_SHARDS:
+            raise InvalidConfig(f"{self.samples} samples in shards of {self.size} make {shards} shards, more "
+                                f"than {MAX_SHARDS}: raise --shard-size")  # fmt: skip
 
     @property
     def size(self) -> int:
@@ -169,9 +202,9 @@ def run_shard(job: ShardJob) -> dict:
         options = SolveOptions(max_iter=cfg.max_iter)
         rows, stats = plan_rows(robot, cfg.seed, job.shard, job.size, cfg.instances, cfg.objectives,
                                 surrogate, options, cfg.label, cfg.tol, cfg.gradients, cfg.cone)  # fmt: skip
-    entry = write_shard(Path(job.folder), job.shard, table_from_rows(rows), cfg.sha256())
-    return {**entry, "shard": job.shard, "seconds": time.perf_counter() - start,
-            "rejected": dict(stats.rejected), "plans": dict(stats.plans)}  # fmt: skip
+    counted = {"rejected": dict(stats.rejected), "plans": dict(stats.plans)}
+    entry = write_shard(Path(job.folder), job.shard, table_from_rows(rows), cfg.sha256(), counted)
+    return {**entry, "shard": job.shard, "seconds": time.perf_counter() - start, **counted}
 
 
 def _versions() -> dict:
@@ -238,20 +271,24 @@ def _counts(folder: Path, entries: list[dict]) -> dict:
             "sampler_rejections": dict(rejected)}  # fmt: skip
 
 
-def _existing(folder: Path, cfg: DatagenConfig) -> dict[int, dict]:
+def _existing(folder: Path, cfg: DatagenConfig, robot: Robot) -> dict[int, dict]:
     """Finished shards already in ``folder`` (checked), after checking the manifest's config.
 
     A shard the manifest lists must have its SHA-256; an unlisted one (a run killed between
     writing it and updating the manifest) is kept only if it is stamped with this config.
     Any other file under ``data/`` is refused: it is not this dataset's, and it would break
-    ``pandas.read_parquet(DIR / "data")``.
+    ``pandas.read_parquet(DIR / "data")``. The manifest's robot must be ``robot`` (its identity).
+
+    A shard's statistics are read from the shard itself (:func:`datagen.storage.shard_stats`);
+    an unlisted shard written before shards carried them is built again.
     """
-    if (folder / "manifest.json").exists():
+    if (folder / MANIFEST).exists():
         old = read_manifest(folder)
         if old.get("config") != cfg.as_dict():
             raise CorruptDataset(
                 f"{folder} holds a dataset made with another configuration; use a new --out folder"
             )
+        _check_same_robot(folder, old, robot)
         known = {e["shard"]: e for e in old.get("shards", [])}
     else:
         known = {}
@@ -281,15 +318,80 @@ def _existing(folder: Path, cfg: DatagenConfig) -> dict[int, dict]:
                 f"{path} is not listed in the manifest and was not written for this configuration: "
                 "move it out of the folder or use an empty --out"
             )
-        done[index] = {**listed, **entry, "shard": index}
+        stats = shard_stats(path)
+        if stats is None and not listed:
+            continue  # an older unlisted shard without its statistics: built again, identically
+        done[index] = {**listed, **entry, **(stats or {}), "shard": index}
     return done
 
 
+def _check_same_robot(folder: Path, manifest: dict, robot: Robot) -> None:
+    """Refuse a dataset whose rows were labelled with another robot than ``robot`` (identity hash)."""
+    if manifest.get("robot_identity") == robot.identity:
+        return
+    spec, now = manifest.get("robot_spec") or {}, robot.spec.as_dict()
+    fields = sorted(k for k in set(spec) | set(now) if spec.get(k) != now.get(k))
+    if manifest.get("urdf_sha256") != robot.urdf_sha256:
+        fields.append("URDF file content")
+    if not fields and "robot_identity" not in manifest:
+        return  # a manifest older than robot identities: its spec and URDF are this robot's
+    what = ", ".join(fields) or "its identity hash"
+    raise CorruptDataset(
+        f"{folder} was labelled with another {robot.name} than this one (it differs in {what}); "
+        "use a new --out folder"
+    )
+
+
+def check_out_folder(folder: Path) -> None:
+    """Refuse an ``--out`` inside a dataset, or a non-empty folder that holds no dataset."""
+    folder = Path(folder)
+    for above in Path(os.path.abspath(folder)).parents:
+        if is_dataset(above):
+            raise InvalidConfig(f"--out {folder} is inside the dataset {above}; choose a folder outside it")
+    if folder.exists() and not folder.is_dir():
+        raise InvalidConfig(f"--out {folder} exists and is not a folder")
+    if not folder.exists() or is_dataset(folder):
+        return
+    kept = {"data"} | {p.name for p in folder.glob(f".{MANIFEST}.tmp-*")}
+    other = sorted(p.name for p in folder.iterdir() if p.name not in kept)
+    if other or ((folder / "data").exists() and not (folder / "data").is_dir()):
+        names = ", ".join(other[:5]) + (", …" if len(other) > 5 else "") or "data"
+        raise InvalidConfig(
+            f"--out {folder} is not empty and holds no dataset ({names}); choose a new or empty folder"
+        )
+
+
 def _process_pool(jobs: list[ShardJob], workers: int) -> Iterator[dict]:
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-        futures = [pool.submit(run_shard, j) for j in jobs]
+    """Shards on ``workers`` processes; any exception here (Ctrl-C) or closing the stream stops them at once.
+
+    Workers never see Ctrl-C (the parent stops them) and die with the parent (:mod:`datagen.workers`).
+    """
+    pool = ProcessPoolExecutor(max_workers=min(workers, max(len(jobs), 1)), mp_context=get_context("spawn"),
+                               initializer=start_worker, initargs=(os.getpid(),))  # fmt: skip
+    try:
+        with workers_inherit_no_ctrl_c():  # every worker starts on submit
+            futures = [pool.submit(run_shard, j) for j in jobs]
         for f in as_completed(futures):
             yield f.result()
+    except BaseException:
+        _stop(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """Cancel the queued shards and terminate the workers now.
+
+    A shard a worker was writing is a hidden temporary file, removed on resume.
+    """
+    processes = list((pool._processes or {}).values())  # noqa: SLF001 (no public handle before 3.14)
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        with contextlib.suppress(Exception):
+            p.terminate()
+    for p in processes:
+        with contextlib.suppress(Exception):
+            p.join(timeout=10)
 
 
 def _ray(jobs: list[ShardJob], workers: int, address: str | None) -> Iterator[dict]:
@@ -325,14 +427,25 @@ def generate(
 ) -> dict:
     """Build (or finish) the dataset of ``cfg`` in ``folder``; returns the final manifest."""
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    check_out_folder(folder)
+    with exclusive(folder, "--out"):
+        check_out_folder(folder)  # again, now that no other run can change it
+        return _generate(cfg, folder, workers, backend, address, progress)
+
+
+def _generate(cfg: DatagenConfig, folder: Path, workers: int, backend: str, address: str | None,
+              progress: bool) -> dict:  # fmt: skip
+    """:func:`generate`, with ``folder`` checked and locked."""
     robot = load_robot(cfg.robot)
     if cfg.cone is not None and robot.spec.floating_base:
         raise InvalidConfig(f"cone-volume labels are defined for fixed-base robots; {robot.name} has a "
                             "floating base")  # fmt: skip
-    if cfg.parent is not None and read_manifest(Path(cfg.parent)).get("robot") != robot.name:
-        raise CorruptDataset(f"{cfg.parent} is a dataset of another robot than {robot.name}")
-    done = _existing(folder, cfg)
+    if cfg.parent is not None:
+        parent = read_manifest(Path(cfg.parent))
+        if parent.get("robot") != robot.name:
+            raise CorruptDataset(f"{cfg.parent} is a dataset of another robot than {robot.name}")
+        _check_same_robot(Path(cfg.parent), parent, robot)
+    done = _existing(folder, cfg, robot)
     manifest = {"format": SCHEMA_VERSION, "robot": robot.name, "complete": False, "config": cfg.as_dict(),
                 **_provenance(robot, cfg), "shards": []}  # fmt: skip
 
@@ -343,6 +456,7 @@ def generate(
             manifest["counts"] = _counts(folder, manifest["shards"])
         write_manifest(folder, manifest)
 
+    folder.mkdir(parents=True, exist_ok=True)  # only once the configuration and the folder are checked
     save(False)
     jobs = [ShardJob(cfg, i, n, str(folder)) for i, n in cfg.shards() if i not in done]
     if backend == "process":
@@ -353,10 +467,10 @@ def generate(
         raise InvalidConfig(f"backend must be 'process' or 'ray', got {backend!r}")
     bar = tqdm(total=len(cfg.shards()), initial=len(done), unit="shard", desc=f"datagen {cfg.source}",
                disable=not progress)  # fmt: skip
-    for entry in stream:
-        done[entry["shard"]] = entry
-        save(False)
-        bar.update(1)
-    bar.close()
+    with contextlib.closing(stream), bar:  # closing the stream stops its workers (Ctrl-C, an error)
+        for entry in stream:
+            done[entry["shard"]] = entry
+            save(False)
+            bar.update(1)
     save(True)
     return manifest

@@ -59,26 +59,54 @@ def _atomic_write_bytes(path: Path, writer) -> None:
 
 OWNER_KEY = b"suf.dataset"
 """Parquet key-value metadata naming the dataset a shard belongs to: ``<config sha256>/<shard index>``."""
+STATS_KEY = b"suf.stats"
+"""Parquet key-value metadata: the JSON statistics of the run that built the shard (sampler
+rejections, plan statuses), so that a shard adopted on resume brings its counts with it."""
 
 
-def write_shard(folder: Path, shard: int, table: pa.Table, owner: str = "") -> dict:
-    """Write one shard atomically, stamped with ``owner`` (the dataset's config hash); returns its entry."""
+def write_shard(
+    folder: Path, shard: int, table: pa.Table, owner: str = "", stats: dict | None = None
+) -> dict:
+    """Write one shard atomically, stamped with ``owner`` (the dataset's config hash); returns its entry.
+
+    ``stats`` (a JSON-ready dict) is stored in the shard's own metadata (:func:`shard_stats`).
+    """
     if table.schema != SCHEMA:
         raise ValueError("shard table does not have the dataset schema")
     path = shard_path(folder, shard)
     path.parent.mkdir(parents=True, exist_ok=True)
-    stamped = table.replace_schema_metadata({OWNER_KEY: f"{owner}/{shard}".encode()})
+    metadata = {OWNER_KEY: f"{owner}/{shard}".encode()}
+    if stats is not None:
+        metadata[STATS_KEY] = json.dumps(stats, sort_keys=True).encode()
+    stamped = table.replace_schema_metadata(metadata)
     _atomic_write_bytes(path, lambda fh: pq.write_table(stamped, fh, compression="zstd"))
     return {"file": f"{DATA}/{path.name}", "rows": table.num_rows, "sha256": sha256_file(path)}
 
 
-def shard_owner(path: Path) -> str:
-    """The ``<config sha256>/<shard index>`` stamp of a shard file ('' if it has none)."""
+def _shard_metadata(path: Path) -> dict:
     try:
-        metadata = pq.read_schema(path).metadata or {}
+        return pq.read_schema(path).metadata or {}
     except Exception as exc:
         raise CorruptDataset(f"{path} is not a readable Parquet file ({exc}); delete it") from exc
-    return metadata.get(OWNER_KEY, b"").decode()
+
+
+def shard_owner(path: Path) -> str:
+    """The ``<config sha256>/<shard index>`` stamp of a shard file ('' if it has none)."""
+    return _shard_metadata(path).get(OWNER_KEY, b"").decode()
+
+
+def shard_stats(path: Path) -> dict | None:
+    """The statistics a shard was written with (:func:`write_shard`); ``None`` if it has none."""
+    raw = _shard_metadata(path).get(STATS_KEY)
+    if raw is None:
+        return None
+    try:
+        stats = json.loads(raw)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise CorruptDataset(f"{path}: its statistics metadata is not valid JSON ({exc}); delete it") from exc
+    if not isinstance(stats, dict):
+        raise CorruptDataset(f"{path}: its statistics metadata is not a JSON object; delete it")
+    return stats
 
 
 def shard_entry(folder: Path, shard: int) -> dict:
@@ -104,19 +132,34 @@ def write_manifest(folder: Path, manifest: dict) -> None:
 
 def read_manifest(folder: Path) -> dict:
     """The manifest of a dataset folder; :class:`CorruptDataset` if missing or unreadable."""
-    path = Path(folder) / MANIFEST
+    folder = Path(folder)
+    if not folder.exists():
+        raise CorruptDataset(f"{folder} does not exist; give a dataset folder written by suf datagen")
+    if not folder.is_dir():
+        raise CorruptDataset(f"{folder} is a file, not a dataset folder")
+    path = folder / MANIFEST
     try:
         manifest = json.loads(path.read_text())
     except FileNotFoundError as exc:
         raise CorruptDataset(f"{folder} has no {MANIFEST}; is it a dataset written by suf datagen?") from exc
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise CorruptDataset(f"{path} is not valid JSON: {exc}") from exc
+    except OSError as exc:
+        raise CorruptDataset(f"{path} cannot be read ({exc.strerror})") from exc
     needed = ("format", "robot", "complete", "config", "shards")
     if not isinstance(manifest, dict) or any(k not in manifest for k in needed):
         raise CorruptDataset(f"{path} is not a dataset manifest (a JSON object with {', '.join(needed)})")
     if not isinstance(manifest["shards"], list) or not all(isinstance(e, dict) for e in manifest["shards"]):
         raise CorruptDataset(f"{path}: 'shards' must be a list of shard entries")
     return manifest
+
+
+def is_dataset(folder: Path) -> bool:
+    """``folder`` holds a dataset manifest written by ``suf datagen`` (complete or not)."""
+    try:
+        return str(read_manifest(folder)["format"]).startswith("suf-dataset/")
+    except CorruptDataset:
+        return False
 
 
 def manifest_sha256(folder: Path) -> str:

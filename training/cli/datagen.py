@@ -8,16 +8,22 @@ import sys
 
 from datagen.instances import InstanceSamplerConfig
 from datagen.labels import LABELS
-from datagen.run import DEFAULT_SHARD_SIZE, DatagenConfig, generate
+from datagen.run import (
+    DEFAULT_SHARD_SIZE,
+    MAX_GRADIENTS,
+    MAX_SAMPLES,
+    MAX_SHARD_SIZE,
+    MAX_SHARDS,
+    DatagenConfig,
+    generate,
+)
 from training.cli.common import (
     DEFAULT_ROBOT,
     ROBOT_HELP,
     bounded_float,
     bounded_int,
     finite_float,
-    nonnegative_int,
     positive_float,
-    positive_int,
     seed_int,
 )
 from trajopt.defaults import DEFAULTS
@@ -26,6 +32,10 @@ from trajopt.reports.tables import markdown_table
 from trajopt.transcription.objectives import objective_names
 
 DATAGEN_OBJECTIVES = DatagenConfig.__dataclass_fields__["objectives"].default
+MAX_WORKERS = 1024
+"""Most worker processes (each one a Python process with the robot loaded)."""
+MAX_ITER = 10**6
+"""Largest IPOPT iteration limit (IPOPT reads it as a 32-bit integer)."""
 
 
 def cmd_datagen(args: argparse.Namespace) -> int:
@@ -84,7 +94,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--source", choices=("stances", "plans", "dataset"), default="stances",
                    help="dataset: re-label the rows of the dataset --from")  # fmt: skip
     p.add_argument("--from", dest="parent", help="dataset source: the dataset folder to re-label")
-    p.add_argument("--samples", type=nonnegative_int, default=0, help="stances, or task instances for plans")
+    p.add_argument("--samples", type=bounded_int(0, MAX_SAMPLES), default=0,
+                   help="stances, or task instances for plans")  # fmt: skip
     p.add_argument("--label", choices=LABELS, default="affine",
                    help="SUF labels: affine (DESIGN §3.1), true ρ* bounds (§3.2), both, cone (affine and "
                    "vol(P′ ∩ C), §4.1, fixed base), best (affine and ρ_best, §3.5)")  # fmt: skip
@@ -103,26 +114,28 @@ def register(sub, bench_sub) -> None:
     )
     p.add_argument(
         "--shard-size",
-        type=nonnegative_int,
+        type=bounded_int(0, max(MAX_SHARD_SIZE.values())),
         default=0,
         help=f"work units per shard (0: {DEFAULT_SHARD_SIZE['stances']} stances, "
-        f"{DEFAULT_SHARD_SIZE['plans']} task instances)",
+        f"{DEFAULT_SHARD_SIZE['plans']} task instances; at most {MAX_SHARD_SIZE['stances']} stances, "
+        f"{MAX_SHARD_SIZE['plans']} task instances, and {MAX_SHARDS} shards)",
     )
     p.add_argument("--objective", nargs="+", default=list(DATAGEN_OBJECTIVES), choices=objective_names(),
                    help="plans: which solutions to label")  # fmt: skip
     p.add_argument("--checkpoint", help="plans with suf-surrogate: the surrogate that plans")
     p.add_argument(
-        "--gradients", type=nonnegative_int, default=0,
+        "--gradients", type=bounded_int(0, MAX_GRADIENTS), default=0,
         help="directional derivatives of the affine SUF per row (envelope theorem; DESIGN §7)",
     )  # fmt: skip
     p.add_argument("--task", action="append", help="plans: task to draw instances of (repeatable)")
     p.add_argument(
         "--max-iter",
-        type=positive_int,
+        type=bounded_int(1, MAX_ITER),
         default=DEFAULTS.datagen_max_iter,
         help="plans: IPOPT iteration limit per solve",
     )
-    p.add_argument("--workers", type=nonnegative_int, default=0, help="parallel workers (default: all cores)")
+    p.add_argument("--workers", type=bounded_int(0, MAX_WORKERS), default=0,
+                   help="parallel worker processes (0: all cores)")  # fmt: skip
     p.add_argument(
         "--backend",
         choices=("process", "ray"),
