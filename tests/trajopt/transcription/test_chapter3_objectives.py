@@ -90,7 +90,14 @@ def test_force_polytope_rho_is_the_closed_form_with_zero_torque(panda, chains):
 def test_residual_torque_pushes_torques_towards_the_lower_limit(panda, chains):
     tau_b = chains["residual-torque"][-1].blocks["tau"]
     tau_a = chains["torque"][-1].blocks["tau"]
-    assert np.mean(tau_b) < np.mean(tau_a)
+
+    def residual_cost(T):  # the thesis' g_B, as the residual-torque solve minimises it
+        return -np.sum((panda.tau_max[:, None] - T) ** 2) / (T.shape[1] * np.sum(panda.tau_max**2))
+
+    # Margins, not a local optimum's digits: measured g_B -1.48 against -0.94 at the torque plan (its warm
+    # start), and mean τ -0.35 against 2.13 N·m (1 % of mean τ_max is 0.55 N·m).
+    assert residual_cost(tau_b) < residual_cost(tau_a) - 0.1 * abs(residual_cost(tau_a))
+    assert np.mean(tau_b) < np.mean(tau_a) - 0.01 * np.mean(panda.tau_max)
 
 
 def test_force_polytope_refuses_a_floating_base(anymal):

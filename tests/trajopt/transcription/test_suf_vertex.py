@@ -68,7 +68,8 @@ def test_the_planned_rho_is_certified_at_every_knot(anymal, vertex_chain):
     torque = vertex_chain[1]
     torque_star = [true_suf_of_state(anymal, torque.trajectory.state(anymal, k), 0.05).lower
                    for k in range(5)]  # fmt: skip
-    assert np.mean(list(star_of.values())) > np.mean(torque_star)
+    # A margin, not the local optimum's digits: measured 61.1 N against 46.0 N (+33 %) on this instance.
+    assert np.mean(list(star_of.values())) > 1.1 * np.mean(torque_star)
 
 
 def test_the_problem_has_one_recourse_per_vertex_and_foot(anymal):
