@@ -29,8 +29,9 @@ from trajopt.model.friction import contact_pyramids
 from trajopt.model.kinematics import inverse_dynamics, stance_jacobians
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState, make_state
-from trajopt.suf.affine import RETRY_STATUSES, careful_suf_settings
-from trajopt.suf.conic import PatternSolver, solve_conic
+from trajopt.suf.affine import RETRY_STATUSES, careful_suf_settings, classify, constraint_violation
+from trajopt.suf.conic import CONVERGED, PatternSolver, solve_conic
+from trajopt.suf.validity import torque_slack
 
 
 @dataclass(frozen=True)
@@ -45,8 +46,22 @@ class BestForceResult:
 
     @property
     def ok(self) -> bool:
-        """True when ``rho`` is a solved value."""
-        return self.status == "solved"
+        """True when ``rho`` is a certified value (``solved``, or ``almost_solved`` within its tolerance)."""
+        return self.status in CONVERGED
+
+
+def certified_status(robot: Robot, sol, g, J_s, J_e, P, lam, tau, K) -> str:
+    """The affine solver's status rule (:func:`~trajopt.suf.affine.classify`) for a best-force solve.
+
+    Recomputed from the data: the §3.1 constraints at ``(q, τ(λ), λ)`` with the solution's gains,
+    base balance of ``λ`` (relative to the gravity wrench), and the duality gap.
+    """
+    nb, rho = robot.n_base, float(sol.x[0])
+    violation = constraint_violation(J_s, J_e, P, torque_slack(robot, tau), lam, rho, K, nb)
+    if nb:
+        balance = np.abs(J_s[:, :nb].T @ lam - g[:nb]).max() / (1.0 + np.abs(g[:nb]).max())
+        violation = max(violation, float(balance))
+    return classify(sol.status, violation, abs(sol.objective - sol.dual_objective), sol.objective)
 
 
 def _assemble(robot: Robot, nc: int, g, J_s, J_e, P) -> tuple[np.ndarray, np.ndarray, list]:
@@ -181,8 +196,11 @@ class BestForceSolver:
         lam = sol.x[1 + 3 * m :]
         tau = g[nb:] - jac.J_s[:, nb:].T @ lam
         K = sol.x[1 : 1 + 3 * m].reshape(3, m).T
+        status = certified_status(robot, sol, g, jac.J_s, jac.J_e, P, lam, tau, K)
+        if status not in CONVERGED:
+            return BestForceResult(float("nan"), status, None)
         state = make_state(robot, blank.q, tau, lam, blank.contacts, blank.mu, blank.normals)
-        return BestForceResult(float(sol.x[0]), "solved", state, K)
+        return BestForceResult(float(sol.x[0]), status, state, K)
 
 
 def best_force_suf(robot: Robot, q, contacts: tuple[str, ...] | None = None, mu: float | None = None,

@@ -92,3 +92,31 @@ def test_a_kept_solver_gives_the_fresh_solves_values_on_many_stances():
         assert again.ok and again.rho == pytest.approx(fresh.rho, rel=CLARABEL_REL_ACCURACY)
         values.append(again.rho)
     assert len(values) >= 3 and np.ptp(values) > 1.0  # different stances, different values: the update took
+
+
+def test_an_answer_failing_the_recomputed_constraints_is_never_reported(anymal, anymal_stances, monkeypatch):
+    """The affine solver's certification (DESIGN §3.1) holds for ρ_best too: a solver answer whose ρ is
+    10 % too large, or whose forces do not balance gravity, comes back uncertified with no value."""
+    import dataclasses
+
+    from trajopt.suf import best_forces
+
+    state = anymal_stances[0]
+    honest = best_force_suf(anymal, state.q, state.contacts, state.mu, state.normals)
+    assert honest.ok and honest.status in ("solved", "almost_solved")
+    real_solve = best_forces.PatternSolver.solve
+    m = 3 * len(state.contacts)
+    for damage in ("rho", "lam"):
+
+        def damaged(self, values, b, damage=damage):
+            sol = real_solve(self, values, b)
+            x = np.array(sol.x)
+            if damage == "rho":
+                x[0] *= 1.1
+            else:
+                x[1 + 3 * m :] *= 1.01
+            return dataclasses.replace(sol, x=x)
+
+        monkeypatch.setattr(best_forces.PatternSolver, "solve", damaged)
+        bad = best_force_suf(anymal, state.q, state.contacts, state.mu, state.normals)
+        assert bad.status == "uncertified" and not bad.ok and np.isnan(bad.rho) and bad.state is None
