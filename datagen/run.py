@@ -20,6 +20,7 @@ import time
 from collections import Counter
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
@@ -46,7 +47,7 @@ from datagen.storage import (
     write_shard,
 )
 from datagen.workers import start_worker, workers_inherit_no_ctrl_c
-from surrogate.errors import InvalidConfig, MissingDependency, require
+from surrogate.errors import InvalidConfig, MissingDependency, SufError, require
 from surrogate.files import exclusive
 from trajopt.defaults import DEFAULTS
 from trajopt.metrics.cone_volume import ForceCone
@@ -170,6 +171,10 @@ class DatagenConfig:
 
 LATER_FIELDS = {"gradients": 0, "cone": None}
 """Configuration fields added after datasets were made, with the default that leaves them out."""
+
+
+class WorkerDied(SufError, RuntimeError):
+    """A worker process died (killed, out of memory) before it returned its shard."""
 
 
 @dataclass(frozen=True)
@@ -372,7 +377,12 @@ def _process_pool(jobs: list[ShardJob], workers: int) -> Iterator[dict]:
         with workers_inherit_no_ctrl_c():  # every worker starts on submit
             futures = [pool.submit(run_shard, j) for j in jobs]
         for f in as_completed(futures):
-            yield f.result()
+            try:
+                entry = f.result()
+            except BrokenProcessPool as exc:
+                raise WorkerDied(f"a datagen worker process died ({exc}); the finished shards are kept: "
+                                 "run the same command again to resume") from None  # fmt: skip
+            yield entry
     except BaseException:
         _stop(pool)
         raise

@@ -1,6 +1,7 @@
 """Hostile use of ``suf datagen`` and of dataset folders (issue 28): two writers, Ctrl-C and ``kill -9``
-with workers, an edited spec, an interrupted worker run resumed, an ``--out`` inside a dataset or
-over a foreign folder, unbounded sizes, the largest seed, and a file given as a dataset.
+with workers, a killed worker, an edited spec, an interrupted worker run resumed, an ``--out``
+inside a dataset or over a foreign folder, unbounded sizes, the largest seed, and a file given
+as a dataset.
 
 Each case runs the installed ``suf`` in a subprocess, as a user does. The process cases wait
 for a state (a manifest on disk, workers started) rather than for a time; their time limits
@@ -175,6 +176,24 @@ def test_workers_die_with_their_parent(tmp_path):
         kill_all(proc, workers)
     # The kernel released the dead run's lock: the folder is refused for what it holds, not as busy.
     refused(datagen(out, robot="anymal_kinova"), match="another configuration")
+
+
+@needs_proc
+def test_a_killed_worker_is_one_line_and_stops_the_others(tmp_path):
+    out = tmp_path / "ds"
+    proc, workers = start("datagen", *LONG, "--workers", 2, "--quiet", "--out", out), []
+    try:
+        wait_for(lambda: len(workers_of(proc.pid)) == 2 or proc.poll() is not None, "two workers")
+        workers = workers_of(proc.pid)
+        os.kill(workers[0][0], signal.SIGKILL)  # as the kernel's out-of-memory killer would
+        stdout, stderr = proc.communicate(timeout=60)
+        refused(
+            subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr),
+            match="worker process died",
+        )
+        wait_for(lambda: not any(alive(w) for w in workers), "the other worker to exit", timeout=10)
+    finally:
+        kill_all(proc, workers)
 
 
 # -- resume -----------------------------------------------------------------------------------
