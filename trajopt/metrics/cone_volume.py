@@ -20,7 +20,7 @@ from surrogate.errors import InvalidConfig
 from trajopt.model.kinematics import stance_jacobians
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState
-from trajopt.suf.validity import VIOLATION_TOL
+from trajopt.suf.validity import torque_tol
 
 MIN_FACES, MAX_FACES = 3, 1024
 """Faces of a label cone: 1,024 inscribe the circular cross-section to 6.3e-6 of its area, (2π/n)²/6."""
@@ -106,20 +106,16 @@ def polytope_cone_volume(A: np.ndarray, b: np.ndarray, cone: ForceCone) -> ConeV
     return ConeVolumeResult(float(hull.volume), "solved", len(points))
 
 
-TORQUE_RTOL = 1e-6
-"""Relative excess of ``|τ|`` over ``τ_max`` still counted as at the limit (IPOPT's bound relaxation)."""
-
-
 def cone_volume(robot: Robot, state: StanceState, cone: ForceCone) -> ConeVolumeResult:
     """``vol(P′(q, τ) ∩ C)`` of a fixed-base state (``invalid_state`` beyond a torque limit).
 
-    A torque at its limit (within :data:`TORQUE_RTOL`) puts the origin on the boundary of P′; the
-    volume is still that of ``P′ ∩ C``, found from its Chebyshev centre.
+    A torque at its limit (within the SUF's tolerance, :func:`~trajopt.suf.validity.torque_tol`) puts
+    the origin on the boundary of P′; the volume is still that of ``P′ ∩ C``, from its Chebyshev centre.
     """
     if robot.spec.floating_base:
         raise InvalidConfig(f"the cone volume is defined for fixed-base robots; {robot.name} has a "
                             "floating base")  # fmt: skip
-    if np.any(np.abs(state.tau) > robot.tau_max * (1 + TORQUE_RTOL) + VIOLATION_TOL):
+    if np.any(np.abs(state.tau) > robot.tau_max + torque_tol(robot)):
         return ConeVolumeResult(float("nan"), "invalid_state")
     J = stance_jacobians(robot, robot.model.createData(), state.q, (), robot.spec.ee_frame).J_e
     A = np.vstack([-J.T, J.T])  # τ − Jᵀf ≤ τ_max and −(τ − Jᵀf) ≤ τ_max
