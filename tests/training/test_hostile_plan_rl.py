@@ -45,8 +45,9 @@ def ok(result):
 
 
 def digest(folder: Path) -> dict[str, str]:
-    """Every file of a folder and its SHA-256."""
-    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir())}
+    """Every file under a folder and its SHA-256."""
+    files = sorted(p for p in folder.rglob("*") if p.is_file())
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest() for p in files}
 
 
 def leftovers(folder: Path) -> list[str]:
@@ -287,3 +288,93 @@ def test_a_best_checkpoints_error_is_against_rho_best_not_the_affine_suf(tmp_pat
     assert judged["label_mean"] == pytest.approx(np.mean(rho_best), abs=1e-3)
     assert judged["error_mean"] == pytest.approx(judged["prediction_mean"] - np.mean(rho_best), abs=1e-3)
     assert abs(np.mean(rho_best) - summary["suf_mean"]) > 1.0  # the affine SUF is another number here
+
+
+# -- items 2 and 3: suf rl ----------------------------------------------------------------------
+RUN = ROOT / "checkpoints" / "rl-ppo-anymal_kinova"
+
+
+@pytest.fixture
+def run_copy(tmp_path):
+    copy = tmp_path / "run"
+    shutil.copytree(RUN, copy)
+    return copy
+
+
+def test_rl_eval_refuses_to_replace_an_evaluation_without_overwrite(run_copy, tmp_path):
+    before = digest(run_copy)
+    refused(suf("rl", "eval", run_copy, "--episodes", "1", "--quiet"), match="already holds an evaluation")
+    assert digest(run_copy) == before
+    other = tmp_path / "ev"
+    other.mkdir()
+    (other / "eval.json").write_text("{}")
+    refused(suf("rl", "eval", run_copy, "--episodes", "1", "--quiet", "--out", other), match="--overwrite")
+    assert (other / "eval.json").read_text() == "{}"
+
+
+@pytest.fixture
+def unwritable(run_copy):
+    """The run folder without its evaluation, made unwritable (immutable for root, who ignores modes)."""
+    for name in ("eval.md", "eval.json"):
+        (run_copy / name).unlink()
+    if os.geteuid() == 0:
+        if subprocess.run(["chattr", "+i", str(run_copy)], capture_output=True).returncode != 0:
+            pytest.skip("root, and chattr +i is not available on this file system")
+        yield run_copy
+        subprocess.run(["chattr", "-i", str(run_copy)], check=True)
+    else:
+        run_copy.chmod(0o555)
+        yield run_copy
+        run_copy.chmod(0o755)
+
+
+def test_rl_eval_into_an_unwritable_run_folder_is_refused_before_the_evaluation(unwritable):
+    r = suf("rl", "eval", unwritable, "--episodes", "1", "--quiet")
+    refused(r, match="cannot write into")
+    assert "episodes" not in r.stdout  # nothing was evaluated
+
+
+def test_rl_curves_writes_the_png_it_prints_and_refuses_another_name(tmp_path):
+    refused(suf("rl", "curves", RUN, "--out", tmp_path / "curves"), match="must be a .png file name")
+    refused(suf("rl", "curves", RUN, "--out", tmp_path / "curves.pdf"), match="must be a .png file name")
+    assert not list(tmp_path.iterdir())
+    r = ok(suf("rl", "curves", RUN, "--out", tmp_path / "curves.png"))
+    written = r.stdout.split("written: ")[1].strip().split(" and ")
+    assert written == [str(tmp_path / "curves.png"), str(tmp_path / "curves.csv")]
+    assert sorted(os.listdir(tmp_path)) == ["curves.csv", "curves.png"]
+
+
+def test_rl_curves_of_a_folder_without_episodes_is_one_error_line(tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    refused(suf("rl", "curves", empty, "--out", tmp_path / "c.png"), match="not a run folder")
+    shutil.copy(RUN / "run.json", empty / "run.json")
+    refused(suf("rl", "curves", empty, "--out", tmp_path / "c.png"), match="has no monitored episodes")
+    (empty / "monitor").mkdir()
+    (empty / "monitor" / "env0.monitor.csv").write_bytes(bytes(range(256)))
+    refused(suf("rl", "curves", empty, "--out", tmp_path / "c.png"))
+    assert not (tmp_path / "c.png").exists()
+
+
+def test_rl_train_refuses_a_checkpoint_of_another_robot_before_its_workers(tmp_path):
+    out = tmp_path / "run"
+    argv = ["rl", "train", "--checkpoint", "checkpoints/panda", "--envs", "2", "--timesteps", "100"]
+    r = suf(*argv, "--quiet", "--out", out)
+    refused(r, match="does not match")
+    assert not out.exists() and not leftovers(out)
+
+
+def test_rl_train_refuses_a_reused_out_and_too_few_steps_and_replaces_a_run_whole(run_copy, tmp_path):
+    before = digest(run_copy)
+    refused(suf("rl", "train", "--timesteps", "50", "--envs", "1", "--quiet", "--out", run_copy),
+            match="pass --overwrite")  # fmt: skip
+    assert digest(run_copy) == before
+    out = tmp_path / "short"
+    refused(suf("rl", "train", "--algo", "SAC", "--timesteps", "10", "--envs", "1", "--quiet", "--out", out),
+            match="--timesteps must be >= 25")  # fmt: skip
+    assert not out.exists()
+    ok(suf("rl", "train", "--timesteps", "50", "--envs", "1", "--quiet", "--overwrite", "--out", run_copy))
+    names = set(os.listdir(run_copy))
+    assert {"model.zip", "run.json", "learning_curve.png", "card.md"} <= names
+    assert not names & {"eval.md", "eval.json"}  # the old run's evaluation went with it
+    assert os.listdir(run_copy / "monitor") == ["env0.monitor.csv"] and not leftovers(run_copy)

@@ -4,22 +4,35 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 
 import numpy as np
 
 from surrogate.errors import InvalidConfig
-from training.cli.common import nonnegative_int, positive_int, seed_int
+from training.cli.common import nonnegative_int, positive_int, seed_int, writable_folder
 from training.cli.threads import add_threads_argument
 from trajopt.reports.tables import markdown_table
 
 TIMESTEPS = 20_000
 """Default training budget of ``suf rl train`` [environment steps]."""
+RUN_KIND = "run of suf rl train"
+"""What a run folder holds, in messages."""
+EVAL_FILES = ("eval.md", "eval.json")
+"""What ``suf rl eval`` writes (and the run's ``card.md`` when it evaluates into the run folder)."""
+
+
+def png_path(text: str) -> Path:
+    """An argparse ``type``: a file name ending in ``.png`` (what is written is what is printed)."""
+    if Path(text).suffix.lower() != ".png" or not Path(text).stem:
+        raise argparse.ArgumentTypeError(f"must be a .png file name, got {text!r}")
+    return Path(text)
 
 
 def cmd_rl_train(args: argparse.Namespace) -> int:
     """Train a policy on suf/RobustStance-v0 (or -v1) and write the run folder."""
-    from training.rl.agents import train_policy
+    from surrogate.files import check_replaceable, staged_folder
+    from training.rl.agents import check_training, is_run_folder, train_policy
     from training.rl.env import v1_params
     from training.rl.stance import StanceEnvParams
 
@@ -31,8 +44,12 @@ def cmd_rl_train(args: argparse.Namespace) -> int:
     else:
         params = StanceEnvParams(reward=args.reward or "surrogate", **own)
     env_id = f"suf/RobustStance-{args.env}"
-    record = train_policy(params, args.out, args.algo, args.timesteps, args.envs, args.seed, not args.quiet,
-                          env_id)  # fmt: skip
+    out = Path(args.out)
+    check_replaceable(out, RUN_KIND, is_run_folder, args.overwrite)  # before any work
+    check_training(params, args.algo, args.timesteps, args.envs)
+    with staged_folder(out, RUN_KIND, is_run_folder, overwrite=args.overwrite) as staging:
+        record = train_policy(params, staging, args.algo, args.timesteps, args.envs, args.seed,
+                              not args.quiet, env_id)  # fmt: skip
     print(f"{record['algo']} on {env_id} ({params.reward} reward): {record['timesteps']} steps, "
           f"{record['n_envs']} envs, {record['wall_time']:.0f} s")  # fmt: skip
     print(f"written: {args.out}/model.zip, run.json, progress.csv, monitor/, learning_curve.png")
@@ -55,12 +72,15 @@ def _summary(result: dict) -> list[tuple]:
 
 def cmd_rl_eval(args: argparse.Namespace) -> int:
     """Evaluate a run on seeded episodes; write eval.md and eval.json into the run folder (or --out)."""
-    from training.rl.agents import load_run, write_card
+    from training.rl.agents import episodes, load_run
     from training.rl.evaluate import evaluate, time_to_return
 
+    out = _check_eval_out(args)
     model, params, record = load_run(args.model)
+    if args.exact_run:
+        episodes(args.exact_run)  # its learning curve is read after the evaluation: checked now
     if record.get("env_id", "suf/RobustStance-v0") == "suf/RobustStance-v1":
-        return _eval_v1(args, model, params, record)
+        return _eval_v1(args, model, params, record, out)
     result = evaluate(model, params, args.episodes, args.seed, args.reference_episodes, not args.quiet,
                       args.search_samples)  # fmt: skip
     result["run"] = record
@@ -95,20 +115,45 @@ def cmd_rl_eval(args: argparse.Namespace) -> int:
         ttr = result["time_to_return"]
         text += (f"- wall time to a smoothed return of {ttr['level']:.2f}: this run {ttr['a']:.0f} s, "
                  f"{args.exact_run} {ttr['b']:.0f} s\n")  # fmt: skip
+    return _write_eval(args, out, text, result)
+
+
+def _check_eval_out(args: argparse.Namespace) -> Path:
+    """Where ``suf rl eval`` writes, checked before any work: writable, no evaluation replaced by default."""
     out = Path(args.out or args.model)
+    what = "--out" if args.out else "the run folder"
+    if out.is_dir() or args.out:  # a missing run folder is load_run's error
+        writable_folder(out, what)
+    held = [name for name in EVAL_FILES if (out / name).exists()]
+    if held and not args.overwrite:
+        raise InvalidConfig(f"{what} {out} already holds an evaluation ({', '.join(held)}); pass --overwrite "
+                            "to replace it")  # fmt: skip
+    return out
+
+
+def _replace_text(path: Path, text: str) -> None:
+    """Write ``path`` through a temporary sibling, so that it is never half written."""
+    part = path.with_name(f".{path.name}.part")
+    part.write_text(text)
+    os.replace(part, path)
+
+
+def _write_eval(args: argparse.Namespace, out: Path, text: str, result: dict) -> int:
+    """Write eval.md, eval.json (and the run's card) into ``out``; print the report."""
+    from training.rl.agents import write_card
+
     out.mkdir(parents=True, exist_ok=True)
-    (out / "eval.md").write_text(text)
-    (out / "eval.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
-    if out == Path(args.model):
+    _replace_text(out / "eval.json", json.dumps(result, indent=2, default=float) + "\n")
+    _replace_text(out / "eval.md", text)
+    if out.resolve() == Path(args.model).resolve():
         write_card(out)
     print(text)
     print(f"written: {out}/eval.md and eval.json")
     return 0
 
 
-def _eval_v1(args: argparse.Namespace, model, params, record: dict) -> int:
+def _eval_v1(args: argparse.Namespace, model, params, record: dict, out: Path) -> int:
     """``suf rl eval`` of a v1 run: exact final ρ_best against nominal, random, search and optimiser."""
-    from training.rl.agents import write_card
     from training.rl.evaluate import evaluate_v1, v1_summary
 
     result = evaluate_v1(model, params, args.episodes, args.seed, args.search_samples,
@@ -134,22 +179,14 @@ def _eval_v1(args: argparse.Namespace, model, params, record: dict) -> int:
     text += (f"- inference {1e3 * result['inference_s']:.3f} ms per decision (median); the optimiser "
              f"{summary['optimiser seconds mean']:.2f} s per episode (mean); env step "
              f"{1e3 * result['step_time']:.2f} ms with the policy's reward ({params.reward})\n")  # fmt: skip
-    out = Path(args.out or args.model)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "eval.md").write_text(text)
-    (out / "eval.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
-    if out == Path(args.model):
-        write_card(out)
-    print(text)
-    print(f"written: {out}/eval.md and eval.json")
-    return 0
+    return _write_eval(args, out, text, result)
 
 
 def cmd_rl_curves(args: argparse.Namespace) -> int:
     """Mean ± std learning curves across seeds, per algorithm: a PNG and its CSV."""
     from training.rl.agents import seed_curves, seed_curves_outputs
 
-    png, csv = seed_curves_outputs(seed_curves(args.runs), Path(args.out))
+    png, csv = seed_curves_outputs(seed_curves(args.runs), args.out)
     print(f"written: {png} and {csv}")
     return 0
 
@@ -183,7 +220,8 @@ def register(sub, bench_sub) -> None:
     )
     p.add_argument("--seed", type=seed_int, default=0, help="training seed")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--out", required=True, help="run folder")
+    p.add_argument("--out", required=True, help="run folder (written whole when training is done)")
+    p.add_argument("--overwrite", action="store_true", help="replace a run already in --out, whole")
     add_threads_argument(p)
     p.set_defaults(func=cmd_rl_train, outputs={"out": "folder"})
     p = rl_sub.add_parser("eval", help="evaluate a trained policy by the exact final SUF")
@@ -207,11 +245,12 @@ def register(sub, bench_sub) -> None:
         "--exact-run", help="a run trained with the exact reward, for the wall time to the same return"
     )
     p.add_argument("--out", help="default: the run folder")
+    p.add_argument("--overwrite", action="store_true", help="replace an evaluation already there")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_rl_eval, outputs={"out": "folder"})
     p = rl_sub.add_parser("curves", help="learning curves of several runs: mean ± std across seeds")
     p.add_argument("runs", nargs="+", help="run folders written by suf rl train")
-    p.add_argument("--out", default="bench/rl_curves.png", help="PNG (its CSV beside it)")
+    p.add_argument("--out", type=png_path, default="bench/rl_curves.png", help="PNG file (its CSV beside it)")
     p.set_defaults(func=cmd_rl_curves, outputs={"out": "file"})
     p = rl_sub.add_parser("bench", help="the environment step's time by part (v0 and v1)")
     p.add_argument("--steps", type=positive_int, default=200, help="random steps per environment")

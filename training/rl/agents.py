@@ -69,6 +69,23 @@ def _progress_callback(total: int, disable: bool):
     return TqdmCallback()
 
 
+def check_training(params: StanceEnvParams, algo: str, timesteps: int, n_envs: int = 0) -> int:
+    """Refuse a training that cannot work, before any worker starts; returns the number of environments.
+
+    The params' checkpoint must fit the robot and the reward (one line, not a worker's traceback),
+    and every environment must finish an episode (a learning curve needs one).
+    """
+    from training.rl.env import robot_and_surrogate
+
+    n_envs = n_envs or max(1, os.cpu_count() or 1)
+    _algo(algo)
+    need = params.episode_steps * n_envs
+    require(timesteps >= need, f"--timesteps must be >= {need} (one {params.episode_steps}-step episode for "
+                               f"each of the {n_envs} environments), got {timesteps}")  # fmt: skip
+    robot_and_surrogate(params)
+    return n_envs
+
+
 def train_policy(
     params: StanceEnvParams,
     out: str | Path,
@@ -84,13 +101,12 @@ def train_policy(
     ``env_id`` is recorded; the environment is the one ``params`` define (v1: a ρ_best reward
     with ``arm_null_space=3``).
     """
-    require(timesteps >= 1, f"timesteps must be >= 1, got {timesteps}")
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
+    n_envs = check_training(params, algo, timesteps, n_envs)
     out = Path(out)
     (out / "monitor").mkdir(parents=True, exist_ok=True)
-    n_envs = n_envs or max(1, os.cpu_count() or 1)
     factories = [make_env(params, str(out / "monitor" / f"env{i}")) for i in range(n_envs)]
     venv = SubprocVecEnv(factories) if n_envs > 1 else DummyVecEnv(factories)
     venv.seed(seed)
@@ -117,16 +133,36 @@ def train_policy(
     return record
 
 
+RUN_FILES = ("model.zip", "run.json", "progress.csv", "monitor", "learning_curve.png", "card.md", "eval.md",
+             "eval.json")  # fmt: skip
+"""What a run folder of ``suf rl train`` holds (and TensorBoard's ``events.out.tfevents.*``)."""
+
+
+def is_run_folder(path: Path) -> bool:
+    """``path`` is a run folder of ``suf rl train``: its files only, with ``run.json`` or ``model.zip``."""
+    names = {p.name for p in Path(path).iterdir()} if Path(path).is_dir() else set()
+    known = all(n in RUN_FILES or n.startswith("events.out.tfevents.") for n in names)
+    return known and bool(names & {"run.json", "model.zip"})
+
+
 def episodes(run: str | Path):
-    """Every monitored episode of a run, in wall-time order: (wall time [s], return, length)."""
+    """Every monitored episode of a run, in wall-time order: (wall time [s], return, length).
+
+    :class:`CheckpointError` when the run has none (not a run folder, or no finished episode).
+    """
     import pandas as pd
 
-    frames = [pd.read_csv(f, skiprows=1) for f in sorted(Path(run, "monitor").glob("*.monitor.csv"))]
-    frames = [f for f in frames if len(f)]
-    if not frames:
-        raise FileNotFoundError(f"{run} has no monitored episodes")
-    df = pd.concat(frames).sort_values("t")
-    return df.t.to_numpy(), df.r.to_numpy(), df.l.to_numpy()
+    files = sorted(Path(run, "monitor").glob("*.monitor.csv"))
+    try:
+        frames = [f for f in (pd.read_csv(f, skiprows=1) for f in files) if len(f)]
+        df = pd.concat(frames).sort_values("t") if frames else None
+        columns = () if df is None else (df.t.to_numpy(float), df.r.to_numpy(float), df.l.to_numpy(float))
+    except (OSError, ValueError, KeyError, AttributeError) as exc:  # pandas' parser errors are ValueErrors
+        raise CheckpointError(f"{run}: its monitor files cannot be read as episodes: {exc}") from exc
+    if not columns:
+        raise CheckpointError(f"{run} has no monitored episodes (monitor/*.monitor.csv): not a run "
+                              "folder of suf rl train, or its training finished no episode")  # fmt: skip
+    return columns
 
 
 def smoothed(values: np.ndarray, window: int = 50) -> np.ndarray:
@@ -168,7 +204,7 @@ def seed_curves(runs: list[str | Path], points: int = 60, window: int = 50) -> d
     """
     by_algo: dict[str, list] = {}
     for run in runs:
-        record = json.loads(Path(run, "run.json").read_text())
+        record = run_record(run)
         _, r, length = episodes(run)
         by_algo.setdefault(record["algo"], []).append((np.cumsum(length), smoothed(r, window)))
     out = {}
@@ -204,6 +240,17 @@ def seed_curves_outputs(curves: dict, png: Path) -> tuple[Path, Path]:
     csv = png.with_suffix(".csv")
     csv.write_text("\n".join(lines) + "\n")
     return png, csv
+
+
+def run_record(run: str | Path) -> dict:
+    """``run.json`` of a run folder; :class:`CheckpointError` if there is none or it is not a run record."""
+    try:
+        record = json.loads(Path(run, "run.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise CheckpointError(f"{run} is not a run folder written by suf rl train (run.json: {exc})") from exc
+    if not isinstance(record, dict) or record.get("algo") not in ALGOS:
+        raise CheckpointError(f"{run}/run.json is not a run record of suf rl train (no algo of {ALGOS})")
+    return record
 
 
 def load_run(run: str | Path):
@@ -250,6 +297,7 @@ def write_card(run: str | Path) -> Path:
     ]  # fmt: skip
     if (run / "eval.md").exists():
         lines += ["", "## Evaluation", "", (run / "eval.md").read_text().split("\n", 2)[2]]
-    path = run / "card.md"
-    path.write_text("\n".join(lines) + "\n")
+    path, part = run / "card.md", run / ".card.md.part"
+    part.write_text("\n".join(lines) + "\n")
+    os.replace(part, path)  # never half written
     return path

@@ -53,6 +53,26 @@ def v1_params(reward: str = "best", **overrides) -> StanceEnvParams:
     )
 
 
+def robot_and_surrogate(params: StanceEnvParams):
+    """The environment's robot and network (None for ``reward='best'``), checked against each other.
+
+    Cheap (no solver is built): ``suf rl train`` calls it before it starts worker processes,
+    so that a checkpoint of another robot or target is one error line, not a worker's traceback.
+    """
+    robot = load_robot(params.robot)
+    if not robot.spec.floating_base:
+        raise InvalidConfig(f"RobustStance needs a legged robot; {robot.name} has a fixed base")
+    if params.reward == "best":
+        return robot, None
+    surrogate = load_surrogate(robot, resolve_checkpoint(params.checkpoint))
+    wants_best = params.reward == "best-surrogate"
+    if (surrogate.target == "best") != wants_best:
+        raise InvalidConfig(f"reward {params.reward!r} needs a checkpoint of target "
+                            f"{'best' if wants_best else 'affine'}; {params.checkpoint} has target "
+                            f"{surrogate.target!r}")  # fmt: skip
+    return robot, surrogate
+
+
 def observation_box(params: StanceEnvParams, robot) -> gym.spaces.Box:
     """Finite bounds of every observation entry, from the params and the joint limits."""
     limit = np.asarray(params.pose_limit, float)
@@ -74,18 +94,8 @@ class RobustStanceEnv(gym.Env):
         if render_mode not in (None, "rgb_array"):
             raise InvalidConfig(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
-        self.robot = load_robot(self.params.robot)
-        if not self.robot.spec.floating_base:
-            raise InvalidConfig(f"RobustStance needs a legged robot; {self.robot.name} has a fixed base")
-        needs_network = self.params.reward != "best"
-        self.surrogate = (
-            load_surrogate(self.robot, resolve_checkpoint(self.params.checkpoint)) if needs_network else None
-        )
+        self.robot, self.surrogate = robot_and_surrogate(self.params)
         wants_best = self.params.reward == "best-surrogate"
-        if self.surrogate is not None and (self.surrogate.target == "best") != wants_best:
-            raise InvalidConfig(f"reward {self.params.reward!r} needs a checkpoint of target "
-                                f"{'best' if wants_best else 'affine'}; {self.params.checkpoint} has target "
-                                f"{self.surrogate.target!r}")  # fmt: skip
         self.solver = SufBatchSolver(self.robot)
         self.ik = CompiledIK(self.robot)
         self.best_solver = BestForceSolver(self.robot)
