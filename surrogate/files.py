@@ -55,8 +55,15 @@ def exclusive(folder: str | Path, what: str = "--out") -> Iterator[Path]:
 
 
 def is_empty_folder(path: Path) -> bool:
-    """``path`` does not exist, or is a folder with nothing in it."""
-    return not path.exists() or (path.is_dir() and not any(path.iterdir()))
+    """``path`` does not exist, or is a folder with nothing in it but the lock files of its sub-folders."""
+    if not path.exists():
+        return True
+    return path.is_dir() and all(is_lock_file(p) for p in path.iterdir())
+
+
+def is_lock_file(path: Path) -> bool:
+    """``path`` is the lock file of a folder beside it (``.NAME.suf-lock``)."""
+    return path.name.startswith(".") and path.name.endswith(LOCK_SUFFIX)
 
 
 def check_replaceable(

@@ -105,10 +105,15 @@ def bounded_float(low: float | None, high: float | None, strict: bool = False):
 SEED_MAX = 2**32 - 1
 """Largest seed: NumPy's ``SeedSequence``, torch and Parquet's int64 columns all hold it."""
 
-positive_int = _number(int, 0, strict=True)
-nonnegative_int = _number(int, 0, strict=False)
+INT_MAX = 2**31 - 1
+"""Largest count of any option: IPOPT, Clarabel and torch read counts as 32-bit integers."""
+KNOTS_MAX = 1001
+"""Most knots of a plan: a mesh of 1,001 knots is 10× the finest the benchmarks use (81)."""
+
+positive_int = _number(int, 0, strict=True, high=INT_MAX)
+nonnegative_int = _number(int, 0, strict=False, high=INT_MAX)
 positive_float = _number(float, 0.0, strict=True)
-knot_count = _number(int, 3, strict=False)
+knot_count = _number(int, 3, strict=False, high=KNOTS_MAX)
 nonnegative_float = _number(float, 0.0, strict=False)
 finite_float = _number(float, None, strict=False)
 seed_int = bounded_int(0, SEED_MAX)

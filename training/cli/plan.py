@@ -10,6 +10,7 @@ import numpy as np
 
 from surrogate.errors import InvalidTask, PlanFailed
 from training.cli.common import (
+    KNOTS_MAX,
     ROBOT_HELP,
     finite_float,
     ipopt_print_level,
@@ -102,6 +103,8 @@ def refine_levels(text: str) -> tuple[int, ...]:
         raise argparse.ArgumentTypeError(
             f"--refine needs at least two increasing knot counts >= 3, got {text!r}"
         )
+    if levels[-1] > KNOTS_MAX:
+        raise argparse.ArgumentTypeError(f"at most {KNOTS_MAX} knots, got {levels[-1]}")
     return levels
 
 
