@@ -249,11 +249,16 @@ def test_a_binary_state_file_is_one_error_line(tmp_path):
         ("q", np.zeros(3), "q must be a 2-D array of numbers"),
         ("tau", "nan", "tau holds non-finite values"),
         ("contacts", np.array([1.0, 2.0]), "contacts must be a list of frame names"),
+        ("stance", "2", "stance must hold 0 (swinging) or 1"),
     ],
 )  # fmt: skip
 def test_a_trajectory_with_a_bad_field_is_one_error_line(html_plan, tmp_path, key, value, match):
     npz = dict(np.load(html_plan / "trajectory.npz"))
-    npz[key] = np.full_like(npz[key], np.nan) if isinstance(value, str) and value == "nan" else value
+    if isinstance(value, str) and value == "nan":
+        value = np.full_like(npz[key], np.nan)
+    elif isinstance(value, str) and value == "2":  # one contact column (panda has none) holding a 2
+        value = np.full((npz[key].shape[0], 1), 2, np.int8)
+    npz[key] = value
     bad = tmp_path / "trajectory.npz"
     np.savez(bad, **npz)
     refused(suf("analyze", bad, "--out", tmp_path / "a"), match=match)

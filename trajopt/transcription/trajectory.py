@@ -165,6 +165,8 @@ class Trajectory:
         if missing:
             raise BadTrajectory(f"{path} lacks the keys {missing}: not a trajectory written by suf plan")
         arrays = {k: _numeric(path, k, npz[k], ndim) for k, ndim in _NDIM.items()}
+        if not np.isin(arrays["stance"], (0, 1)).all():
+            raise BadTrajectory(f"{path}: stance must hold 0 (swinging) or 1 (in stance) only")
         contacts = npz["contacts"]
         if contacts.ndim != 1 or contacts.dtype.kind != "U":
             raise BadTrajectory(f"{path}: contacts must be a list of frame names, got {contacts.dtype} "
