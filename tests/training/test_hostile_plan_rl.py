@@ -238,6 +238,17 @@ def test_a_binary_state_file_is_one_error_line(tmp_path):
 
 
 @pytest.mark.parametrize(
+    "text, match",
+    [("[" * 100_000 + "]" * 100_000, "cannot read state file"),
+     ('{"q": [' + ", ".join(["1e400"] * 25) + "]}", "q has non-finite entries")],
+)  # fmt: skip
+def test_a_deeply_nested_or_infinite_state_file_is_one_error_line(tmp_path, text, match):
+    state = tmp_path / "state.json"
+    state.write_text(text)
+    refused(suf("suf", "--state", state), match=match)
+
+
+@pytest.mark.parametrize(
     "key, value, match",
     [
         ("mu", np.array("abc"), "mu must be one finite number > 0"),

@@ -98,7 +98,8 @@ def make_state(
         if arr.shape != shape:
             raise InvalidState(f"{name} has shape {arr.shape}, expected {shape} for {robot.name}")
         if not np.all(np.isfinite(arr)):
-            raise InvalidState(f"{name} has non-finite entries: {arr}")
+            bad = np.flatnonzero(~np.isfinite(arr.ravel()))
+            raise InvalidState(f"{name} has non-finite entries (at {bad[:8].tolist()})")  # one line
         arrays[name] = arr
     if not (np.isfinite(mu) and mu > 0):
         raise InvalidState(f"friction coefficient mu must be finite and > 0, got {mu}")
@@ -123,7 +124,7 @@ def load_state_json(robot: Robot, path: str | Path) -> dict:
     """Read a state JSON file: keys ``q`` (required), ``tau``, ``lam``, ``contacts``, ``mu``, ``normals``."""
     try:
         raw = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:  # ValueError: not JSON, or not UTF-8 text (a binary file)
+    except (OSError, ValueError, RecursionError) as exc:  # not JSON, not UTF-8 (binary), nested too deep
         raise InvalidState(f"cannot read state file {path}: {exc}") from exc
     allowed = {"q", "tau", "lam", "contacts", "mu", "normals"}
     if not isinstance(raw, dict) or "q" not in raw or set(raw) - allowed:
