@@ -217,6 +217,12 @@ def spec_file(tmp_path, name, base, **fields):
         (PANDA, {"nominal": {"panda_joint1": 100.0}}, "outside its position limits"),
         (ANYMAL, {"base_pose": [0.0, 0.0, float("inf"), 0.0, 0.0, 0.0, 1.0]}, "7 finite numbers"),
         (ANYMAL, {"base_pose": [0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0]}, "quaternion"),
+        (PANDA, {"locked_joints": ["panda_finger_joint1"] * 2}, "names a frame or joint twice"),
+        (ANYMAL, {"contact_frames": ["LF_FOOT", "LF_FOOT", "RF_FOOT"]}, "names a frame or joint twice"),
+        (PANDA, {"locked_joints": [f"panda_joint{i}" for i in range(1, 8)] + PANDA["locked_joints"]},
+         "leave no actuated joint"),
+        (PANDA, {"locked_joints": ["universe"]}, "the world, not a joint"),
+        (ANYMAL, {"torque_limits": {"root_joint": 5.0}}, "not an actuated joint"),
     ],
 )  # fmt: skip
 def test_a_bad_robot_spec_is_refused_at_load_in_one_line(tmp_path, base, fields, match):

@@ -107,6 +107,10 @@ class RobotSpec:
         if self.floating_base and not self.contact_frames:
             raise InvalidRobotSpec(f"{self.name}: a floating-base robot needs contact_frames")
         self._check_base_pose()
+        for key in ("contact_frames", "locked_joints"):
+            names = getattr(self, key)
+            if len(set(names)) != len(names):
+                raise InvalidRobotSpec(f"{self.name}: {key} names a frame or joint twice: {list(names)}")
         bad = {k: v for k, v in self.nominal.items() if not _is_finite(v)}
         if bad:
             raise InvalidRobotSpec(f"{self.name}: nominal joint values must be finite numbers, got {bad}")
@@ -397,6 +401,8 @@ def _joint_id(model: pin.Model, name: str) -> int:
 def _lockable_joint(spec: RobotSpec, model: pin.Model, name: str) -> int:
     """Id of a joint in ``locked_joints``; the floating base's own joint cannot be locked."""
     jid = _joint_id(model, name)
+    if jid == 0:
+        raise InvalidRobotSpec(f"{spec.name}: locked_joints names {name!r}, which is the world, not a joint")
     if spec.floating_base and model.joints[jid].idx_v < 6:
         raise InvalidRobotSpec(f"{spec.name}: locked_joints names {name!r}, the floating base's joint; a "
                                "floating base cannot be locked (set floating_base = false for a fixed base)")
@@ -447,6 +453,8 @@ def load_robot(name_or_path: str | Path | RobotSpec) -> Robot:
             dst = reduced.joints[jid]
             q_nominal[dst.idx_q : dst.idx_q + dst.nq] = q_full[src.idx_q : src.idx_q + src.nq]
         model = reduced
+        if model.nv <= (6 if spec.floating_base else 0):
+            raise InvalidRobotSpec(f"{spec.name}: locked_joints leave no actuated joint")
     else:
         q_nominal = q_full
     if spec.payload is not None:
@@ -458,6 +466,8 @@ def load_robot(name_or_path: str | Path | RobotSpec) -> Robot:
     for name, value in spec.torque_limits.items():
         _joint_id(model, name)
         hit = [i for i, j in enumerate(robot.actuated_joint_names) if j == name]
+        if not hit:
+            raise InvalidRobotSpec(f"{spec.name}: torque_limits names {name!r}, not an actuated joint")
         tau_max[hit] = float(value)
     if not np.all(np.isfinite(tau_max) & (tau_max > 0)):
         bad = [j for j, t in zip(robot.actuated_joint_names, tau_max) if not 0 < t < np.inf]
