@@ -384,6 +384,9 @@ def test_rl_train_refuses_a_checkpoint_of_another_robot_before_its_workers(tmp_p
     r = suf(*argv, "--quiet", "--out", out)
     refused(r, match="does not match")
     assert not out.exists() and not leftovers(out)
+    ignored = suf("rl", "train", "--env", "v1", "--checkpoint", "checkpoints/panda", "--out", out)
+    refused(ignored, match="--checkpoint is not used")
+    assert not out.exists()
 
 
 def test_rl_train_refuses_a_reused_out_and_too_few_steps_and_replaces_a_run_whole(run_copy, tmp_path):

@@ -43,6 +43,9 @@ def cmd_rl_train(args: argparse.Namespace) -> int:
         raise InvalidConfig(f"v0's reward is surrogate or exact, got {args.reward!r} (best rewards are v1's)")
     else:
         params = StanceEnvParams(reward=args.reward or "surrogate", **own)
+    if args.checkpoint and params.reward == "best":
+        raise InvalidConfig("--checkpoint is not used by the exact 'best' reward (v1 observes no network); "
+                            "drop it, or use --reward best-surrogate")  # fmt: skip
     env_id = f"suf/RobustStance-{args.env}"
     out = Path(args.out)
     check_replaceable(out, RUN_KIND, is_run_folder, args.overwrite)  # before any work
