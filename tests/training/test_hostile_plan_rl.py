@@ -298,8 +298,8 @@ def test_a_best_checkpoints_error_is_against_rho_best_not_the_affine_suf(tmp_pat
     from trajopt.transcription.trajectory import Trajectory
 
     out = tmp_path / "plan"
-    ok(suf("plan", "--task", "pick-place", "--knots", "5", "--objective", "suf-surrogate", "--checkpoint",
-           "checkpoints/anymal_kinova-best", "--no-html", "--out", out))  # fmt: skip
+    r = ok(suf("plan", "--task", "pick-place", "--knots", "5", "--objective", "suf-surrogate", "--checkpoint",
+               "checkpoints/anymal_kinova-best", "--no-html", "--out", out))  # fmt: skip
     summary = json.loads((out / "summary.json").read_text())
     traj = Trajectory.from_npz(out)
     robot = load_robot(RobotSpec.from_dict(traj.robot_spec))
@@ -310,6 +310,9 @@ def test_a_best_checkpoints_error_is_against_rho_best_not_the_affine_suf(tmp_pat
     assert judged["label_mean"] == pytest.approx(np.mean(rho_best), abs=1e-3)
     assert judged["error_mean"] == pytest.approx(judged["prediction_mean"] - np.mean(rho_best), abs=1e-3)
     assert abs(np.mean(rho_best) - summary["suf_mean"]) > 1.0  # the affine SUF is another number here
+    # the gain line and the below-warm-start check compare ρ_best too, not the affine SUF
+    line = next(x for x in r.stdout.splitlines() if "exact ρ_best mean along the trajectory" in x)
+    assert f"{np.mean(rho_best):.2f} N vs" in line
 
 
 # -- items 2 and 3: suf rl ----------------------------------------------------------------------

@@ -46,6 +46,11 @@ def _load_surrogate(robot, objective: str, checkpoint: str | None, kappa=None, t
     return load_surrogate(robot, checkpoint).with_planning(kappa=kappa, trust_weight=trust_weight)
 
 
+LEARNED_METRICS = {"true": "certified ρ* lower bound mean", "cone": "exact ∛cone volume mean",
+                   "best": "exact ρ_best mean"}  # fmt: skip
+"""The metric a surrogate of another target than the affine SUF is judged by, against its warm start."""
+
+
 def below_warm_start(chain, chain_suf, metric: str = "exact SUF mean") -> str | None:
     """The one-line warning when a learned plan's exact metric mean is below its warm start's (torque)."""
     if not get_objective(chain[-1].objective).needs_checkpoint:
@@ -177,9 +182,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
     chain_suf = [judge_result(r, rho_star=False).affine_stats["mean"] for r in chain[:-1]]
     judgement = judge_result(result, surrogate)
     chain_suf.append(judgement.affine_stats["mean"])
-    learned = None  # a surrogate of another metric than the SUF (the cone volume) is judged by that metric
-    if surrogate is not None and surrogate.target == "cone":
-        learned = [float(np.nanmean(judge_result(r, surrogate, rho_star=False).label)) for r in chain[:-1]]
+    learned = None  # a surrogate of another metric than the affine SUF is judged by that metric
+    metric = LEARNED_METRICS.get(surrogate.target) if surrogate is not None else None
+    if metric is not None:
+        stars = surrogate.target == "true"  # ρ* of every solve only where it is the learned metric
+        learned = [float(np.nanmean(judge_result(r, surrogate, rho_star=stars).label)) for r in chain[:-1]]
         learned.append(float(np.nanmean(judgement.label)))
     paths = _write_plan(args, chain, judgement, chain_suf, learned)
     print(
@@ -200,9 +207,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     print("\nwritten: " + ", ".join(str(p) for p in paths.values()))
     if learned is not None:
         start = next(v for r, v in zip(chain, learned) if r.objective == "torque")
-        print(f"\n{args.objective} vs torque, exact ∛cone volume mean along the trajectory: "
+        print(f"\n{args.objective} vs torque, {metric} along the trajectory: "
               f"{learned[-1]:.2f} N vs {start:.2f} N")  # fmt: skip
-    warning = (below_warm_start(chain, learned, "exact ∛cone volume mean") if learned is not None
+    warning = (below_warm_start(chain, learned, metric) if learned is not None
                else below_warm_start(chain, chain_suf))  # fmt: skip
     if warning:
         print(f"\n{warning}")

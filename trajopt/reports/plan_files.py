@@ -30,7 +30,7 @@ def summary(chain: list[TrajOptResult], judgement: Judgement, chain_suf: list[fl
     """The JSON summary of the last solve of a chain (``chain_suf``: exact SUF mean of each solve).
 
     ``learned``: the exact mean of the metric a surrogate learned, per solve, when that is not
-    the SUF (the cone volume); ``below_warm_start`` then compares it.
+    the affine SUF (ρ*, the cone volume, ρ_best); ``below_warm_start`` then compares it.
     """
     result = chain[-1]
     problem = result.problem
