@@ -8,8 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from training.cli.common import DEFAULT_ROBOT, ROBOT_HELP, finite_float, positive_float
+from training.cli.common import DEFAULT_ROBOT, ROBOT_HELP, bounded_float, finite_float, positive_float
 from trajopt.defaults import DEFAULTS
+from trajopt.model.friction import MU_MAX
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
 
@@ -142,7 +143,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--state", help="JSON with q and optional tau, lam, contacts, mu, normals; "
                    "without tau, forces and torques come from static equilibrium")  # fmt: skip
     p.add_argument("--contacts", help="comma-separated contact frames (default: all)")
-    p.add_argument("--mu", type=positive_float, help="friction coefficient (default: the robot's)")
+    p.add_argument("--mu", type=bounded_float(0.0, MU_MAX, strict=True),
+                   help="friction coefficient (default: the robot's)")  # fmt: skip
     p.add_argument("--slope", type=finite_float, default=0.0, help="ground slope [deg] for every contact")
     p.add_argument("--frame", help="frame where the force acts (default: the EE)")
     p.add_argument("--limb-lock", action="store_true", help="also lock each contact limb in turn")

@@ -11,6 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 FACE_NAMES = ("+t", "-t", "+b", "-b", "unilateral")
+MU_MAX = 1e4
+"""Largest friction coefficient accepted: far past any surface (rubber on concrete is about 1), where the
+pyramid is already a half-space to 1e-4; beyond it the SUF's programs lose their scale."""
 WORLD_X = np.array([1.0, 0.0, 0.0])
 
 

@@ -23,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from surrogate.errors import FrameNotFound, InvalidRobotSpec, UnknownRobot
+from trajopt.model.friction import MU_MAX
 
 
 def robots_dir() -> Path:
@@ -101,8 +102,8 @@ class RobotSpec:
     """A payload at the EE frame, part of the model: dynamics, SUF and every objective see it."""
 
     def __post_init__(self) -> None:
-        if not (_is_finite(self.friction) and self.friction > 0):
-            raise InvalidRobotSpec(f"{self.name}: friction must be a finite number > 0, got "
+        if not (_is_finite(self.friction) and 0 < self.friction <= MU_MAX):
+            raise InvalidRobotSpec(f"{self.name}: friction must be a number in (0, {MU_MAX:g}], got "
                                    f"{self.friction!r}")  # fmt: skip
         if self.floating_base and not self.contact_frames:
             raise InvalidRobotSpec(f"{self.name}: a floating-base robot needs contact_frames")

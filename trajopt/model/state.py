@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from surrogate.errors import InvalidState
+from trajopt.model.friction import MU_MAX
 from trajopt.model.robots import Robot
 
 
@@ -101,8 +102,8 @@ def make_state(
             bad = np.flatnonzero(~np.isfinite(arr.ravel()))
             raise InvalidState(f"{name} has non-finite entries (at {bad[:8].tolist()})")  # one line
         arrays[name] = arr
-    if not (np.isfinite(mu) and mu > 0):
-        raise InvalidState(f"friction coefficient mu must be finite and > 0, got {mu}")
+    if not (np.isfinite(mu) and 0 < mu <= MU_MAX):
+        raise InvalidState(f"friction coefficient mu must be in (0, {MU_MAX:g}], got {mu}")
     norms = np.linalg.norm(arrays["normals"], axis=1)
     if np.any(norms < 1e-9):
         raise InvalidState("contact normals must be non-zero")
