@@ -326,6 +326,22 @@ def run_copy(tmp_path):
     return copy
 
 
+def test_a_second_rl_eval_into_one_run_is_refused_at_once(run_copy):
+    holder = subprocess.Popen([sys.executable, "-c", (
+        "import time; from surrogate.files import exclusive\n"
+        f"with exclusive({str(run_copy)!r}):\n    print('held', flush=True); time.sleep(60)")],
+        stdout=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        before = digest(run_copy)
+        refused(suf("rl", "eval", run_copy, "--episodes", "1", "--quiet", "--overwrite"),
+                match="being written by another suf process")  # fmt: skip
+        assert digest(run_copy) == before
+    finally:
+        holder.kill()
+        holder.wait()
+
+
 def test_rl_eval_refuses_to_replace_an_evaluation_without_overwrite(run_copy, tmp_path):
     before = digest(run_copy)
     refused(suf("rl", "eval", run_copy, "--episodes", "1", "--quiet"), match="already holds an evaluation")

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from surrogate.errors import InvalidConfig
+from surrogate.files import exclusive
 from training.cli.common import nonnegative_int, positive_int, seed_int, writable_folder
 from training.cli.threads import add_threads_argument
 from trajopt.reports.tables import markdown_table
@@ -74,11 +75,18 @@ def _summary(result: dict) -> list[tuple]:
 
 
 def cmd_rl_eval(args: argparse.Namespace) -> int:
-    """Evaluate a run on seeded episodes; write eval.md and eval.json into the run folder (or --out)."""
+    """Evaluate a run on seeded episodes; write eval.md and eval.json into the run folder (or --out).
+
+    The folder is locked for the whole evaluation: a second evaluation into it is refused at once.
+    """
+    with exclusive(args.out or args.model, "--out" if args.out else "the run folder"):
+        return _rl_eval(args, _check_eval_out(args))
+
+
+def _rl_eval(args: argparse.Namespace, out: Path) -> int:
     from training.rl.agents import episodes, load_run
     from training.rl.evaluate import evaluate, time_to_return
 
-    out = _check_eval_out(args)
     model, params, record = load_run(args.model)
     if args.exact_run:
         episodes(args.exact_run)  # its learning curve is read after the evaluation: checked now
