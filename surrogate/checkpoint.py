@@ -57,6 +57,8 @@ class CheckpointMeta:
 
 PLANNING_KEYS = ("kappa", "trust_weight")
 """The planner's defaults a checkpoint may hold (:attr:`CheckpointMeta.planning`)."""
+PLANNING_MAX = 1e6
+"""Largest planning default: beyond it the network's mean no longer counts (and IPOPT overflows)."""
 
 
 def check_planning(planning: dict, members: int) -> None:
@@ -71,8 +73,9 @@ def check_planning(planning: dict, members: int) -> None:
         if key not in PLANNING_KEYS:
             raise InvalidConfig(f"unknown planning default {key!r}; known: {', '.join(PLANNING_KEYS)}")
         number = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if not number or not math.isfinite(value) or value < 0:
-            raise InvalidConfig(f"planning {key} must be a finite number >= 0, got {value!r}")
+        if not number or not math.isfinite(value) or not 0 <= value <= PLANNING_MAX:
+            raise InvalidConfig(f"planning {key} must be a finite number in 0…{PLANNING_MAX:g}, "
+                                f"got {value!r}")  # fmt: skip
     if planning.get("kappa", 0) > 0 and members < 2:
         raise InvalidConfig(
             f"planning kappa {planning['kappa']:g} > 0 weighs the ensemble's spread: it needs --members >= 2"

@@ -160,6 +160,8 @@ NO_CUDA = not torch.cuda.is_available()
         (["--patience", 10**12], "--patience"),
         (["--lr", "1e300"], "--lr"),
         (["--members", 2, "--kappa", "inf"], "--kappa"),
+        (["--members", 2, "--kappa", "1e300"], "--kappa"),  # finite, but no mean would count
+        (["--trust-weight", "1e300"], "--trust-weight"),
         (["--members", 1, "--kappa", 1], "--members >= 2"),
         (["--concave", "--hidden", 1], "2 units wide"),
     ],
@@ -204,6 +206,9 @@ def test_planning_defaults_that_every_plan_fails_on_are_never_written_or_read(ch
         {"kappa": float("inf")},
         {"trust_weight": float("nan")},
         {"kappa": -1.0},
+        {"trust_weight": 1e300},
+        {"kappa": "1"},
+        {"beta": 0.0},
         {"kappa": 1.0},
     ):
         with pytest.raises(InvalidConfig, match="planning"):
@@ -273,6 +278,7 @@ LEARN = ["learn", "--robot", "panda", "--quiet", "--workers", "1"]
         (["--gradients", 10**8], "--gradients"),
         (["--max-rounds", 10**6], "--max-rounds"),
         (["--kappa", "inf"], "--kappa"),
+        (["--kappa", "1e300"], "--kappa"),
         (["--concave", "--hidden", 1], "2 units wide"),
     ],
 )

@@ -7,9 +7,11 @@ import os
 import sys
 from pathlib import Path
 
+from surrogate.checkpoint import PLANNING_MAX
 from surrogate.errors import InvalidConfig, SolverFailed
 from training.cli.common import (
     ROBOT_HELP,
+    bounded_float,
     bounded_int,
     nonnegative_float,
     nonnegative_int,
@@ -131,9 +133,9 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--members", type=bounded_int(1, MAX_MEMBERS), default=d.members, help="ensemble size K")
     p.add_argument("--concave", action="store_true",
                    help="networks concave in the torques and forces by design (DESIGN §7.2)")  # fmt: skip
-    p.add_argument("--kappa", type=nonnegative_float, default=d.kappa,
+    p.add_argument("--kappa", type=bounded_float(0.0, PLANNING_MAX), default=d.kappa,
                    help="planning cost: mean − kappa · spread of the ensemble")  # fmt: skip
-    p.add_argument("--trust-weight", type=nonnegative_float, default=d.trust_weight,
+    p.add_argument("--trust-weight", type=bounded_float(0.0, PLANNING_MAX), default=d.trust_weight,
                    help="planning cost: β of the trust-region penalty [N]")  # fmt: skip
     p.add_argument("--plan-weight", type=positive_float, default=d.plan_weight, help="plan rows' loss weight")
     p.add_argument(

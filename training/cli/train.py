@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from surrogate.checkpoint import PLANNING_MAX
 from surrogate.errors import SolverFailed
 from surrogate.network.arrays import ACTIVATIONS, MLPConfig
 from training.cli.common import bounded_float, bounded_int, nonnegative_float, seed_int
@@ -126,9 +127,9 @@ def register(sub, bench_sub) -> None:
                    help="ensemble size K (networks from seeds seed…seed+K−1; DESIGN §7)")  # fmt: skip
     p.add_argument("--plan-weight", type=bounded_float(0.0, None, strict=True), default=1.0,
                    help="loss weight of rows from optimised plans (stances weigh 1)")  # fmt: skip
-    p.add_argument("--kappa", type=nonnegative_float, default=0.0,
+    p.add_argument("--kappa", type=bounded_float(0.0, PLANNING_MAX), default=0.0,
                    help="planner default: cost = mean − kappa · spread of the ensemble")  # fmt: skip
-    p.add_argument("--trust-weight", type=nonnegative_float, default=0.0,
+    p.add_argument("--trust-weight", type=bounded_float(0.0, PLANNING_MAX), default=0.0,
                    help="planner default: β of the trust-region penalty β·max(0, d − r)² [N]")  # fmt: skip
     p.add_argument("--device", choices=("cpu", "cuda", "auto"), default="auto",
                    help="where to train; auto: cuda when torch sees a GPU, else cpu")  # fmt: skip
