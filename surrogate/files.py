@@ -37,10 +37,13 @@ def lock_path(folder: str | Path) -> Path:
 
 @contextlib.contextmanager
 def exclusive(folder: str | Path, what: str = "--out") -> Iterator[Path]:
-    """Hold the exclusive write lock of ``folder``; :class:`InvalidConfig` at once if another run holds it."""
+    """Hold the exclusive write lock of ``folder``; :class:`InvalidConfig` at once if another run holds it.
+
+    Re-entrant within a process: a run that holds it may take it again (a staged write at the end).
+    """
     path = lock_path(folder)
     path.parent.mkdir(parents=True, exist_ok=True)
-    lock = FileLock(path, timeout=0)
+    lock = FileLock(path, timeout=0, is_singleton=True)  # re-entrant: one instance per path and process
     try:
         lock.acquire()
     except Timeout:
@@ -72,6 +75,10 @@ def check_replaceable(
     """Refuse a non-empty ``out`` unless ``overwrite`` and it holds a ``kind`` (``is_kind(out)``)."""
     if out.exists() and not out.is_dir():
         raise InvalidConfig(f"{what} {out} exists and is not a folder")
+    holder = inside_output(out)
+    if holder is not None:
+        raise InvalidConfig(f"{what} {out} is inside {holder}, which holds a dataset or checkpoint "
+                            "(manifest.json); choose a folder outside it")  # fmt: skip
     if is_empty_folder(out):
         return
     if not is_kind(out):
@@ -81,6 +88,21 @@ def check_replaceable(
         )
     if not overwrite:
         raise InvalidConfig(f"{what} {out} already holds a {kind}; pass --overwrite to replace it whole")
+
+
+def _umask() -> int:
+    """The process's umask (read by setting it, then restoring it)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def inside_output(out: Path) -> Path | None:
+    """The nearest folder above ``out`` holding a dataset or checkpoint (``manifest.json``), else None."""
+    for parent in Path(out).absolute().parents:
+        if (parent / "manifest.json").is_file():
+            return parent
+    return None
 
 
 def replace_folder(new: Path, out: Path) -> None:
@@ -112,6 +134,7 @@ def staged_folder(
         check_replaceable(out, kind, is_kind, overwrite, what)
         out.absolute().parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=out.absolute().parent))
+        staging.chmod(0o777 & ~_umask())  # mkdtemp's 0700 would outlive the rename
         try:
             yield staging
             replace_folder(staging, out)

@@ -61,15 +61,15 @@ def train_surrogate(
     takes softplus for a concave network and the :class:`MLPConfig` default otherwise.
     """
     out = Path(out)
-    with exclusive(out, "--out"):
+    with exclusive(out, "--out"):  # held from the check to the rename: no other writer in between
         check_replaceable(out, "checkpoint", is_checkpoint_folder, overwrite)
         models, meta, trust, parity = _train(folders, hidden, activation, fit_cfg, split_seed, init,
                                              progress, target, members, plan_weight, planning,
                                              trust_quantile, concave)  # fmt: skip
-    with staged_folder(out, "checkpoint", is_checkpoint_folder, overwrite) as stage:
-        save_checkpoint(stage, models, meta, trust)
-        y, pred, sources, title = parity
-        parity_plot(y, pred, sources, stage / "parity.png", title)
+        with staged_folder(out, "checkpoint", is_checkpoint_folder, overwrite) as stage:
+            save_checkpoint(stage, models, meta, trust)
+            y, pred, sources, title = parity
+            parity_plot(y, pred, sources, stage / "parity.png", title)
     return models, meta
 
 

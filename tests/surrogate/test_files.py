@@ -65,3 +65,23 @@ def test_a_second_writer_is_refused_at_once_and_the_lock_dies_with_its_process(t
         holder.wait()
     with exclusive(out):  # the kernel released the dead process's lock
         assert lock_path(out).exists()
+
+
+def test_the_lock_is_reentrant_and_finished_folders_have_the_umasks_mode(tmp_path):
+    import os
+
+    out = tmp_path / "ckpt"
+    with exclusive(out), staged_folder(out, "plan", _is_plan) as stage:  # a run ships under its own lock
+        (stage / "plan.txt").write_text("1")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert out.stat().st_mode & 0o777 == 0o777 & ~mask
+
+
+def test_no_output_is_written_inside_a_dataset_or_checkpoint(tmp_path):
+    dataset = tmp_path / "ds"
+    dataset.mkdir()
+    (dataset / "manifest.json").write_text("{}")
+    with pytest.raises(InvalidConfig, match="inside"), staged_folder(dataset / "sub", "plan", _is_plan):
+        pass
+    assert not (dataset / "sub").exists()

@@ -75,16 +75,15 @@ def _check_apart(out: Path, work: Path) -> None:
 
 
 def _run(args: argparse.Namespace, cfg, robot, out: Path, work: Path) -> int:
-    """The loop under the locks of --work (whole run) and --out (until it is shipped), then the ship."""
+    """The loop and the ship under the locks of --work and --out, held for the whole run."""
     from surrogate.files import exclusive
     from training.learn import LearnRun, choose_round, learn, rounds_markdown, ship
 
-    with exclusive(work, "--work"):
-        with exclusive(out, "--out"):  # a second writer is refused at once, not after the run
-            run = LearnRun(cfg, work, args.workers or max(1, os.cpu_count() or 1), 60.0 * args.budget_min,
-                           progress=not args.quiet)  # fmt: skip
-            rounds = learn(run)
-            choose_round(rounds, cfg.target, run.work, args.ship_below_torque)  # exit 3: --out untouched
+    with exclusive(work, "--work"), exclusive(out, "--out"):  # a second writer is refused at once
+        run = LearnRun(cfg, work, args.workers or max(1, os.cpu_count() or 1), 60.0 * args.budget_min,
+                       progress=not args.quiet)  # fmt: skip
+        rounds = learn(run)
+        choose_round(rounds, cfg.target, run.work, args.ship_below_torque)  # exit 3: --out untouched
         chosen = ship(run, rounds, out, args.overwrite, args.ship_below_torque)
     print(f"\n{robot.name} · suf learn · target {cfg.target} · {run.elapsed() / 60:.1f} min this run\n")
     print(rounds_markdown([{**r, "shipped": r["round"] == chosen["round"]} for r in rounds]))
