@@ -19,8 +19,8 @@ SUF = str(Path(sys.executable).parent / "suf")
 def pools(tmp_path, *argv):
     env = {k: v for k, v in os.environ.items() if k not in THREAD_VARIABLES}
     out = tmp_path / "info.json"
-    r = subprocess.run([SUF, "info", "--torch", "--json", out, *argv], capture_output=True, text=True, env=env,
-                       timeout=300)  # fmt: skip
+    argv = [SUF, "info", "--torch", "--json", out, *argv]
+    r = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 0, r.stderr
     return json.loads(out.read_text())["pools"]
 
