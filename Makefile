@@ -39,35 +39,35 @@ test-fast: install
 	$(BIN)/python -m pytest -q -m "not slow"
 
 bench: install
-	$(BIN)/suf bench suf --out bench/suf.md
-	$(BIN)/suf bench trajopt --out bench/trajopt.md
-	$(BIN)/suf bench levers --tasks pick-place --without "squared, variable scaling" "1e-2, variable scaling" \
+	$(BIN)/suf bench suf --overwrite --out bench/suf.md
+	$(BIN)/suf bench trajopt --overwrite --out bench/trajopt.md
+	$(BIN)/suf bench levers --overwrite --tasks pick-place --without "squared, variable scaling" "1e-2, variable scaling" \
 		--out bench/levers-pick-place.md
-	$(BIN)/suf bench levers --tasks hand-wheel --out bench/levers-hand-wheel.md
-	$(BIN)/suf bench results
+	$(BIN)/suf bench levers --overwrite --tasks hand-wheel --out bench/levers-hand-wheel.md
+	$(BIN)/suf bench results --overwrite
 
 # The learned planner's forms against torque and suf-exact (about 20 minutes on 2 cores).
 surrogate-speed: install
-	$(BIN)/suf bench surrogate-speed --out bench/surrogate_speed.md
-	$(BIN)/suf bench results
+	$(BIN)/suf bench surrogate-speed --overwrite --out bench/surrogate_speed.md
+	$(BIN)/suf bench results --overwrite
 
 # docs/RESULTS.md from every table under bench/ and the shipped cards (no measuring).
 results: install
-	$(BIN)/suf bench results
+	$(BIN)/suf bench results --overwrite
 
 compare: install
-	$(BIN)/suf bench compare --robot anymal_kinova --instances 5 --out bench/compare-anymal_kinova.md
-	$(BIN)/suf bench compare --robot panda --instances 5 --out bench/compare-panda.md
+	$(BIN)/suf bench compare --overwrite --robot anymal_kinova --instances 5 --out bench/compare-anymal_kinova.md
+	$(BIN)/suf bench compare --overwrite --robot panda --instances 5 --out bench/compare-panda.md
 
 # Planning for ρ* (issue 15): suf-vertex with 12 and 42 vertices against suf-surrogate-true,
 # 5 held-out instances of pick-place and hand-wheel at 21 knots; and the vertex rule per state.
 compare-true: install
-	$(BIN)/suf bench compare --robot anymal_kinova --target true --directions 12 42 --instances 5 --knots 21 \
+	$(BIN)/suf bench compare --overwrite --robot anymal_kinova --target true --directions 12 42 --instances 5 --knots 21 \
 		--out bench/compare-true-anymal_kinova.md
 vertex: install
-	$(BIN)/suf bench vertex --robot anymal_kinova --states 200
-	$(BIN)/suf bench vertex --robot panda --states 200 --directions 12 42
-	$(BIN)/suf bench results
+	$(BIN)/suf bench vertex --overwrite --robot anymal_kinova --states 200
+	$(BIN)/suf bench vertex --overwrite --robot panda --states 200 --directions 12 42
+	$(BIN)/suf bench results --overwrite
 
 # Shipped checkpoints, from nothing, with `suf learn` (datagen → train → rounds of the
 # surrogate's own plans; DESIGN §7). Re-running resumes from the last finished step.
@@ -89,11 +89,11 @@ true-checkpoints: install
 concave-checkpoint: install
 	$(LEARN) --robot anymal_kinova --concave --kappa 0 $(LEARN_anymal_kinova) --budget-min 80 \
 		--out checkpoints/anymal_kinova-concave
-	$(BIN)/suf bench trajopt --objectives suf-surrogate --checkpoint checkpoints/anymal_kinova-concave \
+	$(BIN)/suf bench trajopt --overwrite --objectives suf-surrogate --checkpoint checkpoints/anymal_kinova-concave \
 		--out bench/trajopt-concave.md
-	$(BIN)/suf bench compare --robot anymal_kinova --checkpoint anymal_kinova=checkpoints/anymal_kinova-concave \
+	$(BIN)/suf bench compare --overwrite --robot anymal_kinova --checkpoint anymal_kinova=checkpoints/anymal_kinova-concave \
 		--no-true --instances 5 --out bench/compare-concave-anymal_kinova.md
-	$(BIN)/suf bench compare --robot anymal_kinova --no-true --instances 5 --out bench/compare-default-anymal_kinova.md
+	$(BIN)/suf bench compare --overwrite --robot anymal_kinova --no-true --instances 5 --out bench/compare-default-anymal_kinova.md
 
 # The thesis' chapter 3 (issue 16): g_A–g_F on panda, without and with a 2 kg payload. g_F plans
 # with learned cone-volume surrogates (suf learn --target cone), one per robot spec.
@@ -102,7 +102,7 @@ cone-checkpoints: install
 	$(LEARN) --robot panda $(CONE_LEARN) --out checkpoints/panda-cone
 	$(LEARN) --robot bench/specs/panda-2kg.toml $(CONE_LEARN) --out checkpoints/panda-2kg-cone
 chapter3: install
-	$(BIN)/suf bench chapter3 --out bench/chapter3.md
+	$(BIN)/suf bench chapter3 --overwrite --out bench/chapter3.md
 
 # RobustStance-v1 (issue 17): the ρ_best surrogate (suf learn --target best); PPO and SAC × 3 seeds
 # on the exact ρ_best reward with their learning curves; the shipped policy (PPO, 100k steps) and
@@ -117,13 +117,13 @@ rl-v1: install
 	for seed in 0 1 2; do for algo in PPO SAC; do \
 		$(BIN)/suf rl train --env v1 --algo $$algo --seed $$seed --timesteps 30000 --envs 1 --quiet \
 			--overwrite --out $(RL_V1)/$$algo-$$seed; done; done
-	$(BIN)/suf rl curves $(RL_V1)/PPO-0 $(RL_V1)/PPO-1 $(RL_V1)/PPO-2 $(RL_V1)/SAC-0 $(RL_V1)/SAC-1 \
+	$(BIN)/suf rl curves --overwrite $(RL_V1)/PPO-0 $(RL_V1)/PPO-1 $(RL_V1)/PPO-2 $(RL_V1)/SAC-0 $(RL_V1)/SAC-1 \
 		$(RL_V1)/SAC-2 --out bench/rl_v1_curves.png
 	$(BIN)/suf rl train --env v1 --algo PPO --seed 0 --timesteps 100000 --envs 1 --quiet \
 		--reward $(RL_V1_REWARD) --overwrite --out checkpoints/rl-ppo-v1
 	$(BIN)/suf rl eval checkpoints/rl-ppo-v1 --episodes 100
-	$(BIN)/suf rl bench --steps 300
-	$(BIN)/suf bench results
+	$(BIN)/suf rl bench --overwrite --steps 300
+	$(BIN)/suf bench results --overwrite
 
 # Which fidelity technique helps (DESIGN §7), on held-out tasks. anymal_kinova: planning
 # variants of the shipped checkpoint and of its round 0, and the checkpoint before suf learn.
@@ -133,12 +133,12 @@ DATAGEN := $(BIN)/suf datagen --quiet
 ABL := out/ablation
 PANDA_DATA = $(sort $(wildcard out/learn/panda/data/*))
 ablation: ablation-anymal ablation-panda
-	$(BIN)/suf bench results
+	$(BIN)/suf bench results --overwrite
 
 ablation-anymal: install
 	mkdir -p $(ABL)/before && for f in model.pt manifest.json card.md; do \
 	  git show cc4ac51:checkpoints/anymal_kinova/$$f > $(ABL)/before/$$f; done
-	$(BIN)/suf bench ablation --robot anymal_kinova --task pick-place --task hand-wheel --instances 5 --quiet \
+	$(BIN)/suf bench ablation --overwrite --robot anymal_kinova --task pick-place --task hand-wheel --instances 5 --quiet \
 	  --variant "before suf learn (1 net)=$(ABL)/before" \
 	  --variant "round 0, 1 net=out/learn/anymal_kinova/round-0,members=1,kappa=0" \
 	  --variant "round 0, ensemble κ 1=out/learn/anymal_kinova/round-0,kappa=1" \
@@ -160,7 +160,7 @@ ablation-panda: install
 	test -f $(ABL)/panda-sobolev/model.pt || $(BIN)/suf train --quiet --members 3 --kappa 1 --plan-weight 3 \
 	  --hidden 128 128 --sobolev 0.3 --out $(ABL)/panda-sobolev \
 	  --data $(foreach d,$(PANDA_DATA),$(ABL)/panda-grad-$(notdir $(d)))
-	$(BIN)/suf bench ablation --robot panda --task arm-line --instances 8 --quiet \
+	$(BIN)/suf bench ablation --overwrite --robot panda --task arm-line --instances 8 --quiet \
 	  --variant "round 0, 1 net=out/learn/panda/round-0,members=1,kappa=0" \
 	  --variant "shipped=checkpoints/panda" \
 	  --variant "scratch on final data=$(ABL)/panda-scratch" \
@@ -169,10 +169,10 @@ ablation-panda: install
 	  --out bench/ablation-panda.md
 
 gap: install
-	$(BIN)/suf bench gap --data $(wildcard out/learn/anymal_kinova-true/data/*) \
+	$(BIN)/suf bench gap --overwrite --data $(wildcard out/learn/anymal_kinova-true/data/*) \
 	  $(wildcard out/learn/panda-true/data/*) --out bench/gap.md
-	$(BIN)/suf bench true-suf --robot anymal_kinova --states 500 --out bench/true_suf-anymal_kinova.md
-	$(BIN)/suf bench results
+	$(BIN)/suf bench true-suf --overwrite --robot anymal_kinova --states 500 --out bench/true_suf-anymal_kinova.md
+	$(BIN)/suf bench results --overwrite
 
 lint: install
 	$(BIN)/ruff check .

@@ -19,6 +19,7 @@ from tqdm import tqdm
 
 from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rng, sample_instance
 from surrogate.errors import InvalidConfig, PlanFailed
+from training.benchmarks.files import write_atomic
 from training.benchmarks.machine import run_line
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
@@ -161,6 +162,7 @@ def write_ablation(result: dict, out: Path) -> str:
     """Write ``out`` (Markdown) and its JSON; returns the Markdown."""
     out.parent.mkdir(parents=True, exist_ok=True)
     text = tables(result) + run_line()
-    out.write_text("# Fidelity ablation (`suf bench ablation`)\n\n" + text)
-    out.with_suffix(".json").write_text(json.dumps({**result, "summary": summarise(result)}, indent=2) + "\n")
+    write_atomic(out, "# Fidelity ablation (`suf bench ablation`)\n\n" + text)
+    payload = {**result, "summary": summarise(result)}
+    write_atomic(out.with_suffix(".json"), json.dumps(payload, indent=2) + "\n")
     return text

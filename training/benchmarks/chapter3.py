@@ -19,6 +19,7 @@ import numpy as np
 from tqdm import tqdm
 
 from surrogate.errors import InvalidConfig, PlanFailed
+from training.benchmarks.files import save_figure, write_atomic
 from training.benchmarks.machine import run_conditions
 from trajopt.metrics.cone_volume import ForceCone, cone_volume
 from trajopt.model.robots import load_robot
@@ -273,7 +274,7 @@ def plot_profiles(result: dict, path: Path) -> Path:
     np.atleast_1d(axes)[0].set_ylabel("exact affine SUF [N]")
     np.atleast_1d(axes)[0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path)
+    save_figure(fig, path)
     plt.close(fig)
     return path
 
@@ -281,6 +282,7 @@ def plot_profiles(result: dict, path: Path) -> Path:
 def write_chapter3(result: dict, out: Path) -> None:
     """Write ``out`` (Markdown), its ``.json`` and its ``.png``."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("# The thesis' chapter-3 comparison (`suf bench chapter3`)\n\n" + tables(result))
-    out.with_suffix(".json").write_text(json.dumps({**result, "summary": summarise(result)}, indent=2) + "\n")
+    write_atomic(out, "# The thesis' chapter-3 comparison (`suf bench chapter3`)\n\n" + tables(result))
+    payload = {**result, "summary": summarise(result)}
+    write_atomic(out.with_suffix(".json"), json.dumps(payload, indent=2) + "\n")
     plot_profiles(result, out.with_suffix(".png"))

@@ -22,6 +22,7 @@ from tqdm import tqdm
 from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rng, sample_instance
 from surrogate.cost import SurrogateCost
 from surrogate.errors import InvalidConfig, PlanFailed
+from training.benchmarks.files import write_atomic
 from training.benchmarks.inference import inference_timing
 from training.benchmarks.machine import run_conditions
 from trajopt.defaults import DEFAULTS
@@ -379,5 +380,6 @@ def write_compare(result: dict, out: Path) -> None:
         title, body = "Planning for the true SUF ρ* (`suf bench compare --target true`)", true_tables(result)
     else:
         title, body = "Surrogate vs exact bilevel formulation (`suf bench compare`)", tables(result)
-    out.write_text(f"# {title}\n\n{body}")
-    out.with_suffix(".json").write_text(json.dumps({**result, "summary": summarise(result)}, indent=2) + "\n")
+    write_atomic(out, f"# {title}\n\n{body}")
+    payload = {**result, "summary": summarise(result)}
+    write_atomic(out.with_suffix(".json"), json.dumps(payload, indent=2) + "\n")

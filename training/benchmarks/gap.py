@@ -19,6 +19,7 @@ import pandas as pd
 from datagen.schema import LABELLED, TRUE_LABELLED
 from datagen.storage import read_dataset
 from surrogate.errors import UnlabelledDataset
+from training.benchmarks.files import save_figure, write_atomic
 from trajopt.reports.tables import markdown_table
 
 QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)
@@ -87,7 +88,7 @@ def histogram(df: pd.DataFrame, path: Path) -> None:
         ax.set_ylabel("density")
         ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -109,9 +110,9 @@ def write_gap(folders: list[str | Path], out: Path) -> str:
         "(DESIGN §3.2).\n\n" + _table(attr) + f"\n\n![gap histogram]({out.with_suffix('.png').name})\n"
     )
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
+    write_atomic(out, text)
     payload = {"datasets": [str(f) for f in folders], "distribution": dist.to_dict("records"),
                "attribution": attr.to_dict("records")}  # fmt: skip
-    out.with_suffix(".json").write_text(json.dumps(payload, indent=2, default=float) + "\n")
+    write_atomic(out.with_suffix(".json"), json.dumps(payload, indent=2, default=float) + "\n")
     histogram(df, out.with_suffix(".png"))
     return text

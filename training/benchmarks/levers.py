@@ -13,6 +13,7 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from training.benchmarks.files import write_atomic
 from training.benchmarks.machine import run_line
 from trajopt.model.robots import Robot
 from trajopt.reports.tables import markdown_table
@@ -165,6 +166,6 @@ def tables(result: dict) -> str:
 def write_bench_levers(result: dict, out: Path) -> None:
     """Write ``out`` (Markdown) and a JSON copy beside it."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(tables(result) + run_line())
+    write_atomic(out, tables(result) + run_line())
     payload = {**result, "rows": [asdict(r) for r in result["rows"]]}
-    out.with_suffix(".json").write_text(json.dumps(payload, indent=2, default=float) + "\n")
+    write_atomic(out.with_suffix(".json"), json.dumps(payload, indent=2, default=float) + "\n")

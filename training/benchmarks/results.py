@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from training.benchmarks.files import write_atomic
+
 
 @dataclass(frozen=True)
 class Section:
@@ -25,19 +27,20 @@ SECTIONS = (
     Section("The main job (`make demo`)", "bench/demo.md", "make demo",
             "anymal_kinova pick-place, 21 knots, planned with the shipped surrogate; every SUF is exact and "
             "post hoc."),
-    Section("Affine-SUF solver", "bench/suf.md", "suf bench suf --out bench/suf.md"),
+    Section("Affine-SUF solver", "bench/suf.md", "suf bench suf --overwrite --out bench/suf.md"),
     Section("True SUF ρ*", "bench/true_suf-anymal_kinova.md",
-            "suf bench true-suf --robot anymal_kinova --states 500 --out bench/true_suf-anymal_kinova.md"),
+            "suf bench true-suf --overwrite --robot anymal_kinova --states 500 "
+            "--out bench/true_suf-anymal_kinova.md"),
     Section("Gap between ρ* and the affine SUF", "bench/gap.md", "make gap"),
     Section("Vertex rule per state: anymal_kinova", "bench/vertex-anymal_kinova.md", "make vertex"),
     Section("Vertex rule per state: panda", "bench/vertex-panda.md", "make vertex"),
     Section("Trajectory optimisation and its growth with the horizon", "bench/trajopt.md",
-            "suf bench trajopt --out bench/trajopt.md"),
+            "suf bench trajopt --overwrite --out bench/trajopt.md"),
     Section("Levers against the iteration growth: pick-place", "bench/levers-pick-place.md",
-            "suf bench levers --tasks pick-place --without 'squared, variable scaling' "
+            "suf bench levers --overwrite --tasks pick-place --without 'squared, variable scaling' "
             "'1e-2, variable scaling' --out bench/levers-pick-place.md"),
     Section("Levers against the iteration growth: hand-wheel", "bench/levers-hand-wheel.md",
-            "suf bench levers --tasks hand-wheel --out bench/levers-hand-wheel.md"),
+            "suf bench levers --overwrite --tasks hand-wheel --out bench/levers-hand-wheel.md"),
     Section("Growth with the horizon: the learned cost concave in the torques and forces",
             "bench/trajopt-concave.md", "make concave-checkpoint",
             "suf-surrogate with checkpoints/anymal_kinova-concave (κ = 0; DESIGN §7.2)."),
@@ -51,9 +54,9 @@ SECTIONS = (
             "make surrogate-speed"),
     Section("Surrogate planner against the exact formulation: anymal_kinova",
             "bench/compare-anymal_kinova.md",
-            "suf bench compare --robot anymal_kinova --out bench/compare-anymal_kinova.md"),
+            "suf bench compare --overwrite --robot anymal_kinova --out bench/compare-anymal_kinova.md"),
     Section("Surrogate planner against the exact formulation: panda", "bench/compare-panda.md",
-            "suf bench compare --robot panda --out bench/compare-panda.md"),
+            "suf bench compare --overwrite --robot panda --out bench/compare-panda.md"),
     Section("Planning for ρ*: suf-vertex against the learned ρ* planner (anymal_kinova)",
             "bench/compare-true-anymal_kinova.md", "make compare-true"),
     Section("The thesis' chapter 3: objectives g_A–g_F on panda", "bench/chapter3.md", "make chapter3",
@@ -66,7 +69,7 @@ SECTIONS = (
     Section("suf learn on a robot given only as a spec file (B1 + Z1)", "bench/learn-b1_z1.md",
             "suf learn --robot b1z1.toml --budget-min 60 --workers 1 (spec in the file)"),
     Section("The spec-file robot's surrogate on held-out tasks (B1 + Z1)", "bench/compare-b1_z1.md",
-            "suf bench compare --robot b1z1.toml --task pick-place --task hand-wheel "
+            "suf bench compare --overwrite --robot b1z1.toml --task pick-place --task hand-wheel "
             "--checkpoint b1z1.toml=out/ck/b1_z1 --instances 3"),
     Section("suf learn rounds: anymal_kinova ρ* surrogate (shipped)",
             "checkpoints/anymal_kinova-true/rounds.md",
@@ -81,7 +84,7 @@ SECTIONS = (
     Section("Shipped ρ* surrogate anymal_kinova", "checkpoints/anymal_kinova-true/card.md",
             "make true-checkpoints"),
     Section("Shipped ρ* surrogate panda", "checkpoints/panda-true/card.md", "make true-checkpoints"),
-    Section("RL environment step by part", "bench/rl_step.md", "suf rl bench --steps 300"),
+    Section("RL environment step by part", "bench/rl_step.md", "suf rl bench --overwrite --steps 300"),
     Section("RL policy on suf/RobustStance-v0", "checkpoints/rl-ppo-anymal_kinova/eval.md",
             "suf rl eval checkpoints/rl-ppo-anymal_kinova --episodes 100 --reference-episodes 10"),
     Section("suf learn rounds: anymal_kinova ρ_best surrogate (shipped, RobustStance-v1)",
@@ -120,5 +123,5 @@ def results_page(root: Path, sections=SECTIONS) -> str:
 def write_results(root: Path, out: Path) -> Path:
     """Write the page; returns its path."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(results_page(root))
+    write_atomic(out, results_page(root))
     return out

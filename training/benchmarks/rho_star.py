@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from training.benchmarks.files import write_atomic
 from training.benchmarks.machine import run_conditions
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import Robot
@@ -49,6 +50,6 @@ def write_bench_true(result: dict, out: Path) -> str:
     """Write the Markdown table and its JSON beside it; returns the table."""
     table = markdown_table(("metric", "value"), [(k, v) for k, v in result.items()])
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("# True SUF ρ* benchmark (DESIGN §3.2)\n\n" + table + "\n")
-    out.with_suffix(".json").write_text(json.dumps(result, indent=2) + "\n")
+    write_atomic(out, "# True SUF ρ* benchmark (DESIGN §3.2)\n\n" + table + "\n")
+    write_atomic(out.with_suffix(".json"), json.dumps(result, indent=2) + "\n")
     return table

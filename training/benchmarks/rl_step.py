@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from surrogate.network.arrays import StackedEnsemble
+from training.benchmarks.files import write_atomic
 from training.benchmarks.machine import run_conditions
 from training.rl.env import RobustStanceEnv, RobustStanceV1, v1_params
 from training.rl.stance import (
@@ -132,6 +133,6 @@ def write_bench_rl_step(result: dict, out: Path) -> str:
                      f"ρ_best| {e['mean abs [N]']:.2f} N (90th percentile {e['p90 abs [N]']:.2f} N), "
                      f"mean ρ̂ − ρ_best {e['mean [N]']:+.2f} N.\n")  # fmt: skip
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
-    out.with_suffix(".json").write_text(json.dumps(result, indent=2) + "\n")
+    write_atomic(out, text)
+    write_atomic(out.with_suffix(".json"), json.dumps(result, indent=2) + "\n")
     return text

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from training.benchmarks.files import write_atomic
 from training.benchmarks.machine import run_conditions
 from trajopt.model.robots import Robot
 from trajopt.model.stances import StanceSamplerConfig, sample_stances
@@ -96,5 +97,5 @@ def bench_suf(
 def write_bench(result: SufBenchResult, out: Path) -> None:
     """Write ``out`` (Markdown) and the same numbers as JSON beside it."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("# SUF solver benchmark\n\n" + result.table() + "\n")
-    out.with_suffix(".json").write_text(json.dumps(result.__dict__, indent=2) + "\n")
+    write_atomic(out, "# SUF solver benchmark\n\n" + result.table() + "\n")
+    write_atomic(out.with_suffix(".json"), json.dumps(result.__dict__, indent=2) + "\n")

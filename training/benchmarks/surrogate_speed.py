@@ -18,6 +18,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from surrogate.errors import PlanFailed
+from training.benchmarks.files import write_atomic
 from training.benchmarks.machine import run_line
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
@@ -225,6 +226,6 @@ def write_surrogate_speed(rows: list[SpeedRow], out: Path) -> str:
     """Write the Markdown and its JSON beside it; returns the Markdown."""
     text = tables(rows) + run_line()
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
-    out.with_suffix(".json").write_text(json.dumps([asdict(r) for r in rows], indent=2) + "\n")
+    write_atomic(out, text)
+    write_atomic(out.with_suffix(".json"), json.dumps([asdict(r) for r in rows], indent=2) + "\n")
     return text

@@ -21,6 +21,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from training.benchmarks.files import save_figure, write_atomic
 from training.benchmarks.machine import run_line
 from trajopt.model.robots import Robot
 from trajopt.model.symbolic import SymbolicRobot
@@ -277,7 +278,7 @@ def growth_png(result: dict, path: Path) -> Path:
             ax.grid(alpha=0.3, which="both")
         axes[0, col].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path)
+    save_figure(fig, path)
     plt.close(fig)
     return path
 
@@ -285,7 +286,7 @@ def growth_png(result: dict, path: Path) -> Path:
 def write_bench_trajopt(result: dict, out: Path) -> None:
     """Write ``out`` (Markdown), a JSON copy and the growth plot (PNG) beside it."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(tables(result) + run_line())
+    write_atomic(out, tables(result) + run_line())
     payload = {**result, "rows": [asdict(r) for r in result["rows"]]}
-    out.with_suffix(".json").write_text(json.dumps(payload, indent=2, default=float) + "\n")
+    write_atomic(out.with_suffix(".json"), json.dumps(payload, indent=2, default=float) + "\n")
     growth_png(result, out.with_suffix(".png"))

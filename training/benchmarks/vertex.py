@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from training.benchmarks.files import write_atomic
 from training.benchmarks.machine import run_conditions
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import Robot
@@ -80,6 +81,6 @@ def write_bench_vertex(result: dict, out: Path) -> str:
         + markdown_table(header, body) + "\n"
     )  # fmt: skip
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
-    out.with_suffix(".json").write_text(json.dumps(result, indent=2) + "\n")
+    write_atomic(out, text)
+    write_atomic(out.with_suffix(".json"), json.dumps(result, indent=2) + "\n")
     return text

@@ -9,6 +9,7 @@ import argparse
 from pathlib import Path
 
 from surrogate.errors import InvalidConfig
+from training.benchmarks.files import add_out_file, guarded, write_atomic
 from training.cli.common import (
     DEFAULT_ROBOT,
     ROBOT_HELP,
@@ -21,6 +22,11 @@ from training.cli.common import (
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import load_robot
 from trajopt.transcription.problem import SURROGATE_FORMS
+
+
+def _default_out(stem: str):
+    """``--out``'s default ``bench/STEM-ROBOT.md``, named after the robot (``guarded``'s ``default``)."""
+    return lambda args: f"bench/{stem}-{load_robot(args.robot).name}.md"
 
 
 def cmd_bench_suf(args: argparse.Namespace) -> int:
@@ -163,13 +169,10 @@ def cmd_bench_compare(args: argparse.Namespace) -> int:
 
 def cmd_bench_rounds(args: argparse.Namespace) -> int:
     """Summarise exploitation-gap rounds and write a Markdown table."""
-    from pathlib import Path
-
     from training.benchmarks.rounds import rounds_table
 
     text = rounds_table(args.data, args.target)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text("# Exploitation gap by round (`suf bench rounds`)\n\n" + text + "\n")
+    write_atomic(args.out, "# Exploitation gap by round (`suf bench rounds`)\n\n" + text + "\n")
     print(text)
     print(f"\nwritten: {args.out}")
     return 0
@@ -215,8 +218,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument(
         "--repeats", type=positive_int, default=3, help="timed passes over the states; the best is kept"
     )
-    p.add_argument("--out", default="bench/suf.md", help="Markdown table (its JSON beside it)")
-    p.set_defaults(func=cmd_bench_suf, outputs={"out": "file"})
+    add_out_file(p, "bench/suf.md", help="Markdown table (its JSON beside it)")
+    p.set_defaults(func=guarded(cmd_bench_suf, (".json",)), outputs={"out": "file"})
 
     p = bench_sub.add_parser(
         "true-suf", help="LPs and time of the certified true SUF ρ* (docs/DESIGN.md §3.2)"
@@ -229,8 +232,10 @@ def register(sub, bench_sub) -> None:
     p.add_argument(
         "--tol", type=positive_float, default=DEFAULTS.rho_star_tol, help="certified gap upper − lower [N]"
     )
-    p.add_argument("--out", help="default: bench/true_suf-ROBOT.md")
-    p.set_defaults(func=cmd_bench_true, outputs={"out": "file"})
+    add_out_file(p, None, "default: bench/true_suf-ROBOT.md")
+    p.set_defaults(
+        func=guarded(cmd_bench_true, (".json",), _default_out("true_suf")), outputs={"out": "file"}
+    )
 
     p = bench_sub.add_parser("vertex", help="the vertex rule vs the affine SUF and ρ* (docs/DESIGN.md §3.4)")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
@@ -240,9 +245,11 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--seed", type=seed_int, default=0, help="stance sampler seed")
     p.add_argument("--directions", type=int, nargs="+", choices=(12, 42, 162, 642), default=[12, 42, 162],
                    help="polytopes (vertex counts)")  # fmt: skip
-    p.add_argument("--out", help="default: bench/vertex-ROBOT.md")
+    add_out_file(p, None, "default: bench/vertex-ROBOT.md")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_bench_vertex, outputs={"out": "file"})
+    p.set_defaults(
+        func=guarded(cmd_bench_vertex, (".json",), _default_out("vertex")), outputs={"out": "file"}
+    )
 
     p = bench_sub.add_parser("chapter3", help="the thesis' g_A–g_F objectives on panda (docs/DESIGN.md §4.1)")
     p.add_argument("--payload-spec", default="bench/specs/panda-2kg.toml", help="the robot with its payload")
@@ -252,9 +259,9 @@ def register(sub, bench_sub) -> None:
     cone = ["checkpoints/panda-cone", "checkpoints/panda-2kg-cone"]
     p.add_argument("--cone-checkpoint", nargs=2, default=cone, metavar=("PLAIN", "PAYLOAD"),
                    help="g_F surrogates without and with the payload ('none': no g_F row)")  # fmt: skip
-    p.add_argument("--out", default="bench/chapter3.md", help="Markdown report (JSON and PNG beside it)")
+    add_out_file(p, "bench/chapter3.md", help="Markdown report (JSON and PNG beside it)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_bench_chapter3, outputs={"out": "file"})
+    p.set_defaults(func=guarded(cmd_bench_chapter3, (".json", ".png")), outputs={"out": "file"})
 
     p = bench_sub.add_parser("trajopt", help="growth of trajectory optimisation with the horizon")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
@@ -264,8 +271,8 @@ def register(sub, bench_sub) -> None:
                    help="objectives (each with its warm-start chain)")  # fmt: skip
     p.add_argument("--checkpoint", default="checkpoints/anymal_kinova", help="surrogate of suf-surrogate")
     p.add_argument("--no-refine", action="store_true", help="skip the coarse-to-fine chains")
-    p.add_argument("--out", default="bench/trajopt.md", help="Markdown table (its JSON beside it)")
-    p.set_defaults(func=cmd_bench_trajopt, outputs={"out": "file"})
+    add_out_file(p, "bench/trajopt.md", help="Markdown table (its JSON beside it)")
+    p.set_defaults(func=guarded(cmd_bench_trajopt, (".json", ".png")), outputs={"out": "file"})
 
     p = bench_sub.add_parser("levers", help="each lever against the SUF objectives' iteration growth")
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
@@ -276,13 +283,13 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--max-iter", type=positive_int, default=500, help="IPOPT iterations per lever solve")
     p.add_argument("--without", nargs="+", default=[], metavar="TEXT",
                    help="leave out the levers whose name contains TEXT ('variable scaling')")  # fmt: skip
-    p.add_argument("--out", default="bench/levers.md", help="Markdown table (its JSON beside it)")
-    p.set_defaults(func=cmd_bench_levers, outputs={"out": "file"})
+    add_out_file(p, "bench/levers.md", help="Markdown table (its JSON beside it)")
+    p.set_defaults(func=guarded(cmd_bench_levers, (".json",)), outputs={"out": "file"})
 
     p = bench_sub.add_parser("gap", help="gap (ρ* − ρ_affine)/ρ* of datasets labelled --label both")
     p.add_argument("--data", nargs="+", required=True, help="dataset folders (stances and plans, any robots)")
-    p.add_argument("--out", default="bench/gap.md", help="Markdown report (JSON and PNG beside it)")
-    p.set_defaults(func=cmd_bench_gap, outputs={"out": "file"})
+    add_out_file(p, "bench/gap.md", help="Markdown report (JSON and PNG beside it)")
+    p.set_defaults(func=guarded(cmd_bench_gap, (".json", ".png")), outputs={"out": "file"})
 
     p = bench_sub.add_parser(
         "compare", help="surrogate planner vs exact bilevel formulation (held-out tasks)"
@@ -308,16 +315,16 @@ def register(sub, bench_sub) -> None:
     p.add_argument(
         "--knots", type=knot_count, default=DEFAULTS.compare_knots, help="knots of every held-out instance"
     )
-    p.add_argument("--out", default="bench/compare.md", help="Markdown report (its JSON beside it)")
+    add_out_file(p, "bench/compare.md", help="Markdown report (its JSON beside it)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_bench_compare, outputs={"out": "file"})
+    p.set_defaults(func=guarded(cmd_bench_compare, (".json",)), outputs={"out": "file"})
 
     p = bench_sub.add_parser("rounds", help="exploitation gap of suf-surrogate plan datasets, one per round")
     p.add_argument("--data", nargs="+", required=True, help="datasets of suf-surrogate plans, in round order")
     p.add_argument("--target", choices=("affine", "true"), default="affine",
                    help="the label the planning checkpoints learned (the error is against it)")  # fmt: skip
-    p.add_argument("--out", default="bench/rounds.md", help="Markdown table")
-    p.set_defaults(func=cmd_bench_rounds, outputs={"out": "file"})
+    add_out_file(p, "bench/rounds.md", help="Markdown table")
+    p.set_defaults(func=guarded(cmd_bench_rounds, ()), outputs={"out": "file"})
 
     p = bench_sub.add_parser(
         "surrogate-speed", help="the learned planner's forms against torque and suf-exact"
@@ -325,9 +332,9 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--knots", type=knot_count, nargs="+", default=[11, 21, 41], help="knot counts to run")
     p.add_argument("--forms", nargs="+", default=list(SURROGATE_FORMS), choices=SURROGATE_FORMS,
                    help="surrogate forms to compare")  # fmt: skip
-    p.add_argument("--out", default="bench/surrogate_speed.md", help="Markdown table (its JSON beside it)")
+    add_out_file(p, "bench/surrogate_speed.md", help="Markdown table (its JSON beside it)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_bench_surrogate_speed, outputs={"out": "file"})
+    p.set_defaults(func=guarded(cmd_bench_surrogate_speed, (".json",)), outputs={"out": "file"})
 
     p = bench_sub.add_parser("ablation", help="fidelity techniques of the learned planner, one row each")
     p.add_argument("--robot", required=True, help=ROBOT_HELP)
@@ -336,11 +343,11 @@ def register(sub, bench_sub) -> None:
                    help="LABEL=CHECKPOINT[,members=N][,kappa=K][,trust=B] (repeatable)")  # fmt: skip
     p.add_argument("--instances", type=positive_int, default=5, help="held-out instances per task")
     p.add_argument("--knots", type=knot_count, default=DEFAULTS.compare_knots, help="knots per instance")
-    p.add_argument("--out", default="bench/ablation.md", help="Markdown report (its JSON beside it)")
+    add_out_file(p, "bench/ablation.md", help="Markdown report (its JSON beside it)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_bench_ablation, outputs={"out": "file"})
+    p.set_defaults(func=guarded(cmd_bench_ablation, (".json",)), outputs={"out": "file"})
 
     p = bench_sub.add_parser("results", help="assemble docs/RESULTS.md from the tables the benchmarks wrote")
     p.add_argument("--root", default=".", help="project folder holding bench/ and checkpoints/")
-    p.add_argument("--out", default="docs/RESULTS.md", help="the results page to write")
-    p.set_defaults(func=cmd_bench_results, outputs={"out": "file"})
+    add_out_file(p, "docs/RESULTS.md", help="the results page to write")
+    p.set_defaults(func=guarded(cmd_bench_results, ()), outputs={"out": "file"})

@@ -11,6 +11,7 @@ import numpy as np
 
 from surrogate.errors import InvalidConfig
 from surrogate.files import exclusive
+from training.benchmarks.files import add_out_file, guarded
 from training.cli.common import nonnegative_int, positive_int, seed_int, writable_folder
 from training.cli.threads import add_threads_argument
 from trajopt.reports.tables import markdown_table
@@ -262,9 +263,10 @@ def register(sub, bench_sub) -> None:
     p = rl_sub.add_parser("curves", help="learning curves of several runs: mean ± std across seeds")
     p.add_argument("runs", nargs="+", help="run folders written by suf rl train")
     p.add_argument("--out", type=png_path, default="bench/rl_curves.png", help="PNG file (its CSV beside it)")
-    p.set_defaults(func=cmd_rl_curves, outputs={"out": "file"})
+    p.add_argument("--overwrite", action="store_true", help="replace the output files if they exist")
+    p.set_defaults(func=guarded(cmd_rl_curves, (".csv",)), outputs={"out": "file"})
     p = rl_sub.add_parser("bench", help="the environment step's time by part (v0 and v1)")
     p.add_argument("--steps", type=positive_int, default=200, help="random steps per environment")
     p.add_argument("--seed", type=seed_int, default=0, help="rollout seed")
-    p.add_argument("--out", default="bench/rl_step.md", help="Markdown table (its JSON beside it)")
-    p.set_defaults(func=cmd_rl_bench, outputs={"out": "file"})
+    add_out_file(p, "bench/rl_step.md", "Markdown table (its JSON beside it)")
+    p.set_defaults(func=guarded(cmd_rl_bench), outputs={"out": "file"})

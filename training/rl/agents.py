@@ -23,6 +23,7 @@ from tqdm import tqdm
 
 from surrogate.checkpoint import sha256_file
 from surrogate.errors import CheckpointError, InvalidConfig, require
+from training.benchmarks.files import save_figure, write_atomic
 from training.rl.stance import StanceEnvParams
 
 ALGOS = ("PPO", "SAC")
@@ -235,10 +236,10 @@ def seed_curves_outputs(curves: dict, png: Path) -> tuple[Path, Path]:
     ax.legend()
     fig.tight_layout()
     png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(png)
+    save_figure(fig, png)
     plt.close(fig)
     csv = png.with_suffix(".csv")
-    csv.write_text("\n".join(lines) + "\n")
+    write_atomic(csv, "\n".join(lines) + "\n")
     return png, csv
 
 

@@ -1,0 +1,60 @@
+"""Round 2 of the hostile campaign (issue 28): bench, rl, analyze and plan commands, through `suf`."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.slow  # one subprocess per case: `make test` runs them, `make test-fast` does not
+ROOT = Path(__file__).resolve().parents[2]
+SUF = str(Path(sys.executable).parent / "suf")
+
+
+def suf(*argv, cwd=ROOT, timeout=300):
+    return subprocess.run([SUF, *map(str, argv)], capture_output=True, text=True, cwd=cwd, timeout=timeout)
+
+
+def refused(result, code=2, match=""):
+    err = result.stderr
+    assert result.returncode == code, (result.returncode, err[-2000:], result.stdout[-1000:])
+    assert "Traceback" not in err, err[-2000:]
+    errors = [line for line in err.splitlines() if "error:" in line]
+    assert len(errors) == 1 and err.startswith("error:"), err[-2000:]
+    assert match in errors[0], (match, errors[0])
+    return errors[0]
+
+
+def test_bench_refuses_an_existing_out_file_unless_overwrite(tmp_path):
+    precious = tmp_path / "afile"
+    precious.write_text("precious\n")
+    refused(suf("bench", "suf", "--robot", "panda", "--states", "2", "--repeats", "1", "--out", precious),
+            match="--overwrite")  # fmt: skip
+    assert precious.read_text() == "precious\n" and not (tmp_path / "afile.json").exists()
+    sibling = tmp_path / "t.json"  # the JSON beside the table is an output too
+    sibling.write_text("{}")
+    refused(
+        suf("bench", "suf", "--robot", "panda", "--states", "2", "--out", tmp_path / "t.md"), match="t.json"
+    )
+    assert sibling.read_text() == "{}"
+    done = suf("bench", "suf", "--robot", "panda", "--states", "2", "--repeats", "1", "--out", precious,
+               "--overwrite")  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "precious" not in precious.read_text() and json.loads((tmp_path / "afile.json").read_text())
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary file left
+
+
+@pytest.mark.parametrize("argv", [("bench", "results", "--root", "."), ("rl", "bench", "--steps", "1")])
+def test_other_file_outputs_refuse_an_existing_file(tmp_path, argv):
+    out = tmp_path / "R.md"
+    out.write_text("keep\n")
+    refused(suf(*argv, "--out", out), match="--overwrite")
+    assert out.read_text() == "keep\n"
+
+
+def test_rl_curves_refuses_an_existing_png(tmp_path):
+    out = tmp_path / "c.png"
+    out.write_bytes(b"keep")
+    refused(suf("rl", "curves", tmp_path / "norun", "--out", out), match="--overwrite")
+    assert out.read_bytes() == b"keep"
