@@ -133,7 +133,7 @@ class LearnRun:
             except (ValueError, KeyError, TypeError, AttributeError) as exc:
                 raise InvalidConfig(f"{path} is not a suf learn state file ({exc}); use a new --work "
                                     "folder") from exc  # fmt: skip
-            if config != self.cfg.as_dict():
+            if config != json_safe(self.cfg.as_dict()):
                 raise InvalidConfig(
                     f"{self.work} holds a suf learn run with another configuration; use a new --work folder"
                 )
@@ -145,7 +145,8 @@ class LearnRun:
         """Write ``learn.json`` atomically."""
         path = self.work / STATE_FILE
         tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps({"config": self.cfg.as_dict(), "steps": self.steps}, indent=2) + "\n")
+        state = json_safe({"config": self.cfg.as_dict(), "steps": self.steps})
+        tmp.write_text(json.dumps(state, indent=2, allow_nan=False) + "\n")
         tmp.replace(path)
 
     def elapsed(self) -> float:
@@ -188,11 +189,22 @@ class LearnRun:
             planning={"kappa": cfg.kappa, "trust_weight": cfg.trust_weight}, concave=cfg.concave,
             overwrite=True,  # an unfinished step's round: the run's own folder, replaced whole
         )  # fmt: skip
-        self.steps[name] = {"rows": sum(meta.training["rows"].values()), "datasets": datasets,
+        self.steps[name] = {"rows": sum(meta.training["rows"].values()), "datasets": list(datasets),
                             "test rmse": meta.metrics["test"]["rmse"],
                             "seconds": time.perf_counter() - start}  # fmt: skip
         self.save()
         return self.steps[name]
+
+
+def json_safe(value):
+    """``value`` with every non-finite float replaced by ``None`` (strict JSON has no NaN or ∞)."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
 
 
 def measure_round(folder: Path, target: str) -> dict:
@@ -203,6 +215,7 @@ def measure_round(folder: Path, target: str) -> dict:
     """
     label, status, kept = TARGET_COLUMNS[target]
     df = read_dataset(folder)[0].to_pandas()
+    planned = int(df.instance_id.nunique())
     df = df[df.plan_status.isin(SOLVED) & df[status].isin(kept)]
     means = df.groupby(["instance_id", "objective"])[label].mean().unstack()
     for objective in ("torque", "suf-exact", "suf-surrogate"):
@@ -215,6 +228,7 @@ def measure_round(folder: Path, target: str) -> dict:
     margin = BELOW_TOL * means["torque"].abs()
     gain = float((means["suf-surrogate"] - means["torque"]).sum())
     return {
+        "planned": planned,
         "instances": int(df.instance_id.nunique()),
         "compared": int(len(means)),
         "knots": int(len(sur)),
@@ -316,10 +330,11 @@ def choose_round(rounds: list[dict], target: str, where: Path, below_torque: boo
     """
     measured = [r for r in rounds if is_measured(r, target)]
     if not measured:
-        plans = sum(r.get("instances", 0) for r in rounds)
+        plans = sum(r.get("planned", 0) for r in rounds)
+        solved = sum(r.get("compared", 0) for r in rounds)
         raise NothingToShip(
-            f"no round was measured: none of the {plans} fresh instances planned by the rounds was solved by "
-            f"torque, suf-exact and suf-surrogate alike, so nothing was shipped (round checkpoints: {where})"
+            f"no round was measured: {solved} of the {plans} fresh instances planned by the rounds were solved "
+            f"by torque, suf-exact and suf-surrogate alike, so nothing was shipped (round checkpoints: {where})"
         )
     allowed = measured if below_torque else [r for r in measured if r["below torque"] == 0]
     if not allowed:

@@ -1,0 +1,79 @@
+"""Round 2 of issue 28 (datasets, training, learn, checkpoints): what the hostile campaign still found.
+
+Each case runs as a user runs it (a subprocess through the installed ``suf``), except the tiny learn
+loop, which runs in-process with a short mesh and fit (as in test_hostile_training.py)."""
+
+import functools
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.slow  # one subprocess per case: `make test` runs them, `make test-fast` does not
+ROOT = Path(__file__).resolve().parents[2]
+SUF = str(Path(sys.executable).parent / "suf")
+
+
+def suf(*argv, cwd=ROOT, timeout=300):
+    return subprocess.run([SUF, *map(str, argv)], capture_output=True, text=True, cwd=cwd, timeout=timeout)
+
+
+def refused(result, code=2, match=""):
+    err = result.stderr
+    assert result.returncode == code, (result.returncode, err[-2000:], result.stdout[-1000:])
+    assert "Traceback" not in err, err[-2000:]
+    errors = [line for line in err.splitlines() if "error:" in line]
+    assert len(errors) == 1 and err.startswith("error:"), err[-2000:]
+    assert match in errors[0], (match, errors[0])
+    return errors[0]
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("data") / "ds"
+    r = suf("datagen", "--robot", "panda", "--samples", 40, "--workers", 1, "--quiet", "--out", folder)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return folder
+
+
+@pytest.fixture(scope="module")
+def checkpoint(dataset, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("ck") / "ck"
+    r = suf("train", "--data", dataset, "--out", folder, "--hidden", 8, "--epochs", 3, "--quiet")
+    assert r.returncode == 0, r.stderr[-2000:]
+    return folder
+
+
+def _strict_json(path: Path):
+    def no_constant(name):
+        raise AssertionError(f"{path} holds bare {name} (not strict JSON)")
+
+    return json.loads(path.read_text(), parse_constant=no_constant)
+
+
+# -- 4, 20. learn.json: the datasets each round trained on, strict JSON; the count of planned instances --
+@pytest.mark.filterwarnings("ignore")
+def test_learn_records_its_datasets_in_strict_json_and_counts_what_it_planned(tmp_path, monkeypatch, capsys):
+    import training.config as config_module
+    import training.learn as learn_module
+    from training.cli.main import main
+
+    tiny = functools.partial(config_module.LearnConfig, knots=(6,), epochs=5, finetune_epochs=3)
+    monkeypatch.setattr(config_module, "LearnConfig", tiny)
+    monkeypatch.setattr(learn_module, "SOLVED", ())  # no plan counts as solved: every score is NaN
+    work = tmp_path / "work"
+    argv = ["learn", "--robot", "panda", "--quiet", "--workers", "1", "--tasks", "arm-line", "--stances", "20",
+            "--plans", "2", "--round-plans", "2", "--max-rounds", "1", "--hidden", "8", "--members", "1", "--kappa", "0",
+            "--work", str(work), "--out", str(tmp_path / "out")]  # fmt: skip
+    for _ in range(2):  # the second run resumes from the strict learn.json (same configuration)
+        capsys.readouterr()
+        assert main(argv) == 3
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("error:") and len(err.splitlines()) == 1, err
+        assert "0 of the 2 fresh instances planned" in err, err
+        state = _strict_json(work / "learn.json")
+        assert state["steps"]["train-0"]["datasets"] == ["stances", "plans"]
+        assert state["steps"]["rounds"][0]["share of exact gain"] is None
+        assert state["steps"]["rounds"][0]["planned"] == 2
