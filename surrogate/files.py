@@ -116,6 +116,17 @@ def replace_folder(new: Path, out: Path) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
+def remove_leftovers(out: Path) -> None:
+    """Delete the staging and old copies of ``out`` that a killed run left beside it (call under its lock).
+
+    While the lock is held no other run writes ``out``, so every such sibling is a dead run's.
+    """
+    parent = out.absolute().parent
+    for pattern in (f".{out.name}.staging-*", f".{out.name}.old-*"):
+        for leftover in parent.glob(pattern):
+            shutil.rmtree(leftover, ignore_errors=True)
+
+
 @contextlib.contextmanager
 def staged_folder(
     out: str | Path,
@@ -133,6 +144,7 @@ def staged_folder(
     with exclusive(out, what):
         check_replaceable(out, kind, is_kind, overwrite, what)
         out.absolute().parent.mkdir(parents=True, exist_ok=True)
+        remove_leftovers(out)
         staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=out.absolute().parent))
         staging.chmod(0o777 & ~_umask())  # mkdtemp's 0700 would outlive the rename
         try:

@@ -85,3 +85,14 @@ def test_no_output_is_written_inside_a_dataset_or_checkpoint(tmp_path):
     with pytest.raises(InvalidConfig, match="inside"), staged_folder(dataset / "sub", "plan", _is_plan):
         pass
     assert not (dataset / "sub").exists()
+
+
+def test_a_killed_runs_staging_folder_is_removed_by_the_next_run(tmp_path):
+    out = tmp_path / "run"
+    dead = tmp_path / ".run.staging-abc123"  # what kill -9 during a staged write leaves
+    dead.mkdir()
+    (dead / "plan.txt").write_text("half")
+    (tmp_path / ".other.staging-x").mkdir()  # another folder's: not ours to touch
+    with staged_folder(out, "plan", _is_plan) as stage:
+        (stage / "plan.txt").write_text("1")
+    assert not dead.exists() and (tmp_path / ".other.staging-x").exists()

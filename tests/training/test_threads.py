@@ -50,3 +50,16 @@ def test_the_commands_that_train_take_threads():
     for argv in (["train", "--data", "d", "--out", "o"], ["learn", "--robot", "panda", "--out", "o"],
                  ["rl", "train", "--out", "o"]):  # fmt: skip
         assert parser.parse_args([*argv, "--threads", "2"]).threads == 2
+
+
+def test_info_json_on_standard_output_is_json_alone():
+    r = subprocess.run([SUF, "info", "--json", "-"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and json.loads(r.stdout)["threads"] == 1
+
+
+def test_no_progress_monitor_thread_runs_after_a_bar(tmp_path):
+    code = ("import threading, tqdm\nfrom training.cli.threads import stop_progress_monitor\n"
+            "stop_progress_monitor()\nlist(tqdm.tqdm(range(3), disable=False))\n"
+            "print(sorted(t.name for t in threading.enumerate()))")  # fmt: skip
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and "tqdm_monitor" not in r.stdout and "MainThread" in r.stdout, r

@@ -23,11 +23,13 @@ def cmd_info(args: argparse.Namespace) -> int:
     pools = thread_pools()
     info = {"robust-suf": metadata.version("robust-suf"), "python": platform.python_version(),
             "cpu": cpu_model(), "threads": getattr(args, "threads", 1), "pools": pools}  # fmt: skip
+    if args.json == "-":  # standard output holds the JSON alone
+        json.dump(info, sys.stdout, indent=2)
+        print()
+        return 0
     print(markdown_table(("", "value"), [(k, info[k]) for k in ("robust-suf", "python", "cpu", "threads")]))
     print("\n" + markdown_table(("library", "API", "threads"), [tuple(p.values()) for p in pools]))
-    if args.json == "-":
-        json.dump(info, sys.stdout, indent=2)
-    elif args.json:
+    if args.json:
         with open(args.json, "w") as fh:
             json.dump(info, fh, indent=2)
     return 0

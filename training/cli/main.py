@@ -15,7 +15,7 @@ from surrogate.errors import SufError
 from training.cli import analyze, bench, datagen, info, learn, plan, rl, robots, suf, train
 from training.cli.common import writable_file, writable_folder
 from training.cli.entry import INTERRUPTED
-from training.cli.threads import limit_threads
+from training.cli.threads import limit_threads, stop_progress_monitor
 
 GROUPS = (robots, suf, plan, analyze, datagen, train, learn, bench, rl, info)
 
@@ -68,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help (0) or a parse error, already printed as one line (2)
         return int(exc.code or 0)
     limit_threads(getattr(args, "threads", 1))
+    stop_progress_monitor()
     try:
         check_outputs(args)
         return args.func(args)

@@ -40,6 +40,16 @@ def limit_threads(threads: int) -> None:
         torch.set_num_threads(threads)
 
 
+def stop_progress_monitor() -> None:
+    """Turn off tqdm's monitor thread: a second Ctrl-C could interrupt it at exit, printing a traceback.
+
+    The monitor only shortens the refresh of stalled bars; every bar still updates on each step.
+    """
+    import tqdm
+
+    tqdm.tqdm.monitor_interval = 0
+
+
 def thread_pools() -> list[dict]:
     """Every loaded pool as ``{"library", "api", "threads"}``, torch's intra-op pool included if loaded."""
     from threadpoolctl import threadpool_info

@@ -12,6 +12,7 @@ import dataclasses
 import hashlib
 import importlib.metadata
 import json
+import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -76,6 +77,13 @@ class Payload:
         return pin.Inertia(self.mass, np.array(self.offset, float), self._rotational())
 
 
+TORQUE_LIMIT_MAX = 1e6
+"""[N·m] Largest torque limit: 100× an excavator's boom joint. Far larger limits leave the SUF program
+badly scaled (a limit of 1e10 N·m beside 100 N·m ones made Clarabel report a bounded SUF unbounded)."""
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]{0,63}")
+"""A robot's name names folders (``out/learn/NAME``): no path separators, no leading dot."""
+
+
 @dataclass(frozen=True)
 class RobotSpec:
     """Everything needed to build a robot model; no code, so it can come from TOML."""
@@ -115,9 +123,14 @@ class RobotSpec:
         bad = {k: v for k, v in self.nominal.items() if not _is_finite(v)}
         if bad:
             raise InvalidRobotSpec(f"{self.name}: nominal joint values must be finite numbers, got {bad}")
-        bad = {k: v for k, v in self.torque_limits.items() if not (_is_finite(v) and v > 0)}
+        if not (isinstance(self.name, str) and NAME_PATTERN.fullmatch(self.name)):
+            raise InvalidRobotSpec(f"robot name {self.name!r} must be 1 to 64 letters, digits, '_', '-' or "
+                                   "'.', not starting with '.' (it names folders)")  # fmt: skip
+        limits = self.torque_limits.items()
+        bad = {k: v for k, v in limits if not (_is_finite(v) and 0 < v <= TORQUE_LIMIT_MAX)}
         if bad:
-            raise InvalidRobotSpec(f"{self.name}: torque_limits must be finite numbers > 0 [N·m], got {bad}")
+            raise InvalidRobotSpec(f"{self.name}: torque_limits must be numbers in (0, {TORQUE_LIMIT_MAX:g}] "
+                                   f"[N·m], got {bad}")  # fmt: skip
         if (self.srdf is None) != (self.srdf_state is None):
             raise InvalidRobotSpec(f"{self.name}: give both srdf and srdf_state, or neither")
 
@@ -470,9 +483,10 @@ def load_robot(name_or_path: str | Path | RobotSpec) -> Robot:
         if not hit:
             raise InvalidRobotSpec(f"{spec.name}: torque_limits names {name!r}, not an actuated joint")
         tau_max[hit] = float(value)
-    if not np.all(np.isfinite(tau_max) & (tau_max > 0)):
-        bad = [j for j, t in zip(robot.actuated_joint_names, tau_max) if not 0 < t < np.inf]
-        raise InvalidRobotSpec(f"{spec.name}: joints without a positive finite torque limit: {bad}")
+    if not np.all(np.isfinite(tau_max) & (tau_max > 0) & (tau_max <= TORQUE_LIMIT_MAX)):
+        bad = [j for j, t in zip(robot.actuated_joint_names, tau_max) if not 0 < t <= TORQUE_LIMIT_MAX]
+        raise InvalidRobotSpec(f"{spec.name}: joints without a torque limit in (0, {TORQUE_LIMIT_MAX:g}] N·m "
+                               f"(set torque_limits in the spec): {bad}")  # fmt: skip
     robot.frame_id(spec.ee_frame, "EE frame")
     for name in spec.contact_frames:
         robot.frame_id(name, "contact frame")
