@@ -58,3 +58,9 @@ def test_rl_curves_refuses_an_existing_png(tmp_path):
     out.write_bytes(b"keep")
     refused(suf("rl", "curves", tmp_path / "norun", "--out", out), match="--overwrite")
     assert out.read_bytes() == b"keep"
+
+
+def test_rl_train_bounds_the_environments(tmp_path):
+    refused(suf("rl", "train", "--envs", "100000", "--timesteps", "10000000", "--out", tmp_path / "r"),
+            match="--envs")  # fmt: skip
+    assert not (tmp_path / "r").exists()

@@ -12,7 +12,7 @@ import numpy as np
 from surrogate.errors import InvalidConfig
 from surrogate.files import exclusive
 from training.benchmarks.files import add_out_file, guarded
-from training.cli.common import nonnegative_int, positive_int, seed_int, writable_folder
+from training.cli.common import bounded_int, nonnegative_int, positive_int, seed_int, writable_folder
 from training.cli.threads import add_threads_argument
 from trajopt.reports.tables import markdown_table
 
@@ -228,7 +228,10 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--checkpoint", help="surrogate checkpoint (default: checkpoints/anymal_kinova, "
                    "v1: checkpoints/anymal_kinova-best)")  # fmt: skip
     p.add_argument(
-        "--envs", type=nonnegative_int, default=0, help="vectorised environments (default: all cores)"
+        "--envs",
+        type=bounded_int(0, 64),
+        default=0,
+        help="vectorised environments, <= 64 (0: all cores)",
     )
     p.add_argument("--seed", type=seed_int, default=0, help="training seed")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -70,6 +70,10 @@ def _progress_callback(total: int, disable: bool):
     return TqdmCallback()
 
 
+MAX_ENVS = 64
+"""Most vectorised environments (worker processes) one training starts."""
+
+
 def check_training(params: StanceEnvParams, algo: str, timesteps: int, n_envs: int = 0) -> int:
     """Refuse a training that cannot work, before any worker starts; returns the number of environments.
 
@@ -78,7 +82,8 @@ def check_training(params: StanceEnvParams, algo: str, timesteps: int, n_envs: i
     """
     from training.rl.env import robot_and_surrogate
 
-    n_envs = n_envs or max(1, os.cpu_count() or 1)
+    n_envs = n_envs or min(MAX_ENVS, max(1, os.cpu_count() or 1))
+    require(1 <= n_envs <= MAX_ENVS, f"--envs must be 0 (all cores) to {MAX_ENVS}, got {n_envs}")
     _algo(algo)
     need = params.episode_steps * n_envs
     require(timesteps >= need, f"--timesteps must be >= {need} (one {params.episode_steps}-step episode for "
