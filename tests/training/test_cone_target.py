@@ -40,7 +40,8 @@ def cone_learn(tmp_path_factory):
     cone = ["--cone-axis", "0", "1", "0", "--cone-angle", "40", "--cone-faces", "16"]
     sizes = ["--stances", "300", "--plans", "3", "--round-plans", "2", "--max-rounds", "1", "--members", "2"]
     args = ["learn", "--robot", "panda", "--target", "cone", *cone, *sizes, "--workers", "1", "--quiet",
-            "--out", str(root / "ck"), "--work", str(root / "w")]  # fmt: skip
+            "--out", str(root / "ck"), "--work", str(root / "w"),
+            "--ship-below-torque"]  # fmt: skip  (what is shipped is checked, not how well a tiny run plans)
     assert main(args) == 0
     return root
 
