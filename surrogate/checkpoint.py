@@ -274,6 +274,8 @@ def load_ensemble(
         )  # fmt: skip
         states = payload["state_dicts"] if "state_dicts" in payload else [payload["state_dict"]]
         trust = TrustRegion.from_lists(payload["trust"]) if payload.get("trust") else None
+    except CheckpointError as exc:
+        raise CheckpointError(f"{path}: {exc}") from exc
     except Exception as exc:  # a corrupt or foreign file: say so, with the cause
         raise CheckpointError(f"cannot read checkpoint {path}: {exc}") from exc
     if payload.get("format") not in READABLE_FORMATS:
@@ -341,6 +343,10 @@ def check_state(state, config: MLPConfig, where: str) -> None:
     bad = [k for k, v in state.items() if not v.is_floating_point() or not bool(torch.isfinite(v).all())]
     if bad:
         raise CheckpointError(f"{where}: non-finite or non-float weights in {', '.join(bad[:4])}")
+    scales = [k for k in ("x_std", "y_std") if not bool((state[k] > 0).all())]
+    if scales:
+        raise CheckpointError(f"{where}: normalisation scale {', '.join(scales)} is not > 0 "
+                              "(corrupt checkpoint)")  # fmt: skip
 
 
 def load_checkpoint_arrays(

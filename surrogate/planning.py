@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from surrogate.errors import InvalidConfig
+from surrogate.errors import CheckpointError, InvalidConfig
 from surrogate.network.arrays import MLPArrays
 from surrogate.network.explicit import Derivatives, mlp_derivatives
 
@@ -50,9 +50,26 @@ class TrustRegion:
 
     @classmethod
     def from_lists(cls, raw: dict) -> TrustRegion:
-        """Inverse of :meth:`as_lists`."""
-        return cls(np.asarray(raw["mean"], float), np.asarray(raw["precision"], float), float(raw["radius"]),
-                   float(raw["quantile"]))  # fmt: skip
+        """Inverse of :meth:`as_lists`; :class:`CheckpointError` unless finite, square and ``radius > 0``."""
+        region = cls(np.asarray(raw["mean"], float), np.asarray(raw["precision"], float),
+                     float(raw["radius"]), float(raw["quantile"]))  # fmt: skip
+        region.check()
+        return region
+
+    def check(self) -> None:
+        """:class:`CheckpointError` unless the arrays are finite and of matching shapes, ``radius > 0``."""
+        n = self.mean.size
+        problems = []
+        if self.mean.ndim != 1 or self.precision.shape != (n, n):
+            problems.append(f"mean {self.mean.shape} and precision {self.precision.shape} do not match")
+        if not (np.isfinite(self.mean).all() and np.isfinite(self.precision).all()):
+            problems.append("non-finite mean or precision")
+        if not (np.isfinite(self.radius) and self.radius > 0):
+            problems.append(f"radius {self.radius} is not finite and > 0")
+        if not 0 < self.quantile <= 1:
+            problems.append(f"quantile {self.quantile} is not in (0, 1]")
+        if problems:
+            raise CheckpointError("corrupt trust region: " + "; ".join(problems))
 
 
 def fit_trust_region(X: np.ndarray, quantile: float = 0.99, ridge: float = 1e-3) -> TrustRegion:

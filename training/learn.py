@@ -333,8 +333,9 @@ def choose_round(rounds: list[dict], target: str, where: Path, below_torque: boo
         plans = sum(r.get("planned", 0) for r in rounds)
         solved = sum(r.get("compared", 0) for r in rounds)
         raise NothingToShip(
-            f"no round was measured: {solved} of the {plans} fresh instances planned by the rounds were solved "
-            f"by torque, suf-exact and suf-surrogate alike, so nothing was shipped (round checkpoints: {where})"
+            f"no round was measured: {solved} of the {plans} fresh instances planned by the rounds were "
+            "solved by torque, suf-exact and suf-surrogate alike, so nothing was shipped (round checkpoints: "
+            f"{where})"
         )
     allowed = measured if below_torque else [r for r in measured if r["below torque"] == 0]
     if not allowed:

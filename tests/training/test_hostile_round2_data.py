@@ -64,8 +64,9 @@ def test_learn_records_its_datasets_in_strict_json_and_counts_what_it_planned(tm
     monkeypatch.setattr(config_module, "LearnConfig", tiny)
     monkeypatch.setattr(learn_module, "SOLVED", ())  # no plan counts as solved: every score is NaN
     work = tmp_path / "work"
-    argv = ["learn", "--robot", "panda", "--quiet", "--workers", "1", "--tasks", "arm-line", "--stances", "20",
-            "--plans", "2", "--round-plans", "2", "--max-rounds", "1", "--hidden", "8", "--members", "1", "--kappa", "0",
+    argv = ["learn", "--robot", "panda", "--quiet", "--workers", "1", "--tasks", "arm-line",
+            "--stances", "20", "--plans", "2", "--round-plans", "2", "--max-rounds", "1", "--hidden", "8",
+            "--members", "1", "--kappa", "0",
             "--work", str(work), "--out", str(tmp_path / "out")]  # fmt: skip
     for _ in range(2):  # the second run resumes from the strict learn.json (same configuration)
         capsys.readouterr()
@@ -77,3 +78,33 @@ def test_learn_records_its_datasets_in_strict_json_and_counts_what_it_planned(tm
         assert state["steps"]["train-0"]["datasets"] == ["stances", "plans"]
         assert state["steps"]["rounds"][0]["share of exact gain"] is None
         assert state["steps"]["rounds"][0]["planned"] == 2
+
+
+# -- 19. a corrupt checkpoint whose manifest matches: refused at load, not by IPOPT -----------------------
+@pytest.mark.parametrize("change", ["x_std zero", "y_std negative", "radius nan", "precision inf"])
+def test_corrupt_normalisation_or_trust_region_is_refused_at_load(checkpoint, change, tmp_path):
+    import shutil
+
+    import torch
+
+    from surrogate.checkpoint import write_manifest
+
+    ck = tmp_path / "ck"
+    shutil.copytree(checkpoint, ck)
+    payload = torch.load(ck / "model.pt", weights_only=True)
+    state = (payload["state_dicts"] if "state_dicts" in payload else [payload["state_dict"]])[0]
+    if change == "x_std zero":
+        state["x_std"][0] = 0.0
+    elif change == "y_std negative":
+        state["y_std"].fill_(-1.0)
+    elif change == "radius nan":
+        payload["trust"]["radius"] = float("nan")
+    else:
+        payload["trust"]["precision"][0][0] = float("inf")
+    torch.save(payload, ck / "model.pt")
+    write_manifest(ck)  # the manifest matches the corrupt file
+    r = suf("plan", "--task", "arm-line", "--objective", "suf-surrogate", "--checkpoint", ck, "--knots", 6,
+            "--no-html", "--out", tmp_path / "p")  # fmt: skip
+    match = {"x_std zero": "x_std", "y_std negative": "y_std"}.get(change, "trust region")
+    refused(r, match=match)
+    assert not (tmp_path / "p").exists()
