@@ -97,10 +97,13 @@ def _umask() -> int:
     return mask
 
 
-def inside_output(out: Path) -> Path | None:
-    """The nearest folder above ``out`` holding a dataset or checkpoint (``manifest.json``), else None."""
+def inside_output(out: Path, markers: tuple[str, ...] = ("manifest.json",)) -> Path | None:
+    """The nearest folder above ``out`` holding an output (a file named in ``markers``), else None.
+
+    The default recognises a dataset or checkpoint (``manifest.json``).
+    """
     for parent in Path(out).absolute().parents:
-        if (parent / "manifest.json").is_file():
+        if any((parent / name).is_file() for name in markers):
             return parent
     return None
 

@@ -64,3 +64,36 @@ def test_rl_train_bounds_the_environments(tmp_path):
     refused(suf("rl", "train", "--envs", "100000", "--timesteps", "10000000", "--out", tmp_path / "r"),
             match="--envs")  # fmt: skip
     assert not (tmp_path / "r").exists()
+
+
+def fake_output(folder: Path, *names: str) -> Path:
+    """A folder marked as some command's output (the refusals come before any file is read)."""
+    folder.mkdir(parents=True)
+    for name in names:
+        (folder / name).write_text("{}")
+    return folder
+
+
+def test_rl_eval_refuses_an_out_holding_another_output(tmp_path):
+    plan = fake_output(tmp_path / "pl", "summary.json", "trajectory.npz")
+    run = fake_output(tmp_path / "other_run", "run.json", "model.zip")
+    for out in (plan, run, fake_output(tmp_path / "misc", "notes.txt")):
+        refused(suf("rl", "eval", tmp_path / "norun", "--out", out, "--overwrite"), match=str(out))
+        assert not (out / "eval.md").exists()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ("plan", "--robot", "panda", "--task", "arm-line", "--knots", "5"),
+        ("analyze", "x.npz"),
+        ("rl", "train", "--timesteps", "100"),
+        ("bench", "suf", "--robot", "panda", "--states", "2"),
+    ],
+)
+@pytest.mark.parametrize("marker", ["summary.json", "analysis.json", "run.json", "eval.json"])
+def test_no_output_inside_a_plan_analysis_or_run(tmp_path, argv, marker):
+    holder = fake_output(tmp_path / "holder", marker)
+    nested = holder / "sub" / ("t.md" if argv[0] == "bench" else "x")
+    refused(suf(*argv, "--out", nested), match="is inside")
+    assert sorted(p.name for p in holder.iterdir()) == [marker]

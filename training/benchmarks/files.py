@@ -82,6 +82,7 @@ def guarded(
     ``default(args)`` gives ``--out`` when it was not passed (a name that depends on the robot).
     """
     from training.cli.common import writable_file
+    from trajopt.reports.outputs import refuse_inside_output
 
     suffixes = tuple(suffixes)
 
@@ -90,6 +91,7 @@ def guarded(
         if args.out is None and default is not None:
             args.out = default(args)
             writable_file(args.out, "--out")
+        refuse_inside_output(args.out)
         refuse_existing(outputs_of(args.out, suffixes), args.overwrite)
         return func(args)
 

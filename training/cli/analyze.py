@@ -26,8 +26,10 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     from surrogate.files import check_replaceable, staged_folder
     from trajopt.reports.analysis import analyse, load_trajectory
     from trajopt.reports.analysis_views import write_analysis
+    from trajopt.reports.outputs import refuse_inside_output
 
     out = Path(args.out)
+    refuse_inside_output(out)
     check_replaceable(out, "robustness analysis", is_analysis_folder, args.overwrite)  # before any work
     robot, traj, note = load_trajectory(args.trajectory, args.robot)
     if note:

@@ -141,10 +141,12 @@ def _write_plan(args, chain, judgement, chain_suf, learned) -> dict[str, Path]:
 def cmd_plan(args: argparse.Namespace) -> int:
     """Plan a task, judge it (Pinocchio, exact SUF, ρ*), write trajectory, summary, plot and 3-D view."""
     from surrogate.files import check_replaceable
+    from trajopt.reports.outputs import refuse_inside_output
     from trajopt.reports.plan_files import is_plan_folder
     from trajopt.transcription.judge import judge_result
     from trajopt.transcription.solve import SolveOptions, plan
 
+    refuse_inside_output(args.out)
     check_replaceable(Path(args.out), "plan", is_plan_folder, args.overwrite)  # before any work
     task = get_task(args.task)
     if args.slope is not None:

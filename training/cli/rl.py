@@ -37,6 +37,7 @@ def cmd_rl_train(args: argparse.Namespace) -> int:
     from training.rl.agents import check_training, is_run_folder, train_policy
     from training.rl.env import v1_params
     from training.rl.stance import StanceEnvParams
+    from trajopt.reports.outputs import refuse_inside_output
 
     own = {"checkpoint": args.checkpoint} if args.checkpoint else {}
     if args.env == "v1":  # base + arm null space, a best-force SUF reward
@@ -50,6 +51,7 @@ def cmd_rl_train(args: argparse.Namespace) -> int:
                             "drop it, or use --reward best-surrogate")  # fmt: skip
     env_id = f"suf/RobustStance-{args.env}"
     out = Path(args.out)
+    refuse_inside_output(out)
     check_replaceable(out, RUN_KIND, is_run_folder, args.overwrite)  # before any work
     check_training(params, args.algo, args.timesteps, args.envs)
     with staged_folder(out, RUN_KIND, is_run_folder, overwrite=args.overwrite) as staging:
@@ -136,11 +138,28 @@ def _check_eval_out(args: argparse.Namespace) -> Path:
     what = "--out" if args.out else "the run folder"
     if out.is_dir() or args.out:  # a missing run folder is load_run's error
         writable_folder(out, what)
+    if args.out:
+        _check_eval_folder(out, Path(args.model))
     held = [name for name in EVAL_FILES if (out / name).exists()]
     if held and not args.overwrite:
         raise InvalidConfig(f"{what} {out} already holds an evaluation ({', '.join(held)}); pass --overwrite "
                             "to replace it")  # fmt: skip
     return out
+
+
+def _check_eval_folder(out: Path, run: Path) -> None:
+    """An --out other than the run folder: new, empty or an evaluation's folder, outside any output."""
+    from surrogate.files import is_lock_file
+    from trajopt.reports.outputs import refuse_inside_output
+
+    if out.is_dir() and run.is_dir() and out.resolve() == run.resolve():
+        return
+    refuse_inside_output(out)
+    names = {p.name for p in out.iterdir() if not is_lock_file(p)} if out.is_dir() else set()
+    if not names <= set(EVAL_FILES):
+        held = ", ".join(sorted(names))[:200]
+        raise InvalidConfig(f"--out {out} holds other files than an evaluation ({held}); "
+                            "choose a new or empty folder")  # fmt: skip
 
 
 def _replace_text(path: Path, text: str) -> None:
