@@ -97,3 +97,17 @@ def test_no_output_inside_a_plan_analysis_or_run(tmp_path, argv, marker):
     nested = holder / "sub" / ("t.md" if argv[0] == "bench" else "x")
     refused(suf(*argv, "--out", nested), match="is inside")
     assert sorted(p.name for p in holder.iterdir()) == [marker]
+
+
+def test_bench_results_refuses_a_root_without_bench(tmp_path):
+    for root in (tmp_path / "nonexist", tmp_path):
+        refused(suf("bench", "results", "--root", root, "--out", tmp_path / "R.md"), match=str(root))
+    assert not (tmp_path / "R.md").exists()
+
+
+def test_bench_rounds_refuses_a_stance_dataset(tmp_path):
+    data = tmp_path / "ds"
+    made = suf("datagen", "--robot", "panda", "--samples", "10", "--workers", "1", "--out", data)
+    assert made.returncode == 0, made.stderr[-2000:]
+    refused(suf("bench", "rounds", "--data", data, "--out", tmp_path / "r.md"), match="suf-surrogate plan")
+    assert not (tmp_path / "r.md").exists()

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from surrogate.errors import InvalidConfig
 from training.benchmarks.files import write_atomic
 
 
@@ -121,7 +122,12 @@ def results_page(root: Path, sections=SECTIONS) -> str:
 
 
 def write_results(root: Path, out: Path) -> Path:
-    """Write the page; returns its path."""
+    """Write the page; returns its path. ``root`` must hold the benchmarks' ``bench/`` folder."""
+    if not root.is_dir():
+        raise InvalidConfig(f"--root {root} does not exist or is not a folder")
+    if not (root / "bench").is_dir():
+        raise InvalidConfig(f"--root {root} holds no bench/ folder: it is not the project folder the "
+                            "benchmarks wrote into")  # fmt: skip
     out.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(out, results_page(root))
     return out

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from datagen.storage import read_dataset
+from surrogate.errors import InvalidConfig
 from training.data import TARGET_COLUMNS
 from trajopt.reports.tables import markdown_table
 
@@ -26,9 +27,15 @@ def round_row(folder: str | Path, target: str = "affine") -> dict:
     label, status, kept = TARGET_COLUMNS[target]
     table, manifest = read_dataset(Path(folder))
     df = table.to_pandas()
+    if not {"objective", "plan_status", "rho_pred"} <= set(df.columns):
+        raise InvalidConfig(f"--data {folder} holds no plan rows (a stance dataset?); suf bench rounds reads "
+                            "datasets of suf-surrogate plans, one per round")  # fmt: skip
     sur = df[(df.objective == "suf-surrogate") & df[status].isin(kept)]
     solved = sur[sur.plan_status.isin(("Solve_Succeeded", "Solved_To_Acceptable_Level"))].copy()
     solved["rho"] = solved[label]
+    if solved.empty:
+        raise InvalidConfig(f"--data {folder} holds no solved suf-surrogate plan with the {target} label: "
+                            "nothing to measure the exploitation gap on")  # fmt: skip
     err = solved.rho_pred - solved.rho
     plans = manifest["counts"]["plan_status"]
     return {
