@@ -102,7 +102,7 @@ def test_killed_and_resumed_run_loses_and_duplicates_nothing(tmp_path):
     assert not list((out / "data").glob(".*"))
 
 
-def test_corrupt_shard_is_reported_on_read_resume_and_train(tmp_path, capsys):
+def test_corrupt_shard_is_reported_on_read_resume_and_train(tmp_path, tmp_path_factory, capsys):
     generate(tiny(), tmp_path, progress=False)
     path = shard_path(tmp_path, 1)
     raw = bytearray(path.read_bytes())
@@ -110,7 +110,8 @@ def test_corrupt_shard_is_reported_on_read_resume_and_train(tmp_path, capsys):
     path.write_bytes(bytes(raw))
     with pytest.raises(CorruptDataset, match="shard-00001"):
         read_dataset(tmp_path)
-    assert main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "ck"), "--quiet"]) == 2
+    out = tmp_path_factory.mktemp("ck") / "ck"  # not inside the dataset: that is refused first
+    assert main(["train", "--data", str(tmp_path), "--out", str(out), "--quiet"]) == 2
     assert "shard-00001" in capsys.readouterr().err
     with pytest.raises(CorruptDataset, match="shard-00001.*(SHA-256 mismatch|not a readable)"):
         generate(tiny(), tmp_path, progress=False)
