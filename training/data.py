@@ -61,11 +61,31 @@ def check_dataset_folders(folders: list[str | Path], what: str = "--data") -> No
     """:class:`CorruptDataset` unless every one of ``folders`` is an existing folder (before any work)."""
     if not folders:
         raise InvalidConfig(f"{what}: give at least one dataset folder")
+    seen: dict[Path, Path] = {}
     for f in map(Path, folders):
         if not f.exists():
             raise CorruptDataset(f"{what} {f} does not exist; give a dataset folder written by suf datagen")
         if not f.is_dir():
             raise CorruptDataset(f"{what} {f} is a file, not a dataset folder written by suf datagen")
+        if f.resolve() in seen:
+            raise InvalidConfig(f"{what}: {seen[f.resolve()]} and {f} are the same folder; give each dataset "
+                                "once")  # fmt: skip
+        seen[f.resolve()] = f
+
+
+def check_distinct_datasets(folders: list[str | Path], manifests, what: str = "--data") -> None:
+    """:class:`InvalidConfig` if two of ``folders`` hold the same dataset (same configuration or shard)."""
+    configs: dict[str, Path] = {}
+    shards: dict[str, Path] = {}
+    for f, m in zip(map(Path, folders), manifests):
+        config = json.dumps(m.get("config"), sort_keys=True)
+        hashes = {s.get("sha256") for s in m.get("shards", [])} - {None}
+        twin = configs.get(config) or next((shards[h] for h in hashes if h in shards), None)
+        if twin is not None:
+            raise InvalidConfig(f"{what}: {twin} and {f} hold the same dataset (same configuration or rows); "
+                                "give each dataset once")  # fmt: skip
+        configs[config] = f
+        shards.update(dict.fromkeys(hashes, f))
 
 
 def load_training_data(folders: list[str | Path], target: str = "affine") -> TrainingData:
@@ -80,6 +100,7 @@ def load_training_data(folders: list[str | Path], target: str = "affine") -> Tra
     label, status_column, kept = TARGET_COLUMNS[target]
     check_dataset_folders(folders)
     tables, manifests = zip(*(read_dataset(Path(f)) for f in folders))
+    check_distinct_datasets(folders, manifests)
     first = manifests[0]
     for f, m in zip(folders, manifests):
         same_spec = not spec_differences(m["robot_spec"], first["robot_spec"])

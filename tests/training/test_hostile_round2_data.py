@@ -108,3 +108,20 @@ def test_corrupt_normalisation_or_trust_region_is_refused_at_load(checkpoint, ch
     match = {"x_std zero": "x_std", "y_std negative": "y_std"}.get(change, "trust region")
     refused(r, match=match)
     assert not (tmp_path / "p").exists()
+
+
+# -- 3. the same dataset twice in one --data: refused, not read twice ------------------------------------
+@pytest.mark.parametrize("how", ["same path", "another spelling", "a symlink", "a copy"])
+def test_train_refuses_the_same_dataset_twice(dataset, how, tmp_path):
+    import shutil
+
+    twin = {"same path": dataset, "another spelling": f"{dataset}/../ds/"}.get(how)
+    if how == "a symlink":
+        twin = tmp_path / "link"
+        twin.symlink_to(dataset)
+    elif how == "a copy":
+        twin = tmp_path / "copy"
+        shutil.copytree(dataset, twin)
+    match = "same dataset" if how == "a copy" else "same folder"
+    refused(suf("train", "--data", dataset, twin, "--out", tmp_path / "o", "--quiet"), match=match)
+    assert not (tmp_path / "o").exists()

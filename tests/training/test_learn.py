@@ -131,7 +131,8 @@ def test_a_fooled_plan_is_flagged_and_strict_exits_3(interrupted_then_resumed, t
     with torch.no_grad():
         for m in models:
             m.y_mean.copy_(2 * m.y_mean + 20.0 - m.y_mean)  # ρ̂' = (μ + 20) − σ·net: order reversed
-            m.y_std.neg_()
+            last = [layer for layer in m.net if isinstance(layer, torch.nn.Linear)][-1]
+            last.weight.neg_(), last.bias.neg_()  # net' = −net (a negative y_std is refused at load)
     save_checkpoint(tmp_path / "upside-down", models, meta, trust)
     argv = ["plan", "--task", "arm-line", "--objective", "suf-surrogate", "--checkpoint",
             str(tmp_path / "upside-down"), "--knots", "6", "--kappa", "0", "--no-html"]  # fmt: skip
