@@ -121,6 +121,33 @@ def make_state(
     )
 
 
+Q_MAX = 1e6
+"""[m, rad] Largest magnitude of any configuration entry: beyond it no robot is anywhere physical."""
+LIMIT_TOL = 1e-6
+"""[rad, m] Slack on the joint position limits (a solver's bound tolerance)."""
+
+
+def check_configuration(robot: Robot, q, what: str = "q") -> None:
+    """Refuse (:class:`InvalidState`) a finite ``q`` of ``robot``'s shape outside its joint position limits.
+
+    Joint entries larger than :data:`Q_MAX` in magnitude are refused as non-physical. The base position
+    is not bounded: the SUF is invariant to moving the whole robot (tested up to 1e15 m, DESIGN §3).
+    """
+    q = np.asarray(q, float)
+    j0 = 7 if robot.spec.floating_base else 0
+    huge = np.flatnonzero(np.abs(q[j0:]) > Q_MAX) + j0
+    if huge.size:
+        raise InvalidState(f"{what} is not a physical configuration: entries {huge[:8].tolist()} exceed "
+                           f"{Q_MAX:g} in magnitude")  # fmt: skip
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    out = np.flatnonzero((q[j0:] < lo[j0:] - LIMIT_TOL) | (q[j0:] > hi[j0:] + LIMIT_TOL)) + j0
+    if out.size:
+        i = int(out[0])
+        raise InvalidState(f"{what} is outside {robot.name}'s joint position limits: q[{i}] = {q[i]:g} "
+                           f"not in "
+                           f"[{lo[i]:g}, {hi[i]:g}] ({out.size} entries outside)")  # fmt: skip
+
+
 def load_state_json(robot: Robot, path: str | Path) -> dict:
     """Read a state JSON file: keys ``q`` (required), ``tau``, ``lam``, ``contacts``, ``mu``, ``normals``."""
     try:
@@ -128,6 +155,15 @@ def load_state_json(robot: Robot, path: str | Path) -> dict:
     except (OSError, ValueError, RecursionError) as exc:  # not JSON, not UTF-8 (binary), nested too deep
         raise InvalidState(f"cannot read state file {path}: {exc}") from exc
     allowed = {"q", "tau", "lam", "contacts", "mu", "normals"}
-    if not isinstance(raw, dict) or "q" not in raw or set(raw) - allowed:
-        raise InvalidState(f"{path}: a JSON object with 'q' and optional keys {sorted(allowed)}")
+    if isinstance(raw, dict) and "q" not in raw and isinstance(raw.get("state"), dict):
+        raw = raw["state"]  # the file `suf suf --json` writes: the state under "state"
+    if not isinstance(raw, dict) or "q" not in raw:
+        raise InvalidState(f"{path}: a JSON object with 'q' (or the file suf suf --json writes) and optional "
+                           f"keys {sorted(allowed - {'q'})}")  # fmt: skip
+    if set(raw) - allowed:
+        raise InvalidState(f"{path}: unknown keys {sorted(set(raw) - allowed)}; a state has 'q' and optional "
+                           f"keys {sorted(allowed - {'q'})}")  # fmt: skip
+    q = _numeric_array("q", raw["q"])
+    if q.shape == (robot.model.nq,) and np.all(np.isfinite(q)):  # else make_state says what is wrong
+        check_configuration(robot, q, f"{path}: q")
     return raw
