@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.slow  # one subprocess per case: `make test` runs them, `make test-fast` does not
@@ -75,8 +76,8 @@ def fake_output(folder: Path, *names: str) -> Path:
 
 
 def test_rl_eval_refuses_an_out_holding_another_output(tmp_path):
-    plan = fake_output(tmp_path / "pl", "summary.json", "trajectory.npz")
-    run = fake_output(tmp_path / "other_run", "run.json", "model.zip")
+    plan = fake_output(tmp_path / "pl", "summary.json")
+    run = fake_output(tmp_path / "other_run", "run.json")
     for out in (plan, run, fake_output(tmp_path / "misc", "notes.txt")):
         refused(suf("rl", "eval", tmp_path / "norun", "--out", out, "--overwrite"), match=str(out))
         assert not (out / "eval.md").exists()
@@ -111,3 +112,47 @@ def test_bench_rounds_refuses_a_stance_dataset(tmp_path):
     assert made.returncode == 0, made.stderr[-2000:]
     refused(suf("bench", "rounds", "--data", data, "--out", tmp_path / "r.md"), match="suf-surrogate plan")
     assert not (tmp_path / "r.md").exists()
+
+
+@pytest.mark.parametrize(
+    "q, match", [([0, 0, 10, 0, 0, 0, 0], "position limits"), ([1e308] * 7, "not a physical configuration")]
+)
+def test_suf_refuses_a_state_outside_the_position_limits(tmp_path, q, match):
+    state = tmp_path / "s.json"
+    state.write_text(json.dumps({"q": q}))
+    refused(suf("suf", "--robot", "panda", "--state", state), match=match)
+
+
+@pytest.fixture(scope="module")
+def small_plan(tmp_path_factory):
+    out = tmp_path_factory.mktemp("plan") / "pl"
+    made = suf("plan", "--robot", "panda", "--task", "arm-line", "--knots", "5", "--objective", "torque",
+               "--no-html", "--out", out)  # fmt: skip
+    assert made.returncode == 0, made.stderr[-2000:]
+    return out
+
+
+@pytest.mark.parametrize(
+    "key, change, match",
+    [
+        ("q", lambda q: np.full_like(q, 1e300), "not a physical configuration"),
+        ("q", lambda q: q + 10.0, "position limits"),
+        ("t", lambda t: t[::-1].copy(), "t must increase"),
+    ],
+)
+def test_analyze_refuses_a_non_physical_trajectory(small_plan, tmp_path, key, change, match):
+    npz = dict(np.load(small_plan / "trajectory.npz"))
+    npz[key] = change(npz[key])
+    bad = tmp_path / "trajectory.npz"
+    np.savez(bad, **npz)
+    refused(suf("analyze", bad, "--out", tmp_path / "an"), match=match)
+    assert not (tmp_path / "an").exists()
+
+
+def test_analyze_names_what_its_input_is_not(tmp_path):
+    foreign = tmp_path / "foreign.npz"
+    np.savez(foreign, a=np.arange(3))
+    refused(suf("analyze", foreign, "--out", tmp_path / "a"), match="is not a trajectory written by suf plan")
+    refused(suf("analyze", tmp_path / "nonexist", "--out", tmp_path / "a"), match="does not exist")
+    (tmp_path / "folder").mkdir()
+    refused(suf("analyze", tmp_path / "folder", "--out", tmp_path / "a"), match="holds no trajectory.npz")

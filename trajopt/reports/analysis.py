@@ -18,7 +18,7 @@ from scipy.spatial import ConvexHull
 
 from surrogate.errors import BadTrajectory
 from trajopt.model.robots import Robot, RobotSpec, frame_index, load_robot
-from trajopt.model.state import StanceState
+from trajopt.model.state import StanceState, check_configuration
 from trajopt.suf.affine import SufBatchSolver
 from trajopt.suf.limb_lock import limb_lock_analysis
 from trajopt.suf.rho_star import RadialLP, true_suf_of_state
@@ -53,6 +53,11 @@ def load_trajectory(path: str | Path, robot: str | Path | None = None) -> tuple[
         )
     if traj.contacts != built.spec.contact_frames:
         raise BadTrajectory(f"{path}: contact frames {list(traj.contacts)} are not those of {built.name}")
+    if traj.q.shape[1:] != (built.model.nq,):
+        raise BadTrajectory(f"{path}: q has {traj.q.shape[1:]} entries per knot, {built.name} needs "
+                            f"{built.model.nq}")  # fmt: skip
+    for k, q in enumerate(traj.q):
+        check_configuration(built, q, f"{path}: q at knot {k}")
     return built, traj, note
 
 

@@ -9,14 +9,12 @@ from surrogate.files import inside_output
 
 OUTPUT_MARKERS = {
     "manifest.json": "a dataset or checkpoint",
-    "trajectory.npz": "a plan",
     "summary.json": "a plan",
     "analysis.json": "an analysis",
     "run.json": "a run of suf rl train",
-    "model.zip": "a run of suf rl train",
     "eval.json": "an evaluation of suf rl eval",
 }
-"""A file that marks a folder as some command's output, and what that output is."""
+"""A file every such output holds (a plan its summary, a run its record), and what that output is."""
 
 
 def refuse_inside_output(out: str | Path, what: str = "--out") -> None:

@@ -144,7 +144,11 @@ class Trajectory:
     def from_npz(cls, path: str | Path) -> Trajectory:
         """Read a ``trajectory.npz`` (or its folder); :class:`BadTrajectory` for another format."""
         path = Path(path)
+        if not path.exists():
+            raise BadTrajectory(f"{path} does not exist")
         if path.is_dir():
+            if not (path / "trajectory.npz").is_file():
+                raise BadTrajectory(f"folder {path} holds no trajectory.npz (not a plan folder of suf plan)")
             path = path / "trajectory.npz"
         if not zipfile.is_zipfile(path):
             raise BadTrajectory(f"{path} is not a trajectory.npz written by suf plan (not an npz archive)")
@@ -152,7 +156,10 @@ class Trajectory:
             npz = dict(np.load(path, allow_pickle=False))
         except (OSError, ValueError, zipfile.BadZipFile) as exc:
             raise BadTrajectory(f"cannot read {path}: {exc}") from exc
-        found = str(npz.get("format", "none (an older suf plan)"))
+        if "format" not in npz:
+            raise BadTrajectory(f"{path} is not a trajectory written by suf plan: an npz archive without the "
+                                f"trajectory format key (expected {FORMAT})")  # fmt: skip
+        found = str(npz["format"])
         if found != FORMAT:
             raise BadTrajectory(f"{path} has trajectory format {found}, expected {FORMAT}: plan it again")
         known = {"format", "t", "contacts", "mu", "step", "robot", "task", "objective", "robot_spec",
@@ -172,6 +179,7 @@ class Trajectory:
             raise BadTrajectory(f"{path}: contacts must be a list of frame names, got {contacts.dtype} "
                                 f"of shape {contacts.shape}")  # fmt: skip
         step, mu = _positive(path, "step", npz["step"]), _positive(path, "mu", npz["mu"])
+        _check_times(path, _numeric(path, "t", npz["t"], 1), len(arrays["q"]), step)
         return cls(
             robot=str(npz["robot"]), contacts=tuple(str(c) for c in contacts), step=step,
             **{k: arrays[k] for k in _ARRAYS if k != "stance"}, stance=arrays["stance"].astype(bool),
@@ -194,6 +202,17 @@ def _numeric(path: Path, key: str, value: np.ndarray, ndim: int) -> np.ndarray:
     if not np.all(np.isfinite(value)):
         raise BadTrajectory(f"{path}: {key} holds non-finite values")
     return value
+
+
+def _check_times(path: Path, t: np.ndarray, knots: int, step: float) -> None:
+    """The stored knot times are 0, h, 2h, ... (one per knot); :class:`BadTrajectory` otherwise."""
+    if t.shape != (knots,):
+        raise BadTrajectory(f"{path}: t has {t.size} times for {knots} knots")
+    bad = np.flatnonzero(np.abs(t - np.arange(knots) * step) > 1e-9 * max(1.0, knots * step))
+    if bad.size:
+        k = int(bad[0])
+        raise BadTrajectory(f"{path}: t must increase by the step h = {step:g} s from 0; knot {k} is at "
+                            f"{t[k]:g} s, not {k * step:g} s")  # fmt: skip
 
 
 def _positive(path: Path, key: str, value: np.ndarray) -> float:
