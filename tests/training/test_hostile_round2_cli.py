@@ -156,3 +156,18 @@ def test_analyze_names_what_its_input_is_not(tmp_path):
     refused(suf("analyze", tmp_path / "nonexist", "--out", tmp_path / "a"), match="does not exist")
     (tmp_path / "folder").mkdir()
     refused(suf("analyze", tmp_path / "folder", "--out", tmp_path / "a"), match="holds no trajectory.npz")
+
+
+@pytest.mark.parametrize(
+    "extra, flag",
+    [
+        (("--kappa", "1", "--strict"), "--kappa, --strict"),
+        (("--trust-weight", "2"), "--trust-weight"),
+        (("--checkpoint", "checkpoints/panda"), "--checkpoint"),
+        (("--surrogate-form", "lifted"), "--surrogate-form"),
+    ],
+)
+def test_plan_refuses_learned_cost_options_without_a_learned_cost(tmp_path, extra, flag):
+    argv = ("plan", "--robot", "panda", "--task", "arm-line", "--objective", "torque", "--knots", "5")
+    refused(suf(*argv, *extra, "--out", tmp_path / "p"), match=flag)
+    assert not (tmp_path / "p").exists()

@@ -119,7 +119,7 @@ def _refined_chain(robot, task, args, options, surrogate, own):
 
     if args.knots is not None and args.knots != args.refine[-1]:
         raise InvalidTask(f"--knots {args.knots} differs from the finest --refine level {args.refine[-1]}")
-    if args.surrogate_form != "reduced":
+    if args.surrogate_form not in (None, "reduced"):
         raise InvalidTask("--refine plans with the reduced surrogate form only")
     refined = plan_refined(robot, task, args.objective, args.refine, options, surrogate, args.dynamics, own,
                            args.refine_start)  # fmt: skip
@@ -138,6 +138,21 @@ def _write_plan(args, chain, judgement, chain_suf, learned) -> dict[str, Path]:
     return {name: out / path.name for name, path in written.items()}
 
 
+LEARNED_OPTIONS = ("checkpoint", "kappa", "trust_weight", "surrogate_form", "strict")
+"""Options of the objectives with a learned cost only (a checkpoint)."""
+
+
+def _refuse_learned_options(args: argparse.Namespace) -> None:
+    """Refuse an option of a learned cost given with an objective that has none (it would be ignored)."""
+    if get_objective(args.objective).needs_checkpoint:
+        return
+    given = [name for name in LEARNED_OPTIONS if getattr(args, name) not in (None, False)]
+    if given:
+        flags = ", ".join("--" + name.replace("_", "-") for name in given)
+        raise InvalidTask(f"{flags}: option(s) of the objectives with a learned cost (a checkpoint), "
+                          f"not of {args.objective}")  # fmt: skip
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     """Plan a task, judge it (Pinocchio, exact SUF, ρ*), write trajectory, summary, plot and 3-D view."""
     from surrogate.files import check_replaceable
@@ -148,6 +163,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     refuse_inside_output(args.out)
     check_replaceable(Path(args.out), "plan", is_plan_folder, args.overwrite)  # before any work
+    _refuse_learned_options(args)
     task = get_task(args.task)
     if args.slope is not None:
         task = task.with_options(slope_deg=args.slope)
@@ -176,7 +192,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
             chain = _refined_chain(robot, task, args, options, surrogate, own)
         else:
             chain = plan(robot, task, args.objective, args.knots, args.dynamics, options, surrogate,
-                         args.surrogate_form, own)  # fmt: skip
+                         args.surrogate_form or "reduced", own)  # fmt: skip
     except PlanFailed as exc:  # exit 3: the solver ran and failed, unlike a bad input (2)
         print(f"error: {exc}", file=sys.stderr)
         return 3
@@ -234,8 +250,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument(
         "--checkpoint", help="objectives with a surrogate: checkpoint folder (e.g. checkpoints/anymal_kinova)"
     )
-    p.add_argument("--surrogate-form", default="reduced", choices=SURROGATE_FORMS,
-                   help="how a learned cost enters the NLP: reduced, or lifted layers")  # fmt: skip
+    p.add_argument("--surrogate-form", choices=SURROGATE_FORMS,
+                   help="how a learned cost enters the NLP: reduced (default), or lifted layers")  # fmt: skip
     p.add_argument(
         "--kappa", type=nonnegative_float, help="learned cost: weight of the ensemble's spread (default: the "
         "checkpoint's)"
