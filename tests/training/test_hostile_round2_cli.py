@@ -171,3 +171,26 @@ def test_plan_refuses_learned_cost_options_without_a_learned_cost(tmp_path, extr
     argv = ("plan", "--robot", "panda", "--task", "arm-line", "--objective", "torque", "--knots", "5")
     refused(suf(*argv, *extra, "--out", tmp_path / "p"), match=flag)
     assert not (tmp_path / "p").exists()
+
+
+@pytest.mark.parametrize(
+    "robots, checkpoint, match",
+    [
+        (("panda",), "/nonexist/ck", "/nonexist/ck"),  # a bare path is the only robot's
+        (("panda",), "panda=/nonexist/ck", "/nonexist/ck"),
+        (("panda",), "nobody=/nonexist/ck", "compared robots"),
+        (("panda", "anymal_kinova"), "/nonexist/ck", "ROBOT=PATH"),
+    ],
+)
+def test_bench_compare_checkpoint_keys(tmp_path, robots, checkpoint, match):
+    argv = [a for r in robots for a in ("--robot", r)]
+    result = suf("bench", "compare", *argv, "--checkpoint", checkpoint, "--instances", "1", "--knots", "5",
+                 "--no-true", "--quiet", "--out", tmp_path / "c.md")  # fmt: skip
+    refused(result, match=match)
+
+
+def test_bench_levers_names_the_robot_without_a_checkpoint(tmp_path):
+    result = suf("bench", "levers", "--robot", "bench/specs/panda-2kg.toml", "--knots", "5", "--tasks",
+                 "arm-line", "--out", tmp_path / "l.md")  # fmt: skip
+    line = refused(result, match="checkpoints/panda")
+    assert "anymal" not in line and "--checkpoint none" in line

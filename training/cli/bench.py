@@ -88,7 +88,7 @@ def cmd_bench_trajopt(args: argparse.Namespace) -> int:
     if "suf-surrogate" in args.objectives:
         from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
-        surrogate = load_surrogate(robot, args.checkpoint)
+        surrogate = load_surrogate(robot, _robot_checkpoint(robot, args.checkpoint))
 
     def say(text: str) -> None:
         print(f"… {text}", flush=True)
@@ -102,6 +102,41 @@ def cmd_bench_trajopt(args: argparse.Namespace) -> int:
     return 0
 
 
+def _robot_checkpoint(robot, checkpoint: str | None, none_ok: bool = False) -> str:
+    """``--checkpoint``, else the robot's own ``checkpoints/NAME`` (never another robot's)."""
+    if checkpoint:
+        return checkpoint
+    default = Path("checkpoints") / robot.name
+    if not (default / "manifest.json").is_file():
+        raise InvalidConfig(f"no checkpoint of {robot.name} at {default}: pass --checkpoint PATH"
+                            + (" (or --checkpoint none)" if none_ok else ""))  # fmt: skip
+    return str(default)
+
+
+def _keyed_paths(specs: list[str] | None, robots: list[str], option: str) -> dict[str, str]:
+    """``ROBOT=PATH`` options by robot key; ROBOT is the --robot text or the robot's name.
+
+    A bare PATH is the only robot's; a key that names no robot of the run is refused.
+    """
+    if not specs:
+        return {}
+    names = {load_robot(r).name: r for r in robots}
+    keyed = {}
+    for spec in specs:
+        key, sep, path = spec.partition("=")
+        if not sep:
+            if len(robots) != 1:
+                raise InvalidConfig(f"{option} {spec}: give ROBOT=PATH when comparing several robots "
+                                    f"({', '.join(robots)})")  # fmt: skip
+            key, path = robots[0], spec
+        robot = key if key in robots else names.get(key)
+        if robot is None or not path:
+            raise InvalidConfig(f"{option} {spec}: ROBOT must be one of the compared robots "
+                                f"({', '.join(sorted({*robots, *names}))}) and PATH not empty")  # fmt: skip
+        keyed[robot] = path
+    return keyed
+
+
 def cmd_bench_levers(args: argparse.Namespace) -> int:
     """Each lever against the iteration growth of suf-exact (and suf-surrogate with a checkpoint)."""
     from training.benchmarks.levers import LEVERS, SURROGATE_LEVERS, bench_levers, tables, write_bench_levers
@@ -111,7 +146,8 @@ def cmd_bench_levers(args: argparse.Namespace) -> int:
     if args.checkpoint != "none":
         from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
-        levers, surrogate = LEVERS + SURROGATE_LEVERS, load_surrogate(robot, args.checkpoint)
+        surrogate = load_surrogate(robot, _robot_checkpoint(robot, args.checkpoint, none_ok=True))
+        levers = LEVERS + SURROGATE_LEVERS
     levers = tuple(lever for lever in levers if not any(text in lever.name for text in args.without))
     result = bench_levers(robot, tuple(args.knots), tuple(args.tasks), levers, surrogate,
                           lambda text: print(f"… {text}", flush=True), args.max_iter)  # fmt: skip
@@ -150,12 +186,9 @@ def cmd_bench_compare(args: argparse.Namespace) -> int:
         cfg.tasks = {r: cfg.tasks[r] for r in args.robot}
     if args.task:
         cfg.tasks = {r: tuple(args.task) for r in cfg.tasks}
-    for spec in args.checkpoint or []:
-        robot, _, path = spec.partition("=")
-        cfg.checkpoints[robot] = path
-    for spec in args.true_checkpoint or []:
-        robot, _, path = spec.partition("=")
-        cfg.true_checkpoints[robot] = path
+    robots = list(cfg.tasks)
+    cfg.checkpoints.update(_keyed_paths(args.checkpoint, robots, "--checkpoint"))
+    cfg.true_checkpoints.update(_keyed_paths(args.true_checkpoint, robots, "--true-checkpoint"))
     if args.no_true:
         if args.target == "true":
             raise InvalidConfig("--no-true drops the ρ* surrogate that --target true compares")
@@ -269,7 +302,7 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--tasks", nargs="+", default=["pick-place", "hand-wheel"], help="registered tasks")
     p.add_argument("--objectives", nargs="+", default=["torque", "suf-exact", "suf-surrogate"],
                    help="objectives (each with its warm-start chain)")  # fmt: skip
-    p.add_argument("--checkpoint", default="checkpoints/anymal_kinova", help="surrogate of suf-surrogate")
+    p.add_argument("--checkpoint", help="surrogate of suf-surrogate (default: checkpoints/ROBOT)")
     p.add_argument("--no-refine", action="store_true", help="skip the coarse-to-fine chains")
     add_out_file(p, "bench/trajopt.md", help="Markdown table (its JSON beside it)")
     p.set_defaults(func=guarded(cmd_bench_trajopt, (".json", ".png")), outputs={"out": "file"})
@@ -278,8 +311,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
     p.add_argument("--knots", type=knot_count, nargs="+", default=[11, 41, 81], help="knot counts to run")
     p.add_argument("--tasks", nargs="+", default=["pick-place", "hand-wheel"], help="registered tasks")
-    p.add_argument("--checkpoint", default="checkpoints/anymal_kinova",
-                   help="surrogate of the suf-surrogate levers ('none': suf-exact only)")  # fmt: skip
+    p.add_argument("--checkpoint", help="surrogate of the suf-surrogate levers (default: checkpoints/ROBOT; "
+                   "'none': suf-exact only)")  # fmt: skip
     p.add_argument("--max-iter", type=positive_int, default=500, help="IPOPT iterations per lever solve")
     p.add_argument("--without", nargs="+", default=[], metavar="TEXT",
                    help="leave out the levers whose name contains TEXT ('variable scaling')")  # fmt: skip
@@ -297,7 +330,9 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--robot", action="append",
                    help=ROBOT_HELP + " (repeatable; default: anymal_kinova and panda)")  # fmt: skip
     p.add_argument("--task", action="append", help="override the tasks (default: the §5 set per robot)")
-    p.add_argument("--checkpoint", action="append", help="ROBOT=PATH (default: checkpoints/ROBOT)")
+    p.add_argument("--checkpoint", action="append",
+                   help="ROBOT=PATH, ROBOT its --robot text or name; PATH alone for one robot "
+                   "(default: checkpoints/ROBOT)")  # fmt: skip
     p.add_argument("--true-checkpoint", action="append",
                    help="ROBOT=PATH of the ρ* surrogate (default: checkpoints/ROBOT-true)")  # fmt: skip
     p.add_argument("--no-true", action="store_true", help="skip the suf-surrogate-true objective")
