@@ -404,22 +404,31 @@ def _stop(pool: ProcessPoolExecutor) -> None:
             p.join(timeout=10)
 
 
-def _ray(jobs: list[ShardJob], workers: int, address: str | None) -> Iterator[dict]:
+def _ray_connect(workers: int, address: str | None):
+    """Import Ray and start (or join, at ``address``) its cluster; one clear error if it cannot."""
     try:
         import ray
     except ImportError as exc:
         raise MissingDependency("the ray backend needs Ray: pip install 'robust-suf[ray]'") from exc
     local = address in (None, "local")
-    ray.init(address=address, num_cpus=workers if local else None, ignore_reinit_error=True,
-             include_dashboard=False, log_to_driver=False)  # fmt: skip
     try:
-        remote = ray.remote(num_cpus=1)(run_shard)
-        pending = [remote.remote(j) for j in jobs]
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            yield ray.get(done[0])
-    finally:
+        ray.init(address=address, num_cpus=workers if local else None, ignore_reinit_error=True,
+                 include_dashboard=False, log_to_driver=False)  # fmt: skip
+    except Exception as exc:  # ConnectionError, a bad address, a cluster that does not answer
         ray.shutdown()
+        where = "start a local Ray cluster" if local else f"connect to the Ray cluster at --address {address}"
+        cause = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise InvalidConfig(f"cannot {where}: {cause}") from None
+    return ray
+
+
+def _ray(ray, jobs: list[ShardJob]) -> Iterator[dict]:
+    """The shards of ``jobs`` run on the cluster :func:`_ray_connect` joined, in the order they finish."""
+    remote = ray.remote(num_cpus=1)(run_shard)
+    pending = [remote.remote(j) for j in jobs]
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        yield ray.get(done[0])
 
 
 def _serial(jobs: list[ShardJob]) -> Iterator[dict]:
@@ -456,6 +465,19 @@ def _generate(cfg: DatagenConfig, folder: Path, workers: int, backend: str, addr
             raise CorruptDataset(f"{cfg.parent} is a dataset of another robot than {robot.name}")
         _check_same_robot(Path(cfg.parent), parent, robot)
     done = _existing(folder, cfg, robot)
+    if backend not in ("process", "ray"):
+        raise InvalidConfig(f"backend must be 'process' or 'ray', got {backend!r}")
+    ray = _ray_connect(workers, address) if backend == "ray" else None  # before anything is written
+    try:
+        return _build(cfg, folder, workers, ray, robot, done, progress)
+    finally:
+        if ray is not None:
+            ray.shutdown()
+
+
+def _build(cfg: DatagenConfig, folder: Path, workers: int, ray, robot: Robot, done: dict,
+           progress: bool) -> dict:  # fmt: skip
+    """Write the manifest and every missing shard (on the cluster ``ray``, or local processes)."""
     manifest = {"format": SCHEMA_VERSION, "robot": robot.name, "complete": False, "config": cfg.as_dict(),
                 **_provenance(robot, cfg), "shards": []}  # fmt: skip
 
@@ -469,12 +491,10 @@ def _generate(cfg: DatagenConfig, folder: Path, workers: int, backend: str, addr
     folder.mkdir(parents=True, exist_ok=True)  # only once the configuration and the folder are checked
     save(False)
     jobs = [ShardJob(cfg, i, n, str(folder)) for i, n in cfg.shards() if i not in done]
-    if backend == "process":
-        stream = _process_pool(jobs, workers) if workers > 1 else _serial(jobs)
-    elif backend == "ray":
-        stream = _ray(jobs, workers, address)
+    if ray is not None:
+        stream = _ray(ray, jobs)
     else:
-        raise InvalidConfig(f"backend must be 'process' or 'ray', got {backend!r}")
+        stream = _process_pool(jobs, workers) if workers > 1 else _serial(jobs)
     bar = tqdm(total=len(cfg.shards()), initial=len(done), unit="shard", desc=f"datagen {cfg.source}",
                disable=not progress)  # fmt: skip
     with contextlib.closing(stream), bar:  # closing the stream stops its workers (Ctrl-C, an error)

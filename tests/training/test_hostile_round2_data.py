@@ -125,3 +125,27 @@ def test_train_refuses_the_same_dataset_twice(dataset, how, tmp_path):
     match = "same dataset" if how == "a copy" else "same folder"
     refused(suf("train", "--data", dataset, twin, "--out", tmp_path / "o", "--quiet"), match=match)
     assert not (tmp_path / "o").exists()
+
+
+# -- 11. a Ray cluster that cannot be reached, or no Ray: one error line, exit 2, nothing written ---------
+FAKE_RAY = {  # a stand-in `ray` package (no network, no timing): one that cannot connect, one not installed
+    "unreachable": 'def init(**kwargs):\n    raise ConnectionError(f"Failed to connect to Ray cluster at '
+    "{kwargs['address']}\\nmore detail\")\n\n\ndef shutdown():\n    pass\n",
+    "no ray": "raise ImportError('no ray here')\n",
+}
+
+
+@pytest.mark.parametrize("case", list(FAKE_RAY))
+def test_datagen_ray_that_cannot_start_writes_nothing(case, tmp_path):
+    import os
+
+    fake = tmp_path / "fake" / "ray"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text(FAKE_RAY[case])
+    env = {**os.environ, "PYTHONPATH": str(fake.parent)}
+    out = tmp_path / "ds"
+    argv = ["datagen", "--robot", "panda", "--samples", 3, "--quiet", "--backend", "ray", "--out", out,
+            "--address", "1.2.3.4:1"]  # fmt: skip
+    r = subprocess.run([SUF, *map(str, argv)], capture_output=True, text=True, cwd=ROOT, timeout=300, env=env)
+    refused(r, match="1.2.3.4:1" if case == "unreachable" else "needs Ray")
+    assert not out.exists()
