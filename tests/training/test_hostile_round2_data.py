@@ -149,3 +149,54 @@ def test_datagen_ray_that_cannot_start_writes_nothing(case, tmp_path):
     r = subprocess.run([SUF, *map(str, argv)], capture_output=True, text=True, cwd=ROOT, timeout=300, env=env)
     refused(r, match="1.2.3.4:1" if case == "unreachable" else "needs Ray")
     assert not out.exists()
+
+
+# -- 14. an option that does not apply is refused, naming it, not silently ignored -----------------------
+IGNORED_DATAGEN = [
+    (["--objective", "torque"], "--objective"),
+    (["--checkpoint", "checkpoints/panda"], "--checkpoint"),
+    (["--task", "arm-line"], "--task"),
+    (["--max-iter", "5"], "--max-iter"),
+    (["--tol", "0.5"], "--tol"),
+    (["--tol", "0.5", "--label", "best"], "--tol"),
+    (["--cone-angle", "45"], "--cone-angle"),
+    (["--cone-faces", "8", "--label", "true"], "--cone-faces"),
+    (["--cone-axis", "0", "0", "1"], "--cone-axis"),
+]
+
+
+@pytest.mark.parametrize("extra, flag", IGNORED_DATAGEN, ids=[" ".join(a) for a, _ in IGNORED_DATAGEN])
+def test_datagen_refuses_options_that_do_not_apply(extra, flag, tmp_path):
+    out = tmp_path / "ds"
+    line = refused(suf("datagen", "--robot", "panda", "--samples", 2, "--out", out, *extra), match=flag)
+    assert not out.exists(), line
+
+
+def test_relabelling_refuses_samples(dataset, tmp_path):
+    out = tmp_path / "re"
+    argv = ["datagen", "--robot", "panda", "--source", "dataset", "--from", dataset, "--out", out]
+    refused(suf(*argv, "--samples", 5), match="--samples")
+    refused(suf(*argv, "--objective", "torque"), match="--objective")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("extra", [["--hidden", "32"], ["--activation", "tanh"]])
+def test_train_refuses_architecture_options_with_init(dataset, checkpoint, extra, tmp_path):
+    r = suf("train", "--data", dataset, "--init", checkpoint, "--out", tmp_path / "o", "--quiet", *extra)
+    refused(r, match=f"{extra[0]} does not apply with --init")
+    assert not (tmp_path / "o").exists()
+
+
+def test_learn_refuses_cone_options_without_the_cone_target(tmp_path):
+    w, o = tmp_path / "w", tmp_path / "o"
+    r = suf("learn", "--robot", "panda", "--cone-angle", 40, "--out", o, "--work", w)
+    refused(r, match="--cone-angle applies only with --target cone")
+    assert not o.exists() and not w.exists()
+
+
+# -- 18. --cone-angle: the parser's range is the open interval the cone accepts ---------------------------
+@pytest.mark.parametrize("command", ["datagen", "learn"])
+def test_cone_angle_of_90_is_refused_by_the_parser(command, tmp_path):
+    argv = [command, "--robot", "panda", "--cone-angle", 90, "--out", tmp_path / "o"]
+    refused(suf(*argv, *(["--label", "cone", "--samples", 2] if command == "datagen" else [])), match="< 90")
+    assert not (tmp_path / "o").exists()

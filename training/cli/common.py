@@ -63,16 +63,17 @@ def writable_file(path: str | Path, what: str) -> Path:
     return p
 
 
-def _number(kind, low: float | None, strict: bool, high: float | None = None):
+def _number(kind, low: float | None, strict: bool, high: float | None = None, high_strict: bool = False):
     """An argparse ``type`` accepting finite ``kind`` values above ``low`` (or at it, unless ``strict``).
 
     ``inf`` and ``nan`` are refused for every float; ``high`` bounds the value from above
-    (inclusive), so that a size option is refused before anything is allocated.
+    (inclusive, or exclusive with ``high_strict``), so that a size option is refused before anything
+    is allocated.
     """
     show = str if kind is int else (lambda x: f"{x:g}")
     parts = [] if low is None else [f"> {show(low)}" if strict else f">= {show(low)}"]
     if high is not None:
-        parts.append(f"<= {show(high)}")
+        parts.append(f"< {show(high)}" if high_strict else f"<= {show(high)}")
     bound = " and ".join(parts) or "finite"
 
     def parse(text: str):
@@ -84,7 +85,8 @@ def _number(kind, low: float | None, strict: bool, high: float | None = None):
         if not math.isfinite(value):
             raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
         below = low is not None and not (value > low if strict else value >= low)
-        if below or (high is not None and value > high):
+        above = high is not None and not (value < high if high_strict else value <= high)
+        if below or above:
             raise argparse.ArgumentTypeError(f"must be {bound}, got {text}")
         return value
 
@@ -97,9 +99,12 @@ def bounded_int(low: int, high: int):
     return _number(int, low, strict=False, high=high)
 
 
-def bounded_float(low: float | None, high: float | None, strict: bool = False):
-    """An argparse ``type``: a finite float above ``low`` (``None``: no bound) and at most ``high``."""
-    return _number(float, low, strict=strict, high=high)
+def bounded_float(low: float | None, high: float | None, strict: bool = False, high_strict: bool = False):
+    """An argparse ``type``: a finite float above ``low`` (``None``: no bound) and at most ``high``.
+
+    ``strict`` / ``high_strict``: the bound itself is refused (an open interval at that end).
+    """
+    return _number(float, low, strict=strict, high=high, high_strict=high_strict)
 
 
 SEED_MAX = 2**32 - 1

@@ -7,7 +7,7 @@ import os
 import sys
 
 from datagen.instances import InstanceSamplerConfig
-from datagen.labels import LABELS
+from datagen.labels import LABELS, TRUE_LABELS
 from datagen.run import (
     DEFAULT_SHARD_SIZE,
     MAX_GRADIENTS,
@@ -17,6 +17,7 @@ from datagen.run import (
     DatagenConfig,
     generate,
 )
+from surrogate.errors import InvalidConfig
 from training.cli.common import (
     DEFAULT_ROBOT,
     ROBOT_HELP,
@@ -38,20 +39,49 @@ MAX_ITER = 10**6
 """Largest IPOPT iteration limit (IPOPT reads it as a 32-bit integer)."""
 
 
+PLAN_OPTIONS = {"objective": "--objective", "checkpoint": "--checkpoint", "task": "--task",
+                "max_iter": "--max-iter"}  # fmt: skip
+"""Options of the plans source only (``dest``: flag); their parser default is None (not given)."""
+
+
+def check_applicable(args: argparse.Namespace) -> None:
+    """:class:`InvalidConfig` for an option given that this source or label does not use."""
+    if args.source != "plans":
+        given = [flag for dest, flag in PLAN_OPTIONS.items() if getattr(args, dest) is not None]
+        if given:
+            raise InvalidConfig(f"{given[0]} applies to --source plans only, not --source {args.source}")
+    if args.source == "dataset" and args.samples is not None:
+        raise InvalidConfig("--samples does not apply to --source dataset: every row of --from is "
+                            "re-labelled")  # fmt: skip
+    if args.tol is not None and args.label not in TRUE_LABELS:
+        raise InvalidConfig(f"--tol is the certified gap of ρ*, which --label {args.label} does not compute "
+                            f"(use --label {' or '.join(TRUE_LABELS)})")  # fmt: skip
+    check_cone_options(args, args.label == "cone", "--label cone")
+
+
+def check_cone_options(args: argparse.Namespace, applies: bool, where: str) -> None:
+    """:class:`InvalidConfig` for a ``--cone-*`` option given where no cone is labelled."""
+    given = [f"--{k.replace('_', '-')}" for k in CONE_DEFAULTS if getattr(args, k) is not None]
+    if given and not applies:
+        raise InvalidConfig(f"{given[0]} applies only with {where}")
+
+
 def cmd_datagen(args: argparse.Namespace) -> int:
     """Generate (or resume) a dataset and print its counts."""
-    if args.source != "dataset" and args.samples < 1:
+    if args.source != "dataset" and not args.samples:
         print(f"error: --source {args.source} needs --samples N (N >= 1)", file=sys.stderr)
         return 2
     if (args.source == "dataset") != (args.parent is not None):
         print("error: --source dataset needs --from DIR, and --from needs --source dataset", file=sys.stderr)
         return 2
+    check_applicable(args)
     cfg = DatagenConfig(
-        robot=args.robot, source=args.source, samples=args.samples, seed=args.seed,
-        shard_size=args.shard_size, objectives=tuple(args.objective), checkpoint=args.checkpoint,
-        max_iter=args.max_iter, instances=InstanceSamplerConfig(tasks=tuple(args.task or ())),
-        label=args.label, tol=args.tol, parent=args.parent, gradients=args.gradients,
-        cone=cone_of(args) if args.label == "cone" else None,
+        robot=args.robot, source=args.source, samples=args.samples or 0, seed=args.seed,
+        shard_size=args.shard_size, objectives=tuple(args.objective or DATAGEN_OBJECTIVES),
+        checkpoint=args.checkpoint, max_iter=args.max_iter or DEFAULTS.datagen_max_iter,
+        instances=InstanceSamplerConfig(tasks=tuple(args.task or ())), label=args.label,
+        tol=DEFAULTS.rho_star_tol if args.tol is None else args.tol, parent=args.parent,
+        gradients=args.gradients, cone=cone_of(args) if args.label == "cone" else None,
     )  # fmt: skip
     workers = args.workers or max(1, os.cpu_count() or 1)
     manifest = generate(cfg, args.out, workers, args.backend, args.address, progress=not args.quiet)
@@ -73,18 +103,23 @@ def cone_of(args: argparse.Namespace):
     """The force cone of ``--cone-axis``, ``--cone-angle`` and ``--cone-faces``."""
     from trajopt.metrics.cone_volume import ForceCone
 
-    return ForceCone(tuple(args.cone_axis), args.cone_angle, args.cone_faces)
+    given = {k: getattr(args, k) for k in CONE_DEFAULTS}
+    value = {k: default if given[k] is None else given[k] for k, default in CONE_DEFAULTS.items()}
+    return ForceCone(tuple(value["cone_axis"]), value["cone_angle"], value["cone_faces"])
+
+
+CONE_DEFAULTS = {"cone_axis": [1.0, 0.0, 0.0], "cone_angle": 30.0, "cone_faces": 32}
+"""What ``--cone-*`` mean when not given (their parser default is None: not given)."""
 
 
 def add_cone_arguments(p) -> None:
-    """``--cone-axis X Y Z``, ``--cone-angle DEG``, ``--cone-faces N`` (defaults: ForceCone's)."""
-    p.add_argument("--cone-axis", type=finite_float, nargs=3, default=[1.0, 0.0, 0.0],
-                   metavar=("X", "Y", "Z"),
+    """``--cone-axis X Y Z``, ``--cone-angle DEG``, ``--cone-faces N`` (defaults: :data:`CONE_DEFAULTS`)."""
+    p.add_argument("--cone-axis", type=finite_float, nargs=3, default=None, metavar=("X", "Y", "Z"),
                    help="label cone: axis of the expected push (world frame; default 1 0 0)")  # fmt: skip
-    p.add_argument("--cone-angle", type=bounded_float(0.0, 90.0, strict=True), default=30.0,
-                   help="label cone: half-angle [deg] (default 30)")  # fmt: skip
-    p.add_argument("--cone-faces", type=bounded_int(MIN_FACES, MAX_FACES), default=32,
-                   help="label cone: faces of the polyhedral cone")  # fmt: skip
+    p.add_argument("--cone-angle", type=bounded_float(0.0, 90.0, strict=True, high_strict=True), default=None,
+                   help="label cone: half-angle [deg] in (0, 90) (default 30)")  # fmt: skip
+    p.add_argument("--cone-faces", type=bounded_int(MIN_FACES, MAX_FACES), default=None,
+                   help="label cone: faces of the polyhedral cone (default 32)")  # fmt: skip
 
 
 def register(sub, bench_sub) -> None:
@@ -94,7 +129,7 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--source", choices=("stances", "plans", "dataset"), default="stances",
                    help="dataset: re-label the rows of the dataset --from")  # fmt: skip
     p.add_argument("--from", dest="parent", help="dataset source: the dataset folder to re-label")
-    p.add_argument("--samples", type=bounded_int(0, MAX_SAMPLES), default=0,
+    p.add_argument("--samples", type=bounded_int(0, MAX_SAMPLES), default=None,
                    help="stances, or task instances for plans")  # fmt: skip
     p.add_argument("--label", choices=LABELS, default="affine",
                    help="SUF labels: affine (DESIGN §3.1), true ρ* bounds (§3.2), both, cone (affine and "
@@ -103,8 +138,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument(
         "--tol",
         type=positive_float,
-        default=DEFAULTS.rho_star_tol,
-        help="ρ*: certified gap upper − lower [N]",
+        default=None,
+        help=f"ρ* (--label true or both): certified gap upper − lower [N] (default {DEFAULTS.rho_star_tol})",
     )
     p.add_argument(
         "--seed",
@@ -120,8 +155,8 @@ def register(sub, bench_sub) -> None:
         f"{DEFAULT_SHARD_SIZE['plans']} task instances; at most {MAX_SHARD_SIZE['stances']} stances, "
         f"{MAX_SHARD_SIZE['plans']} task instances, and {MAX_SHARDS} shards)",
     )
-    p.add_argument("--objective", nargs="+", default=list(DATAGEN_OBJECTIVES), choices=objective_names(),
-                   help="plans: which solutions to label")  # fmt: skip
+    p.add_argument("--objective", nargs="+", default=None, choices=objective_names(),
+                   help=f"plans: solutions to label (default {' '.join(DATAGEN_OBJECTIVES)})")  # fmt: skip
     p.add_argument("--checkpoint", help="plans with suf-surrogate: the surrogate that plans")
     p.add_argument(
         "--gradients", type=bounded_int(0, MAX_GRADIENTS), default=0,
@@ -131,8 +166,8 @@ def register(sub, bench_sub) -> None:
     p.add_argument(
         "--max-iter",
         type=bounded_int(1, MAX_ITER),
-        default=DEFAULTS.datagen_max_iter,
-        help="plans: IPOPT iteration limit per solve",
+        default=None,
+        help=f"plans: IPOPT iteration limit per solve (default {DEFAULTS.datagen_max_iter})",
     )
     p.add_argument("--workers", type=bounded_int(0, MAX_WORKERS), default=0,
                    help="parallel worker processes (0: all cores)")  # fmt: skip

@@ -18,7 +18,7 @@ from training.cli.common import (
     positive_float,
     seed_int,
 )
-from training.cli.datagen import add_cone_arguments, cone_of
+from training.cli.datagen import add_cone_arguments, check_cone_options, cone_of
 from training.cli.threads import add_threads_argument
 from training.config import (
     MAX_GRADIENTS,
@@ -46,6 +46,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
     from training.config import LearnConfig
     from training.learn import validate
 
+    check_cone_options(args, args.target == "cone", "--target cone")
     out = Path(args.out)
     check_replaceable(out, "checkpoint", is_checkpoint_folder, args.overwrite)
     robot = load_robot(args.robot)  # a bad robot or spec fails here, before any work

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from surrogate.checkpoint import PLANNING_MAX
-from surrogate.errors import SolverFailed
+from surrogate.errors import InvalidConfig, SolverFailed
 from surrogate.network.arrays import ACTIVATIONS, MLPConfig
 from training.cli.common import bounded_float, bounded_int, nonnegative_float, seed_int
 from training.cli.threads import add_threads_argument
@@ -37,6 +37,11 @@ def cmd_train(args: argparse.Namespace) -> int:
     from training.train import check_device, train_surrogate
 
     # every refusal before the data loads: --out, --data, the network's size, the planner, the device
+    kept = [flag for flag, value in (("--hidden", args.hidden), ("--activation", args.activation)) if value]
+    if args.init is not None and kept:
+        raise InvalidConfig(f"{kept[0]} does not apply with --init: fine-tuning keeps {args.init}'s "
+                            "architecture")  # fmt: skip
+    args.hidden = args.hidden or list(MLP_DEFAULTS.hidden)
     check_replaceable(Path(args.out), "checkpoint", is_checkpoint_folder, args.overwrite)
     check_dataset_folders(args.data)
     check_network(tuple(args.hidden), args.members)
@@ -97,8 +102,9 @@ def register(sub, bench_sub) -> None:
         "--hidden",
         type=bounded_int(1, MAX_WIDTH),
         nargs="+",
-        default=list(MLP_DEFAULTS.hidden),
-        help=f"width of each hidden layer (at most {MAX_LAYERS} layers)",
+        default=None,
+        help=f"width of each hidden layer (default {' '.join(map(str, MLP_DEFAULTS.hidden))}; at most "
+        f"{MAX_LAYERS} layers; not with --init)",
     )
     p.add_argument(
         "--activation",
