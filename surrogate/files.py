@@ -75,10 +75,7 @@ def check_replaceable(
     """Refuse a non-empty ``out`` unless ``overwrite`` and it holds a ``kind`` (``is_kind(out)``)."""
     if out.exists() and not out.is_dir():
         raise InvalidConfig(f"{what} {out} exists and is not a folder")
-    holder = inside_output(out)
-    if holder is not None:
-        raise InvalidConfig(f"{what} {out} is inside {holder}, which holds a dataset or checkpoint "
-                            "(manifest.json); choose a folder outside it")  # fmt: skip
+    refuse_inside_output(out, what)
     if is_empty_folder(out):
         return
     if not is_kind(out):
@@ -97,15 +94,32 @@ def _umask() -> int:
     return mask
 
 
-def inside_output(out: Path, markers: tuple[str, ...] = ("manifest.json",)) -> Path | None:
-    """The nearest folder above ``out`` holding an output (a file named in ``markers``), else None.
+OUTPUT_MARKERS = {
+    "manifest.json": "a dataset or checkpoint",
+    "summary.json": "a plan",
+    "analysis.json": "an analysis",
+    "run.json": "a run of suf rl train",
+    "eval.json": "an evaluation of suf rl eval",
+}
+"""A file every command's output folder holds (a dataset its manifest, a plan its summary), and what it is."""
 
-    The default recognises a dataset or checkpoint (``manifest.json``).
-    """
+
+def inside_output(out: Path, markers: tuple[str, ...] = tuple(OUTPUT_MARKERS)) -> Path | None:
+    """The nearest folder above ``out`` holding an output (a file named in ``markers``), else None."""
     for parent in Path(out).absolute().parents:
         if any((parent / name).is_file() for name in markers):
             return parent
     return None
+
+
+def refuse_inside_output(out: str | Path, what: str = "--out") -> None:
+    """Refuse (one line) an ``out`` inside a folder that holds any command's output."""
+    holder = inside_output(Path(out))
+    if holder is None:
+        return
+    kinds = sorted({kind for name, kind in OUTPUT_MARKERS.items() if (holder / name).is_file()})
+    raise InvalidConfig(f"{what} {out} is inside {holder}, which holds {' and '.join(kinds)}; "
+                        "choose a folder outside it")  # fmt: skip
 
 
 def replace_folder(new: Path, out: Path) -> None:

@@ -81,8 +81,8 @@ def guarded(
 
     ``default(args)`` gives ``--out`` when it was not passed (a name that depends on the robot).
     """
+    from surrogate.files import refuse_inside_output
     from training.cli.common import writable_file
-    from trajopt.reports.outputs import refuse_inside_output
 
     suffixes = tuple(suffixes)
 

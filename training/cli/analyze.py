@@ -23,10 +23,9 @@ def is_analysis_folder(path: Path) -> bool:
 
 def cmd_analyze(args: argparse.Namespace) -> int:
     """Robustness views of a saved trajectory: PNGs, JSON and an HTML 3-D view."""
-    from surrogate.files import check_replaceable, staged_folder
+    from surrogate.files import check_replaceable, refuse_inside_output, staged_folder
     from trajopt.reports.analysis import analyse, load_trajectory
     from trajopt.reports.analysis_views import write_analysis
-    from trajopt.reports.outputs import refuse_inside_output
 
     out = Path(args.out)
     refuse_inside_output(out)

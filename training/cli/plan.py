@@ -155,8 +155,7 @@ def _refuse_learned_options(args: argparse.Namespace) -> None:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     """Plan a task, judge it (Pinocchio, exact SUF, ρ*), write trajectory, summary, plot and 3-D view."""
-    from surrogate.files import check_replaceable
-    from trajopt.reports.outputs import refuse_inside_output
+    from surrogate.files import check_replaceable, refuse_inside_output
     from trajopt.reports.plan_files import is_plan_folder
     from trajopt.transcription.judge import judge_result
     from trajopt.transcription.solve import SolveOptions, plan

@@ -33,11 +33,10 @@ def png_path(text: str) -> Path:
 
 def cmd_rl_train(args: argparse.Namespace) -> int:
     """Train a policy on suf/RobustStance-v0 (or -v1) and write the run folder."""
-    from surrogate.files import check_replaceable, staged_folder
+    from surrogate.files import check_replaceable, refuse_inside_output, staged_folder
     from training.rl.agents import check_training, is_run_folder, train_policy
     from training.rl.env import v1_params
     from training.rl.stance import StanceEnvParams
-    from trajopt.reports.outputs import refuse_inside_output
 
     own = {"checkpoint": args.checkpoint} if args.checkpoint else {}
     if args.env == "v1":  # base + arm null space, a best-force SUF reward
@@ -149,8 +148,7 @@ def _check_eval_out(args: argparse.Namespace) -> Path:
 
 def _check_eval_folder(out: Path, run: Path) -> None:
     """An --out other than the run folder: new, empty or an evaluation's folder, outside any output."""
-    from surrogate.files import is_lock_file
-    from trajopt.reports.outputs import refuse_inside_output
+    from surrogate.files import is_lock_file, refuse_inside_output
 
     if out.is_dir() and run.is_dir() and out.resolve() == run.resolve():
         return
