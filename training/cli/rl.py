@@ -89,6 +89,11 @@ def _rl_eval(args: argparse.Namespace, out: Path) -> int:
     from training.rl.agents import episodes, load_run
     from training.rl.evaluate import evaluate, time_to_return
 
+    if args.reference_episodes is None:
+        args.reference_episodes = min(10, args.episodes)
+    elif args.reference_episodes > args.episodes:
+        raise InvalidConfig(f"--reference-episodes {args.reference_episodes} exceeds --episodes "
+                            f"{args.episodes}: only evaluated episodes get a reference")  # fmt: skip
     model, params, record = load_run(args.model)
     if args.exact_run:
         episodes(args.exact_run)  # its learning curve is read after the evaluation: checked now
@@ -215,6 +220,12 @@ def cmd_rl_curves(args: argparse.Namespace) -> int:
     """Mean ± std learning curves across seeds, per algorithm: a PNG and its CSV."""
     from training.rl.agents import seed_curves, seed_curves_outputs
 
+    seen: dict[Path, str] = {}
+    for run in args.runs:  # one run given twice would count as two seeds
+        key = Path(run).resolve()
+        if key in seen:
+            raise InvalidConfig(f"run folder {run} is given twice (also as {seen[key]}): a run is one seed")
+        seen[key] = run
     png, csv = seed_curves_outputs(seed_curves(args.runs), args.out)
     print(f"written: {png} and {csv}")
     return 0
@@ -265,8 +276,7 @@ def register(sub, bench_sub) -> None:
     p.add_argument(
         "--reference-episodes",
         type=nonnegative_int,
-        default=10,
-        help="episodes that also get a suf-exact solve",
+        help="episodes that also get a suf-exact solve (default: 10, or --episodes if fewer)",
     )
     p.add_argument("--search-samples", type=nonnegative_int, default=100,
                    help="baseline: best exact SUF of N random base poses (v1: postures) per episode (0: skip "
