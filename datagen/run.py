@@ -289,9 +289,13 @@ def _existing(folder: Path, cfg: DatagenConfig, robot: Robot) -> dict[int, dict]
     """
     if (folder / MANIFEST).exists():
         old = read_manifest(folder)
-        if old.get("config") != cfg.as_dict():
+        old_config, new_config = old.get("config"), cfg.as_dict()
+        if old_config != new_config:
+            differ = sorted(k for k in set(old_config or {}) | set(new_config)
+                            if (old_config or {}).get(k) != new_config.get(k))  # fmt: skip
             raise CorruptDataset(
-                f"{folder} holds a dataset made with another configuration; use a new --out folder"
+                f"{folder} holds a dataset made with another configuration (it differs in "
+                f"{', '.join(differ)}; a robot is recorded as given, spec path included); use a new --out"
             )
         _check_same_robot(folder, old, robot)
         known = {e["shard"]: e for e in old.get("shards", [])}
