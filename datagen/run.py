@@ -48,7 +48,7 @@ from datagen.storage import (
 )
 from datagen.workers import start_worker, workers_inherit_no_ctrl_c
 from surrogate.errors import InvalidConfig, MissingDependency, SufError, require
-from surrogate.files import exclusive
+from surrogate.files import exclusive, refuse_inside_output
 from trajopt.defaults import DEFAULTS
 from trajopt.metrics.cone_volume import ForceCone
 from trajopt.model.robots import Robot, load_robot
@@ -357,6 +357,7 @@ def check_out_folder(folder: Path) -> None:
     for above in Path(os.path.abspath(folder)).parents:
         if is_dataset(above):
             raise InvalidConfig(f"--out {folder} is inside the dataset {above}; choose a folder outside it")
+    refuse_inside_output(folder)  # nor inside a checkpoint, plan, analysis or RL run
     if folder.exists() and not folder.is_dir():
         raise InvalidConfig(f"--out {folder} exists and is not a folder")
     if not folder.exists() or is_dataset(folder):

@@ -334,3 +334,13 @@ def test_a_file_given_as_a_dataset_is_one_line(tmp_path):
     refused(suf("datagen", "--source", "dataset", "--from", file, "--out", tmp_path / "re"),
             match="is a file, not a dataset")  # fmt: skip
     assert not (tmp_path / "gap.md").exists() and not (tmp_path / "re").exists()
+
+
+def test_datagen_out_inside_a_plan_or_checkpoint_is_refused(tmp_path):
+    plan = tmp_path / "plan"
+    plan.mkdir()
+    (plan / "summary.json").write_text("{}")
+    for holder in (plan, ROOT / "checkpoints" / "panda"):
+        r = suf("datagen", "--robot", "panda", "--samples", "2", "--out", holder / "ds")
+        refused(r, match="is inside")
+        assert not (holder / "ds").exists()
