@@ -143,7 +143,7 @@ def test_a_far_away_state_has_the_suf_of_the_same_state_at_home(tmp_path, nomina
     for x in (1e15, 1e30):
         state = {**nominal_state, "q": [x, *nominal_state["q"][1:]]}
         (tmp_path / "s.json").write_text(json.dumps(state))
-        r = suf("suf", "--state", tmp_path / "s.json", "--json", tmp_path / "r.json")
+        r = suf("suf", "--state", tmp_path / "s.json", "--json", tmp_path / "r.json", "--overwrite")
         assert r.returncode == 0, r.stderr
         assert json.loads((tmp_path / "r.json").read_text())["rho"] == pytest.approx(43.84, abs=0.005)
 
@@ -408,3 +408,27 @@ def test_the_file_suf_suf_writes_is_a_state_it_reads(tmp_path):
     assert b["rho"] == pytest.approx(a["rho"], rel=2e-4)
     (tmp_path / "c.json").write_text(json.dumps({**a["state"], "tau_max": [1.0]}))
     refused(suf("suf", "--state", tmp_path / "c.json"), match="unknown keys ['tau_max']")
+
+
+def test_a_json_output_never_replaces_a_file_unasked_nor_lands_inside_another_output(tmp_path):
+    keep = tmp_path / "keep.txt"
+    keep.write_text("mine")
+    for argv in (["suf"], ["info"]):
+        refused(suf(*argv, "--json", keep), match="already exists; pass --overwrite")
+    assert keep.read_text() == "mine"
+    assert suf("suf", "--json", keep, "--overwrite").returncode == 0
+    assert json.loads(keep.read_text())["rho"] > 0
+    plan = tmp_path / "plan"
+    plan.mkdir()
+    (plan / "summary.json").write_text("{}")
+    for name in ("summary.json", "new.json"):  # the plan's own file, or a new one beside it
+        refused(suf("suf", "--json", plan / name, "--overwrite"), match="is inside")
+    assert (plan / "summary.json").read_text() == "{}" and not (plan / "new.json").exists()
+
+
+def test_a_closed_pipe_on_standard_output_is_not_a_traceback():
+    """``suf … | head -1``: the reader leaves early; suf stops quietly (141, as a filter on SIGPIPE)."""
+    p = subprocess.Popen([SUF, "suf"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    p.stdout.close()  # the reader is gone before suf writes a line
+    err = p.stderr.read()
+    assert p.wait(timeout=300) in (0, 141) and "Traceback" not in err and "BrokenPipe" not in err, err

@@ -6,11 +6,12 @@ reads it when its library loads (:mod:`training.cli.threads`).
 
 from __future__ import annotations
 
+import os
 import sys
 
 from training.cli.threads import set_thread_environment
 
-INTERRUPTED = "error: interrupted (finished dataset shards and written files are kept)"
+INTERRUPTED = "error: interrupted (outputs are written whole or not at all; finished dataset shards are kept)"
 
 
 def run() -> int:
@@ -19,7 +20,12 @@ def run() -> int:
     try:
         from training.cli.main import main
 
-        return main()
+        code = main()
+        sys.stdout.flush()  # a closed pipe (``suf … | head``) shows here, inside the handler below
+        return code
+    except BrokenPipeError:  # the reader went away: stop quietly, as a Unix filter does
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, what a shell reports for a filter killed by a closed pipe
     except KeyboardInterrupt:
         print(INTERRUPTED, file=sys.stderr)
         return 130

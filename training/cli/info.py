@@ -42,5 +42,6 @@ def register(sub, bench_sub) -> None:
     p = sub.add_parser("info", help="versions, CPU and the thread pools a command runs with")
     p.add_argument("--torch", action="store_true", help="load torch first, to list its pool")
     p.add_argument("--json", help="also write the information as JSON here ('-': standard output)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --json file")
     add_threads_argument(p)
     p.set_defaults(func=cmd_info, outputs={"json": "file"})

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
-from surrogate.errors import SufError
+from surrogate.errors import InvalidConfig, SufError
+from surrogate.files import refuse_inside_output
 from training.cli import analyze, bench, datagen, info, learn, plan, rl, robots, suf, train
 from training.cli.common import writable_file, writable_folder
 from training.cli.entry import INTERRUPTED
@@ -56,9 +58,17 @@ def check_outputs(args: argparse.Namespace) -> None:
     """Every output a command declared (``outputs``) can be written: checked before any work."""
     for name, kind in getattr(args, "outputs", {}).items():
         value = getattr(args, name, None)
-        if value:
-            check = writable_folder if kind == "folder" else writable_file
-            check(value, "--" + name.replace("_", "-"))
+        if not value:
+            continue
+        what = "--" + name.replace("_", "-")
+        if kind == "folder":
+            writable_folder(value, what)
+        elif value != "-":  # a file: never inside another output, never replacing one unasked
+            writable_file(value, what)
+            refuse_inside_output(value, what)
+            if Path(value).exists() and not getattr(args, "overwrite", False):
+                raise InvalidConfig(f"{what} {value} already exists; pass --overwrite to replace it, or "
+                                    "choose a new file name")  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -160,4 +160,5 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--best-forces", action="store_true", help="also the best-force SUF of the configuration: "
                    "the affine SUF maximised over the contact forces (docs/DESIGN.md §3.5)")  # fmt: skip
     p.add_argument("--json", help="also write the result to this JSON file")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --json file")
     p.set_defaults(func=cmd_suf, outputs={"json": "file"})
