@@ -397,17 +397,18 @@ def test_ctrl_c_inside_a_compiled_modules_import_is_still_one_line(monkeypatch, 
     assert capsys.readouterr().err.strip() == entry.INTERRUPTED
 
 
-def test_the_file_suf_suf_writes_is_a_state_it_reads(tmp_path):
+@pytest.mark.parametrize("robot", ["anymal_kinova", "panda"])  # a fixed base writes "normals": []
+def test_the_file_suf_suf_writes_is_a_state_it_reads(tmp_path, robot):
     """``suf suf --json`` then ``--state`` of that file: the same state and SUF (issue 28 campaign)."""
-    assert suf("suf", "--json", tmp_path / "a.json").returncode == 0
-    r = suf("suf", "--state", tmp_path / "a.json", "--json", tmp_path / "b.json")
+    assert suf("suf", "--robot", robot, "--json", tmp_path / "a.json").returncode == 0
+    r = suf("suf", "--robot", robot, "--state", tmp_path / "a.json", "--json", tmp_path / "b.json")
     assert r.returncode == 0, r.stderr
     a, b = (json.loads((tmp_path / f"{n}.json").read_text()) for n in "ab")
     for key in ("q", "tau", "lam"):
         assert b["state"][key] == pytest.approx(a["state"][key])
     assert b["rho"] == pytest.approx(a["rho"], rel=2e-4)
     (tmp_path / "c.json").write_text(json.dumps({**a["state"], "tau_max": [1.0]}))
-    refused(suf("suf", "--state", tmp_path / "c.json"), match="unknown keys ['tau_max']")
+    refused(suf("suf", "--robot", robot, "--state", tmp_path / "c.json"), match="unknown keys ['tau_max']")
 
 
 def test_a_json_output_never_replaces_a_file_unasked_nor_lands_inside_another_output(tmp_path):

@@ -96,6 +96,8 @@ def make_state(
         arr = _numeric_array(name, value)
         if name == "lam" and arr.shape == (nc, 3):
             arr = arr.reshape(-1)
+        if name == "normals" and nc == 0 and arr.size == 0:
+            arr = arr.reshape(0, 3)  # JSON writes no contacts' normals as []
         if arr.shape != shape:
             raise InvalidState(f"{name} has shape {arr.shape}, expected {shape} for {robot.name}")
         if not np.all(np.isfinite(arr)):
