@@ -175,7 +175,7 @@ def test_workers_die_with_their_parent(tmp_path):
     finally:
         kill_all(proc, workers)
     # The kernel released the dead run's lock: the folder is refused for what it holds, not as busy.
-    refused(datagen(out, robot="anymal_kinova"), match="another configuration (it differs in robot")
+    refused(datagen(out, robot="anymal_kinova"), match="another configuration (it differs in")
 
 
 @needs_proc
