@@ -109,6 +109,12 @@ SLOW_PLAN = ("plan", "--task", "pick-place", "--knots", "11", "--objective", "su
              "--ipopt-print-level", "5")  # fmt: skip
 
 
+def _as_a_shell_starts_it():
+    """Ctrl-C at its default in the child, whatever earlier tests left in this process (mask, disposition)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
 def interrupt_in_ipopt(argv, solves_before=2, iterations=2, timeout=300):
     """Run ``suf`` on a terminal (IPOPT prints line by line) and Ctrl-C it inside an IPOPT solve.
 
@@ -116,7 +122,8 @@ def interrupt_in_ipopt(argv, solves_before=2, iterations=2, timeout=300):
     ``iterations`` iteration lines: IPOPT is running, whatever the machine's speed.
     """
     master, slave = pty.openpty()
-    p = subprocess.Popen([SUF, *map(str, argv)], stdout=slave, stderr=subprocess.PIPE, cwd=ROOT)
+    p = subprocess.Popen([SUF, *map(str, argv)], stdout=slave, stderr=subprocess.PIPE, cwd=ROOT,
+                         preexec_fn=_as_a_shell_starts_it)  # fmt: skip
     os.close(slave)
     chunks: list[bytes] = []
 
