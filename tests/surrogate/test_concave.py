@@ -14,8 +14,8 @@ from surrogate.features import FeatureSpec
 from surrogate.network.arrays import MLPConfig, sign_violation, weight_signs
 from surrogate.network.casadi_export import mlp_function
 from surrogate.network.torch_module import SufMLP, mlp_arrays
-from training.config import FitConfig
-from training.fit import fit
+from training.learning.config import FitConfig
+from training.learning.fit import fit
 
 SPEC = FeatureSpec(6, 2, False)
 FORCES = list(SPEC.force_indices())

@@ -56,7 +56,7 @@ def test_suf_learn_ships_a_cone_surrogate_that_records_its_cone(cone_learn):
 
 @pytest.mark.slow
 def test_chapter3_refuses_a_checkpoint_of_another_cone(cone_learn):
-    from training.benchmarks.chapter3 import Chapter3Config, run_chapter3
+    from bench.chapter3 import Chapter3Config, run_chapter3
 
     cfg = Chapter3Config(random_pairs=0, cone_checkpoints=(str(cone_learn / "ck"), None))  # default cone: 30°
     with pytest.raises(InvalidConfig, match="not the cone volume of"):
@@ -65,7 +65,7 @@ def test_chapter3_refuses_a_checkpoint_of_another_cone(cone_learn):
 
 @pytest.mark.slow
 def test_chapter3_runs_every_objective_and_judges_each_by_the_exact_metrics(cone_learn):
-    from training.benchmarks.chapter3 import Chapter3Config, run_chapter3, summarise, tables
+    from bench.chapter3 import Chapter3Config, run_chapter3, summarise, tables
 
     cfg = Chapter3Config(random_pairs=0, cone=CONE, cone_checkpoints=(str(cone_learn / "ck"), None))
     result = run_chapter3(cfg, progress=False)

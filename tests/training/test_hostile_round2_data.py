@@ -56,8 +56,8 @@ def _strict_json(path: Path):
 # -- 4, 20. learn.json: the datasets each round trained on, strict JSON; the count of planned instances --
 @pytest.mark.filterwarnings("ignore")
 def test_learn_records_its_datasets_in_strict_json_and_counts_what_it_planned(tmp_path, monkeypatch, capsys):
-    import training.config as config_module
-    import training.learn as learn_module
+    import training.learning.config as config_module
+    import training.learning.learn as learn_module
     from training.cli.main import main
 
     tiny = functools.partial(config_module.LearnConfig, knots=(6,), epochs=5, finetune_epochs=3)

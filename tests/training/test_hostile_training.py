@@ -95,8 +95,8 @@ def test_overwrite_replaces_a_checkpoint_whole(dataset, checkpoint, tmp_path):
 
 def test_an_interrupted_overwrite_keeps_the_old_checkpoint(dataset, checkpoint, tmp_path, monkeypatch):
     """Ctrl-C while the new checkpoint is being written (its parity plot), in process."""
-    import training.train as train_module
-    from training.config import FitConfig
+    import training.learning.train as train_module
+    from training.learning.config import FitConfig
 
     ck = tmp_path / "ck"
     shutil.copytree(checkpoint, ck)
@@ -183,7 +183,7 @@ def test_train_data_must_be_dataset_folders(dataset, tmp_path):
 
 
 def test_training_whose_every_epoch_diverged_writes_nothing(dataset, tmp_path, monkeypatch, capsys):
-    import training.fit as fit_module
+    import training.learning.fit as fit_module
     from training.cli.main import main
 
     real = fit_module._loss
@@ -310,7 +310,7 @@ def test_a_second_learn_into_a_locked_folder_is_refused_at_once(held, tmp_path):
 @pytest.fixture(scope="module")
 def tiny_learn(tmp_path_factory):
     """A tiny real loop (arm-line on panda, 6 knots, 1 round), shipped with --ship-below-torque."""
-    import training.config as config_module
+    import training.learning.config as config_module
     from training.cli.main import main
 
     base = tmp_path_factory.mktemp("learn")
@@ -335,7 +335,7 @@ def _one_error_line(capsys, match):
 
 
 def test_a_run_whose_plans_all_failed_ships_nothing(tiny_learn, monkeypatch, capsys):
-    import training.learn as learn_module
+    import training.learning.learn as learn_module
 
     base, run = tiny_learn
     monkeypatch.setattr(learn_module, "SOLVED", ())  # as on a robot none of whose plans solve
@@ -346,7 +346,7 @@ def test_a_run_whose_plans_all_failed_ships_nothing(tiny_learn, monkeypatch, cap
 
 
 def test_a_round_below_torque_ships_only_with_the_flag(tiny_learn, monkeypatch, capsys):
-    import training.learn as learn_module
+    import training.learning.learn as learn_module
 
     base, run = tiny_learn
     real = learn_module.measure_round

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 import torch
 
-import training.learn as learn_module
+import training.learning.learn as learn_module
 from surrogate.checkpoint import load_ensemble, save_checkpoint
-from training.benchmarks.compare import summarise
+from bench.compare import summarise
 from training.cli.main import main
 from training.cli.plan import below_warm_start
-from training.config import LearnConfig
-from training.learn import LearnRun, learn, measure_round, ship
+from training.learning.config import LearnConfig
+from training.learning.learn import LearnRun, learn, measure_round, ship
 
 TINY = LearnConfig(robot="panda", stances=150, plans=4, round_plans=2, max_rounds=2, hidden=(16, 16),
                    members=2, epochs=30, finetune_epochs=10, knots=(6,))  # fmt: skip
@@ -26,7 +26,7 @@ def interrupted_then_resumed(tmp_path_factory):
     work = tmp_path_factory.mktemp("learn")
     calls = {"generate": [], "train": []}
     real_generate, real_train = learn_module.generate, None
-    import training.train as train_module
+    import training.learning.train as train_module
 
     real_train = train_module.train_surrogate
 

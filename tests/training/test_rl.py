@@ -4,10 +4,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import training.rl  # noqa: F401  (registers suf/RobustStance-v0)
+import training.rl_environment  # noqa: F401  (registers suf/RobustStance-v0)
 from training.cli.main import main
-from training.rl.env import RobustStanceEnv
-from training.rl.stance import StanceEnvParams, action_step, ik_targets, reward
+from training.rl_environment.env import RobustStanceEnv
+from training.rl_environment.stance import StanceEnvParams, action_step, ik_targets, reward
 
 
 @pytest.fixture(scope="module")
@@ -114,7 +114,7 @@ def test_training_smoke_saves_a_model_that_eval_reads(tmp_path):
 
 
 def test_the_shipped_policy_loads_and_acts_within_bounds():
-    from training.rl.agents import load_run
+    from training.rl_agents.agents import load_run
 
     model, params, record = load_run("checkpoints/rl-ppo-anymal_kinova")
     assert record["algo"] == "PPO" and params.reward == "surrogate"
@@ -126,7 +126,7 @@ def test_the_shipped_policy_loads_and_acts_within_bounds():
 
 @pytest.fixture(scope="module")
 def env_v1():
-    from training.rl.env import RobustStanceV1
+    from training.rl_environment.env import RobustStanceV1
 
     return RobustStanceV1()
 
@@ -135,7 +135,7 @@ def test_v1_passes_both_checkers_and_is_deterministic(env_v1):
     from gymnasium.utils.env_checker import check_env as gym_check
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
-    from training.rl.env import RobustStanceV1
+    from training.rl_environment.env import RobustStanceV1
 
     e = gym.make("suf/RobustStance-v1")
     with warnings.catch_warnings():
@@ -172,7 +172,7 @@ def test_v1_arm_moves_with_the_gripper_on_target_and_the_reward_is_the_best_forc
 
 
 def test_rl_bench_writes_every_part_for_both_versions(tmp_path):
-    from training.benchmarks.rl_step import PARTS, bench_rl_step, write_bench_rl_step
+    from bench.rl_step import PARTS, bench_rl_step, write_bench_rl_step
 
     result = bench_rl_step(steps=2, seed=1)
     names = [r["environment"] for r in result["rows"]]

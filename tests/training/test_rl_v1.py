@@ -6,14 +6,14 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import training.rl  # noqa: F401  (registers the environments)
+import training.rl_environment  # noqa: F401  (registers the environments)
 from surrogate.errors import InvalidConfig
 from surrogate.features import CONFIGURATION_VERSION, FeatureSpec, features_casadi, features_numpy
 from training.cli.main import main
-from training.rl.env import RobustStanceV1, v1_params
-from training.rl.ik import CompiledIK, _blocks
-from training.rl.posture import optimise_posture, posture_configuration, posture_value, random_postures
-from training.rl.stance import best_suf, ik_targets
+from training.rl_environment.env import RobustStanceV1, v1_params
+from training.rl_environment.ik import CompiledIK, _blocks
+from training.rl_environment.posture import optimise_posture, posture_configuration, posture_value, random_postures
+from training.rl_environment.stance import best_suf, ik_targets
 from trajopt.model.kinematics import frame_positions
 from trajopt.model.robots import load_robot
 
@@ -181,7 +181,7 @@ def test_the_shipped_v1_policy_is_hash_checked_and_acts_within_bounds(tmp_path):
     import shutil
 
     from surrogate.errors import CheckpointError
-    from training.rl.agents import load_run
+    from training.rl_agents.agents import load_run
 
     model, params, record = load_run("checkpoints/rl-ppo-v1")
     assert (

@@ -6,10 +6,10 @@ import pytest
 
 from datagen.run import DatagenConfig, generate
 from surrogate.checkpoint import load_ensemble
-from training.config import FitConfig
-from training.data import load_training_data, split_by_instance
-from training.metrics import gradient_metrics
-from training.train import train_surrogate
+from training.learning.config import FitConfig
+from training.learning.data import load_training_data, split_by_instance
+from training.learning.metrics import gradient_metrics
+from training.learning.train import train_surrogate
 
 
 @pytest.fixture(scope="module")

@@ -8,9 +8,9 @@ from datagen.run import DatagenConfig, generate
 from surrogate.checkpoint import CheckpointMismatch, load_checkpoint
 from surrogate.network.torch_module import predict
 from training.cli.main import main
-from training.data import load_training_data, split_by_instance
-from training.fit import FitConfig
-from training.train import train_surrogate
+from training.learning.data import load_training_data, split_by_instance
+from training.learning.fit import FitConfig
+from training.learning.train import train_surrogate
 from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
 
@@ -172,7 +172,7 @@ def test_target_true_learns_rho_true_and_says_so(tmp_path, panda_true):
 
 
 def test_compare_judges_every_objective_by_both_exact_metrics(panda_checkpoint, panda_true):
-    from training.benchmarks.compare import CompareConfig, run_compare, summarise, tables
+    from bench.compare import CompareConfig, run_compare, summarise, tables
 
     cfg = CompareConfig(tasks={"panda": ("arm-line",)}, checkpoints={"panda": str(panda_checkpoint[0])},
                         true_checkpoints={"panda": str(panda_true[1])}, instances=1, knots=6,
@@ -191,7 +191,7 @@ def test_compare_judges_every_objective_by_both_exact_metrics(panda_checkpoint, 
 
 
 def test_the_true_suf_compare_runs_suf_vertex_and_the_true_surrogate_only(panda_true):
-    from training.benchmarks.compare import CompareConfig, run_compare, true_tables
+    from bench.compare import CompareConfig, run_compare, true_tables
 
     cfg = CompareConfig(tasks={"panda": ("arm-line",)}, true_checkpoints={"panda": str(panda_true[1])},
                         instances=1, knots=6, target="true", vertex_directions=(12,))  # fmt: skip

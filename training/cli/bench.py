@@ -1,6 +1,6 @@
 """``suf bench ...``: every benchmark command; each writes a Markdown table and its JSON.
 
-The benchmarks themselves live in :mod:`training.benchmarks`, one module each.
+The benchmarks themselves live in :mod:`bench`, one module each.
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import argparse
 from pathlib import Path
 
 from surrogate.errors import InvalidConfig
-from training.benchmarks.files import add_out_file, guarded, write_atomic
+from bench.files import add_out_file, guarded, write_atomic
 from training.cli.common import (
     DEFAULT_ROBOT,
     ROBOT_HELP,
@@ -31,7 +31,7 @@ def _default_out(stem: str):
 
 def cmd_bench_suf(args: argparse.Namespace) -> int:
     """Benchmark the SUF solver and write a Markdown table."""
-    from training.benchmarks.suf_solver import bench_suf, write_bench
+    from bench.suf_solver import bench_suf, write_bench
 
     result = bench_suf(load_robot(args.robot), args.states, args.seed, repeats=args.repeats)
     write_bench(result, Path(args.out))
@@ -42,7 +42,7 @@ def cmd_bench_suf(args: argparse.Namespace) -> int:
 
 def cmd_bench_true(args: argparse.Namespace) -> int:
     """Benchmark ρ* on random stances and write a Markdown table."""
-    from training.benchmarks.rho_star import bench_true_suf, write_bench_true
+    from bench.rho_star import bench_true_suf, write_bench_true
 
     robot = load_robot(args.robot)
     out = Path(args.out or f"bench/true_suf-{robot.name}.md")
@@ -53,7 +53,7 @@ def cmd_bench_true(args: argparse.Namespace) -> int:
 
 def cmd_bench_vertex(args: argparse.Namespace) -> int:
     """The vertex rule against the affine SUF and ρ* on random stances; writes a Markdown table."""
-    from training.benchmarks.vertex import bench_vertex, write_bench_vertex
+    from bench.vertex import bench_vertex, write_bench_vertex
 
     robot = load_robot(args.robot)
     out = Path(args.out or f"bench/vertex-{robot.name}.md")
@@ -65,7 +65,7 @@ def cmd_bench_vertex(args: argparse.Namespace) -> int:
 
 def cmd_bench_chapter3(args: argparse.Namespace) -> int:
     """The thesis' chapter-3 comparison (g_A–g_F on panda); writes Markdown, JSON and a PNG."""
-    from training.benchmarks.chapter3 import Chapter3Config, run_chapter3, tables, write_chapter3
+    from bench.chapter3 import Chapter3Config, run_chapter3, tables, write_chapter3
 
     checkpoints = tuple(None if c == "none" else c for c in args.cone_checkpoint)
     cfg = Chapter3Config(
@@ -81,7 +81,7 @@ def cmd_bench_chapter3(args: argparse.Namespace) -> int:
 
 def cmd_bench_trajopt(args: argparse.Namespace) -> int:
     """Benchmark the transcription on pick-place and write Markdown tables."""
-    from training.benchmarks.transcription import bench_trajopt, tables, write_bench_trajopt
+    from bench.transcription import bench_trajopt, tables, write_bench_trajopt
 
     robot = load_robot(args.robot)
     surrogate = None
@@ -139,7 +139,7 @@ def _keyed_paths(specs: list[str] | None, robots: list[str], option: str) -> dic
 
 def cmd_bench_levers(args: argparse.Namespace) -> int:
     """Each lever against the iteration growth of suf-exact (and suf-surrogate with a checkpoint)."""
-    from training.benchmarks.levers import LEVERS, SURROGATE_LEVERS, bench_levers, tables, write_bench_levers
+    from bench.levers import LEVERS, SURROGATE_LEVERS, bench_levers, tables, write_bench_levers
 
     robot = load_robot(args.robot)
     levers, surrogate = LEVERS, None
@@ -160,7 +160,7 @@ def cmd_bench_levers(args: argparse.Namespace) -> int:
 
 def cmd_bench_gap(args: argparse.Namespace) -> int:
     """Write the ρ* vs affine gap report of datasets labelled with both."""
-    from training.benchmarks.gap import write_gap
+    from bench.gap import write_gap
 
     print(write_gap(args.data, Path(args.out)))
     print(f"written: {args.out}, its .json and .png")
@@ -172,7 +172,7 @@ def cmd_bench_compare(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from datagen.instances import InstanceSamplerConfig
-    from training.benchmarks.compare import CompareConfig, run_compare, tables, true_tables, write_compare
+    from bench.compare import CompareConfig, run_compare, tables, true_tables, write_compare
 
     directions = tuple(args.directions) if args.directions else ((12, 42) if args.target == "true" else ())
     cfg = CompareConfig(instances=args.instances, knots=args.knots, target=args.target,
@@ -202,7 +202,7 @@ def cmd_bench_compare(args: argparse.Namespace) -> int:
 
 def cmd_bench_rounds(args: argparse.Namespace) -> int:
     """Summarise exploitation-gap rounds and write a Markdown table."""
-    from training.benchmarks.rounds import rounds_table
+    from bench.rounds import rounds_table
 
     text = rounds_table(args.data, args.target)
     write_atomic(args.out, "# Exploitation gap by round (`suf bench rounds`)\n\n" + text + "\n")
@@ -213,7 +213,7 @@ def cmd_bench_rounds(args: argparse.Namespace) -> int:
 
 def cmd_bench_surrogate_speed(args: argparse.Namespace) -> int:
     """Time the learned planner's forms against torque and suf-exact; write the Markdown table."""
-    from training.benchmarks.surrogate_speed import bench_surrogate_speed, write_surrogate_speed
+    from bench.surrogate_speed import bench_surrogate_speed, write_surrogate_speed
 
     rows = bench_surrogate_speed(tuple(args.knots), tuple(args.forms), progress=not args.quiet)
     print(write_surrogate_speed(rows, Path(args.out)))
@@ -224,7 +224,7 @@ def cmd_bench_surrogate_speed(args: argparse.Namespace) -> int:
 def cmd_bench_ablation(args: argparse.Namespace) -> int:
     """Run the fidelity ablation and write its Markdown table and JSON."""
     from datagen.instances import InstanceSamplerConfig
-    from training.benchmarks.ablation import AblationConfig, Variant, run_ablation, write_ablation
+    from bench.ablation import AblationConfig, Variant, run_ablation, write_ablation
 
     tasks = tuple(args.task) if args.task else InstanceSamplerConfig().task_names(load_robot(args.robot))
     variants = [Variant.parse(v) for v in args.variant]
@@ -236,7 +236,7 @@ def cmd_bench_ablation(args: argparse.Namespace) -> int:
 
 def cmd_bench_results(args: argparse.Namespace) -> int:
     """Assemble docs/RESULTS.md from the benchmark tables on disk."""
-    from training.benchmarks.results import write_results
+    from bench.results import write_results
 
     print(f"written: {write_results(Path(args.root), Path(args.out))}")
     return 0

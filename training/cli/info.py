@@ -13,7 +13,7 @@ from trajopt.reports.tables import markdown_table
 
 def cmd_info(args: argparse.Namespace) -> int:
     """Print versions, the CPU and every loaded thread pool; ``--torch`` loads torch first."""
-    from training.benchmarks.machine import cpu_model
+    from bench.machine import cpu_model
     from training.cli.threads import thread_pools
 
     if args.torch:

@@ -20,7 +20,7 @@ from training.cli.common import (
 )
 from training.cli.datagen import add_cone_arguments, check_cone_options, cone_of
 from training.cli.threads import add_threads_argument
-from training.config import (
+from training.learning.config import (
     MAX_GRADIENTS,
     MAX_LAYERS,
     MAX_MEMBERS,
@@ -34,7 +34,7 @@ from trajopt.model.robots import load_robot
 
 def _defaults():
     """LearnConfig's defaults (torch-free, as the other commands' help)."""
-    from training.config import LearnConfig
+    from training.learning.config import LearnConfig
 
     return LearnConfig(robot="-")
 
@@ -43,8 +43,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
     """Run (or continue) the loop, print the rounds table, ship the best measured round to --out."""
     from surrogate.checkpoint import is_checkpoint_folder
     from surrogate.files import check_replaceable
-    from training.config import LearnConfig
-    from training.learn import validate
+    from training.learning.config import LearnConfig
+    from training.learning.learn import validate
 
     check_cone_options(args, args.target == "cone", "--target cone")
     out = Path(args.out)
@@ -78,7 +78,7 @@ def _check_apart(out: Path, work: Path) -> None:
 def _run(args: argparse.Namespace, cfg, robot, out: Path, work: Path) -> int:
     """The loop and the ship under the locks of --work and --out, held for the whole run."""
     from surrogate.files import exclusive
-    from training.learn import LearnRun, choose_round, learn, rounds_markdown, ship
+    from training.learning.learn import LearnRun, choose_round, learn, rounds_markdown, ship
 
     with exclusive(work, "--work"), exclusive(out, "--out"):  # a second writer is refused at once
         run = LearnRun(cfg, work, args.workers or max(1, os.cpu_count() or 1), 60.0 * args.budget_min,

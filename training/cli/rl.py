@@ -11,7 +11,7 @@ import numpy as np
 
 from surrogate.errors import InvalidConfig
 from surrogate.files import exclusive
-from training.benchmarks.files import add_out_file, guarded
+from bench.files import add_out_file, guarded
 from training.cli.common import bounded_int, nonnegative_int, positive_int, seed_int, writable_folder
 from training.cli.threads import add_threads_argument
 from trajopt.reports.tables import markdown_table
@@ -34,9 +34,9 @@ def png_path(text: str) -> Path:
 def cmd_rl_train(args: argparse.Namespace) -> int:
     """Train a policy on suf/RobustStance-v0 (or -v1) and write the run folder."""
     from surrogate.files import check_replaceable, refuse_inside_output, staged_folder
-    from training.rl.agents import check_training, is_run_folder, train_policy
-    from training.rl.env import v1_params
-    from training.rl.stance import StanceEnvParams
+    from training.rl_agents.agents import check_training, is_run_folder, train_policy
+    from training.rl_environment.env import v1_params
+    from training.rl_environment.stance import StanceEnvParams
 
     own = {"checkpoint": args.checkpoint} if args.checkpoint else {}
     if args.env == "v1":  # base + arm null space, a best-force SUF reward
@@ -86,8 +86,8 @@ def cmd_rl_eval(args: argparse.Namespace) -> int:
 
 
 def _rl_eval(args: argparse.Namespace, out: Path) -> int:
-    from training.rl.agents import episodes, load_run
-    from training.rl.evaluate import evaluate, time_to_return
+    from training.rl_agents.agents import episodes, load_run
+    from training.rl_agents.evaluate import evaluate, time_to_return
 
     if args.reference_episodes is None:
         args.reference_episodes = min(10, args.episodes)
@@ -174,7 +174,7 @@ def _replace_text(path: Path, text: str) -> None:
 
 def _write_eval(args: argparse.Namespace, out: Path, text: str, result: dict) -> int:
     """Write eval.md, eval.json (and the run's card) into ``out``; print the report."""
-    from training.rl.agents import write_card
+    from training.rl_agents.agents import write_card
 
     out.mkdir(parents=True, exist_ok=True)
     _replace_text(out / "eval.json", json.dumps(result, indent=2, default=float) + "\n")
@@ -188,7 +188,7 @@ def _write_eval(args: argparse.Namespace, out: Path, text: str, result: dict) ->
 
 def _eval_v1(args: argparse.Namespace, model, params, record: dict, out: Path) -> int:
     """``suf rl eval`` of a v1 run: exact final ρ_best against nominal, random, search and optimiser."""
-    from training.rl.evaluate import evaluate_v1, v1_summary
+    from training.rl_agents.evaluate import evaluate_v1, v1_summary
 
     result = evaluate_v1(model, params, args.episodes, args.seed, args.search_samples,
                          args.optimiser_evaluations, not args.quiet)  # fmt: skip
@@ -201,7 +201,7 @@ def _eval_v1(args: argparse.Namespace, model, params, record: dict, out: Path) -
     text = f"# `suf rl eval {args.model}`: {args.episodes} seeded v1 episodes from seed {args.seed}\n\n"
     text += ("Exact final ρ_best [N] (DESIGN §3.5) of each episode's last configuration. 'best random "
              f"posture': the best of {args.search_samples} uniform postures (base offset and arm null "
-             "space, training/rl/posture.py); 'optimiser': Powell's method on the same 9 posture "
+             "space, training/rl_environment/posture.py); 'optimiser': Powell's method on the same 9 posture "
              f"variables, at most {args.optimiser_evaluations} exact solves per episode.\n\n")  # fmt: skip
     text += markdown_table(("controller", "episodes", "mean [N]", "median [N]", "min [N]"), table)
     n = summary["episodes"]
@@ -218,7 +218,7 @@ def _eval_v1(args: argparse.Namespace, model, params, record: dict, out: Path) -
 
 def cmd_rl_curves(args: argparse.Namespace) -> int:
     """Mean ± std learning curves across seeds, per algorithm: a PNG and its CSV."""
-    from training.rl.agents import seed_curves, seed_curves_outputs
+    from training.rl_agents.agents import seed_curves, seed_curves_outputs
 
     seen: dict[Path, str] = {}
     for run in args.runs:  # one run given twice would count as two seeds
@@ -233,7 +233,7 @@ def cmd_rl_curves(args: argparse.Namespace) -> int:
 
 def cmd_rl_bench(args: argparse.Namespace) -> int:
     """Time the environment step by part and write a Markdown table."""
-    from training.benchmarks.rl_step import bench_rl_step, write_bench_rl_step
+    from bench.rl_step import bench_rl_step, write_bench_rl_step
 
     out = Path(args.out)
     print(write_bench_rl_step(bench_rl_step(args.steps, args.seed), out))

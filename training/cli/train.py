@@ -12,7 +12,7 @@ from surrogate.errors import InvalidConfig, SolverFailed
 from surrogate.network.arrays import ACTIVATIONS, MLPConfig
 from training.cli.common import bounded_float, bounded_int, nonnegative_float, seed_int
 from training.cli.threads import add_threads_argument
-from training.config import (
+from training.learning.config import (
     FIT_DEFAULTS,
     MAX_BATCH,
     MAX_EPOCHS,
@@ -32,9 +32,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     """Train a surrogate and print its test metrics (exit 3 if training diverged)."""
     from surrogate.checkpoint import check_planning, is_checkpoint_folder
     from surrogate.files import check_replaceable
-    from training.config import FitConfig
-    from training.data import check_dataset_folders
-    from training.train import check_device, train_surrogate
+    from training.learning.config import FitConfig
+    from training.learning.data import check_dataset_folders
+    from training.learning.train import check_device, train_surrogate
 
     # every refusal before the data loads: --out, --data, the network's size, the planner, the device
     kept = [flag for flag, value in (("--hidden", args.hidden), ("--activation", args.activation)) if value]

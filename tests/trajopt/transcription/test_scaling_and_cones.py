@@ -122,7 +122,7 @@ def test_a_scaled_reduced_plan_stays_at_the_unscaled_optimum(panda):
 
 
 def test_the_lever_benchmark_shares_the_start_and_reports_ratios(panda):
-    from training.benchmarks.levers import NORM, SQUARED, Lever, bench_levers, tables
+    from bench.levers import NORM, SQUARED, Lever, bench_levers, tables
 
     levers = (Lever("squared", objective_options=SQUARED), Lever("norm", objective_options=NORM))
     result = bench_levers(panda, knots=(6, 4), tasks=("arm-line",), levers=levers)

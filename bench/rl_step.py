@@ -2,7 +2,7 @@
 
 The rollout is timed alone first, as training steps it ('step'); then each step's parts are
 timed again on the states it reached: the compiled
-IK (:mod:`training.rl.ik`, from the step's start), the arm's null space (v1), the equilibrium
+IK (:mod:`training.rl_environment.ik`, from the step's start), the arm's null space (v1), the equilibrium
 QP (minimum-norm forces, v0 only), the network (v0: the SUF surrogate; v1: the ρ_best
 surrogate, folded into one network by :class:`~surrogate.network.arrays.StackedEnsemble`),
 the exact affine SUF and the exact best-force SUF ρ_best (one SOCP). ``step`` is the
@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from surrogate.network.arrays import StackedEnsemble
-from training.benchmarks.files import write_atomic
-from training.benchmarks.machine import run_conditions
-from training.rl.env import RobustStanceEnv, RobustStanceV1, v1_params
-from training.rl.stance import (
+from bench.files import write_atomic
+from bench.machine import run_conditions
+from training.rl_environment.env import RobustStanceEnv, RobustStanceV1, v1_params
+from training.rl_environment.stance import (
     base_configuration,
     best_suf,
     exact_suf,

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from training.benchmarks.files import write_atomic
-from training.benchmarks.machine import run_conditions
+from bench.files import write_atomic
+from bench.machine import run_conditions
 from trajopt.model.robots import Robot
 from trajopt.model.stances import StanceSamplerConfig, sample_stances
 from trajopt.reports.tables import markdown_table

@@ -23,8 +23,8 @@ from tqdm import tqdm
 
 from surrogate.checkpoint import sha256_file
 from surrogate.errors import CheckpointError, InvalidConfig, require
-from training.benchmarks.files import save_figure, write_atomic
-from training.rl.stance import StanceEnvParams
+from bench.files import save_figure, write_atomic
+from training.rl_environment.stance import StanceEnvParams
 
 ALGOS = ("PPO", "SAC")
 RETIRED_PARAMS = ("ik_iterations",)
@@ -40,10 +40,10 @@ def _algo(name: str):
 
 
 def make_env(params: StanceEnvParams, monitor_file: str | None = None):
-    """A monitored :class:`~training.rl.env.RobustStanceEnv` (a picklable factory for vector envs)."""
+    """A monitored :class:`~training.rl_environment.env.RobustStanceEnv` (a picklable factory for vector envs)."""
     from stable_baselines3.common.monitor import Monitor
 
-    from training.rl.env import RobustStanceEnv, RobustStanceV1
+    from training.rl_environment.env import RobustStanceEnv, RobustStanceV1
 
     env_class = RobustStanceV1 if params.arm_null_space else RobustStanceEnv
 
@@ -80,7 +80,7 @@ def check_training(params: StanceEnvParams, algo: str, timesteps: int, n_envs: i
     The params' checkpoint must fit the robot and the reward (one line, not a worker's traceback),
     and every environment must finish an episode (a learning curve needs one).
     """
-    from training.rl.env import robot_and_surrogate
+    from training.rl_environment.env import robot_and_surrogate
 
     n_envs = n_envs or min(MAX_ENVS, max(1, os.cpu_count() or 1))
     require(1 <= n_envs <= MAX_ENVS, f"--envs must be 0 (all cores) to {MAX_ENVS}, got {n_envs}")

@@ -3,7 +3,7 @@
 v0: the references are the nominal pose (no action), a random policy, the best of random
 base poses and a one-knot ``suf-exact`` optimisation of the same stance; step times compare
 both rewards. v1 (:func:`evaluate_v1`): nominal, random policy, the best of random postures
-and a per-episode optimiser of the same posture variables (:mod:`training.rl.posture`), all
+and a per-episode optimiser of the same posture variables (:mod:`training.rl_environment.posture`), all
 by the exact ρ_best (DESIGN §3.5), and the policy's inference time per decision.
 
 Every SUF reported here is exact (DESIGN §3.1, Clarabel), computed at the final state of
@@ -18,8 +18,8 @@ import numpy as np
 from tqdm import tqdm
 
 from surrogate.errors import InvalidConfig
-from training.rl.env import RobustStanceEnv
-from training.rl.stance import Episode, StanceEnvParams, exact_suf, stance_state
+from training.rl_environment.env import RobustStanceEnv
+from training.rl_environment.stance import Episode, StanceEnvParams, exact_suf, stance_state
 from trajopt.model.robots import Robot
 
 
@@ -40,7 +40,7 @@ def best_random_pose(env: RobustStanceEnv, seed: int, samples: int, rng: np.rand
     A search baseline with the environment's own IK and minimum-norm forces: how much the
     base pose alone can buy in this episode.
     """
-    from training.rl.stance import move
+    from training.rl_environment.stance import move
 
     env.reset(seed=seed)
     e, limit = env.episode, np.asarray(env.params.pose_limit)
@@ -102,7 +102,7 @@ def step_time(params: StanceEnvParams, reward: str, steps: int = 300, seed: int 
 
 def suf_time(params: StanceEnvParams, states: int = 200, seed: int = 0) -> dict:
     """Median seconds of the SUF alone on states the environment visits: surrogate vs exact solve."""
-    from training.rl.stance import predicted_suf
+    from training.rl_environment.stance import predicted_suf
 
     env = RobustStanceEnv(params)
     env.reset(seed=seed)
@@ -155,7 +155,7 @@ def evaluate(model, params: StanceEnvParams, episodes: int, seed: int, reference
 
 def time_to_return(run_a, run_b) -> dict:
     """Wall time at which each run's smoothed return first reaches the lower of their final levels."""
-    from training.rl.agents import episodes, smoothed
+    from training.rl_agents.agents import episodes, smoothed
 
     curves = {}
     for name, run in (("a", run_a), ("b", run_b)):
@@ -182,8 +182,8 @@ def inference_time(model, obs: np.ndarray, repeats: int = 200) -> float:
 def evaluate_v1(model, params: StanceEnvParams, episodes: int, seed: int, search_samples: int = 100,
                 optimiser_evaluations: int = 600, progress: bool = True) -> dict:  # fmt: skip
     """Per-episode exact final ρ_best of policy, nominal, random policy, random postures and the optimiser."""
-    from training.rl.env import RobustStanceV1
-    from training.rl.posture import optimise_posture, random_postures
+    from training.rl_environment.env import RobustStanceV1
+    from training.rl_environment.posture import optimise_posture, random_postures
 
     env = RobustStanceV1(params)
     for name in ("observation_space", "action_space"):
@@ -212,7 +212,7 @@ def evaluate_v1(model, params: StanceEnvParams, episodes: int, seed: int, search
 
 def step_time_v1(params: StanceEnvParams, steps: int = 300, seed: int = 0) -> float:
     """Median seconds per v1 ``env.step`` with random actions (the params' own reward)."""
-    from training.rl.env import RobustStanceV1
+    from training.rl_environment.env import RobustStanceV1
 
     env = RobustStanceV1(params)
     env.reset(seed=seed)

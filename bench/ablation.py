@@ -19,8 +19,8 @@ from tqdm import tqdm
 
 from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rng, sample_instance
 from surrogate.errors import InvalidConfig, PlanFailed
-from training.benchmarks.files import write_atomic
-from training.benchmarks.machine import run_line
+from bench.files import write_atomic
+from bench.machine import run_line
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.judge import judge_result

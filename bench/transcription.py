@@ -21,8 +21,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from training.benchmarks.files import save_figure, write_atomic
-from training.benchmarks.machine import run_line
+from bench.files import save_figure, write_atomic
+from bench.machine import run_line
 from trajopt.model.robots import Robot
 from trajopt.model.symbolic import SymbolicRobot
 from trajopt.reports.tables import markdown_table
@@ -114,7 +114,7 @@ def bench_trajopt(robot: Robot, knots=(11, 21, 41, 81), tasks=("pick-place", "ha
     """Run the benchmark; returns rows, Jacobian timings and the growth exponents.
 
     ``suf-surrogate`` needs ``surrogate``; ``progress(text)`` is told what runs next. The levers
-    are measured by :mod:`training.benchmarks.levers`.
+    are measured by :mod:`bench.levers`.
     """
     knots = tuple(sorted(knots))
     say = progress or (lambda text: None)

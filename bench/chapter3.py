@@ -19,8 +19,8 @@ import numpy as np
 from tqdm import tqdm
 
 from surrogate.errors import InvalidConfig, PlanFailed
-from training.benchmarks.files import save_figure, write_atomic
-from training.benchmarks.machine import run_conditions
+from bench.files import save_figure, write_atomic
+from bench.machine import run_conditions
 from trajopt.metrics.cone_volume import ForceCone, cone_volume
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table

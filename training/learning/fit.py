@@ -11,7 +11,7 @@ from tqdm import tqdm
 
 from surrogate.errors import SolverFailed
 from surrogate.network.torch_module import SufMLP
-from training.config import FitConfig
+from training.learning.config import FitConfig
 
 
 @dataclass
@@ -55,7 +55,7 @@ def fit(
     """Train ``model`` in place; it ends with the weights of the best validation epoch.
 
     ``w_train``, ``w_val``: per-row weights of the loss (default: all 1). ``gradients``:
-    the training rows' ``(J_φ u, dρ/du)`` (:class:`~training.data.TrainingData`); with
+    the training rows' ``(J_φ u, dρ/du)`` (:class:`~training.learning.data.TrainingData`); with
     ``cfg.sobolev`` > 0 the loss adds ``sobolev · mean((∇ρ̂ · J_φ u − dρ/du)² / s²)`` over the
     labelled directions, ``s`` their standard deviation. Early stopping reads the value loss.
     :class:`~surrogate.errors.SolverFailed` if no epoch had a finite validation loss: the

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from training.rl.ik import CompiledIK
-from training.rl.stance import Episode, StanceEnvParams, base_configuration, best_suf, ik_targets
+from training.rl_environment.ik import CompiledIK
+from training.rl_environment.stance import Episode, StanceEnvParams, base_configuration, best_suf, ik_targets
 from trajopt.model.robots import Robot
 from trajopt.suf.best_forces import BestForceSolver
 

@@ -35,8 +35,8 @@ from datagen.storage import read_dataset
 from surrogate.checkpoint import is_checkpoint_folder, load_ensemble, save_checkpoint
 from surrogate.errors import InvalidConfig, SolverFailed
 from surrogate.files import staged_folder
-from training.config import LearnConfig
-from training.data import TARGET_COLUMNS
+from training.learning.config import LearnConfig
+from training.learning.data import TARGET_COLUMNS
 from trajopt.model.robots import REGISTERED
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.tasks import TASKS
@@ -178,7 +178,7 @@ class LearnRun:
         name = f"train-{r}"
         if name in self.steps and (self.checkpoint(r) / "model.pt").exists():
             return self.steps[name]
-        from training.train import train_surrogate
+        from training.learning.train import train_surrogate
 
         cfg = self.cfg
         start = time.perf_counter()

@@ -22,10 +22,10 @@ from surrogate.files import check_replaceable, exclusive, staged_folder
 from surrogate.network.arrays import MLPConfig
 from surrogate.network.torch_module import SufMLP, predict
 from surrogate.planning import fit_trust_region
-from training.config import FitConfig, check_network
-from training.data import load_training_data, split_by_instance
-from training.fit import fit
-from training.metrics import gradient_metrics, metrics_by, parity_plot, regression_metrics
+from training.learning.config import FitConfig, check_network
+from training.learning.data import load_training_data, split_by_instance
+from training.learning.fit import fit
+from training.learning.metrics import gradient_metrics, metrics_by, parity_plot, regression_metrics
 
 
 def train_surrogate(

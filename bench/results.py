@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from surrogate.errors import InvalidConfig
-from training.benchmarks.files import write_atomic
+from bench.files import write_atomic
 
 
 @dataclass(frozen=True)

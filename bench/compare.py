@@ -22,9 +22,9 @@ from tqdm import tqdm
 from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rng, sample_instance
 from surrogate.cost import SurrogateCost
 from surrogate.errors import InvalidConfig, PlanFailed
-from training.benchmarks.files import write_atomic
-from training.benchmarks.inference import inference_timing
-from training.benchmarks.machine import run_conditions
+from bench.files import write_atomic
+from bench.inference import inference_timing
+from bench.machine import run_conditions
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import Robot, load_robot
 from trajopt.reports.tables import markdown_table

@@ -13,8 +13,8 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from training.benchmarks.files import write_atomic
-from training.benchmarks.machine import run_line
+from bench.files import write_atomic
+from bench.machine import run_line
 from trajopt.model.robots import Robot
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.judge import judge_result

@@ -3,12 +3,12 @@
 The quadruped with an arm stands with its feet fixed on flat or sloped ground; its gripper
 holds a target drawn per episode. An action moves the base pose by a bounded step (v1: and
 the arm along its gripper's null space); compiled damped least-squares IK
-(:mod:`training.rl.ik`) re-solves the joints so that the feet stay put and the gripper stays
+(:mod:`training.rl_environment.ik`) re-solves the joints so that the feet stay put and the gripper stays
 on target. v0: static equilibrium with minimum-norm forces (docs/DESIGN.md §1–2) gives the
 forces and torques, and the SUF (DESIGN §3.1) of that state, predicted or exact, is the
 robustness. v1: the robustness is the best-force SUF ρ_best of the configuration (DESIGN
 §3.5), exact (one SOCP) or predicted from the configuration alone, so a v1 step needs no
-equilibrium. :class:`training.rl.env.RobustStanceEnv` is a thin gymnasium shell.
+equilibrium. :class:`training.rl_environment.env.RobustStanceEnv` is a thin gymnasium shell.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import pinocchio as pin
 from surrogate.cost import SurrogateCost
 from surrogate.errors import EquilibriumInfeasible, InvalidConfig
 from surrogate.network.arrays import StackedEnsemble
-from training.rl.ik import CompiledIK
+from training.rl_environment.ik import CompiledIK
 from trajopt.model.equilibrium import static_equilibrium
 from trajopt.model.friction import slope_normal
 from trajopt.model.kinematics import frame_positions
@@ -70,7 +70,7 @@ class StanceEnvParams:
     max_slope_deg: float = 15.0
     mu_range: tuple[float, float] = (0.5, 1.0)
     ik_calls: int = 8
-    """Most compiled IK calls per move (each 3 DLS iterations, :mod:`training.rl.ik`)."""
+    """Most compiled IK calls per move (each 3 DLS iterations, :mod:`training.rl_environment.ik`)."""
     suf_scale: float = 10.0
     """[N] SUF per unit of reward."""
     ik_penalty: float = 100.0
@@ -158,7 +158,7 @@ def base_configuration(episode: Episode, offset: np.ndarray, q_joints_from: np.n
 
 
 def ik_targets(episode: Episode) -> np.ndarray:
-    """The stacked foot and gripper targets of :class:`~training.rl.ik.CompiledIK` (3 (n_c + 1))."""
+    """The stacked foot and gripper targets of :class:`~training.rl_environment.ik.CompiledIK` (3 (n_c + 1))."""
     return np.concatenate([episode.feet.ravel(), episode.target])
 
 

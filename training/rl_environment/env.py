@@ -1,10 +1,10 @@
-"""``suf/RobustStance-v0``: a thin gymnasium shell around :mod:`training.rl.stance`.
+"""``suf/RobustStance-v0``: a thin gymnasium shell around :mod:`training.rl_environment.stance`.
 
 Observation (float32): base offset (6), joint positions (n_j), gripper target minus its
 nominal position (3), slope [rad], μ, and in v0 the predicted SUF / ``suf_scale`` (v1 observes
 only what a robot knows: no prediction). Action: base offset change in [−1, 1]⁶, scaled by
 the step sizes (v1: then 3 arm null-space motions). Reward:
-:func:`~training.rl.stance.reward`. Episodes end by truncation after ``episode_steps``;
+:func:`~training.rl_environment.stance.reward`. Episodes end by truncation after ``episode_steps``;
 ``info['exact_suf']`` on the last step is the exact SUF the episode is judged by (v0 the
 affine SUF, DESIGN §3.1; v1 ρ_best, §3.5), whatever the reward. All randomness comes from
 ``self.np_random`` (seeded by ``reset(seed=...)``).
@@ -20,8 +20,8 @@ import numpy as np
 
 from surrogate.errors import InvalidConfig
 from surrogate.network.arrays import StackedEnsemble
-from training.rl.ik import CompiledIK
-from training.rl.stance import (
+from training.rl_environment.ik import CompiledIK
+from training.rl_environment.stance import (
     BEST_REWARDS,
     StanceEnvParams,
     StanceOutcome,
@@ -166,7 +166,7 @@ class RobustStanceEnv(gym.Env):
         """An RGB image of the stick figure at the current configuration (``render_mode='rgb_array'``)."""
         if self.render_mode != "rgb_array" or self.now is None:
             return None
-        from training.rl.render import stick_figure_rgb
+        from training.rl_environment.render import stick_figure_rgb
 
         return stick_figure_rgb(self.robot, self.now.q, self.episode.target)
 

@@ -3,6 +3,6 @@
 from gymnasium.envs.registration import register, registry
 
 if "suf/RobustStance-v0" not in registry:
-    register(id="suf/RobustStance-v0", entry_point="training.rl.env:RobustStanceEnv")
+    register(id="suf/RobustStance-v0", entry_point="training.rl_environment.env:RobustStanceEnv")
 if "suf/RobustStance-v1" not in registry:
-    register(id="suf/RobustStance-v1", entry_point="training.rl.env:RobustStanceV1")
+    register(id="suf/RobustStance-v1", entry_point="training.rl_environment.env:RobustStanceV1")

@@ -14,7 +14,7 @@ import numpy as np
 
 from datagen.storage import read_dataset
 from surrogate.errors import InvalidConfig
-from training.data import TARGET_COLUMNS
+from training.learning.data import TARGET_COLUMNS
 from trajopt.reports.tables import markdown_table
 
 

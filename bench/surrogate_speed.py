@@ -18,8 +18,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 from surrogate.errors import PlanFailed
-from training.benchmarks.files import write_atomic
-from training.benchmarks.machine import run_line
+from bench.files import write_atomic
+from bench.machine import run_line
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.judge import judge_result

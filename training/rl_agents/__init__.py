@@ -1,0 +1,1 @@
+"""Agents for the RL environment: stable-baselines3 training and evaluation."""
