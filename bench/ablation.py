@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rng, sample_instance
-from surrogate.errors import InvalidConfig, PlanFailed
 from bench.files import write_atomic
 from bench.machine import run_line
+from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rng, sample_instance
+from surrogate.errors import InvalidConfig, PlanFailed
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.judge import judge_result

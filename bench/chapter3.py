@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from surrogate.errors import InvalidConfig, PlanFailed
 from bench.files import save_figure, write_atomic
 from bench.machine import run_conditions
+from surrogate.errors import InvalidConfig, PlanFailed
 from trajopt.metrics.cone_volume import ForceCone, cone_volume
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table

@@ -19,12 +19,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rng, sample_instance
-from surrogate.cost import SurrogateCost
-from surrogate.errors import InvalidConfig, PlanFailed
 from bench.files import write_atomic
 from bench.inference import inference_timing
 from bench.machine import run_conditions
+from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rng, sample_instance
+from surrogate.cost import SurrogateCost
+from surrogate.errors import InvalidConfig, PlanFailed
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import Robot, load_robot
 from trajopt.reports.tables import markdown_table

@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bench.files import save_figure, write_atomic
 from datagen.schema import LABELLED, TRUE_LABELLED
 from datagen.storage import read_dataset
 from surrogate.errors import UnlabelledDataset
-from bench.files import save_figure, write_atomic
 from trajopt.reports.tables import markdown_table
 
 QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)

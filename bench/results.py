@@ -10,8 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from surrogate.errors import InvalidConfig
 from bench.files import write_atomic
+from surrogate.errors import InvalidConfig
 
 
 @dataclass(frozen=True)

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from surrogate.network.arrays import StackedEnsemble
 from bench.files import write_atomic
 from bench.machine import run_conditions
+from surrogate.network.arrays import StackedEnsemble
 from training.rl_environment.env import RobustStanceEnv, RobustStanceV1, v1_params
 from training.rl_environment.stance import (
     base_configuration,

@@ -17,9 +17,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from surrogate.errors import PlanFailed
 from bench.files import write_atomic
 from bench.machine import run_line
+from surrogate.errors import PlanFailed
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.judge import judge_result

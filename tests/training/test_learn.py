@@ -9,8 +9,8 @@ import pytest
 import torch
 
 import training.learning.learn as learn_module
-from surrogate.checkpoint import load_ensemble, save_checkpoint
 from bench.compare import summarise
+from surrogate.checkpoint import load_ensemble, save_checkpoint
 from training.cli.main import main
 from training.cli.plan import below_warm_start
 from training.learning.config import LearnConfig

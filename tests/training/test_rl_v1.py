@@ -12,7 +12,12 @@ from surrogate.features import CONFIGURATION_VERSION, FeatureSpec, features_casa
 from training.cli.main import main
 from training.rl_environment.env import RobustStanceV1, v1_params
 from training.rl_environment.ik import CompiledIK, _blocks
-from training.rl_environment.posture import optimise_posture, posture_configuration, posture_value, random_postures
+from training.rl_environment.posture import (
+    optimise_posture,
+    posture_configuration,
+    posture_value,
+    random_postures,
+)
 from training.rl_environment.stance import best_suf, ik_targets
 from trajopt.model.kinematics import frame_positions
 from trajopt.model.robots import load_robot

@@ -8,8 +8,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from surrogate.errors import InvalidConfig
 from bench.files import add_out_file, guarded, write_atomic
+from surrogate.errors import InvalidConfig
 from training.cli.common import (
     DEFAULT_ROBOT,
     ROBOT_HELP,
@@ -171,8 +171,8 @@ def cmd_bench_compare(args: argparse.Namespace) -> int:
     """Run the comparison and write bench/compare.md and .json."""
     from pathlib import Path
 
-    from datagen.instances import InstanceSamplerConfig
     from bench.compare import CompareConfig, run_compare, tables, true_tables, write_compare
+    from datagen.instances import InstanceSamplerConfig
 
     directions = tuple(args.directions) if args.directions else ((12, 42) if args.target == "true" else ())
     cfg = CompareConfig(instances=args.instances, knots=args.knots, target=args.target,
@@ -223,8 +223,8 @@ def cmd_bench_surrogate_speed(args: argparse.Namespace) -> int:
 
 def cmd_bench_ablation(args: argparse.Namespace) -> int:
     """Run the fidelity ablation and write its Markdown table and JSON."""
-    from datagen.instances import InstanceSamplerConfig
     from bench.ablation import AblationConfig, Variant, run_ablation, write_ablation
+    from datagen.instances import InstanceSamplerConfig
 
     tasks = tuple(args.task) if args.task else InstanceSamplerConfig().task_names(load_robot(args.robot))
     variants = [Variant.parse(v) for v in args.variant]

@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from bench.files import save_figure, write_atomic
 from surrogate.checkpoint import sha256_file
 from surrogate.errors import CheckpointError, InvalidConfig, require
-from bench.files import save_figure, write_atomic
 from training.rl_environment.stance import StanceEnvParams
 
 ALGOS = ("PPO", "SAC")
@@ -40,7 +40,7 @@ def _algo(name: str):
 
 
 def make_env(params: StanceEnvParams, monitor_file: str | None = None):
-    """A monitored :class:`~training.rl_environment.env.RobustStanceEnv` (a picklable factory for vector envs)."""
+    """A monitored :class:`~training.rl_environment.env.RobustStanceEnv` (picklable, for vector envs)."""
     from stable_baselines3.common.monitor import Monitor
 
     from training.rl_environment.env import RobustStanceEnv, RobustStanceV1

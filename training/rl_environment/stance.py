@@ -158,7 +158,7 @@ def base_configuration(episode: Episode, offset: np.ndarray, q_joints_from: np.n
 
 
 def ik_targets(episode: Episode) -> np.ndarray:
-    """The stacked foot and gripper targets of :class:`~training.rl_environment.ik.CompiledIK` (3 (n_c + 1))."""
+    """The stacked foot and gripper targets of :class:`~training.rl_environment.ik.CompiledIK`."""
     return np.concatenate([episode.feet.ravel(), episode.target])
 
 
