@@ -1,5 +1,6 @@
-"""The package's shape: data flows one way, no import circle, no private name crosses a module,
-and the light commands import neither torch nor gymnasium."""
+"""The package's shape: data flows one way through the layers of DESIGN §8, no import circle, no private
+name crosses a module, modules and functions stay small, and the light commands import neither torch
+nor gymnasium."""
 
 import ast
 import subprocess
@@ -8,7 +9,19 @@ from pathlib import Path
 
 import pytest
 
-PACKAGES = ("surrogate", "trajopt", "datagen", "training")
+PACKAGES = ("surrogate", "trajopt", "datagen", "training", "bench")
+LAYERS = (
+    ("surrogate",),
+    ("trajopt",),
+    ("datagen",),
+    ("training.learning", "training.rl_environment"),
+    ("training.rl_agents",),
+    ("bench",),
+    ("training.cli", "training"),
+)
+"""DESIGN §8, lowest first: a module imports only from its own layer or the ones below."""
+MODULE_LINES_MAX = 300
+FUNCTION_LINES_MAX = 60
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -34,13 +47,46 @@ def _files(package: str) -> list[Path]:
 
 @pytest.mark.parametrize(
     "package, forbidden",
-    [("surrogate", {"trajopt", "datagen", "training"}), ("trajopt", {"datagen", "training"}),
-     ("datagen", {"training"})],
+    [("surrogate", {"trajopt", "datagen", "training", "bench"}),
+     ("trajopt", {"datagen", "training", "bench"}),
+     ("datagen", {"training", "bench"})],
 )  # fmt: skip
 def test_data_flows_one_way(package, forbidden):
     for path in _files(package):
         imported = {m.split(".")[0] for m, _ in _imports(path, top_level_only=False)}
         assert not imported & forbidden, f"{path} imports {imported & forbidden}"
+
+
+def _layer(module: str) -> int:
+    for i, prefixes in enumerate(LAYERS):
+        if any(module == p or module.startswith(p + ".") for p in prefixes):
+            return i
+    raise AssertionError(f"{module} is in no layer of DESIGN §8")
+
+
+def test_every_import_points_down_the_layers():
+    for package in PACKAGES:
+        for path in _files(package):
+            own = _layer(_module(path))
+            for module, _ in _imports(path, top_level_only=False):
+                if module.split(".")[0] in PACKAGES:
+                    up = _layer(module)
+                    assert up <= own, f"{path} (layer {own}) imports {module} (layer {up})"
+
+
+def test_modules_and_functions_stay_small():
+    too_long = []
+    for package in PACKAGES:
+        for path in _files(package):
+            text = path.read_text()
+            if text.count("\n") > MODULE_LINES_MAX:
+                too_long.append(f"{path.relative_to(ROOT)}: {text.count(chr(10))} lines")
+            for node in ast.walk(ast.parse(text)):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    n = node.end_lineno - node.lineno + 1
+                    if n > FUNCTION_LINES_MAX:
+                        too_long.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name}: {n} lines")
+    assert not too_long, "over the size limits:\n" + "\n".join(too_long)
 
 
 def test_no_private_name_is_imported_across_modules():
