@@ -11,7 +11,9 @@ export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: concave-checkpoint demo test test-fast bench surrogate-speed results compare compare-true vertex chapter3 cone-checkpoints ablation ablation-anymal ablation-panda checkpoints true-checkpoints gap install lint clean
+.PHONY: install demo test test-fast lint clean bench surrogate-speed results compare compare-true vertex gap \
+	chapter3 ablation ablation-anymal ablation-panda b1_z1 \
+	checkpoints true-checkpoints concave-checkpoint cone-checkpoints best-checkpoint rl-v1
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -25,9 +27,11 @@ $(VENV)/.installed: $(BIN)/python pyproject.toml
 install: $(VENV)/.installed
 
 # The main job: plan pick-place on anymal_kinova with the shipped surrogate, judged by the exact SUF.
+# Writes under out/ only: the plan in out/demo/, what it printed in out/demo.md.
 demo: install
+	mkdir -p out
 	$(BIN)/suf plan --task pick-place --knots 21 --objective suf-surrogate \
-	    --checkpoint checkpoints/anymal_kinova --overwrite --out out/demo | tee bench/demo.md
+	    --checkpoint checkpoints/anymal_kinova --overwrite --out out/demo | tee out/demo.md
 
 test: install
 	$(BIN)/ruff check .
@@ -126,7 +130,8 @@ rl-v1: install
 	$(BIN)/suf bench results --overwrite
 
 # Which fidelity technique helps (DESIGN §7), on held-out tasks. anymal_kinova: planning
-# variants of the shipped checkpoint and of its round 0, and the checkpoint before suf learn.
+# variants of the shipped checkpoint and of its round 0 (the checkpoint before suf learn, a
+# retired format-1 file, is no longer a variant: bench/NOTES.md §ablation).
 # panda (retraining is cheap there): from scratch on the final suf learn data, with plan-row
 # weight 3 or 1, and with Sobolev training on gradient labels added to the same states.
 DATAGEN := $(BIN)/suf datagen --quiet
@@ -136,10 +141,7 @@ ablation: ablation-anymal ablation-panda
 	$(BIN)/suf bench results --overwrite
 
 ablation-anymal: install
-	mkdir -p $(ABL)/before && for f in model.pt manifest.json card.md; do \
-	  git show cc4ac51:checkpoints/anymal_kinova/$$f > $(ABL)/before/$$f; done
 	$(BIN)/suf bench ablation --overwrite --robot anymal_kinova --task pick-place --task hand-wheel --instances 5 --quiet \
-	  --variant "before suf learn (1 net)=$(ABL)/before" \
 	  --variant "round 0, 1 net=out/learn/anymal_kinova/round-0,members=1,kappa=0" \
 	  --variant "round 0, ensemble κ 1=out/learn/anymal_kinova/round-0,kappa=1" \
 	  --variant "shipped, 1 net=checkpoints/anymal_kinova,members=1,kappa=0" \
@@ -167,6 +169,13 @@ ablation-panda: install
 	  --variant "scratch, plan weight 1=$(ABL)/panda-weight1" \
 	  --variant "scratch, Sobolev 0.3=$(ABL)/panda-sobolev" \
 	  --out bench/ablation-panda.md
+
+# suf learn on a robot given only as a spec file (B1 + Z1), then its held-out comparison.
+b1_z1: install
+	$(LEARN) --robot bench/specs/b1_z1.toml --work out/learn/b1_z1 --budget-min 60 --workers 1 --out out/ck/b1_z1 \
+		| tee bench/learn-b1_z1.md
+	$(BIN)/suf bench compare --overwrite --robot bench/specs/b1_z1.toml --task pick-place --task hand-wheel \
+		--checkpoint bench/specs/b1_z1.toml=out/ck/b1_z1 --instances 3 --out bench/compare-b1_z1.md
 
 gap: install
 	$(BIN)/suf bench gap --overwrite --data $(wildcard out/learn/anymal_kinova-true/data/*) \
