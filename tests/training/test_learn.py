@@ -9,7 +9,7 @@ import pytest
 import torch
 
 import training.learning.learn as learn_module
-from bench.compare import summarise
+from bench.compare_report import summarise
 from surrogate.checkpoint import load_ensemble, save_checkpoint
 from training.cli.main import main
 from training.cli.plan import below_warm_start

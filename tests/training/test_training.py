@@ -172,7 +172,8 @@ def test_target_true_learns_rho_true_and_says_so(tmp_path, panda_true):
 
 
 def test_compare_judges_every_objective_by_both_exact_metrics(panda_checkpoint, panda_true):
-    from bench.compare import CompareConfig, run_compare, summarise, tables
+    from bench.compare import CompareConfig, run_compare
+    from bench.compare_report import summarise, tables
 
     cfg = CompareConfig(tasks={"panda": ("arm-line",)}, checkpoints={"panda": str(panda_checkpoint[0])},
                         true_checkpoints={"panda": str(panda_true[1])}, instances=1, knots=6,
@@ -191,7 +192,8 @@ def test_compare_judges_every_objective_by_both_exact_metrics(panda_checkpoint, 
 
 
 def test_the_true_suf_compare_runs_suf_vertex_and_the_true_surrogate_only(panda_true):
-    from bench.compare import CompareConfig, run_compare, true_tables
+    from bench.compare import CompareConfig, run_compare
+    from bench.compare_report import true_tables
 
     cfg = CompareConfig(tasks={"panda": ("arm-line",)}, true_checkpoints={"panda": str(panda_true[1])},
                         instances=1, knots=6, target="true", vertex_directions=(12,))  # fmt: skip

@@ -171,7 +171,8 @@ def cmd_bench_compare(args: argparse.Namespace) -> int:
     """Run the comparison and write bench/compare.md and .json."""
     from pathlib import Path
 
-    from bench.compare import CompareConfig, run_compare, tables, true_tables, write_compare
+    from bench.compare import CompareConfig, run_compare
+    from bench.compare_report import tables, true_tables, write_compare
     from datagen.instances import InstanceSamplerConfig
 
     directions = tuple(args.directions) if args.directions else ((12, 42) if args.target == "true" else ())
