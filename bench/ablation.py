@@ -10,15 +10,13 @@ own plans, the instances below torque, and IPOPT time.
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from bench.files import write_atomic
-from bench.machine import run_line
+from bench.report import write_report
 from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rng, sample_instance
 from surrogate.errors import InvalidConfig, PlanFailed
 from trajopt.model.robots import load_robot
@@ -160,9 +158,5 @@ def tables(result: dict) -> str:
 
 def write_ablation(result: dict, out: Path) -> str:
     """Write ``out`` (Markdown) and its JSON; returns the Markdown."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    text = tables(result) + run_line()
-    write_atomic(out, "# Fidelity ablation (`suf bench ablation`)\n\n" + text)
     payload = {**result, "summary": summarise(result)}
-    write_atomic(out.with_suffix(".json"), json.dumps(payload, indent=2) + "\n")
-    return text
+    return write_report(out, "Fidelity ablation (`suf bench ablation`)", tables(result), payload, stamp=True)

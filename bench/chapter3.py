@@ -11,15 +11,15 @@ plan is judged after the solve at every knot: torque expenditure, exact affine S
 from __future__ import annotations
 
 import dataclasses
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from bench.files import save_figure, write_atomic
+from bench.files import save_figure
 from bench.machine import run_conditions
+from bench.report import write_report
 from surrogate.errors import InvalidConfig, PlanFailed
 from trajopt.metrics.cone_volume import ForceCone, cone_volume
 from trajopt.model.robots import load_robot
@@ -191,46 +191,20 @@ def summarise(result: dict) -> list[dict]:
     return rows
 
 
+HEADER = ("payload", "objective", "name", "solved", "IPOPT time [s]", "× torque time", "iterations",
+          "torque expenditure [N²m²]", "affine SUF mean [N]", "affine SUF min [N]", "ρ* mean [N]",
+          "ρ* min [N]", "ρ* failed knots", "cone volume mean [N³]", "largest cone volume")  # fmt: skip
+
+
 def tables(result: dict) -> str:
     """Markdown report."""
     rows = summarise(result)
-    header = (
-        "payload",
-        "objective",
-        "name",
-        "solved",
-        "IPOPT time [s]",
-        "× torque time",
-        "iterations",
-        "torque expenditure [N²m²]",
-        "affine SUF mean [N]",
-        "affine SUF min [N]",
-        "ρ* mean [N]",
-        "ρ* min [N]",
-        "ρ* failed knots",
-        "cone volume mean [N³]",
-        "largest cone volume",
-    )
     body = [
-        (
-            r["payload"],
-            r["label"],
-            r["objective"],
-            r["solved"],
-            r["ipopt_time"],
-            f"{r['time_vs_torque']:.2f}",
-            r["iterations"],
-            r["torque_expenditure"],
-            r["suf_mean"],
-            r["suf_min"],
-            r["true_mean"],
-            r["true_min"],
-            r["true_failed_knots"],
-            r["cone_volume_mean"],
-            f"{r['largest_cone_volume']}/{r['instances']}",
-        )
+        (r["payload"], r["label"], r["objective"], r["solved"], r["ipopt_time"], f"{r['time_vs_torque']:.2f}",
+         r["iterations"], r["torque_expenditure"], r["suf_mean"], r["suf_min"], r["true_mean"], r["true_min"],
+         r["true_failed_knots"], r["cone_volume_mean"], f"{r['largest_cone_volume']}/{r['instances']}")
         for r in rows
-    ]
+    ]  # fmt: skip
     cfg = result["config"]
     gaps = {r["payload"]: r["gE_minus_gD"] for r in rows}
     cone = cfg["cone"]
@@ -245,7 +219,7 @@ def tables(result: dict) -> str:
         "at every knot "
         f"after the solve; C: axis {cone['axis']}, half-angle {cone['half_angle_deg']:g}°, {cone['faces']} "
         f"faces. Machine: {result['machine']}.\n\n"
-        + markdown_table(header, body)
+        + markdown_table(HEADER, body)
         + "\n\ng_E − g_D (affine SUF mean, mean ± std over instances, as the thesis reports): "
         + "; ".join(f"{p}: {m:+.2f} ± {s:.2f} N ({n} instances)" for p, (m, s, n) in gaps.items())
         + ".\n"
@@ -281,8 +255,6 @@ def plot_profiles(result: dict, path: Path) -> Path:
 
 def write_chapter3(result: dict, out: Path) -> None:
     """Write ``out`` (Markdown), its ``.json`` and its ``.png``."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(out, "# The thesis' chapter-3 comparison (`suf bench chapter3`)\n\n" + tables(result))
-    payload = {**result, "summary": summarise(result)}
-    write_atomic(out.with_suffix(".json"), json.dumps(payload, indent=2) + "\n")
-    plot_profiles(result, out.with_suffix(".png"))
+    write_report(out, "The thesis' chapter-3 comparison (`suf bench chapter3`)", tables(result),
+                 {**result, "summary": summarise(result)},
+                 figures={".png": lambda path: plot_profiles(result, path)})  # fmt: skip

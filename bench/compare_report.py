@@ -6,13 +6,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from bench.compare import EXACT_RHO_STAR_PLANNERS, objective_labels
-from bench.files import write_atomic
+from bench.report import write_report
 from datagen.instances import COMPARE_STREAM
 from trajopt.defaults import DEFAULTS
 from trajopt.reports.tables import markdown_table
@@ -161,11 +160,8 @@ def true_tables(result: dict) -> str:
 
 def write_compare(result: dict, out: Path) -> None:
     """Write ``out`` (Markdown: the affine or the ρ* report, by the run's target) and its ``.json``."""
-    out.parent.mkdir(parents=True, exist_ok=True)
     if result["config"].get("target") == "true":
         title, body = "Planning for the true SUF ρ* (`suf bench compare --target true`)", true_tables(result)
     else:
         title, body = "Surrogate vs exact bilevel formulation (`suf bench compare`)", tables(result)
-    write_atomic(out, f"# {title}\n\n{body}")
-    payload = {**result, "summary": summarise(result)}
-    write_atomic(out.with_suffix(".json"), json.dumps(payload, indent=2) + "\n")
+    write_report(out, title, body, {**result, "summary": summarise(result)})

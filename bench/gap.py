@@ -10,13 +10,13 @@ linear reaction that cannot use the friction cones' room.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from bench.files import save_figure, write_atomic
+from bench.files import save_figure
+from bench.report import write_report
 from datagen.schema import LABELLED, TRUE_LABELLED
 from datagen.storage import read_dataset
 from surrogate.errors import UnlabelledDataset
@@ -101,7 +101,6 @@ def write_gap(folders: list[str | Path], out: Path) -> str:
     df = gap_rows(folders)
     dist, attr = distribution(df), attribution(df)
     text = (
-        "# Gap between the true SUF ρ* and the affine SUF\n\n"
         f"Datasets: {', '.join(str(f) for f in folders)}. Gap = (ρ*_lower − ρ_affine)/ρ*_lower in %, "
         "over rows where both labels converged. LPs and ms are those of the labelling run.\n\n"
         + _table(dist)
@@ -109,10 +108,7 @@ def write_gap(folders: list[str | Path], out: Path) -> str:
         "Binding kinds of the affine SOCP (DESIGN §3.1) against those limiting ρ*'s worst radial LP "
         "(DESIGN §3.2).\n\n" + _table(attr) + f"\n\n![gap histogram]({out.with_suffix('.png').name})\n"
     )
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(out, text)
     payload = {"datasets": [str(f) for f in folders], "distribution": dist.to_dict("records"),
                "attribution": attr.to_dict("records")}  # fmt: skip
-    write_atomic(out.with_suffix(".json"), json.dumps(payload, indent=2, default=float) + "\n")
-    histogram(df, out.with_suffix(".png"))
-    return text
+    return write_report(out, "Gap between the true SUF ρ* and the affine SUF", text, payload,
+                        figures={".png": lambda path: histogram(df, path)})  # fmt: skip

@@ -9,12 +9,10 @@ iteration and chain-time ratios of each mesh over the coarsest.
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from bench.files import write_atomic
-from bench.machine import run_line
+from bench.report import write_report
 from trajopt.model.robots import Robot
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.judge import judge_result
@@ -165,7 +163,5 @@ def tables(result: dict) -> str:
 
 def write_bench_levers(result: dict, out: Path) -> None:
     """Write ``out`` (Markdown) and a JSON copy beside it."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(out, tables(result) + run_line())
     payload = {**result, "rows": [asdict(r) for r in result["rows"]]}
-    write_atomic(out.with_suffix(".json"), json.dumps(payload, indent=2, default=float) + "\n")
+    write_report(out, None, tables(result), payload, stamp=True)

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import json
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from bench.files import write_atomic
 from bench.machine import run_conditions
+from bench.report import write_report
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import Robot
 from trajopt.model.stances import StanceSamplerConfig, sample_stances
@@ -49,7 +48,5 @@ def bench_true_suf(
 def write_bench_true(result: dict, out: Path) -> str:
     """Write the Markdown table and its JSON beside it; returns the table."""
     table = markdown_table(("metric", "value"), [(k, v) for k, v in result.items()])
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(out, "# True SUF ρ* benchmark (DESIGN §3.2)\n\n" + table + "\n")
-    write_atomic(out.with_suffix(".json"), json.dumps(result, indent=2) + "\n")
+    write_report(out, "True SUF ρ* benchmark (DESIGN §3.2)", table + "\n", result)
     return table

@@ -11,14 +11,13 @@ environment's whole ``step()``; a part a version does not run is still timed, fo
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
-from bench.files import write_atomic
 from bench.machine import run_conditions
+from bench.report import write_report
 from surrogate.network.arrays import StackedEnsemble
 from training.rl_environment.env import RobustStanceEnv, RobustStanceV1, v1_params
 from training.rl_environment.stance import (
@@ -132,7 +131,4 @@ def write_bench_rl_step(result: dict, out: Path) -> str:
             text += (f"\nThe ρ_best network on the {e['states']} states of '{r['environment']}': mean |ρ̂ − "
                      f"ρ_best| {e['mean abs [N]']:.2f} N (90th percentile {e['p90 abs [N]']:.2f} N), "
                      f"mean ρ̂ − ρ_best {e['mean [N]']:+.2f} N.\n")  # fmt: skip
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(out, text)
-    write_atomic(out.with_suffix(".json"), json.dumps(result, indent=2) + "\n")
-    return text
+    return write_report(out, None, text, result)

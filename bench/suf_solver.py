@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -10,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.files import write_atomic
 from bench.machine import run_conditions
+from bench.report import write_report
 from trajopt.model.robots import Robot
 from trajopt.model.stances import StanceSamplerConfig, sample_stances
 from trajopt.reports.tables import markdown_table
@@ -96,6 +95,4 @@ def bench_suf(
 
 def write_bench(result: SufBenchResult, out: Path) -> None:
     """Write ``out`` (Markdown) and the same numbers as JSON beside it."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(out, "# SUF solver benchmark\n\n" + result.table() + "\n")
-    write_atomic(out.with_suffix(".json"), json.dumps(result.__dict__, indent=2) + "\n")
+    write_report(out, "SUF solver benchmark", result.table() + "\n", result.__dict__)

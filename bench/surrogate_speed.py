@@ -10,15 +10,13 @@ machine: compare the ratios within the table.
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from tqdm import tqdm
 
-from bench.files import write_atomic
-from bench.machine import run_line
+from bench.report import write_report
 from surrogate.errors import PlanFailed
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
@@ -119,113 +117,74 @@ def _ratio(a: float, b: float) -> str:
     return f"{a / b:.2f}" if b > 0 else "-"
 
 
-def tables(rows: list[SpeedRow]) -> str:
-    """Markdown report: every row, then the targets of the reduced form."""
-    by = {(r.robot, r.task, r.knots, r.objective): r for r in rows}
-    header = (
-        "robot",
-        "task",
-        "knots",
-        "objective",
-        "status",
-        "set-up [s]",
-        "iterations",
-        "IPOPT [s]",
-        "per iteration [ms]",
-        "IPOPT internal share",
-        "chain [s]",
-        "exact SUF mean [N]",
-        "IPOPT × suf-exact",
-    )
+HEADER = ("robot", "task", "knots", "objective", "status", "set-up [s]", "iterations", "IPOPT [s]",
+          "per iteration [ms]", "IPOPT internal share", "chain [s]", "exact SUF mean [N]",
+          "IPOPT × suf-exact")  # fmt: skip
+CHECKS_HEADER = ("robot", "task", "knots", "set-up ≤ torque + 1 s", "IPOPT ≤ suf-exact",
+                 "per iteration ≤ 1.5 × torque", "chain ≤ 0.8 × suf-exact chain")  # fmt: skip
+GROWTH_HEADER = ("robot", "task", "knots", "reduced surrogate", "torque", "no faster than torque")
+REDUCED = "suf-surrogate (reduced)"
+
+
+def _every_solve(rows: list[SpeedRow], by: dict) -> list[tuple]:
+    """One table row per solve, with its IPOPT time over suf-exact's on the same case and mesh."""
     body = []
     for r in rows:
         exact = by.get((r.robot, r.task, r.knots, "suf-exact"))
-        body.append(
-            (
-                r.robot,
-                r.task,
-                r.knots,
-                r.objective,
-                r.status,
-                r.setup_time,
-                r.iterations,
-                r.ipopt_time,
-                1e3 * r.per_iteration,
-                f"{100 * r.internal_share:.0f} %",
-                r.chain_time,
-                r.suf_mean,
-                _ratio(r.ipopt_time, exact.ipopt_time) if exact else "-",
-            )
-        )
+        body.append((r.robot, r.task, r.knots, r.objective, r.status, r.setup_time, r.iterations,
+                     r.ipopt_time, 1e3 * r.per_iteration, f"{100 * r.internal_share:.0f} %", r.chain_time,
+                     r.suf_mean, _ratio(r.ipopt_time, exact.ipopt_time) if exact else "-"))  # fmt: skip
+    return body
+
+
+def _checks(by: dict) -> list[tuple]:
+    """Per case and mesh, the reduced form's targets against torque and suf-exact: met or missed."""
     checks = []
     for (robot, task, m, objective), r in by.items():
-        if objective != "suf-surrogate (reduced)":
+        if objective != REDUCED:
             continue
         torque, exact = by[(robot, task, m, "torque")], by[(robot, task, m, "suf-exact")]
-        checks.append(
-            (
-                robot,
-                task,
-                m,
-                "met" if r.setup_time <= torque.setup_time + 1 else "missed",
-                "met" if r.ipopt_time <= exact.ipopt_time else "missed",
-                "met" if r.per_iteration <= 1.5 * torque.per_iteration else "missed",
-                f"{r.chain_time / exact.chain_time:.2f} ({_verdict(r.chain_time <= 0.8 * exact.chain_time)})",
-            )
-        )
+        chain = f"{r.chain_time / exact.chain_time:.2f} ({_verdict(r.chain_time <= 0.8 * exact.chain_time)})"
+        checks.append((robot, task, m, _verdict(r.setup_time <= torque.setup_time + 1),
+                       _verdict(r.ipopt_time <= exact.ipopt_time),
+                       _verdict(r.per_iteration <= 1.5 * torque.per_iteration), chain))  # fmt: skip
+    return checks
+
+
+def _growth(rows: list[SpeedRow], by: dict) -> list[tuple]:
+    """Per case, IPOPT time on the finest mesh over the coarsest: reduced surrogate against torque."""
     growth = []
     for robot, task in {(r.robot, r.task) for r in rows}:
         ms = sorted({r.knots for r in rows if (r.robot, r.task) == (robot, task)})
-        if len(ms) > 1:
-            lo, hi = ms[0], ms[-1]
-            red = (
-                by.get((robot, task, hi, "suf-surrogate (reduced)")),
-                by.get((robot, task, lo, "suf-surrogate (reduced)")),
-            )
-            tq = by[(robot, task, hi, "torque")], by[(robot, task, lo, "torque")]
-            if all(red):
-                g_red, g_tq = red[0].ipopt_time / red[1].ipopt_time, tq[0].ipopt_time / tq[1].ipopt_time
-                growth.append(
-                    (
-                        robot,
-                        task,
-                        f"{lo} → {hi}",
-                        f"{g_red:.1f}×",
-                        f"{g_tq:.1f}×",
-                        "met" if g_red <= g_tq else "missed",
-                    )
-                )
+        if len(ms) < 2:
+            continue
+        lo, hi = ms[0], ms[-1]
+        red = by.get((robot, task, hi, REDUCED)), by.get((robot, task, lo, REDUCED))
+        tq = by[(robot, task, hi, "torque")], by[(robot, task, lo, "torque")]
+        if all(red):
+            g_red, g_tq = red[0].ipopt_time / red[1].ipopt_time, tq[0].ipopt_time / tq[1].ipopt_time
+            growth.append((robot, task, f"{lo} → {hi}", f"{g_red:.1f}×", f"{g_tq:.1f}×",
+                           _verdict(g_red <= g_tq)))  # fmt: skip
+    return sorted(growth)
+
+
+def tables(rows: list[SpeedRow]) -> str:
+    """Markdown report: every row, then the targets of the reduced form."""
+    by = {(r.robot, r.task, r.knots, r.objective): r for r in rows}
     text = [
         "# Surrogate planner speed (`suf bench surrogate-speed`)\n",
         "Every solve is warm-started from the same torque solution; the exact SUF is judged after it. "
         "'IPOPT internal share': IPOPT's wall time outside the NLP's function evaluations (linear algebra, "
         "mostly). 'chain': set-up and IPOPT of feasible, torque and the solve.\n",
-        markdown_table(header, body),
+        markdown_table(HEADER, _every_solve(rows, by)),
         "\n## Targets of the reduced form\n",
-        markdown_table(
-            (
-                "robot",
-                "task",
-                "knots",
-                "set-up ≤ torque + 1 s",
-                "IPOPT ≤ suf-exact",
-                "per iteration ≤ 1.5 × torque",
-                "chain ≤ 0.8 × suf-exact chain",
-            ),
-            checks,
-        ),
+        markdown_table(CHECKS_HEADER, _checks(by)),
         "\n## Growth of IPOPT time with the knots\n",
-        markdown_table(
-            ("robot", "task", "knots", "reduced surrogate", "torque", "no faster than torque"), sorted(growth)
-        ),
+        markdown_table(GROWTH_HEADER, _growth(rows, by)),
     ]
     return "\n".join(text) + "\n"
 
 
 def write_surrogate_speed(rows: list[SpeedRow], out: Path) -> str:
     """Write the Markdown and its JSON beside it; returns the Markdown."""
-    text = tables(rows) + run_line()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(out, text)
-    write_atomic(out.with_suffix(".json"), json.dumps([asdict(r) for r in rows], indent=2) + "\n")
-    return text
+    return write_report(out, None, tables(rows), [asdict(r) for r in rows], stamp=True)

@@ -13,7 +13,6 @@ compares inverse with forward dynamics at 21 knots.
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -21,8 +20,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from bench.files import save_figure, write_atomic
-from bench.machine import run_line
+from bench.files import save_figure
+from bench.report import write_report
 from trajopt.model.robots import Robot
 from trajopt.model.symbolic import SymbolicRobot
 from trajopt.reports.tables import markdown_table
@@ -185,6 +184,11 @@ def growth(rows: list[SolveRow]) -> list[dict]:
     return out
 
 
+GROWTH_HEADER = ("task", "objective", "mode", "knots", "chain time exponent", "final-solve time exponent",
+                 "iteration exponent", "per-iteration exponent", "chain time ratio",
+                 "iteration ratio")  # fmt: skip
+
+
 def tables(result: dict) -> str:
     """Markdown report of :func:`bench_trajopt`."""
     rows = result["rows"]
@@ -198,15 +202,8 @@ def tables(result: dict) -> str:
                     d["time exponent"], d["iteration exponent"], d["per-iteration exponent"],
                     f"{d['chain time ratio']:.1f}×", f"{d['iteration ratio']:.2f}×") for d in g]  # fmt: skip
     first = rows[0].task
-    dyn = [
-        r
-        for r in rows
-        if r.knots == 21
-        and r.objective == "torque"
-        and r.task == first
-        and r.mode == "chain"
-        and r.dynamics == "inverse"
-    ]
+    reference = (21, "torque", first, "chain", "inverse")
+    dyn = [r for r in rows if (r.knots, r.objective, r.task, r.mode, r.dynamics) == reference]
     text = [
         f"# Trajectory optimisation benchmark ({result['robot']}: {', '.join(result['tasks'])})\n",
         "IPOPT (MUMPS with AMD ordering, exact Hessian), inverse dynamics. 'chain': the objective's "
@@ -221,21 +218,7 @@ def tables(result: dict) -> str:
         markdown_table(header, body),
         "\n## Growth with the horizon\n",
         "Least-squares slopes of log(value) against log(intervals); ratios are last over first knot count.\n",
-        markdown_table(
-            (
-                "task",
-                "objective",
-                "mode",
-                "knots",
-                "chain time exponent",
-                "final-solve time exponent",
-                "iteration exponent",
-                "per-iteration exponent",
-                "chain time ratio",
-                "iteration ratio",
-            ),
-            growth_body,
-        ),  # fmt: skip
+        markdown_table(GROWTH_HEADER, growth_body),
         "\n## Inverse against forward dynamics (21 knots)\n",
         markdown_table(
             ("dynamics", "objective", "status", "IPOPT time [s]", "iterations", "set-up [s]"),
@@ -285,8 +268,6 @@ def growth_png(result: dict, path: Path) -> Path:
 
 def write_bench_trajopt(result: dict, out: Path) -> None:
     """Write ``out`` (Markdown), a JSON copy and the growth plot (PNG) beside it."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(out, tables(result) + run_line())
     payload = {**result, "rows": [asdict(r) for r in result["rows"]]}
-    write_atomic(out.with_suffix(".json"), json.dumps(payload, indent=2, default=float) + "\n")
-    growth_png(result, out.with_suffix(".png"))
+    write_report(out, None, tables(result), payload, figures={".png": lambda path: growth_png(result, path)},
+                 stamp=True)  # fmt: skip

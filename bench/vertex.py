@@ -6,15 +6,14 @@ ratio ``ρ_vertex / ρ*`` against its guaranteed floor ``r/R``, and the LP time,
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from bench.files import write_atomic
 from bench.machine import run_conditions
+from bench.report import write_report
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import Robot
 from trajopt.model.stances import StanceSamplerConfig, sample_stances
@@ -73,14 +72,12 @@ def write_bench_vertex(result: dict, out: Path) -> str:
     header = tuple(rows[0])
     body = [tuple(r.values()) for r in rows]
     text = (
-        f"# Vertex rule vs affine SUF and ρ* (`suf bench vertex`, DESIGN §3.4)\n\n{result['robot']}, "
+        f"{result['robot']}, "
         f"{result['states']} random stances (seed {result['seed']}, a quarter with a lifted foot), "
         f"{result['machine']}. ρ* is the certified lower bound (tolerance {DEFAULTS.rho_star_tol} N); "
         "'ρ_vertex ≥ affine' is the share of states where the vertex bound is at least the affine SUF, "
         "which is not implied on a floating base (ρ_vertex ≥ affine·r/R is).\n\n"
         + markdown_table(header, body) + "\n"
     )  # fmt: skip
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(out, text)
-    write_atomic(out.with_suffix(".json"), json.dumps(result, indent=2) + "\n")
-    return text
+    title = "Vertex rule vs affine SUF and ρ* (`suf bench vertex`, DESIGN §3.4)"
+    return write_report(out, title, text, result)
