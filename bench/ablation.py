@@ -10,6 +10,7 @@ own plans, the instances below torque, and IPOPT time.
 
 from __future__ import annotations
 
+from argparse import Namespace
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -160,3 +161,11 @@ def write_ablation(result: dict, out: Path) -> str:
     """Write ``out`` (Markdown) and its JSON; returns the Markdown."""
     payload = {**result, "summary": summarise(result)}
     return write_report(out, "Fidelity ablation (`suf bench ablation`)", tables(result), payload, stamp=True)
+
+
+def run(args: Namespace) -> str:
+    """``suf bench ablation``: every ``--variant`` on the held-out instances; returns the Markdown written."""
+    tasks = tuple(args.task) if args.task else InstanceSamplerConfig().task_names(load_robot(args.robot))
+    variants = [Variant.parse(v) for v in args.variant]
+    cfg = AblationConfig(args.robot, tasks, variants, args.instances, args.knots)
+    return write_ablation(run_ablation(cfg, progress=not args.quiet), Path(args.out))

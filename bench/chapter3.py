@@ -11,6 +11,7 @@ plan is judged after the solve at every knot: torque expenditure, exact affine S
 from __future__ import annotations
 
 import dataclasses
+from argparse import Namespace
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -258,3 +259,14 @@ def write_chapter3(result: dict, out: Path) -> None:
     write_report(out, "The thesis' chapter-3 comparison (`suf bench chapter3`)", tables(result),
                  {**result, "summary": summarise(result)},
                  figures={".png": lambda path: plot_profiles(result, path)})  # fmt: skip
+
+
+def run(args: Namespace) -> str:
+    """``suf bench chapter3``: every objective on every instance, written to ``--out``; returns the report."""
+    checkpoints = tuple(None if c == "none" else c for c in args.cone_checkpoint)
+    cfg = Chapter3Config(
+        payload_spec=args.payload_spec, random_pairs=args.pairs, cone_checkpoints=checkpoints
+    )
+    result = run_chapter3(cfg, progress=not args.quiet)
+    write_chapter3(result, Path(args.out))
+    return tables(result)

@@ -12,7 +12,9 @@ against the exact SUF solve. The report (means, Markdown, JSON) is :mod:`bench.c
 from __future__ import annotations
 
 import platform
+from argparse import Namespace
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
@@ -225,3 +227,38 @@ def run_compare(cfg: CompareConfig, progress: bool = True) -> dict:
         out["inference"][name] = inference_timing(robot, surrogates[name][0], states,
                                                   cfg.inference_states)  # fmt: skip
     return out
+
+
+def config_of(args: Namespace) -> CompareConfig:
+    """The :class:`CompareConfig` of ``suf bench compare``'s options."""
+    from bench.arguments import keyed_paths
+
+    directions = tuple(args.directions) if args.directions else ((12, 42) if args.target == "true" else ())
+    cfg = CompareConfig(instances=args.instances, knots=args.knots, target=args.target,
+                        vertex_directions=directions)  # fmt: skip
+    if args.robot:  # a robot of a spec file: its tasks, and checkpoints/NAME unless given
+        for r in args.robot:
+            if r not in cfg.tasks:
+                robot = load_robot(r)
+                cfg.tasks[r] = InstanceSamplerConfig().task_names(robot)
+                cfg.checkpoints[r] = f"checkpoints/{robot.name}"
+        cfg.tasks = {r: cfg.tasks[r] for r in args.robot}
+    if args.task:
+        cfg.tasks = {r: tuple(args.task) for r in cfg.tasks}
+    robots = list(cfg.tasks)
+    cfg.checkpoints.update(keyed_paths(args.checkpoint, robots, "--checkpoint"))
+    cfg.true_checkpoints.update(keyed_paths(args.true_checkpoint, robots, "--true-checkpoint"))
+    if args.no_true:
+        if args.target == "true":
+            raise InvalidConfig("--no-true drops the ρ* surrogate that --target true compares")
+        cfg.true_checkpoints = {}
+    return cfg
+
+
+def run(args: Namespace) -> str:
+    """``suf bench compare``: run the comparison, write ``--out`` and its JSON; returns the report."""
+    from bench.compare_report import tables, true_tables, write_compare
+
+    result = run_compare(config_of(args), progress=not args.quiet)
+    write_compare(result, Path(args.out))
+    return true_tables(result) if args.target == "true" else tables(result)

@@ -10,6 +10,7 @@ linear reaction that cannot use the friction cones' room.
 
 from __future__ import annotations
 
+from argparse import Namespace
 from pathlib import Path
 
 import numpy as np
@@ -112,3 +113,8 @@ def write_gap(folders: list[str | Path], out: Path) -> str:
                "attribution": attr.to_dict("records")}  # fmt: skip
     return write_report(out, "Gap between the true SUF ρ* and the affine SUF", text, payload,
                         figures={".png": lambda path: histogram(df, path)})  # fmt: skip
+
+
+def run(args: Namespace) -> str:
+    """``suf bench gap``: the gap report of the ``--data`` datasets; returns the Markdown written."""
+    return write_gap(args.data, Path(args.out))

@@ -9,6 +9,7 @@ iteration and chain-time ratios of each mesh over the coarsest.
 
 from __future__ import annotations
 
+from argparse import Namespace
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -165,3 +166,21 @@ def write_bench_levers(result: dict, out: Path) -> None:
     """Write ``out`` (Markdown) and a JSON copy beside it."""
     payload = {**result, "rows": [asdict(r) for r in result["rows"]]}
     write_report(out, None, tables(result), payload, stamp=True)
+
+
+def run(args: Namespace) -> str:
+    """``suf bench levers``: every lever (suf-surrogate's with a checkpoint) on every mesh; the report."""
+    from bench.arguments import robot_checkpoint, say
+    from trajopt.model.robots import load_robot
+
+    robot = load_robot(args.robot)
+    levers, surrogate = LEVERS, None
+    if args.checkpoint != "none":
+        from trajopt.transcription.objectives.suf_surrogate import load_surrogate
+
+        surrogate = load_surrogate(robot, robot_checkpoint(robot, args.checkpoint, none_ok=True))
+        levers = LEVERS + SURROGATE_LEVERS
+    levers = tuple(lever for lever in levers if not any(text in lever.name for text in args.without))
+    result = bench_levers(robot, tuple(args.knots), tuple(args.tasks), levers, surrogate, say, args.max_iter)
+    write_bench_levers(result, Path(args.out))
+    return tables(result)

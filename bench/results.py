@@ -7,10 +7,11 @@ A missing file is listed as not run, never filled in.
 
 from __future__ import annotations
 
+from argparse import Namespace
 from dataclasses import dataclass
 from pathlib import Path
 
-from bench.files import write_atomic
+from bench.report import write_report
 from surrogate.errors import InvalidConfig
 
 
@@ -128,6 +129,11 @@ def write_results(root: Path, out: Path) -> Path:
     if not (root / "bench").is_dir():
         raise InvalidConfig(f"--root {root} holds no bench/ folder: it is not the project folder the "
                             "benchmarks wrote into")  # fmt: skip
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(out, results_page(root))
+    write_report(out, None, results_page(root))
     return out
+
+
+def run(args: Namespace) -> str:
+    """``suf bench results``: write ``--out`` from the files under ``--root``; nothing to print."""
+    write_results(Path(args.root), Path(args.out))
+    return ""

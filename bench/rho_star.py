@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from argparse import Namespace
 from collections import Counter
 from pathlib import Path
 
@@ -50,3 +51,11 @@ def write_bench_true(result: dict, out: Path) -> str:
     table = markdown_table(("metric", "value"), [(k, v) for k, v in result.items()])
     write_report(out, "True SUF ρ* benchmark (DESIGN §3.2)", table + "\n", result)
     return table
+
+
+def run(args: Namespace) -> str:
+    """``suf bench true-suf``: ρ* on ``--robot``'s random stances, written to ``--out``; returns the table."""
+    from trajopt.model.robots import load_robot
+
+    return write_bench_true(bench_true_suf(load_robot(args.robot), args.states, args.seed, args.tol),
+                            Path(args.out))  # fmt: skip

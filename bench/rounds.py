@@ -8,6 +8,7 @@ the dataset alone. With the same ``--seed`` every round, the instances are the s
 
 from __future__ import annotations
 
+from argparse import Namespace
 from pathlib import Path
 
 import numpy as np
@@ -57,3 +58,12 @@ def rounds_table(folders: list[str], target: str = "affine") -> str:
     rows = [round_row(f, target) for f in folders]
     header = ("round", *rows[0].keys())
     return markdown_table(header, [(i + 1, *r.values()) for i, r in enumerate(rows)])
+
+
+def run(args: Namespace) -> str:
+    """``suf bench rounds``: the round-by-round table of the ``--data`` datasets, written to ``--out``."""
+    from bench.report import write_report
+
+    text = rounds_table(args.data, args.target)
+    write_report(args.out, "Exploitation gap by round (`suf bench rounds`)", text + "\n")
+    return text

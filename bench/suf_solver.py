@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from argparse import Namespace
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -96,3 +97,12 @@ def bench_suf(
 def write_bench(result: SufBenchResult, out: Path) -> None:
     """Write ``out`` (Markdown) and the same numbers as JSON beside it."""
     write_report(out, "SUF solver benchmark", result.table() + "\n", result.__dict__)
+
+
+def run(args: Namespace) -> str:
+    """``suf bench suf``: time the solver on ``--robot``'s stances, write ``--out``; returns the table."""
+    from trajopt.model.robots import load_robot
+
+    result = bench_suf(load_robot(args.robot), args.states, args.seed, repeats=args.repeats)
+    write_bench(result, Path(args.out))
+    return result.table()

@@ -11,6 +11,7 @@ machine: compare the ratios within the table.
 from __future__ import annotations
 
 import time
+from argparse import Namespace
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -188,3 +189,9 @@ def tables(rows: list[SpeedRow]) -> str:
 def write_surrogate_speed(rows: list[SpeedRow], out: Path) -> str:
     """Write the Markdown and its JSON beside it; returns the Markdown."""
     return write_report(out, None, tables(rows), [asdict(r) for r in rows], stamp=True)
+
+
+def run(args: Namespace) -> str:
+    """``suf bench surrogate-speed``: every case on ``--knots`` and ``--forms``; returns the Markdown."""
+    rows = bench_surrogate_speed(tuple(args.knots), tuple(args.forms), progress=not args.quiet)
+    return write_surrogate_speed(rows, Path(args.out))

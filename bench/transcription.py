@@ -14,6 +14,7 @@ compares inverse with forward dynamics at 21 knots.
 from __future__ import annotations
 
 import time
+from argparse import Namespace
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -271,3 +272,20 @@ def write_bench_trajopt(result: dict, out: Path) -> None:
     payload = {**result, "rows": [asdict(r) for r in result["rows"]]}
     write_report(out, None, tables(result), payload, figures={".png": lambda path: growth_png(result, path)},
                  stamp=True)  # fmt: skip
+
+
+def run(args: Namespace) -> str:
+    """``suf bench trajopt``: every task, objective and mesh, written to ``--out``; returns the report."""
+    from bench.arguments import robot_checkpoint, say
+    from trajopt.model.robots import load_robot
+
+    robot = load_robot(args.robot)
+    surrogate = None
+    if "suf-surrogate" in args.objectives:
+        from trajopt.transcription.objectives.suf_surrogate import load_surrogate
+
+        surrogate = load_surrogate(robot, robot_checkpoint(robot, args.checkpoint))
+    result = bench_trajopt(robot, tuple(args.knots), tuple(args.tasks), tuple(args.objectives), surrogate,
+                           refine=not args.no_refine, progress=say)  # fmt: skip
+    write_bench_trajopt(result, Path(args.out))
+    return tables(result)

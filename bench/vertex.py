@@ -7,6 +7,7 @@ ratio ``ρ_vertex / ρ*`` against its guaranteed floor ``r/R``, and the LP time,
 from __future__ import annotations
 
 import time
+from argparse import Namespace
 from pathlib import Path
 
 import numpy as np
@@ -81,3 +82,12 @@ def write_bench_vertex(result: dict, out: Path) -> str:
     )  # fmt: skip
     title = "Vertex rule vs affine SUF and ρ* (`suf bench vertex`, DESIGN §3.4)"
     return write_report(out, title, text, result)
+
+
+def run(args: Namespace) -> str:
+    """``suf bench vertex``: the vertex rule on ``--robot``'s random stances; returns the Markdown written."""
+    from trajopt.model.robots import load_robot
+
+    result = bench_vertex(load_robot(args.robot), args.states, args.seed, tuple(args.directions),
+                          progress=not args.quiet)  # fmt: skip
+    return write_bench_vertex(result, Path(args.out))
