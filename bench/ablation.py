@@ -10,15 +10,14 @@ own plans, the instances below torque, and IPOPT time.
 
 from __future__ import annotations
 
-import json
+from argparse import Namespace
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from bench.files import write_atomic
-from bench.machine import run_line
+from bench.report import write_report
 from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rng, sample_instance
 from surrogate.errors import InvalidConfig, PlanFailed
 from trajopt.model.robots import load_robot
@@ -160,9 +159,13 @@ def tables(result: dict) -> str:
 
 def write_ablation(result: dict, out: Path) -> str:
     """Write ``out`` (Markdown) and its JSON; returns the Markdown."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    text = tables(result) + run_line()
-    write_atomic(out, "# Fidelity ablation (`suf bench ablation`)\n\n" + text)
     payload = {**result, "summary": summarise(result)}
-    write_atomic(out.with_suffix(".json"), json.dumps(payload, indent=2) + "\n")
-    return text
+    return write_report(out, "Fidelity ablation (`suf bench ablation`)", tables(result), payload, stamp=True)
+
+
+def run(args: Namespace) -> str:
+    """``suf bench ablation``: every ``--variant`` on the held-out instances; returns the Markdown written."""
+    tasks = tuple(args.task) if args.task else InstanceSamplerConfig().task_names(load_robot(args.robot))
+    variants = [Variant.parse(v) for v in args.variant]
+    cfg = AblationConfig(args.robot, tasks, variants, args.instances, args.knots)
+    return write_ablation(run_ablation(cfg, progress=not args.quiet), Path(args.out))

@@ -9,12 +9,11 @@ iteration and chain-time ratios of each mesh over the coarsest.
 
 from __future__ import annotations
 
-import json
+from argparse import Namespace
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from bench.files import write_atomic
-from bench.machine import run_line
+from bench.report import write_report
 from trajopt.model.robots import Robot
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.judge import judge_result
@@ -165,7 +164,23 @@ def tables(result: dict) -> str:
 
 def write_bench_levers(result: dict, out: Path) -> None:
     """Write ``out`` (Markdown) and a JSON copy beside it."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(out, tables(result) + run_line())
     payload = {**result, "rows": [asdict(r) for r in result["rows"]]}
-    write_atomic(out.with_suffix(".json"), json.dumps(payload, indent=2, default=float) + "\n")
+    write_report(out, None, tables(result), payload, stamp=True)
+
+
+def run(args: Namespace) -> str:
+    """``suf bench levers``: every lever (suf-surrogate's with a checkpoint) on every mesh; the report."""
+    from bench.arguments import robot_checkpoint, say
+    from trajopt.model.robots import load_robot
+
+    robot = load_robot(args.robot)
+    levers, surrogate = LEVERS, None
+    if args.checkpoint != "none":
+        from trajopt.transcription.objectives.suf_surrogate import load_surrogate
+
+        surrogate = load_surrogate(robot, robot_checkpoint(robot, args.checkpoint, none_ok=True))
+        levers = LEVERS + SURROGATE_LEVERS
+    levers = tuple(lever for lever in levers if not any(text in lever.name for text in args.without))
+    result = bench_levers(robot, tuple(args.knots), tuple(args.tasks), levers, surrogate, say, args.max_iter)
+    write_bench_levers(result, Path(args.out))
+    return tables(result)

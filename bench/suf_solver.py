@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-import json
 import time
+from argparse import Namespace
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from bench.files import write_atomic
 from bench.machine import run_conditions
+from bench.report import write_report
 from trajopt.model.robots import Robot
 from trajopt.model.stances import StanceSamplerConfig, sample_stances
 from trajopt.reports.tables import markdown_table
@@ -96,6 +96,13 @@ def bench_suf(
 
 def write_bench(result: SufBenchResult, out: Path) -> None:
     """Write ``out`` (Markdown) and the same numbers as JSON beside it."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(out, "# SUF solver benchmark\n\n" + result.table() + "\n")
-    write_atomic(out.with_suffix(".json"), json.dumps(result.__dict__, indent=2) + "\n")
+    write_report(out, "SUF solver benchmark", result.table() + "\n", result.__dict__)
+
+
+def run(args: Namespace) -> str:
+    """``suf bench suf``: time the solver on ``--robot``'s stances, write ``--out``; returns the table."""
+    from trajopt.model.robots import load_robot
+
+    result = bench_suf(load_robot(args.robot), args.states, args.seed, repeats=args.repeats)
+    write_bench(result, Path(args.out))
+    return result.table()
