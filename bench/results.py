@@ -26,9 +26,6 @@ class Section:
 
 
 SECTIONS = (
-    Section("The main job (`make demo`)", "bench/demo.md", "make demo",
-            "anymal_kinova pick-place, 21 knots, planned with the shipped surrogate; every SUF is exact and "
-            "post hoc."),
     Section("Affine-SUF solver", "bench/suf.md", "suf bench suf --overwrite --out bench/suf.md"),
     Section("True SUF ρ*", "bench/true_suf-anymal_kinova.md",
             "suf bench true-suf --overwrite --robot anymal_kinova --states 500 "
@@ -69,10 +66,9 @@ SECTIONS = (
             "make checkpoints", "Round r is measured on fresh task instances planned with it."),
     Section("suf learn rounds: panda (shipped)", "checkpoints/panda/rounds.md", "make checkpoints"),
     Section("suf learn on a robot given only as a spec file (B1 + Z1)", "bench/learn-b1_z1.md",
-            "suf learn --robot b1z1.toml --budget-min 60 --workers 1 (spec in the file)"),
+            "make b1_z1"),
     Section("The spec-file robot's surrogate on held-out tasks (B1 + Z1)", "bench/compare-b1_z1.md",
-            "suf bench compare --overwrite --robot b1z1.toml --task pick-place --task hand-wheel "
-            "--checkpoint b1z1.toml=out/ck/b1_z1 --instances 3"),
+            "make b1_z1"),
     Section("suf learn rounds: anymal_kinova ρ* surrogate (shipped)",
             "checkpoints/anymal_kinova-true/rounds.md",
             "make true-checkpoints", "Target ρ*; share of suf-exact's ρ* gain on fresh instances."),
@@ -80,7 +76,6 @@ SECTIONS = (
             "checkpoints/panda-cone/rounds.md", "make cone-checkpoints"),
     Section("suf learn rounds: panda with 2 kg, cone-volume surrogate (shipped, g_F)",
             "checkpoints/panda-2kg-cone/rounds.md", "make cone-checkpoints"),
-    Section("Exploitation gap by round: panda ρ* surrogate", "bench/rounds-panda-true.md", "make compare"),
     Section("Shipped surrogate anymal_kinova", "checkpoints/anymal_kinova/card.md", "make checkpoints"),
     Section("Shipped surrogate panda", "checkpoints/panda/card.md", "make checkpoints"),
     Section("Shipped ρ* surrogate anymal_kinova", "checkpoints/anymal_kinova-true/card.md",
