@@ -23,6 +23,7 @@ from bench.machine import run_conditions
 from surrogate.errors import InvalidConfig, PlanFailed
 from trajopt.metrics.cone_volume import ForceCone, cone_volume
 from trajopt.model.robots import load_robot
+from trajopt.reports.figures import legend_below, pyplot
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.judge import judge_result
 from trajopt.transcription.solve import SolveOptions, solve_stage
@@ -255,25 +256,31 @@ def tables(result: dict) -> str:
     return text
 
 
+_STYLES = {"g_A": ("o", "-", 9), "g_B": ("v", "--", 6), "g_C": ("s", "-.", 6), "g_D": ("x", ":", 7),
+           "g_E": ("^", "-", 6), "g_F": ("D", "--", 5)}  # fmt: skip
+"""Marker, line style and marker size per objective: g_A's large hollow circles stay visible under g_D."""
+
+
 def plot_profiles(result: dict, path: Path) -> Path:
     """SUF over time on the fixed instance for every objective, one panel per payload (thesis Figure 12)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     payloads = list(dict.fromkeys(r["payload"] for r in result["records"]))
-    fig, axes = plt.subplots(1, len(payloads), figsize=(5.2 * len(payloads), 3.6), dpi=120, sharey=True)
-    for ax, payload in zip(np.atleast_1d(axes), payloads):
+    fig, axes = plt.subplots(1, len(payloads), figsize=(5.2 * len(payloads), 4.2), dpi=130, sharey=True,
+                             squeeze=False, layout="constrained")  # fmt: skip
+    for ax, payload in zip(axes[0], payloads):
         for r in result["records"]:
-            if r["payload"] == payload and r["instance"] == "fixed" and "suf_profile" in r:
-                ax.plot(r["time"], r["suf_profile"], marker=".", label=f"{r['label']} {r['objective']}")
+            if r["payload"] != payload or r["instance"] != "fixed" or "suf_profile" not in r:
+                continue
+            marker, line, size = _STYLES.get(r["label"], (".", "-", 6))
+            i = list(_STYLES).index(r["label"]) if r["label"] in _STYLES else len(_STYLES)
+            hollow = {"markerfacecolor": "none"} if marker in "os^vD" else {}
+            ax.plot(r["time"], r["suf_profile"], marker=marker, linestyle=line, ms=size, color=f"C{i}",
+                    label=f"{r['label']} {r['objective']}", **hollow)  # fmt: skip
         ax.set_title(f"payload: {payload}")
         ax.set_xlabel("time [s]")
         ax.grid(alpha=0.3)
-    np.atleast_1d(axes)[0].set_ylabel("exact affine SUF [N]")
-    np.atleast_1d(axes)[0].legend(fontsize=7)
-    fig.tight_layout()
+    axes[0, 0].set_ylabel("exact affine SUF [N]")
+    legend_below(fig, axes[0], ncol=3)
     save_figure(fig, path)
     plt.close(fig)
     return path

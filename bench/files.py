@@ -9,6 +9,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from surrogate.errors import InvalidConfig
+from trajopt.reports.figures import FIGURE_FORMATS, figure_path, figure_suffix
 
 
 def _temporary_sibling(path: Path) -> Path:
@@ -41,8 +42,12 @@ def write_atomic(path: str | Path, text: str) -> None:
 
 
 def save_figure(fig, path: str | Path, **kwargs) -> None:
-    """``fig.savefig(path)`` through a temporary sibling (the format is ``path``'s suffix)."""
-    path = Path(path)
+    """``fig.savefig(path)`` through a temporary sibling, in this run's figure format.
+
+    A ``.png``/``.pdf``/``.svg`` path takes the suffix of the run's format
+    (:func:`~trajopt.reports.figures.figure_format_of_run`, ``png`` by default).
+    """
+    path = figure_path(path) if Path(path).suffix.lstrip(".") in FIGURE_FORMATS else Path(path)
     part = _temporary_sibling(path)
     try:
         fig.savefig(part, format=path.suffix.lstrip(".") or None, **kwargs)
@@ -52,8 +57,12 @@ def save_figure(fig, path: str | Path, **kwargs) -> None:
 
 
 def outputs_of(out: str | Path, suffixes: Iterable[str]) -> list[Path]:
-    """The files a benchmark writes: ``out`` and ``out`` with each of ``suffixes`` (``.json``, ``.png``)."""
+    """The files a benchmark writes: ``out`` and ``out`` with each of ``suffixes`` (``.json``, ``.png``).
+
+    ``.png`` stands for this run's figure format (:func:`~trajopt.reports.figures.figure_suffix`).
+    """
     out = Path(out)
+    suffixes = [figure_suffix() if s == ".png" else s for s in suffixes]
     return [out] + [out.with_suffix(s) for s in suffixes if out.with_suffix(s) != out]
 
 

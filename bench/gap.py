@@ -20,6 +20,7 @@ from bench.files import save_figure, write_atomic
 from datagen.schema import LABELLED, TRUE_LABELLED
 from datagen.storage import read_dataset
 from surrogate.errors import UnlabelledDataset
+from trajopt.reports.figures import figure_path, pyplot
 from trajopt.reports.tables import markdown_table
 
 QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)
@@ -70,25 +71,39 @@ def _rounded(df: pd.DataFrame) -> pd.DataFrame:
     return df.assign(**{c: df[c].round(2) + 0.0 for c in numeric})
 
 
+GAP_ZERO = 1e-4
+"""A robot whose every gap is below this (relative) shows "0 (no gap)" instead of a histogram."""
+
+
 def histogram(df: pd.DataFrame, path: Path) -> None:
-    """One histogram of the gap [%] per robot, stances and plan knots overlaid."""
-    import matplotlib
+    """One histogram of the gap [%] per robot (share of states per bin), stances and plan knots overlaid.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    A robot without a gap (every state below :data:`GAP_ZERO`) gets its panel's statement instead.
+    """
+    plt = pyplot()
     robots = sorted(df.robot.unique())
-    fig, axes = plt.subplots(1, len(robots), figsize=(5.5 * len(robots), 3.8), squeeze=False)
-    bins = np.linspace(0, max(1.0, 100 * df.gap.max()), 41)
+    fig, axes = plt.subplots(1, len(robots), figsize=(5.5 * len(robots), 3.8), dpi=120, squeeze=False,
+                             layout="constrained")  # fmt: skip
     for ax, robot in zip(axes[0], robots, strict=True):
-        for source, g in df[df.robot == robot].groupby("source"):
-            ax.hist(100 * g.gap, bins=bins, density=True, alpha=0.6, label=f"{source} ({len(g)})")
+        mine = df[df.robot == robot]
         ax.set_title(robot)
+        if (mine.gap.abs() < GAP_ZERO).all():
+            counts = ", ".join(f"{len(g)} {source}" for source, g in mine.groupby("source"))
+            ax.text(0.5, 0.5, f"gap 0 (no gap): ρ* = ρ_affine\nat every state ({counts})", ha="center",
+                    va="center", transform=ax.transAxes, fontsize=11)  # fmt: skip
+            ax.set(xticks=[], yticks=[])
+            continue
         ax.set_xlabel("(ρ* − ρ_affine) / ρ*  [%]")
-        ax.set_ylabel("density")
-        ax.legend()
-    fig.tight_layout()
-    save_figure(fig, path, dpi=120)
+        ax.set_ylabel("states per bin [%]")
+        bins = np.linspace(0, max(1.0, 100 * mine.gap.max()), 41)
+        for i, (source, g) in enumerate(mine.groupby("source")):
+            weights = np.full(len(g), 100 / len(g))
+            ax.hist(100 * g.gap, bins=bins, weights=weights, alpha=0.35, color=f"C{i}")
+            ax.hist(100 * g.gap, bins=bins, weights=weights, histtype="step", lw=1.5, color=f"C{i}",
+                    label=f"{source} ({len(g)} states)")  # fmt: skip
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", frameon=False)
+    save_figure(fig, path)
     plt.close(fig)
 
 
@@ -107,7 +122,7 @@ def write_gap(folders: list[str | Path], out: Path) -> str:
         + _table(dist)
         + "\n\n## Which constraints make the affine rule conservative\n\n"
         "Binding kinds of the affine SOCP (DESIGN §3.1) against those limiting ρ*'s worst radial LP "
-        "(DESIGN §3.2).\n\n" + _table(attr) + f"\n\n![gap histogram]({out.with_suffix('.png').name})\n"
+        "(DESIGN §3.2).\n\n" + _table(attr) + f"\n\n![gap histogram]({figure_path(out).name})\n"
     )
     out.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(out, text)

@@ -13,6 +13,7 @@ from surrogate.errors import InvalidConfig
 from training.cli.common import (
     DEFAULT_ROBOT,
     ROBOT_HELP,
+    add_figure_format,
     knot_count,
     nonnegative_int,
     positive_float,
@@ -21,6 +22,7 @@ from training.cli.common import (
 )
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import load_robot
+from trajopt.reports.figures import figure_path
 from trajopt.transcription.problem import SURROGATE_FORMS
 
 
@@ -75,7 +77,7 @@ def cmd_bench_chapter3(args: argparse.Namespace) -> int:
     out = Path(args.out)
     write_chapter3(result, out)
     print(tables(result))
-    print(f"written: {out}, {out.with_suffix('.json')} and {out.with_suffix('.png')}")
+    print(f"written: {out}, {out.with_suffix('.json')} and {figure_path(out)}")
     return 0
 
 
@@ -98,7 +100,7 @@ def cmd_bench_trajopt(args: argparse.Namespace) -> int:
     out = Path(args.out)
     write_bench_trajopt(result, out)
     print(tables(result))
-    print(f"written: {out}, {out.with_suffix('.json')} and {out.with_suffix('.png')}")
+    print(f"written: {out}, {out.with_suffix('.json')} and {figure_path(out)}")
     return 0
 
 
@@ -163,7 +165,7 @@ def cmd_bench_gap(args: argparse.Namespace) -> int:
     from bench.gap import write_gap
 
     print(write_gap(args.data, Path(args.out)))
-    print(f"written: {args.out}, its .json and .png")
+    print(f"written: {args.out}, its .json and {figure_path(args.out).suffix}")
     return 0
 
 
@@ -386,3 +388,4 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--root", default=".", help="project folder holding bench/ and checkpoints/")
     add_out_file(p, "docs/RESULTS.md", help="the results page to write")
     p.set_defaults(func=guarded(cmd_bench_results, ()), outputs={"out": "file"})
+    add_figure_format(bench_sub, ("chapter3", "trajopt", "gap"))  # the benchmarks that draw a figure

@@ -16,6 +16,8 @@ __all__ = [
     "DEFAULT_ROBOT",
     "ROBOT_HELP",
     "SEED_MAX",
+    "add_figure_format",
+    "add_format_option",
     "bounded_float",
     "bounded_int",
     "finite_float",
@@ -123,3 +125,35 @@ nonnegative_float = _number(float, 0.0, strict=False)
 finite_float = _number(float, None, strict=False)
 seed_int = bounded_int(0, SEED_MAX)
 ipopt_print_level = bounded_int(0, 12)
+
+
+def add_format_option(parser: argparse.ArgumentParser) -> None:
+    """``--format png|pdf|svg``: the file format of the figures the command writes."""
+    from trajopt.reports.figures import FIGURE_FORMATS
+
+    parser.add_argument("--format", choices=FIGURE_FORMATS, default="png",
+                        help="file format of the figures")  # fmt: skip
+
+
+def add_figure_format(subparsers, names) -> None:
+    """Give the commands ``names`` of ``subparsers`` ``--format``; their figures are written in it.
+
+    Each command's ``func`` then runs inside
+    :func:`~trajopt.reports.figures.figure_format_of_run`, so the figures written deep inside
+    a benchmark (``bench.files.save_figure``) take the format's suffix.
+    """
+    import functools
+
+    from trajopt.reports.figures import figure_format_of_run
+
+    for name in names:
+        parser = subparsers.choices[name]
+        add_format_option(parser)
+        func = parser.get_default("func")
+
+        @functools.wraps(func)
+        def run(args, func=func):
+            with figure_format_of_run(args.format):
+                return func(args)
+
+        parser.set_defaults(func=run)

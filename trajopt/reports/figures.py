@@ -1,0 +1,89 @@
+"""What every figure of the package shares: the file formats, pyplot, knot axes and outside legends.
+
+A figure's format is the suffix of its file (``png``, ``pdf`` or ``svg``). The commands that
+write several figures deep inside a benchmark set it for their run with
+:func:`figure_format_of_run`; :func:`figure_path` gives a figure's file in that format.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import contextvars
+from pathlib import Path
+
+FIGURE_FORMATS = ("png", "pdf", "svg")
+"""The formats a figure can be written in (the suffix of its file)."""
+
+_RUN_FORMAT = contextvars.ContextVar("figure_format", default="png")
+
+
+def check_format(fmt: str) -> str:
+    """``fmt`` when it is one of :data:`FIGURE_FORMATS`; raises ``ValueError`` otherwise."""
+    if fmt not in FIGURE_FORMATS:
+        raise ValueError(f"figure format {fmt!r} is not one of {', '.join(FIGURE_FORMATS)}")
+    return fmt
+
+
+@contextlib.contextmanager
+def figure_format_of_run(fmt: str):
+    """Within the ``with`` block, :func:`figure_path` and :func:`figure_suffix` use ``fmt``."""
+    token = _RUN_FORMAT.set(check_format(fmt))
+    try:
+        yield fmt
+    finally:
+        _RUN_FORMAT.reset(token)
+
+
+def figure_suffix() -> str:
+    """The suffix of this run's figures (``.png`` unless :func:`figure_format_of_run` says otherwise)."""
+    return "." + _RUN_FORMAT.get()
+
+
+def figure_path(path: str | Path) -> Path:
+    """``path`` with the suffix of this run's figure format."""
+    return Path(path).with_suffix(figure_suffix())
+
+
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend (no display needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def knot_axis(ax, knots) -> None:
+    """A log x axis with a plain tick at each knot count (11, 21, 41, 81) and no minor labels."""
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
+
+    values = sorted({int(k) for k in knots})
+    ax.set_xscale("log")
+    ax.xaxis.set_major_locator(FixedLocator(values))
+    ax.set_xticklabels([str(k) for k in values])
+    ax.xaxis.set_minor_locator(NullLocator())
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    if values:
+        ax.set_xlim(values[0] / 1.15, values[-1] * 1.15)
+
+
+def legend_below(fig, axes, ncol: int = 3, fontsize: float = 8) -> None:
+    """One legend for the whole figure under its axes, from the labelled artists of ``axes``.
+
+    The figure needs ``layout="constrained"`` (which makes room for the legend).
+    """
+    handles, labels = {}, []
+    for ax in axes:
+        for h, label in zip(*ax.get_legend_handles_labels()):
+            if label not in handles:
+                handles[label] = h
+                labels.append(label)
+    fig.legend([handles[label] for label in labels], labels, loc="outside lower center", ncol=ncol,
+               fontsize=fontsize, frameon=False)  # fmt: skip
+
+
+def legend_right(ax, fontsize: float = 8) -> None:
+    """The legend of ``ax`` outside it, on its right."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize=fontsize,
+              frameon=False)  # fmt: skip
