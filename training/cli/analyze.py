@@ -7,10 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
-from training.cli.common import nonnegative_int
+from training.cli.common import add_format_option, nonnegative_int
+from trajopt.reports.figures import FIGURE_FORMATS
 from trajopt.reports.tables import markdown_table
 
-ANALYSIS_FILES = ("suf_true.png", "limb_lock.png", "frames.png", "polytope.png", "polytope.html",
+FIGURES = ("suf_true", "limb_lock", "frames", "polytope")
+ANALYSIS_FILES = (*(f"{f}.{ext}" for f in FIGURES for ext in FIGURE_FORMATS), "frames.html", "polytope.html",
                   "analysis.json")  # fmt: skip
 """Every file ``suf analyze`` may write into its folder."""
 
@@ -19,6 +21,14 @@ def is_analysis_folder(path: Path) -> bool:
     """``path`` is a folder written by ``suf analyze``: its files only, with ``analysis.json``."""
     names = {p.name for p in Path(path).iterdir()} if Path(path).is_dir() else set()
     return "analysis.json" in names and names <= set(ANALYSIS_FILES)
+
+
+def frame_list(text: str) -> tuple[str, ...]:
+    """``F1,F2,…`` as a tuple of frame names (checked against the robot later)."""
+    names = tuple(n.strip() for n in text.split(","))
+    if not all(names):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of frame names")
+    return names
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
@@ -33,9 +43,9 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     robot, traj, note = load_trajectory(args.trajectory, args.robot)
     if note:
         print(note)
-    a = analyse(robot, traj, tuple(args.frame or ()), args.knot)
+    a = analyse(robot, traj, args.frames, args.knot)
     with staged_folder(out, "robustness analysis", is_analysis_folder, overwrite=args.overwrite) as staging:
-        written = write_analysis(robot, traj, a, staging)
+        written = write_analysis(robot, traj, a, staging, args.format)
     paths = {name: out / path.name for name, path in written.items()}
     p = a.polytope
     rows = [
@@ -63,13 +73,16 @@ def register(sub, bench_sub) -> None:
     """Add ``suf analyze``."""
     p = sub.add_parser("analyze", help="robustness views of a saved trajectory (PNG, JSON, HTML)")
     p.add_argument("trajectory", help="trajectory.npz written by suf plan (or its folder)")
-    p.add_argument("--frame", action="append", help="frame for the SUF-along-the-body view (repeatable)")
+    p.add_argument("--frames", type=frame_list, default=(), metavar="F1,F2,...",
+                   help="frames of the whole-body view: the SUF at each over the motion "
+                   "(default: along the EE's chain, a third, two thirds and the EE)")  # fmt: skip
     p.add_argument(
         "--knot", type=nonnegative_int, help="knot of the force-polytope view (default: smallest affine SUF)"
     )
     p.add_argument(
         "--robot", help="judge with this robot (a name or .toml) instead of the one stored in the file"
     )
+    add_format_option(p)
     p.add_argument("--out", required=True, help="output folder (written whole when the analysis is done)")
     p.add_argument("--overwrite", action="store_true", help="replace an analysis already in --out, whole")
     p.set_defaults(func=cmd_analyze, outputs={"out": "folder"})

@@ -12,6 +12,7 @@ from surrogate.errors import InvalidTask, PlanFailed
 from training.cli.common import (
     KNOTS_MAX,
     ROBOT_HELP,
+    add_format_option,
     finite_float,
     ipopt_print_level,
     knot_count,
@@ -134,7 +135,7 @@ def _write_plan(args, chain, judgement, chain_suf, learned) -> dict[str, Path]:
     out = Path(args.out)
     with staged_folder(out, "plan", is_plan_folder, overwrite=args.overwrite) as staging:
         written = write_outputs(chain, judgement, staging, chain_suf, html=not args.no_html,
-                                meshes=args.meshes, learned=learned)  # fmt: skip
+                                meshes=args.meshes, learned=learned, fmt=args.format)  # fmt: skip
     return {name: out / path.name for name, path in written.items()}
 
 
@@ -303,6 +304,7 @@ def register(sub, bench_sub) -> None:
     )
     p.add_argument("--no-html", action="store_true", help="skip the 3-D HTML animation")
     p.add_argument("--meshes", action="store_true", help="embed the visual meshes in the HTML (~100 MB)")
+    add_format_option(p)
     p.add_argument("--out", default="out/plan", help="output folder (written whole when the plan is done)")
     p.add_argument("--overwrite", action="store_true", help="replace a plan already in --out, whole")
     p.set_defaults(func=cmd_plan, outputs={"out": "folder"})

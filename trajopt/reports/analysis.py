@@ -77,6 +77,22 @@ def default_frames(robot: Robot) -> tuple[str, ...]:
     return (*dict.fromkeys(out), robot.spec.ee_frame)
 
 
+def force_frames(robot: Robot) -> tuple[str, ...]:
+    """The frames a force can act at: body and operational frames that some joint moves."""
+    kinds = ("BODY", "OP_FRAME")
+    return tuple(f.name for f in robot.model.frames if f.parentJoint > 0 and f.type.name in kinds)
+
+
+def check_frames(robot: Robot, frames: tuple[str, ...]) -> tuple[str, ...]:
+    """``frames`` if each is in :func:`force_frames`; else :class:`BadTrajectory` listing the valid ones."""
+    valid = force_frames(robot)
+    unknown = [f for f in frames if f not in valid]
+    if unknown:
+        raise BadTrajectory(f"{robot.name} has no frame a force can act at named {', '.join(unknown)}; "
+                            f"valid frames: {', '.join(valid)}")  # fmt: skip
+    return frames
+
+
 @dataclass(frozen=True)
 class Polytope:
     """``F`` at one knot: boundary points over a sphere of directions, and its hull."""
@@ -125,7 +141,7 @@ class Analysis:
     limb_drop: dict[str, np.ndarray]
     """Contact → relative SUF drop when that limb is locked (NaN where it swings)."""
     frame_suf: dict[str, np.ndarray]
-    """Frame → affine SUF of a force at that frame."""
+    """Frame → affine SUF of a force at that frame, per knot (the whole-body view, thesis §7.2.2)."""
     polytope: Polytope
 
 
@@ -133,11 +149,8 @@ def analyse(
     robot: Robot, traj: Trajectory, frames: tuple[str, ...] = (), knot: int | None = None
 ) -> Analysis:
     """Compute :class:`Analysis`; ``knot`` defaults to the knot of smallest affine SUF."""
+    frames = check_frames(robot, tuple(dict.fromkeys(frames))) if frames else default_frames(robot)
     states = traj.states(robot)
-    frames = frames or default_frames(robot)
-    unknown = [f for f in frames if not robot.model.existFrame(f)]
-    if unknown:
-        raise BadTrajectory(f"{robot.name} has no frame {', '.join(unknown)}")
     solver = SufBatchSolver(robot)
     affine_results = solver.solve_many(states)
     affine = np.array([r.rho for r in affine_results])

@@ -9,72 +9,97 @@ import numpy as np
 
 from trajopt.model.robots import Robot, frame_index
 from trajopt.reports.analysis import Analysis
+from trajopt.reports.figures import check_format, legend_below, plain_log_y, pyplot
+from trajopt.reports.plan_files import draw_suf_band
 from trajopt.reports.viewer import SPHERE_M_PER_N
 from trajopt.transcription.trajectory import Trajectory
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _time_plot(draw, ylabel: str, title: str, path: Path) -> Path:
-    """A PNG of quantities over time; ``draw(ax)`` adds the curves."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=120)
+def _time_plot(draw, ylabel: str, title: str, path: Path, ncol: int = 2) -> Path:
+    """A figure of quantities over time, its legend below the axes; ``draw(ax)`` adds the curves."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=130, layout="constrained")
+    ax.set_axisbelow(True)
     draw(ax)
     ax.set_xlabel("time [s]")
     ax.set_ylabel(ylabel)
-    ax.set_title(title)
+    ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
+    legend_below(fig, [ax], ncol=ncol)
     fig.savefig(path)
     plt.close(fig)
     return path
 
 
+_MARKERS = "osD^vP*X"
+
+
 def _line_plot(t, series: dict[str, np.ndarray], ylabel: str, title: str, path: Path) -> Path:
+    """One line per series, each with its own marker."""
+
     def draw(ax):
-        for name, y in series.items():
-            ax.plot(t, y, "o-", ms=3, label=name)
+        for i, (name, y) in enumerate(series.items()):
+            ax.plot(t, y, marker=_MARKERS[i % len(_MARKERS)], ms=4, label=name)
 
     return _time_plot(draw, ylabel, title, path)
 
 
 def plot_suf_band(a: Analysis, title: str, path: Path) -> Path:
     """Affine SUF and the certified ρ* band over time."""
+    return _time_plot(lambda ax: draw_suf_band(ax, a.t, a.affine, a.true_bounds), "SUF [N]", title, path)
+
+
+def plot_frames(a: Analysis, title: str, path: Path) -> Path:
+    """The affine SUF of a force at each frame over time (log axis when they differ by 5×), minima named."""
 
     def draw(ax):
-        ax.plot(a.t, a.affine, "o-", ms=3, label="affine SUF ρ (DESIGN §3.1)")
-        ax.fill_between(a.t, a.true_bounds[:, 0], a.true_bounds[:, 1], color="C2", alpha=0.4)
-        ax.plot(a.t, a.true_bounds[:, 0], "s-", ms=3, color="C2", label="true SUF ρ*, certified band (§3.2)")
+        for i, (name, y) in enumerate(a.frame_suf.items()):
+            low = int(np.nanargmin(y)) if np.isfinite(y).any() else None
+            where = "no finite SUF" if low is None else f"min {y[low]:.1f} N at {a.t[low]:.2f} s"
+            ax.plot(a.t, y, marker=_MARKERS[i % len(_MARKERS)], ms=4, label=f"{name} ({where})")
+        values = np.array([v for y in a.frame_suf.values() for v in y if np.isfinite(v) and v > 0])
+        if values.size and values.max() > 5 * values.min():
+            plain_log_y(ax)
 
-    return _time_plot(draw, "SUF [N]", title, path)
+    return _time_plot(draw, "affine SUF of a force at the frame [N]", title, path)
 
 
 def plot_polytope(a: Analysis, path: Path) -> Path:
-    """Matplotlib 3-D view of ``F`` at the chosen knot with the affine and true balls."""
-    plt = _pyplot()
+    """Matplotlib 3-D view of ``F`` at the chosen knot: its hull, the ρ* ball (shaded) and the affine ball.
+
+    The affine ball is a wireframe drawn last, so it stays visible inside the ρ* ball (equal
+    radii on a fixed base); a legend names each element and its radius.
+    """
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    plt = pyplot()
     p = a.polytope
-    fig = plt.figure(figsize=(5.5, 5.5), dpi=120)
-    ax = fig.add_subplot(projection="3d")
-    ax.plot_trisurf(p.points[:, 0], p.points[:, 1], p.points[:, 2], triangles=p.faces, alpha=0.25,
-                    color="C0", edgecolor="C0", linewidth=0.2)  # fmt: skip
-    u, v = np.mgrid[0 : 2 * np.pi : 30j, 0 : np.pi : 15j]
-    for r, color in ((p.rho_affine, "C1"), (p.rho_true, "C2")):
-        ax.plot_wireframe(r * np.cos(u) * np.sin(v), r * np.sin(u) * np.sin(v), r * np.cos(v), color=color,
-                          linewidth=0.4)  # fmt: skip
+    fig = plt.figure(figsize=(6.0, 5.6), dpi=130)
+    ax = fig.add_subplot(projection="3d", computed_zorder=False)
+    ax.plot_trisurf(p.points[:, 0], p.points[:, 1], p.points[:, 2], triangles=p.faces, alpha=0.12,
+                    color="C0", edgecolor="C0", linewidth=0.15, zorder=1)  # fmt: skip
+    u, v = np.mgrid[0 : 2 * np.pi : 36j, 0 : np.pi : 18j]
+    sphere = np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)
+    ax.plot_surface(*(p.rho_true * c for c in sphere), color="C2", alpha=0.35, linewidth=0, zorder=2)
+    ax.plot_wireframe(*(p.rho_affine * c for c in sphere), color="C1", linewidth=0.7, rstride=3, cstride=3,
+                      zorder=3)  # fmt: skip
+    closest = p.points[np.argmin(np.linalg.norm(p.points, axis=1))]
+    nearest = float(np.linalg.norm(closest))
+    ax.scatter(*closest, color="k", s=18, zorder=4)
     lim = float(np.abs(p.points).max())
     ax.set(xlim=(-lim, lim), ylim=(-lim, lim), zlim=(-lim, lim), xlabel="f_x [N]", ylabel="f_y [N]",
            zlabel="f_z [N]")  # fmt: skip
-    balls = f"affine ball {p.rho_affine:.1f} N (orange), ρ* ball {p.rho_true:.1f} N (green)"
-    ax.set_title(f"F at knot {p.knot}: {balls}", fontsize=8)
-    fig.tight_layout()
+    ax.set_box_aspect((1, 1, 1))
+    handles = [
+        Patch(color="C0", alpha=0.3, label=f"force polytope F ({len(p.points)} radial LPs)"),
+        Patch(color="C2", alpha=0.5, label=f"ρ* ball, radius {p.rho_true:.1f} N (certified lower)"),
+        Line2D([], [], color="C1", lw=1.2, label=f"affine SUF ball, radius {p.rho_affine:.1f} N"),
+        Line2D([], [], color="k", marker="o", lw=0, ms=4, label=f"nearest sampled point, {nearest:.1f} N"),
+    ]
+    fig.legend(handles=handles, loc="lower center", ncol=2, fontsize=7, frameon=False)
+    ax.set_title(f"force polytope F at the EE, knot {p.knot}", fontsize=9)
+    fig.subplots_adjust(left=0.02, right=0.95, top=0.95, bottom=0.12)
     fig.savefig(path)
     plt.close(fig)
     return path
@@ -112,18 +137,23 @@ def polytope_html(robot: Robot, traj: Trajectory, a: Analysis, path: Path) -> Pa
     return path
 
 
-def write_analysis(robot: Robot, traj: Trajectory, a: Analysis, out: Path) -> dict[str, Path]:
-    """Write every file into ``out``; returns their paths."""
+def write_analysis(
+    robot: Robot, traj: Trajectory, a: Analysis, out: Path, fmt: str = "png"
+) -> dict[str, Path]:
+    """Write every file into ``out`` (the figures as ``<name>.<fmt>``); returns their paths."""
+    from trajopt.reports.viewer import write_animation_html
+
     out.mkdir(parents=True, exist_ok=True)
-    title = f"{robot.name} · {traj.task} · {traj.objective}"
-    paths = {"suf": plot_suf_band(a, title, out / "suf_true.png")}
+    title, ext = f"{robot.name} · {traj.task} · {traj.objective}", check_format(fmt)
+    paths = {"suf": plot_suf_band(a, title, out / f"suf_true.{ext}")}
     if a.limb_drop:
         drop = {c: 100 * d for c, d in a.limb_drop.items()}
         paths["limb_lock"] = _line_plot(a.t, drop, "SUF drop when locked [%]", f"limb lock · {title}",
-                                        out / "limb_lock.png")  # fmt: skip
-    paths["frames"] = _line_plot(a.t, a.frame_suf, "affine SUF at the frame [N]", f"frames · {title}",
-                                 out / "frames.png")  # fmt: skip
-    paths["polytope"] = plot_polytope(a, out / "polytope.png")
+                                        out / f"limb_lock.{ext}")  # fmt: skip
+    paths["frames"] = plot_frames(a, f"SUF along the body · {title}", out / f"frames.{ext}")
+    paths["frames_html"] = write_animation_html(robot, traj.q, a.affine, traj.step, out / "frames.html",
+                                                frame_suf=a.frame_suf)  # fmt: skip
+    paths["polytope"] = plot_polytope(a, out / f"polytope.{ext}")
     paths["polytope_html"] = polytope_html(robot, traj, a, out / "polytope.html")
     p = a.polytope
     payload = {

@@ -87,3 +87,12 @@ def legend_right(ax, fontsize: float = 8) -> None:
     """The legend of ``ax`` outside it, on its right."""
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize=fontsize,
               frameon=False)  # fmt: skip
+
+
+def plain_log_y(ax) -> None:
+    """A log y axis with plain numbers (``50``, ``200``) as labels, minor labels only where majors are few."""
+    from matplotlib.ticker import LogFormatter, ScalarFormatter
+
+    ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(ScalarFormatter())
+    ax.yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(2, 0.5)))

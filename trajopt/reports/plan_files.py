@@ -12,10 +12,11 @@ from pathlib import Path
 import numpy as np
 
 from trajopt import __version__
+from trajopt.reports.figures import check_format, legend_below, pyplot
 from trajopt.transcription.judge import Judgement
 from trajopt.transcription.solve import TrajOptResult
 
-PLAN_FILES = ("trajectory.npz", "summary.json", "suf.png", "animation.html")
+PLAN_FILES = ("trajectory.npz", "summary.json", "suf.png", "suf.pdf", "suf.svg", "animation.html")
 """Every file ``suf plan`` may write into its folder."""
 
 
@@ -80,27 +81,46 @@ def summary(chain: list[TrajOptResult], judgement: Judgement, chain_suf: list[fl
     }
 
 
+_TARGET_NAMES = {"affine": "learned the affine SUF", "": "learned the affine SUF", "true": "learned ρ* lower",
+                 "cone": "learned ∛ cone volume", "best": "learned ρ_best"}  # fmt: skip
+
+
+def band_label(bounds: np.ndarray) -> str:
+    """Legend entry of the certified ρ* band, with its widest ``upper − lower`` [N]."""
+    width = np.nanmax(bounds[:, 1] - bounds[:, 0]) if np.isfinite(bounds).any() else np.nan
+    if not np.isfinite(width):
+        shown = "not computed"
+    else:
+        shown = "width < 0.01 N: lower = upper" if width < 0.005 else f"widest {width:.2f} N"
+    return f"certified ρ* band, lower–upper ({shown})"
+
+
+def draw_suf_band(ax, t: np.ndarray, affine: np.ndarray, bounds: np.ndarray) -> None:
+    """The affine SUF, ρ*'s certified band (shaded, outlined, above the grid) and its lower bound."""
+    ax.set_axisbelow(True)
+    ax.fill_between(t, bounds[:, 0], bounds[:, 1], color="C2", alpha=0.35, edgecolor="C2", lw=1.2, zorder=2,
+                    label=band_label(bounds))  # fmt: skip
+    ax.plot(t, affine, "o-", ms=7, mfc="none", color="C0", zorder=3, label="affine SUF ρ (exact, post hoc)")
+    ax.plot(t, bounds[:, 0], "s--", ms=3, color="C2", zorder=4, label="true SUF ρ* (certified lower bound)")
+
+
 def plot_suf(result: TrajOptResult, judgement: Judgement, path: Path) -> Path:
-    """PNG of the exact SUF and ρ* band over time (and the optimiser's ρ for ``suf-exact``)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    traj, bounds = result.trajectory, judgement.rho_star
+    """The exact SUF, ρ*'s certified band, the surrogate's ρ̂ and the optimiser's ρ (when there) over time."""
+    plt = pyplot()
+    traj = result.trajectory
     t = traj.t[:-1]
-    fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=120)
-    ax.plot(t, judgement.affine, "o-", label="affine SUF ρ (post hoc)")
-    ax.fill_between(t, bounds[:, 0], bounds[:, 1], color="C2", alpha=0.4)
-    ax.plot(t, bounds[:, 0], "s-", color="C2", ms=3, label="true SUF ρ* (certified band)")
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=130, layout="constrained")
+    draw_suf_band(ax, t, judgement.affine, judgement.rho_star)
+    if judgement.prediction is not None:
+        learned = _TARGET_NAMES.get(judgement.target, judgement.target)
+        ax.plot(t, judgement.prediction, "^:", ms=5, color="C3", zorder=5, label=f"surrogate ρ̂ ({learned})")
     if "rho" in result.blocks:
-        ax.plot(t, result.blocks["rho"].ravel(), "x--", label="optimiser ρ")
+        ax.plot(t, result.blocks["rho"].ravel(), "x--", color="C1", zorder=5, label="optimiser ρ")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("SUF [N]")
     ax.set_title(f"{traj.robot} · {traj.task} · {result.objective} ({traj.knots} knots)")
     ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
+    legend_below(fig, [ax], ncol=2)
     fig.savefig(path)
     plt.close(fig)
     return path
@@ -114,8 +134,9 @@ def write_outputs(
     html: bool = True,
     meshes: bool = False,
     learned: list[float] | None = None,
+    fmt: str = "png",
 ) -> dict[str, Path]:
-    """Write every file of ``suf plan`` into ``out``; returns their paths.
+    """Write every file of ``suf plan`` into ``out`` (the SUF plot as ``suf.<fmt>``); returns their paths.
 
     ``out`` is written in place: the CLI passes a staging folder that replaces ``--out`` whole.
     """
@@ -124,7 +145,7 @@ def write_outputs(
     traj = result.trajectory.with_results(suf=judgement.affine, suf_true=judgement.rho_star)
     paths = {
         "trajectory": traj.to_npz(out / "trajectory.npz"),
-        "plot": plot_suf(result, judgement, out / "suf.png"),
+        "plot": plot_suf(result, judgement, out / f"suf.{check_format(fmt)}"),
     }
     (out / "summary.json").write_text(
         json.dumps(summary(chain, judgement, chain_suf, learned), indent=2) + "\n"

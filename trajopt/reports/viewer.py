@@ -1,7 +1,8 @@
 """A self-contained HTML 3-D animation of a trajectory (meshcat's static export).
 
-The robot's visual meshes move knot by knot; a translucent sphere at the EE has a radius
-proportional to the exact SUF at that knot. The file opens in a browser with no server.
+The robot moves knot by knot; a translucent sphere at the EE (or one at each of several
+frames, the whole-body view of ``suf analyze``) has a radius proportional to the exact SUF
+at that knot. The file opens in a browser with no server.
 """
 
 from __future__ import annotations
@@ -106,23 +107,63 @@ def segment_transform(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return T
 
 
-def write_animation_html(
-    robot: Robot, q: np.ndarray, suf: np.ndarray, dt: float, path: Path, meshes: bool = False
-) -> Path:
-    """Write ``path`` (HTML); ``q`` is (M, n_q), ``suf`` the SUF per knot (NaN hides the sphere).
+SPHERE_COLOURS = (0x2E86DE, 0xE67E22, 0x27AE60, 0xC0392B, 0x8E44AD, 0x16A085, 0xD35400, 0x7F8C8D)
+"""Colours of the SUF spheres, one per frame in the order given."""
 
-    By default the robot is a stick figure (joints and links, about 1 MB of HTML); with
-    ``meshes=True`` its visual meshes are embedded (about 100 MB for anymal_kinova).
+
+def _sphere_radius(suf: np.ndarray, k: int) -> float:
+    """Radius [m] of the SUF sphere at knot ``k`` (the last knot repeats the previous one; NaN hides it)."""
+    rho = suf[min(k, len(suf) - 1)] if len(suf) else np.nan
+    return SPHERE_M_PER_N * rho if np.isfinite(rho) and rho > 0 else 1e-6
+
+
+def _add_stick_figure(vis, model: pin.Model, data: pin.Data, q0: np.ndarray, frames: list[int]) -> None:
+    """The stick figure's links and frame markers (placed per knot by :func:`_stick_poses`)."""
+    import meshcat.geometry as g
+
+    pin.framesForwardKinematics(model, data, q0)
+    link = g.MeshLambertMaterial(color=0x555555)
+    for i in range(len(stick_segments(model, data, frames))):
+        vis[f"robot/link{i}"].set_object(g.Cylinder(1.0, 0.02), link)
+    for f in frames:
+        vis[f"robot/{model.frames[f].name}"].set_object(g.Sphere(0.03), g.MeshLambertMaterial(color=0xE67E22))
+
+
+def _stick_poses(model: pin.Model, data: pin.Data, frames: list[int]) -> dict[str, np.ndarray]:
+    """The stick figure's node transforms at the configuration of ``data``."""
+    import meshcat.transformations as tf
+
+    segments = stick_segments(model, data, frames)
+    poses = {f"robot/link{i}": segment_transform(a, b) for i, (a, b) in enumerate(segments)}
+    for f in frames:
+        poses[f"robot/{model.frames[f].name}"] = tf.translation_matrix(data.oMf[f].translation)
+    return poses
+
+
+def write_animation_html(
+    robot: Robot, q: np.ndarray, suf: np.ndarray, dt: float, path: Path, meshes: bool = False,
+    frame_suf: dict[str, np.ndarray] | None = None,
+) -> Path:  # fmt: skip
+    """Write ``path`` (HTML); ``q`` is (M, n_q), ``suf`` the SUF per knot at the EE (NaN hides the sphere).
+
+    ``frame_suf`` (frame → SUF per knot) draws a sphere at each of those frames instead, radius
+    :data:`SPHERE_M_PER_N` per newton, colours :data:`SPHERE_COLOURS` in order. By default the
+    robot is a stick figure (about 1 MB of HTML); ``meshes=True`` embeds its visual meshes.
     """
     import meshcat.geometry as g
     import meshcat.transformations as tf
     from meshcat.animation import Animation
 
     model, visual = visual_model(robot) if meshes else (robot.model, None)
-    data = model.createData()
-    vis = static_visualizer()
+    data, vis = model.createData(), static_visualizer()
     frames = [frame_index(model, f) for f in (*robot.spec.contact_frames, robot.spec.ee_frame)]
-    viz = None
+    spheres = frame_suf if frame_suf else {robot.spec.ee_frame: suf}
+    nodes = {name: ("suf" if not frame_suf else f"suf/{name}", frame_index(model, name)) for name in spheres}
+    for i, (node, _) in enumerate(nodes.values()):
+        colour = SPHERE_COLOURS[i % len(SPHERE_COLOURS)]
+        vis[node].set_object(
+            g.Sphere(1.0), g.MeshLambertMaterial(color=colour, opacity=0.35, transparent=True)
+        )
     if meshes:
         from pinocchio.visualize import MeshcatVisualizer
 
@@ -131,36 +172,20 @@ def write_animation_html(
         viz.loadViewerModel()
         vdata = visual.createData()
     else:
-        pin.framesForwardKinematics(model, data, q[0])
-        link = g.MeshLambertMaterial(color=0x555555)
-        for i in range(len(stick_segments(model, data, frames))):
-            vis[f"robot/link{i}"].set_object(g.Cylinder(1.0, 0.02), link)
-        for f in frames:
-            vis[f"robot/{model.frames[f].name}"].set_object(
-                g.Sphere(0.03), g.MeshLambertMaterial(color=0xE67E22)
-            )
-    vis["suf"].set_object(
-        g.Sphere(1.0), g.MeshLambertMaterial(color=0x2E86DE, opacity=0.35, transparent=True)
-    )
-    ee = frame_index(model, robot.spec.ee_frame)
+        _add_stick_figure(vis, model, data, q[0], frames)
     anim = Animation(default_framerate=max(1, int(round(1.0 / dt))))
     for k, qk in enumerate(q):
         pin.framesForwardKinematics(model, data, qk)
-        rho = suf[min(k, len(suf) - 1)] if len(suf) else np.nan
-        radius = SPHERE_M_PER_N * rho if np.isfinite(rho) and rho > 0 else 1e-6
-        poses = {"suf": tf.translation_matrix(data.oMf[ee].translation) @ tf.scale_matrix(radius)}
-        if viz is not None:
+        poses = {node: tf.translation_matrix(data.oMf[fid].translation) @ tf.scale_matrix(
+            _sphere_radius(spheres[name], k)) for name, (node, fid) in nodes.items()}  # fmt: skip
+        if meshes:
             pin.updateGeometryPlacements(model, data, visual, vdata)
-            for i, obj in enumerate(visual.geometryObjects):
-                poses[viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)] = vdata.oMg[i].homogeneous
+            poses.update({viz.getViewerNodeName(obj, pin.GeometryType.VISUAL): vdata.oMg[i].homogeneous
+                          for i, obj in enumerate(visual.geometryObjects)})  # fmt: skip
         else:
-            for i, (a, b) in enumerate(stick_segments(model, data, frames)):
-                poses[f"robot/link{i}"] = segment_transform(a, b)
-            for f in frames:
-                poses[f"robot/{model.frames[f].name}"] = tf.translation_matrix(data.oMf[f].translation)
-        if k == 0:  # the still scene shows the first knot
-            for name, T in poses.items():
-                vis[name].set_transform(T)
+            poses.update(_stick_poses(model, data, frames))
+        for name, T in poses.items() if k == 0 else ():  # the still scene shows the first knot
+            vis[name].set_transform(T)
         with anim.at_frame(vis, k) as frame:
             for name, T in poses.items():
                 frame[name].set_transform(T)
