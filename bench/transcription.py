@@ -25,7 +25,7 @@ from bench.files import save_figure, write_atomic
 from bench.machine import run_line
 from trajopt.model.robots import Robot
 from trajopt.model.symbolic import SymbolicRobot
-from trajopt.reports.figures import knot_axis, legend_below, pyplot
+from trajopt.reports.figures import knot_axis, legend_below, plain_log_y, pyplot
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.constraints.dynamics import dynamics_defect
 from trajopt.transcription.constraints.suf import suf_constraints
@@ -277,7 +277,7 @@ def growth_png(result: dict, path: Path) -> Path:
             k, style = [r.knots for r in sel], _series_style(objective, mode)
             axes[0, col].plot(k, [r.chain_time for r in sel], label=f"{objective}, {mode}", **style)
             axes[1, col].plot(k, [r.iterations for r in sel], label=f"{objective}, {mode}", **style)
-        axes[0, col].set_yscale("log")
+        plain_log_y(axes[0, col])
         axes[0, col].set_title(task)
         for ax in axes[:, col]:
             knot_axis(ax, result["knots"])

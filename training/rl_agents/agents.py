@@ -180,23 +180,21 @@ def smoothed(values: np.ndarray, window: int = 50) -> np.ndarray:
 
 
 def learning_curve_png(run: Path, path: Path) -> Path:
-    """Episode return against environment steps and wall time."""
-    import matplotlib
+    """Episode return against environment steps and wall time: every episode, and their trailing mean."""
+    from trajopt.reports.figures import legend_below, pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     t, r, length = episodes(run)
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4), dpi=120)
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.9), dpi=130, sharey=True, layout="constrained")
     for ax, x, label in ((axes[0], np.cumsum(length), "environment steps"), (axes[1], t, "wall time [s]")):
-        ax.plot(x, r, ".", ms=2, alpha=0.3)
-        ax.plot(x, smoothed(r), "-")
+        ax.plot(x, r, ".", ms=2, alpha=0.3, color="C0", label="return of each episode")
+        ax.plot(x, smoothed(r), "-", color="C1", label="trailing mean over 50 episodes")
         ax.set_ylim(np.percentile(r, 2) - 0.1, r.max() + 0.1)
         ax.set_xlabel(label)
-        ax.set_ylabel("episode return")
         ax.grid(alpha=0.3)
-    fig.suptitle(f"{run.name}: return = ΔSUF/scale − penalties (lowest 2 % of episodes off the scale)")
-    fig.tight_layout()
+    axes[0].set_ylabel("episode return [1] (ΔSUF/scale − penalties)")
+    fig.suptitle(f"{run.name}: learning curve (lowest 2 % of episodes off the scale)", fontsize=10)
+    legend_below(fig, axes[:1], ncol=2, markerscale=4)
     fig.savefig(path)
     plt.close(fig)
     return path

@@ -68,10 +68,11 @@ def knot_axis(ax, knots) -> None:
         ax.set_xlim(values[0] / 1.15, values[-1] * 1.15)
 
 
-def legend_below(fig, axes, ncol: int = 3, fontsize: float = 8) -> None:
+def legend_below(fig, axes, ncol: int = 3, fontsize: float = 8, **kwargs) -> None:
     """One legend for the whole figure under its axes, from the labelled artists of ``axes``.
 
-    The figure needs ``layout="constrained"`` (which makes room for the legend).
+    The figure needs ``layout="constrained"`` (which makes room for the legend); ``kwargs`` go
+    to ``fig.legend`` (``markerscale``).
     """
     handles, labels = {}, []
     for ax in axes:
@@ -80,7 +81,7 @@ def legend_below(fig, axes, ncol: int = 3, fontsize: float = 8) -> None:
                 handles[label] = h
                 labels.append(label)
     fig.legend([handles[label] for label in labels], labels, loc="outside lower center", ncol=ncol,
-               fontsize=fontsize, frameon=False)  # fmt: skip
+               fontsize=fontsize, frameon=False, **kwargs)  # fmt: skip
 
 
 def legend_right(ax, fontsize: float = 8) -> None:
@@ -91,8 +92,8 @@ def legend_right(ax, fontsize: float = 8) -> None:
 
 def plain_log_y(ax) -> None:
     """A log y axis with plain numbers (``50``, ``200``) as labels, minor labels only where majors are few."""
-    from matplotlib.ticker import LogFormatter, ScalarFormatter
+    from matplotlib.ticker import FuncFormatter, LogFormatter
 
     ax.set_yscale("log")
-    ax.yaxis.set_major_formatter(ScalarFormatter())
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
     ax.yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(2, 0.5)))
