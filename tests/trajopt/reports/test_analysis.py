@@ -1,4 +1,5 @@
 import json
+import os
 
 import numpy as np
 import pytest
@@ -103,3 +104,52 @@ def test_analyze_rebuilds_the_robot_the_plan_was_made_with(tmp_path, capsys):
     assert "differs from the panda the trajectory was planned with" in capsys.readouterr().out
     registered = np.array(json.loads((tmp_path / "b" / "analysis.json").read_text())["affine"])
     assert np.all(registered >= judged - 1e-6) and np.any(registered > judged + 1.0)
+
+
+def _scene_paths(html: str) -> set[str]:
+    """The scene paths of meshcat's static export (its commands are base64 msgpack)."""
+    import base64
+    import re
+
+    import umsgpack
+
+    blobs = re.findall(r'base64,([A-Za-z0-9+/=]+)"', html)
+    return {umsgpack.unpackb(base64.b64decode(b)).get("path", "") for b in blobs}
+
+
+def test_analyze_frames_and_format(arm_line_plan, tmp_path, capsys):
+    """--frames: the SUF at each frame over the motion, in the plot, the HTML and the JSON; --format pdf."""
+    out = tmp_path / "frames"
+    frames = "panda_link4,panda_link6,panda_hand_tcp"
+    argv = ["analyze", str(arm_line_plan), "--frames", frames, "--format", "pdf", "--out", str(out)]
+    assert main(argv) == 0
+    names = set(os.listdir(out))
+    assert {"suf_true.pdf", "frames.pdf", "polytope.pdf", "frames.html", "analysis.json"} <= names
+    assert not any(n.endswith(".png") for n in names)
+    assert (out / "frames.pdf").read_bytes().startswith(b"%PDF")
+    a = json.loads((out / "analysis.json").read_text())
+    assert list(a["frame_suf"]) == frames.split(",")
+    np.testing.assert_allclose(a["frame_suf"]["panda_hand_tcp"], a["affine"], rtol=1e-6)  # the EE: usual SUF
+    assert np.nanmin(a["frame_suf"]["panda_link4"]) > np.nanmax(a["affine"])  # nearer the base: stronger
+    paths = _scene_paths((out / "frames.html").read_text())
+    assert {f"/meshcat/suf/{f}" for f in frames.split(",")} <= paths and "/meshcat/suf" not in paths
+    assert "panda_link4" in capsys.readouterr().out
+
+
+def test_analyze_refuses_unknown_frames_listing_the_valid_ones(arm_line_plan, tmp_path, capsys):
+    argv = ["analyze", str(arm_line_plan), "--frames", "panda_link4,nose", "--out", str(tmp_path / "x")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "nose" in err and "valid frames" in err and "panda_hand_tcp" in err and "panda_link4," in err
+    assert not (tmp_path / "x").exists()
+    assert main(["analyze", str(arm_line_plan), "--frames", "a,,b", "--out", str(tmp_path / "y")]) == 2
+
+
+def test_plan_writes_its_figure_in_the_format_asked(tmp_path):
+    out = tmp_path / "plan"
+    argv = ["plan", "--task", "arm-line", "--knots", "5", "--no-html", "--format", "svg", "--out", str(out)]
+    assert main(argv) == 0
+    assert sorted(os.listdir(out)) == ["suf.svg", "summary.json", "trajectory.npz"]
+    assert "<svg" in (out / "suf.svg").read_text()
+    assert main([*argv, "--overwrite", "--format", "png"]) == 0  # a plan folder with suf.svg is replaceable
+    assert sorted(os.listdir(out)) == ["suf.png", "summary.json", "trajectory.npz"]
