@@ -43,7 +43,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     robot, traj, note = load_trajectory(args.trajectory, args.robot)
     if note:
         print(note)
-    a = analyse(robot, traj, args.frames, args.knot)
+    a = analyse(robot, traj, args.frames or (), args.knot)
     with staged_folder(out, "robustness analysis", is_analysis_folder, overwrite=args.overwrite) as staging:
         written = write_analysis(robot, traj, a, staging, args.format)
     paths = {name: out / path.name for name, path in written.items()}
@@ -73,7 +73,7 @@ def register(sub, bench_sub) -> None:
     """Add ``suf analyze``."""
     p = sub.add_parser("analyze", help="robustness views of a saved trajectory (PNG, JSON, HTML)")
     p.add_argument("trajectory", help="trajectory.npz written by suf plan (or its folder)")
-    p.add_argument("--frames", type=frame_list, default=(), metavar="F1,F2,...",
+    p.add_argument("--frames", type=frame_list, metavar="F1,F2,...",
                    help="frames of the whole-body view: the SUF at each over the motion "
                    "(default: along the EE's chain, a third, two thirds and the EE)")  # fmt: skip
     p.add_argument(

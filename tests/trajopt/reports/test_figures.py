@@ -55,3 +55,19 @@ def test_bench_figures_redraw_from_their_json(tmp_path, capsys):
     assert (tmp_path / "trajopt.pdf").read_bytes().startswith(b"%PDF")
     with pytest.raises(ValueError, match="redrawable"):
         redraw_main([str(tmp_path / "gap.json")])
+
+
+def test_bench_gap_writes_its_figure_in_the_format_asked(tmp_path, capsys):
+    from datagen.run import DatagenConfig, generate
+    from training.cli.main import main
+
+    data = tmp_path / "both"
+    generate(DatagenConfig("anymal_kinova", "stances", 4, shard_size=4, label="both"), data, progress=False)
+    out = tmp_path / "gap.md"
+    assert main(["bench", "gap", "--data", str(data), "--format", "svg", "--out", str(out)]) == 0
+    assert "<svg" in out.with_suffix(".svg").read_text() and not out.with_suffix(".png").exists()
+    assert "(gap.svg)" in out.read_text() and "gap.svg" in capsys.readouterr().out
+    out.unlink()
+    out.with_suffix(".json").unlink()
+    assert main(["bench", "gap", "--data", str(data), "--format", "svg", "--out", str(out)]) == 2  # svg there
+    assert main(["bench", "gap", "--data", str(data), "--format", "pdf", "--out", str(out)]) == 0
