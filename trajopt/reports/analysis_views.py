@@ -10,7 +10,7 @@ import numpy as np
 from trajopt.model.robots import Robot, frame_index
 from trajopt.reports.analysis import Analysis
 from trajopt.reports.figures import check_format, legend_below, plain_log_y, pyplot
-from trajopt.reports.plan_files import draw_suf_band
+from trajopt.reports.plan_files import suf_band_figure
 from trajopt.reports.viewer import SPHERE_M_PER_N
 from trajopt.transcription.trajectory import Trajectory
 
@@ -46,7 +46,7 @@ def _line_plot(t, series: dict[str, np.ndarray], ylabel: str, title: str, path: 
 
 def plot_suf_band(a: Analysis, title: str, path: Path) -> Path:
     """Affine SUF and the certified ρ* band over time."""
-    return _time_plot(lambda ax: draw_suf_band(ax, a.t, a.affine, a.true_bounds), "SUF [N]", title, path)
+    return suf_band_figure(a.t, a.affine, a.true_bounds, title, path)
 
 
 def plot_frames(a: Analysis, title: str, path: Path) -> Path:

@@ -95,35 +95,54 @@ def band_label(bounds: np.ndarray) -> str:
     return f"certified ρ* band, lower–upper ({shown})"
 
 
-def draw_suf_band(ax, t: np.ndarray, affine: np.ndarray, bounds: np.ndarray) -> None:
-    """The affine SUF, ρ*'s certified band (shaded, outlined, above the grid) and its lower bound."""
+def suf_band_figure(t: np.ndarray, affine: np.ndarray, bounds: np.ndarray, title: str, path: Path,
+                    extra=None) -> Path:  # fmt: skip
+    """The affine SUF and ρ*'s certified band (shaded above the grid) over time; ``extra(ax)`` adds curves.
+
+    A panel below shows the band's width ``upper − lower`` per knot, which is often too narrow
+    to see at the scale of the SUF.
+    """
+    plt = pyplot()
+    fig, (ax, wax) = plt.subplots(2, 1, figsize=(6.4, 4.9), dpi=130, sharex=True, height_ratios=(4, 1),
+                                  layout="constrained")  # fmt: skip
     ax.set_axisbelow(True)
     ax.fill_between(t, bounds[:, 0], bounds[:, 1], color="C2", alpha=0.35, edgecolor="C2", lw=1.2, zorder=2,
                     label=band_label(bounds))  # fmt: skip
     ax.plot(t, affine, "o-", ms=7, mfc="none", color="C0", zorder=3, label="affine SUF ρ (exact, post hoc)")
     ax.plot(t, bounds[:, 0], "s--", ms=3, color="C2", zorder=4, label="true SUF ρ* (certified lower bound)")
-
-
-def plot_suf(result: TrajOptResult, judgement: Judgement, path: Path) -> Path:
-    """The exact SUF, ρ*'s certified band, the surrogate's ρ̂ and the optimiser's ρ (when there) over time."""
-    plt = pyplot()
-    traj = result.trajectory
-    t = traj.t[:-1]
-    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=130, layout="constrained")
-    draw_suf_band(ax, t, judgement.affine, judgement.rho_star)
-    if judgement.prediction is not None:
-        learned = _TARGET_NAMES.get(judgement.target, judgement.target)
-        ax.plot(t, judgement.prediction, "^:", ms=5, color="C3", zorder=5, label=f"surrogate ρ̂ ({learned})")
-    if "rho" in result.blocks:
-        ax.plot(t, result.blocks["rho"].ravel(), "x--", color="C1", zorder=5, label="optimiser ρ")
-    ax.set_xlabel("time [s]")
+    if extra is not None:
+        extra(ax)
     ax.set_ylabel("SUF [N]")
-    ax.set_title(f"{traj.robot} · {traj.task} · {result.objective} ({traj.knots} knots)")
-    ax.grid(alpha=0.3)
+    ax.set_title(title, fontsize=10)
+    width = np.nan_to_num(bounds[:, 1] - bounds[:, 0], nan=0.0)
+    width[width < 1e-9] = 0.0  # rounding of equal bounds
+    step = float(np.diff(t).min()) if len(t) > 1 else 1.0
+    wax.bar(t, width, width=0.6 * step, color="C2", alpha=0.7)
+    wax.set_ylim(0.0, max(0.01, 1.15 * width.max()))
+    wax.set_ylabel("ρ* band\nwidth [N]", fontsize=8)
+    wax.set_xlabel("time [s]")
+    for a in (ax, wax):
+        a.grid(alpha=0.3)
     legend_below(fig, [ax], ncol=2)
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def plot_suf(result: TrajOptResult, judgement: Judgement, path: Path) -> Path:
+    """The exact SUF, ρ*'s certified band, the surrogate's ρ̂ and the optimiser's ρ (when there) over time."""
+    traj = result.trajectory
+    t = traj.t[:-1]
+
+    def extra(ax):
+        if judgement.prediction is not None:
+            label = f"surrogate ρ̂ ({_TARGET_NAMES.get(judgement.target, judgement.target)})"
+            ax.plot(t, judgement.prediction, "^:", ms=5, color="C3", zorder=5, label=label)
+        if "rho" in result.blocks:
+            ax.plot(t, result.blocks["rho"].ravel(), "x--", color="C1", zorder=5, label="optimiser ρ")
+
+    title = f"{traj.robot} · {traj.task} · {result.objective} ({traj.knots} knots)"
+    return suf_band_figure(t, judgement.affine, judgement.rho_star, title, path, extra)
 
 
 def write_outputs(
