@@ -67,3 +67,4 @@ def register(sub, bench_sub) -> None:
     """Add ``suf bench NAME`` for every benchmark of :data:`bench.registry.BENCHMARKS`."""
     for benchmark in BENCHMARKS:
         add_benchmark(bench_sub, benchmark)
+    common.add_figure_format(bench_sub, [b.name for b in BENCHMARKS if ".png" in b.outputs])

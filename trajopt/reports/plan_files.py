@@ -12,10 +12,11 @@ from pathlib import Path
 import numpy as np
 
 from trajopt import __version__
+from trajopt.reports.figures import check_format, legend_below, pyplot
 from trajopt.transcription.judge import Judgement
 from trajopt.transcription.solve import TrajOptResult
 
-PLAN_FILES = ("trajectory.npz", "summary.json", "suf.png", "animation.html")
+PLAN_FILES = ("trajectory.npz", "summary.json", "suf.png", "suf.pdf", "suf.svg", "animation.html")
 """Every file ``suf plan`` may write into its folder."""
 
 
@@ -80,30 +81,68 @@ def summary(chain: list[TrajOptResult], judgement: Judgement, chain_suf: list[fl
     }
 
 
-def plot_suf(result: TrajOptResult, judgement: Judgement, path: Path) -> Path:
-    """PNG of the exact SUF and ρ* band over time (and the optimiser's ρ for ``suf-exact``)."""
-    import matplotlib
+_TARGET_NAMES = {"affine": "learned the affine SUF", "": "learned the affine SUF", "true": "learned ρ* lower",
+                 "cone": "learned ∛ cone volume", "best": "learned ρ_best"}  # fmt: skip
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    traj, bounds = result.trajectory, judgement.rho_star
-    t = traj.t[:-1]
-    fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=120)
-    ax.plot(t, judgement.affine, "o-", label="affine SUF ρ (post hoc)")
-    ax.fill_between(t, bounds[:, 0], bounds[:, 1], color="C2", alpha=0.4)
-    ax.plot(t, bounds[:, 0], "s-", color="C2", ms=3, label="true SUF ρ* (certified band)")
-    if "rho" in result.blocks:
-        ax.plot(t, result.blocks["rho"].ravel(), "x--", label="optimiser ρ")
-    ax.set_xlabel("time [s]")
+def band_label(bounds: np.ndarray) -> str:
+    """Legend entry of the certified ρ* band, with its widest ``upper − lower`` [N]."""
+    width = np.nanmax(bounds[:, 1] - bounds[:, 0]) if np.isfinite(bounds).any() else np.nan
+    if not np.isfinite(width):
+        shown = "not computed"
+    else:
+        shown = "width < 0.01 N: lower = upper" if width < 0.005 else f"widest {width:.2f} N"
+    return f"certified ρ* band, lower–upper ({shown})"
+
+
+def suf_band_figure(t: np.ndarray, affine: np.ndarray, bounds: np.ndarray, title: str, path: Path,
+                    extra=None) -> Path:  # fmt: skip
+    """The affine SUF and ρ*'s certified band (shaded above the grid) over time; ``extra(ax)`` adds curves.
+
+    A panel below shows the band's width ``upper − lower`` per knot, which is often too narrow
+    to see at the scale of the SUF.
+    """
+    plt = pyplot()
+    fig, (ax, wax) = plt.subplots(2, 1, figsize=(6.4, 4.9), dpi=130, sharex=True, height_ratios=(4, 1),
+                                  layout="constrained")  # fmt: skip
+    ax.set_axisbelow(True)
+    ax.fill_between(t, bounds[:, 0], bounds[:, 1], color="C2", alpha=0.35, edgecolor="C2", lw=1.2, zorder=2,
+                    label=band_label(bounds))  # fmt: skip
+    ax.plot(t, affine, "o-", ms=7, mfc="none", color="C0", zorder=3, label="affine SUF ρ (exact, post hoc)")
+    ax.plot(t, bounds[:, 0], "s--", ms=3, color="C2", zorder=4, label="true SUF ρ* (certified lower bound)")
+    if extra is not None:
+        extra(ax)
     ax.set_ylabel("SUF [N]")
-    ax.set_title(f"{traj.robot} · {traj.task} · {result.objective} ({traj.knots} knots)")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
+    ax.set_title(title, fontsize=10)
+    width = np.nan_to_num(bounds[:, 1] - bounds[:, 0], nan=0.0)
+    width[width < 1e-9] = 0.0  # rounding of equal bounds
+    step = float(np.diff(t).min()) if len(t) > 1 else 1.0
+    wax.bar(t, width, width=0.6 * step, color="C2", alpha=0.7)
+    wax.set_ylim(0.0, max(0.01, 1.15 * width.max()))
+    wax.set_ylabel("ρ* band\nwidth [N]", fontsize=8)
+    wax.set_xlabel("time [s]")
+    for a in (ax, wax):
+        a.grid(alpha=0.3)
+    legend_below(fig, [ax], ncol=2)
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def plot_suf(result: TrajOptResult, judgement: Judgement, path: Path) -> Path:
+    """The exact SUF, ρ*'s certified band, the surrogate's ρ̂ and the optimiser's ρ (when there) over time."""
+    traj = result.trajectory
+    t = traj.t[:-1]
+
+    def extra(ax):
+        if judgement.prediction is not None:
+            label = f"surrogate ρ̂ ({_TARGET_NAMES.get(judgement.target, judgement.target)})"
+            ax.plot(t, judgement.prediction, "^:", ms=5, color="C3", zorder=5, label=label)
+        if "rho" in result.blocks:
+            ax.plot(t, result.blocks["rho"].ravel(), "x--", color="C1", zorder=5, label="optimiser ρ")
+
+    title = f"{traj.robot} · {traj.task} · {result.objective} ({traj.knots} knots)"
+    return suf_band_figure(t, judgement.affine, judgement.rho_star, title, path, extra)
 
 
 def write_outputs(
@@ -114,8 +153,9 @@ def write_outputs(
     html: bool = True,
     meshes: bool = False,
     learned: list[float] | None = None,
+    fmt: str = "png",
 ) -> dict[str, Path]:
-    """Write every file of ``suf plan`` into ``out``; returns their paths.
+    """Write every file of ``suf plan`` into ``out`` (the SUF plot as ``suf.<fmt>``); returns their paths.
 
     ``out`` is written in place: the CLI passes a staging folder that replaces ``--out`` whole.
     """
@@ -124,7 +164,7 @@ def write_outputs(
     traj = result.trajectory.with_results(suf=judgement.affine, suf_true=judgement.rho_star)
     paths = {
         "trajectory": traj.to_npz(out / "trajectory.npz"),
-        "plot": plot_suf(result, judgement, out / "suf.png"),
+        "plot": plot_suf(result, judgement, out / f"suf.{check_format(fmt)}"),
     }
     (out / "summary.json").write_text(
         json.dumps(summary(chain, judgement, chain_suf, learned), indent=2) + "\n"
