@@ -18,13 +18,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from bench.files import save_figure
 from bench.machine import run_conditions
 from bench.report import write_report
 from surrogate.errors import InvalidConfig, PlanFailed
 from trajopt.metrics.cone_volume import ForceCone, cone_volume
 from trajopt.model.robots import load_robot
-from trajopt.reports.figures import legend_below, pyplot
+from trajopt.reports.figures import legend_below, pyplot, save_figure
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.judge import judge_result
 from trajopt.transcription.solve import SolveOptions, solve_stage

@@ -16,12 +16,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench.files import save_figure
 from bench.report import write_report
 from datagen.schema import LABELLED, TRUE_LABELLED
 from datagen.storage import read_dataset
 from surrogate.errors import UnlabelledDataset
-from trajopt.reports.figures import figure_path, pyplot
+from trajopt.reports.figures import figure_path, pyplot, save_figure
 from trajopt.reports.tables import markdown_table
 
 QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)

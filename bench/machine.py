@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import platform
+import sys
 from pathlib import Path
 
 
@@ -20,8 +21,6 @@ def cpu_model() -> str:
 
 def run_conditions() -> str:
     """``CPU, N cores, Python X, BLAS threads …, torch threads …`` of this process, as it is now."""
-    from training.cli.threads import thread_pools
-
     pools = thread_pools()
     blas = sorted({p["threads"] for p in pools if p["library"] != "torch"})
     torch = [p["threads"] for p in pools if p["library"] == "torch"]
@@ -35,3 +34,15 @@ def run_conditions() -> str:
 def run_line() -> str:
     """The Markdown line that ends a benchmark table: where it ran, and with how many threads."""
     return f"\nRun on {run_conditions()}.\n"
+
+
+def thread_pools() -> list[dict]:
+    """Every loaded pool as ``{"library", "api", "threads"}``, torch's intra-op pool included if loaded."""
+    from threadpoolctl import threadpool_info
+
+    pools = [{"library": os.path.basename(i["filepath"]), "api": i["internal_api"],
+              "threads": i["num_threads"]} for i in threadpool_info()]  # fmt: skip
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        pools.append({"library": "torch", "api": "intra-op", "threads": torch.get_num_threads()})
+    return pools

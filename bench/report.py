@@ -1,7 +1,8 @@
 """The one writer of a benchmark's report: its Markdown, its JSON and its figures, beside each other.
 
-Every file goes through :mod:`bench.files` (whole or untouched); whether an existing file may
-be replaced is decided before the benchmark runs (:func:`bench.files.guarded`, ``--overwrite``).
+Every file goes through :func:`surrogate.files.write_atomic` (whole or untouched); whether an
+existing file may be replaced is decided before the benchmark runs
+(:func:`training.cli.outputs.guarded`, ``--overwrite``).
 """
 
 from __future__ import annotations
@@ -11,8 +12,8 @@ import json
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-from bench.files import write_atomic
 from bench.machine import run_line
+from surrogate.files import write_atomic
 
 
 def _plain(value):

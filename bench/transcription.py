@@ -21,11 +21,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from bench.files import save_figure
 from bench.report import write_report
 from trajopt.model.robots import Robot
 from trajopt.model.symbolic import SymbolicRobot
-from trajopt.reports.figures import knot_axis, legend_below, plain_log_y, pyplot
+from trajopt.reports.figures import knot_axis, legend_below, plain_log_y, pyplot, save_figure
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.constraints.dynamics import dynamics_defect
 from trajopt.transcription.constraints.suf import suf_constraints

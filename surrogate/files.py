@@ -94,6 +94,33 @@ def _umask() -> int:
     return mask
 
 
+def temporary_sibling(path: Path) -> Path:
+    """A new empty file beside ``path`` (same folder, so ``os.replace`` is atomic), same suffix."""
+    path.absolute().parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(
+        prefix=f".{path.name}.", suffix=f".part{path.suffix}", dir=path.absolute().parent
+    )
+    os.close(fd)
+    return Path(name)
+
+
+def commit_file(part: Path, path: Path) -> None:
+    """Give ``part`` the umask's file mode (mkstemp's is 0600) and rename it onto ``path``."""
+    part.chmod(0o666 & ~_umask())
+    os.replace(part, path)
+
+
+def write_atomic(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary sibling: the file is whole or untouched."""
+    path = Path(path)
+    part = temporary_sibling(path)
+    try:
+        part.write_text(text)
+        commit_file(part, path)
+    finally:
+        part.unlink(missing_ok=True)
+
+
 OUTPUT_MARKERS = {
     "manifest.json": "a dataset or checkpoint",
     "summary.json": "a plan",

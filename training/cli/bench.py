@@ -10,9 +10,10 @@ import argparse
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from bench.files import add_out_file, guarded, outputs_of
+from bench.files import outputs_of
 from bench.registry import BENCHMARKS, ROBOT, Benchmark, Option
 from training.cli import common
+from training.cli.outputs import add_out_file, guarded
 
 
 def argparse_keywords(opt: Option) -> dict:

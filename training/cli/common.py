@@ -140,7 +140,7 @@ def add_figure_format(subparsers, names) -> None:
 
     Each command's ``func`` then runs inside
     :func:`~trajopt.reports.figures.figure_format_of_run`, so the figures written deep inside
-    a benchmark (``bench.files.save_figure``) take the format's suffix.
+    a benchmark (``trajopt.reports.figures.save_figure``) take the format's suffix.
     """
     import functools
 

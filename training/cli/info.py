@@ -13,8 +13,7 @@ from trajopt.reports.tables import markdown_table
 
 def cmd_info(args: argparse.Namespace) -> int:
     """Print versions, the CPU and every loaded thread pool; ``--torch`` loads torch first."""
-    from bench.machine import cpu_model
-    from training.cli.threads import thread_pools
+    from bench.machine import cpu_model, thread_pools
 
     if args.torch:
         import torch  # noqa: F401  (so that its pool is listed)

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.files import add_out_file, guarded
 from surrogate.errors import InvalidConfig
 from surrogate.files import exclusive
 from training.cli.common import bounded_int, nonnegative_int, positive_int, seed_int, writable_folder
+from training.cli.outputs import add_out_file, guarded
 from training.cli.threads import add_threads_argument
 from trajopt.reports.tables import markdown_table
 

@@ -50,18 +50,6 @@ def stop_progress_monitor() -> None:
     tqdm.tqdm.monitor_interval = 0
 
 
-def thread_pools() -> list[dict]:
-    """Every loaded pool as ``{"library", "api", "threads"}``, torch's intra-op pool included if loaded."""
-    from threadpoolctl import threadpool_info
-
-    pools = [{"library": os.path.basename(i["filepath"]), "api": i["internal_api"],
-              "threads": i["num_threads"]} for i in threadpool_info()]  # fmt: skip
-    torch = sys.modules.get("torch")
-    if torch is not None:
-        pools.append({"library": "torch", "api": "intra-op", "threads": torch.get_num_threads()})
-    return pools
-
-
 def add_threads_argument(parser) -> None:
     """``--threads N`` on a command where more threads help (training, large batched inference)."""
     from training.cli.common import bounded_int

@@ -21,10 +21,11 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from bench.files import save_figure, write_atomic
 from surrogate.checkpoint import sha256_file
 from surrogate.errors import CheckpointError, InvalidConfig, require
+from surrogate.files import write_atomic
 from training.rl_environment.stance import StanceEnvParams
+from trajopt.reports.figures import save_figure
 
 ALGOS = ("PPO", "SAC")
 RETIRED_PARAMS = ("ik_iterations",)

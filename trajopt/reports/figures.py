@@ -11,6 +11,8 @@ import contextlib
 import contextvars
 from pathlib import Path
 
+from surrogate.files import commit_file, temporary_sibling
+
 FIGURE_FORMATS = ("png", "pdf", "svg")
 """The formats a figure can be written in (the suffix of its file)."""
 
@@ -97,3 +99,18 @@ def plain_log_y(ax) -> None:
     ax.set_yscale("log")
     ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
     ax.yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(2, 0.5)))
+
+
+def save_figure(fig, path: str | Path, **kwargs) -> None:
+    """``fig.savefig(path)`` through a temporary sibling, in this run's figure format.
+
+    A ``.png``/``.pdf``/``.svg`` path takes the suffix of the run's format
+    (:func:`figure_format_of_run`, ``png`` by default).
+    """
+    path = figure_path(path) if Path(path).suffix.lstrip(".") in FIGURE_FORMATS else Path(path)
+    part = temporary_sibling(path)
+    try:
+        fig.savefig(part, format=path.suffix.lstrip(".") or None, **kwargs)
+        commit_file(part, path)
+    finally:
+        part.unlink(missing_ok=True)

@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from bench.files import outputs_of, save_figure
+from bench.files import outputs_of
 from bench.redraw import main as redraw_main
-from trajopt.reports.figures import figure_format_of_run, figure_path, knot_axis, pyplot
+from trajopt.reports.figures import figure_format_of_run, figure_path, knot_axis, pyplot, save_figure
 from trajopt.reports.plan_files import band_label
 
 
