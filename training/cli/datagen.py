@@ -69,8 +69,7 @@ def check_cone_options(args: argparse.Namespace, applies: bool, where: str) -> N
 def cmd_datagen(args: argparse.Namespace) -> int:
     """Generate (or resume) a dataset and print its counts."""
     if args.source != "dataset" and not args.samples:
-        print(f"error: --source {args.source} needs --samples N (N >= 1)", file=sys.stderr)
-        return 2
+        raise InvalidConfig(f"--samples N (N >= 1) is required with --source {args.source}")
     if (args.source == "dataset") != (args.parent is not None):
         print("error: --source dataset needs --from DIR, and --from needs --source dataset", file=sys.stderr)
         return 2
@@ -129,8 +128,9 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--source", choices=("stances", "plans", "dataset"), default="stances",
                    help="dataset: re-label the rows of the dataset --from")  # fmt: skip
     p.add_argument("--from", dest="parent", help="dataset source: the dataset folder to re-label")
-    p.add_argument("--samples", type=bounded_int(0, MAX_SAMPLES), default=None,
-                   help="stances, or task instances for plans")  # fmt: skip
+    p.add_argument("--samples", type=bounded_int(1, MAX_SAMPLES), default=None,
+                   help="stances, or task instances for plans (required with --source stances or plans; "
+                   "not with --source dataset)")  # fmt: skip
     p.add_argument("--label", choices=LABELS, default="affine",
                    help="SUF labels: affine (DESIGN §3.1), true ρ* bounds (§3.2), both, cone (affine and "
                    "vol(P′ ∩ C), §4.1, fixed base), best (affine and ρ_best, §3.5)")  # fmt: skip

@@ -9,9 +9,10 @@ from __future__ import annotations
 import os
 import sys
 
+from training.cli.interrupt import INTERRUPTED
 from training.cli.threads import set_thread_environment
 
-INTERRUPTED = "error: interrupted (outputs are written whole or not at all; finished dataset shards are kept)"
+__all__ = ["INTERRUPTED", "run"]
 
 
 def run() -> int:

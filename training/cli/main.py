@@ -10,26 +10,51 @@ from __future__ import annotations
 
 import argparse
 import sys
+from importlib import metadata
 from pathlib import Path
 
 from surrogate.errors import InvalidConfig, SufError
 from surrogate.files import refuse_inside_output
 from training.cli import analyze, bench, datagen, info, learn, plan, rl, robots, suf, train
 from training.cli.common import writable_file, writable_folder
-from training.cli.entry import INTERRUPTED
+from training.cli.interrupt import INTERRUPTED
 from training.cli.threads import limit_threads, stop_progress_monitor
 
+DISTRIBUTION = "robust-suf"
+"""The distribution name in ``pyproject.toml``, whose version ``suf --version`` prints."""
+
+DESCRIPTION = (
+    "Smallest unrejectable force (SUF) tools: the exact SUF of a state, datasets of it, "
+    "a learned SUF cost, and trajectory planning with that cost, judged by the exact SUF."
+)
+
 GROUPS = (robots, suf, plan, analyze, datagen, train, learn, bench, rl, info)
+
+
+class SufHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Help that adds ``(default: VALUE)`` once, and only where it says something.
+
+    Nothing is added to a required option, to a flag, to an option whose default is ``None``
+    (unset), or to a help text that already names its default.
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        """The help text, with the default appended where it is informative and not yet stated."""
+        text = action.help or ""
+        flag = isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction))
+        if action.required or flag or action.default is None or "default" in text:
+            return text
+        return super()._get_help_string(action)
 
 
 class SufParser(argparse.ArgumentParser):
     """An argument parser whose errors are one ``error:`` line (exit 2), like every package error.
 
-    Help shows every option's default, and marks required options.
+    Help shows an option's default once (:class:`SufHelpFormatter`), and marks required options.
     """
 
     def __init__(self, *args, **kwargs):
-        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        kwargs.setdefault("formatter_class", SufHelpFormatter)
         super().__init__(*args, **kwargs)
 
     def add_argument(self, *args, **kwargs):
@@ -43,9 +68,18 @@ class SufParser(argparse.ArgumentParser):
         self.exit(2, f"error: {self.prog}: {message} (see {self.prog} --help)\n")
 
 
+def package_version() -> str:
+    """The installed version of the ``robust-suf`` distribution."""
+    try:
+        return metadata.version(DISTRIBUTION)
+    except metadata.PackageNotFoundError:
+        return f"unknown ({DISTRIBUTION} is not installed: pip install -e .)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Argument parser of the ``suf`` command."""
-    parser = SufParser(prog="suf", description="Smallest unrejectable force tools.")
+    parser = SufParser(prog="suf", description=DESCRIPTION)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     bench_parser = sub.add_parser("bench", help="benchmarks that write Markdown tables")
     bench_sub = bench_parser.add_subparsers(dest="bench", required=True)

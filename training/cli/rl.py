@@ -243,7 +243,7 @@ def cmd_rl_bench(args: argparse.Namespace) -> int:
 
 def register(sub, bench_sub) -> None:
     """Add ``suf rl``."""
-    rl = sub.add_parser("rl", help="reinforcement learning on suf/RobustStance-v0 (stable-baselines3)")
+    rl = sub.add_parser("rl", help="reinforcement learning: the RL environment (suf/RobustStance-v1), SB3")
     rl_sub = rl.add_subparsers(dest="rl", required=True)
     p = rl_sub.add_parser("train", help="train a policy")
     p.add_argument("--algo", choices=("PPO", "SAC"), default="PPO", help="stable-baselines3 algorithm")

@@ -8,11 +8,30 @@ from pathlib import Path
 
 import numpy as np
 
+from surrogate.errors import InvalidConfig
 from training.cli.common import DEFAULT_ROBOT, ROBOT_HELP, bounded_float, finite_float, positive_float
 from trajopt.defaults import DEFAULTS
 from trajopt.model.friction import MU_MAX
-from trajopt.model.robots import load_robot
+from trajopt.model.robots import REGISTERED, load_robot
 from trajopt.reports.tables import markdown_table
+
+
+def _robot_name(args: argparse.Namespace) -> str:
+    """``--robot``; else the robot a ``suf suf --json`` file given as ``--state`` names; else the default."""
+    if args.robot is not None:
+        return args.robot
+    if args.state:
+        try:
+            raw = json.loads(Path(args.state).read_text())
+        except (OSError, ValueError, RecursionError):
+            return DEFAULT_ROBOT  # load_state_json says what is wrong with the file
+        name = raw.get("robot") if isinstance(raw, dict) else None
+        if isinstance(name, str) and name not in REGISTERED:
+            raise InvalidConfig(f"--state {args.state} is of robot {name!r}, not a registered one: pass "
+                                "--robot with its spec .toml")  # fmt: skip
+        if isinstance(name, str):
+            return name
+    return DEFAULT_ROBOT
 
 
 def _state_from_args(robot, args):
@@ -94,7 +113,7 @@ def cmd_suf(args: argparse.Namespace) -> int:
     from trajopt.suf.limb_lock import limb_lock_analysis
     from trajopt.suf.rho_star import true_suf_of_state
 
-    robot = load_robot(args.robot)
+    robot = load_robot(_robot_name(args))
     state, origin = _state_from_args(robot, args)
     solver = SufBatchSolver(robot, args.frame)
     result = solver.solve(state)
@@ -139,9 +158,10 @@ def _best_forces(robot, state, frame) -> dict:
 def register(sub, bench_sub) -> None:
     """Add ``suf suf``."""
     p = sub.add_parser("suf", help="affine SUF of the nominal stance or of a state JSON")
-    p.add_argument("--robot", default=DEFAULT_ROBOT, help=ROBOT_HELP)
-    p.add_argument("--state", help="JSON with q and optional tau, lam, contacts, mu, normals; "
-                   "without tau, forces and torques come from static equilibrium")  # fmt: skip
+    p.add_argument("--robot", help=f"{ROBOT_HELP} (default: the robot a --json file given as --state names, "
+                   f"else {DEFAULT_ROBOT})")  # fmt: skip
+    p.add_argument("--state", help="JSON with q and optional tau, lam, contacts, mu, normals, or the file "
+                   "--json writes; without tau, forces and torques come from static equilibrium")  # fmt: skip
     p.add_argument("--contacts", help="comma-separated contact frames (default: all)")
     p.add_argument("--mu", type=bounded_float(0.0, MU_MAX, strict=True),
                    help="friction coefficient (default: the robot's)")  # fmt: skip
