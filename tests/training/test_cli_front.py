@@ -1,6 +1,8 @@
 """The front door: help texts, ``--version``, messages a new user meets first."""
 
 import argparse
+import contextlib
+import io
 import json
 import re
 
@@ -96,3 +98,47 @@ def test_suf_state_of_an_unregistered_robot_asks_for_its_spec(capsys, tmp_path):
     (tmp_path / "s.json").write_text(json.dumps({**payload, "robot": "my_arm"}))
     code, _, err = run(capsys, "suf", "--state", str(tmp_path / "s.json"))
     assert code == 2 and "'my_arm'" in err and "--robot" in err
+
+
+@pytest.fixture(scope="module")
+def plan_5(tmp_path_factory):
+    """A 5-knot torque plan of panda's arm-line, with what ``suf plan`` printed."""
+    out = tmp_path_factory.mktemp("front") / "plan"
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        code = main(["plan", "--robot", "panda", "--task", "arm-line", "--objective", "torque",
+                     "--knots", "5", "--no-html", "--out", str(out)])  # fmt: skip
+    assert code == 0
+    return out, printed.getvalue()
+
+
+def test_plan_prints_the_tolerance_of_its_limit_violations(plan_5):
+    _, printed = plan_5
+    assert "| limit violations (q, v, τ), tolerance max(2e-08, 1e-08·|limit|) |" in printed
+
+
+def test_summary_json_has_a_format_and_each_statistic_once(plan_5):
+    out, _ = plan_5
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["format"] == "suf-plan-summary/2"
+    assert not [k for k in summary if k.startswith("suf_")]  # no flat copies of the nested statistics
+    for key in ("suf", "true_suf"):
+        stats = summary[key]
+        assert {"min", "mean", "max", "failed_knots"} <= set(stats)
+        assert stats["min"] <= stats["mean"] <= stats["max"] and stats["failed_knots"] == 0
+    assert summary["knots"] == 5
+    assert summary["chain"][-1]["exact_suf_mean"] == pytest.approx(summary["suf"]["mean"])
+
+
+def test_analyze_says_knots_and_intervals(plan_5, tmp_path, capsys):
+    out, _ = plan_5
+    code, printed, _ = run(capsys, "analyze", str(out), "--out", str(tmp_path / "an"))
+    assert code == 0
+    assert "| knots | 5 |" in printed
+    assert "| intervals judged (knots 0 … M−2, each with its τ, λ) | 4 |" in printed
+
+
+def test_analyze_of_a_missing_file_says_it_does_not_exist(capsys, tmp_path):
+    code, _, err = run(capsys, "analyze", str(tmp_path / "d1"), "--out", str(tmp_path / "x"))
+    assert code == 2 and f"{tmp_path / 'd1'} does not exist" in err and "npz" not in err
+    assert not (tmp_path / "x").exists()

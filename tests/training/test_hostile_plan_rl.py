@@ -316,7 +316,7 @@ def test_a_best_checkpoints_error_is_against_rho_best_not_the_affine_suf(tmp_pat
     # Clarabel certifies ρ_best to about 1e-6 relative: 1e-3 N is far inside any other label's distance
     assert judged["label_mean"] == pytest.approx(np.mean(rho_best), abs=1e-3)
     assert judged["error_mean"] == pytest.approx(judged["prediction_mean"] - np.mean(rho_best), abs=1e-3)
-    assert abs(np.mean(rho_best) - summary["suf_mean"]) > 1.0  # the affine SUF is another number here
+    assert abs(np.mean(rho_best) - summary["suf"]["mean"]) > 1.0  # the affine SUF is another number here
     # the gain line and the below-warm-start check compare ρ_best too, not the affine SUF
     line = next(x for x in r.stdout.splitlines() if "exact ρ_best mean along the trajectory" in x)
     assert f"{np.mean(rho_best):.2f} N vs" in line

@@ -39,7 +39,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     paths = {name: out / path.name for name, path in written.items()}
     p = a.polytope
     rows = [
-        ("knots", len(a.t)),
+        ("knots", traj.knots),
+        ("intervals judged (knots 0 … M−2, each with its τ, λ)", len(a.t)),
         ("affine SUF min / mean [N]", f"{np.nanmin(a.affine):.2f} / {np.nanmean(a.affine):.2f}"),
         (
             "ρ* lower min / mean [N]",

@@ -22,6 +22,7 @@ from training.cli.common import (
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
+from trajopt.suf.validity import VIOLATION_RTOL, VIOLATION_TOL
 from trajopt.suf.vertex import DIRECTION_COUNTS
 from trajopt.transcription.constraints.dynamics import DYNAMICS
 from trajopt.transcription.constraints.suf import CONE_FORMS, NORM_SMOOTHING
@@ -83,7 +84,8 @@ def _check_rows(j) -> list[tuple]:
         ("max pyramid row a·λ [N]", v.pyramid_violation),
         ("max stance-foot drift [m]", v.foot_drift),
         ("max EE task error [m]", v.ee_error),
-        ("limit violations (q, v, τ)", ", ".join(f"{x:.2g}" for x in v.limit_violation.values())),
+        (f"limit violations (q, v, τ), tolerance max({VIOLATION_TOL:g}, {VIOLATION_RTOL:g}·|limit|)",
+         ", ".join(f"{x:.2g}" for x in v.limit_violation.values())),
         ("exact SUF min / mean / max [N]", f"{stats['min']:.2f} / {stats['mean']:.2f} / {stats['max']:.2f}"),
         *failed(j.affine_results, "an exact SUF"),
         ("true SUF ρ* min / mean / max [N] (certified lower bound)",

@@ -25,6 +25,17 @@ def is_plan_folder(path: Path) -> bool:
     return bool(names) and names <= set(PLAN_FILES) and bool(names & {"trajectory.npz", "summary.json"})
 
 
+SUMMARY_FORMAT = "suf-plan-summary/2"
+"""Format of ``summary.json``. 2: the SUF and ρ* statistics nested once each, ``suf`` and ``true_suf``,
+each with ``min``, ``mean``, ``max`` (``None`` where no knot has a value) and ``failed_knots``."""
+
+
+def _stats(stats: dict[str, float], values: np.ndarray) -> dict:
+    """``stats`` (min, mean, max of ``values``) with NaN as ``None``, and the knots without a value."""
+    finite = {k: float(x) if np.isfinite(x) else None for k, x in stats.items()}
+    return {**finite, "failed_knots": int(np.sum(~np.isfinite(values)))}
+
+
 def summary(chain: list[TrajOptResult], judgement: Judgement, chain_suf: list[float],
             learned: list[float] | None = None) -> dict:  # fmt: skip
     """The JSON summary of the last solve of a chain (``chain_suf``: exact SUF mean of each solve).
@@ -34,11 +45,13 @@ def summary(chain: list[TrajOptResult], judgement: Judgement, chain_suf: list[fl
     """
     result = chain[-1]
     problem = result.problem
-    v, stars = judgement.validation, judgement.rho_star_stats
-    lower = judgement.rho_star[:, 0]
+    v = judgement.validation
     values = learned if learned is not None else chain_suf
     torque = [m for r, m in zip(chain, values) if r.objective == "torque"]
+    judged = judgement.as_dict()
+    judged.pop("suf_failed_knots")
     return {
+        "format": SUMMARY_FORMAT,
         "below_warm_start": bool(torque and values[-1] < torque[0] and len(chain) > 1),
         "robot": problem.robot.name,
         "urdf_sha256": problem.robot.urdf_sha256,
@@ -55,14 +68,10 @@ def summary(chain: list[TrajOptResult], judgement: Judgement, chain_suf: list[fl
         "time_per_iteration": result.time_per_iteration,
         "cost": result.cost,
         "max_defect": max(v.dynamics_defect, v.configuration_defect),
-        **judgement.as_dict(),
-        "suf_min": judgement.affine_stats["min"],
-        "suf_mean": judgement.affine_stats["mean"],
-        "suf_max": judgement.affine_stats["max"],
+        **judged,
+        "suf": _stats(judgement.affine_stats, judgement.affine),
         "true_suf": {
-            "min": stars["min"] if np.isfinite(stars["min"]) else None,
-            "mean": stars["mean"] if np.isfinite(stars["mean"]) else None,
-            "failed_knots": int(np.sum(~np.isfinite(lower))),
+            **_stats(judgement.rho_star_stats, judgement.rho_star[:, 0]),
             "bound": "certified lower, docs/DESIGN.md §3.2",
         },
         "chain": [

@@ -102,7 +102,7 @@ def test_plan_cli_writes_its_files(tmp_path, capsys):
     assert summary["success"] and summary["max_defect"] <= 1e-6 and summary["knots"] == 11
     data = np.load(tmp_path / "trajectory.npz")
     assert data["q"].shape == (11, 7) and data["suf"].shape == (10,)
-    np.testing.assert_allclose(summary["suf_mean"], np.mean(data["suf"]))
+    np.testing.assert_allclose(summary["suf"]["mean"], np.mean(data["suf"]))
     assert (tmp_path / "suf.png").stat().st_size > 1000
     html = (tmp_path / "animation.html").read_text()
     assert "<html" in html.lower() and len(html) < 5_000_000
