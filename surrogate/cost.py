@@ -101,8 +101,21 @@ class SurrogateCost:
         return features_numpy(self.spec, q, tau, lam, mask, normals, mu)
 
     def predict(self, X: np.ndarray) -> np.ndarray:
-        """``ρ̂`` (the members' mean) of feature rows ``X``: the network's view, never reported as the SUF."""
+        """``ρ̂`` (the members' mean) of feature rows ``X``: the network's view, never reported as the SUF.
+
+        For a robot and a state, :func:`trajopt.transcription.objectives.suf_surrogate.predict_state`
+        computes the feature rows itself (this ground-floor module knows no robot).
+        """
         return self.planning_cost.mean(X)
+
+    def __repr__(self) -> str:
+        """What the surrogate is and where it came from, without its weights."""
+        c = self.members[0].config
+        form = "concave" if c.concave_in else "plain"
+        return (f"SurrogateCost(robot={self.robot!r}, target={self.target!r}, "
+                f"features={self.spec.version!r}, form={form!r}, members={len(self.members)}, "
+                f"in_dim={c.in_dim}, hidden={c.hidden}, activation={c.activation!r}, kappa={self.kappa:g}, "
+                f"trust_weight={self.trust_weight:g}, path={self.path!r})")  # fmt: skip
 
 
 def load_surrogate_cost(

@@ -9,12 +9,14 @@ to a loaded robot and evaluates it numerically on states and trajectories.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 from surrogate.cost import SurrogateCost, load_surrogate_cost
+from surrogate.errors import CheckpointMismatch
 from surrogate.features import FeatureSpec
 from surrogate.network.casadi_export import hidden_widths, lifted_mlp
 from trajopt.model.contacts import AllContacts
@@ -46,6 +48,22 @@ def state_features(surrogate: SurrogateCost, robot: Robot, states) -> np.ndarray
         full = AllContacts.of_state(robot.spec.contact_frames, st)
         rows.append(surrogate.features(st.q, st.tau, full.lam, full.mask, full.normals, st.mu))
     return np.array(rows)
+
+
+def predict_state(surrogate: SurrogateCost, robot: Robot, states) -> np.ndarray | float:
+    """``ρ̂`` of one :class:`~trajopt.model.state.StanceState` (a float) or of a sequence of them (an array).
+
+    The convenience for :meth:`SurrogateCost.predict <surrogate.cost.SurrogateCost.predict>`, which takes
+    feature rows; :class:`~surrogate.errors.CheckpointMismatch` if the surrogate was made for another robot.
+    """
+    meta = surrogate.meta
+    if (meta.robot, meta.urdf_sha256) != (robot.name, robot.urdf_sha256) or meta.features != replace(
+            feature_spec(robot), version=meta.features.version):  # fmt: skip
+        why = f"made for {meta.robot}, not this {robot.name} (or its URDF or contacts differ)"
+        raise CheckpointMismatch(surrogate.path, [why])
+    one = not isinstance(states, (list, tuple))
+    rho = surrogate.predict(state_features(surrogate, robot, [states] if one else states))
+    return float(rho[0]) if one else rho
 
 
 def trajectory_features(surrogate: SurrogateCost, traj) -> np.ndarray:
