@@ -142,3 +142,22 @@ def test_analyze_of_a_missing_file_says_it_does_not_exist(capsys, tmp_path):
     code, _, err = run(capsys, "analyze", str(tmp_path / "d1"), "--out", str(tmp_path / "x"))
     assert code == 2 and f"{tmp_path / 'd1'} does not exist" in err and "npz" not in err
     assert not (tmp_path / "x").exists()
+
+
+def test_train_writes_a_tensorboard_log_of_its_losses(capsys, tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    data, out = tmp_path / "d", tmp_path / "ck"
+    assert run(capsys, "datagen", "--robot", "panda", "--samples", "60", "--workers", "1", "--quiet",
+               "--out", str(data))[0] == 0  # fmt: skip
+    code, printed, _ = run(capsys, "train", "--data", str(data), "--hidden", "8", "--epochs", "4",
+                           "--patience", "4", "--members", "2", "--quiet", "--out", str(out))  # fmt: skip
+    assert code == 0 and "tensorboard/" in printed
+    for member in ("member_0", "member_1"):
+        events = list((out / "tensorboard" / member).glob("events.out.tfevents.*"))
+        assert len(events) == 1
+        log = EventAccumulator(str(events[0]))
+        log.Reload()
+        assert {"loss/train", "loss/val"} <= set(log.Tags()["scalars"])
+        steps = [e.step for e in log.Scalars("loss/train")]
+        assert steps == [0, 1, 2, 3] and all(e.value > 0 for e in log.Scalars("loss/val"))

@@ -82,7 +82,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         rows.append((name, part["rows"], part["mae"], part["rmse"], part["max_error"], part["r2"],
                      f"{100 * part['rmse_over_range']:.2f} %"))  # fmt: skip
     print(markdown_table(("test split", "rows", "MAE [N]", "RMSE [N]", "max [N]", "R²", "RMSE/range"), rows))
-    print(f"\nwritten: {args.out}/model.pt, card.md, parity.png")
+    print(f"\nwritten: {args.out}/model.pt, card.md, parity.png, tensorboard/ (losses per epoch)")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"metrics": meta.metrics, "training": meta.training}, fh, indent=2)

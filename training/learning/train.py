@@ -63,14 +63,30 @@ def train_surrogate(
     out = Path(out)
     with exclusive(out, "--out"):  # held from the check to the rename: no other writer in between
         check_replaceable(out, "checkpoint", is_checkpoint_folder, overwrite)
-        models, meta, trust, parity = _train(folders, hidden, activation, fit_cfg, split_seed, init,
-                                             progress, target, members, plan_weight, planning,
-                                             trust_quantile, concave)  # fmt: skip
+        models, meta, trust, parity, histories = _train(
+            folders, hidden, activation, fit_cfg, split_seed, init, progress, target, members, plan_weight,
+            planning, trust_quantile, concave)  # fmt: skip
         with staged_folder(out, "checkpoint", is_checkpoint_folder, overwrite) as stage:
             save_checkpoint(stage, models, meta, trust)
+            write_loss_log(stage / TENSORBOARD, histories)
             y, pred, sources, title = parity
             parity_plot(y, pred, sources, stage / "parity.png", title)
     return models, meta
+
+
+TENSORBOARD = "tensorboard"
+"""Folder of a checkpoint holding the TensorBoard log of its training (``tensorboard --logdir``)."""
+
+
+def write_loss_log(folder: Path, histories) -> None:
+    """TensorBoard scalars ``loss/train``, ``loss/val`` per epoch of each member (one run per member)."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    for i, h in enumerate(histories):
+        with SummaryWriter(str(folder / f"member_{i}")) as writer:
+            for epoch, (train, val) in enumerate(zip(h.train, h.val)):
+                writer.add_scalar("loss/train", train, epoch)
+                writer.add_scalar("loss/val", val, epoch)
 
 
 def check_device(device: str) -> None:
@@ -87,7 +103,7 @@ def check_device(device: str) -> None:
 
 def _train(folders, hidden, activation, fit_cfg, split_seed, init, progress, target, members, plan_weight,
            planning, trust_quantile, concave):  # fmt: skip
-    """Everything :func:`train_surrogate` does but write: the models, meta, trust region and parity data."""
+    """Everything :func:`train_surrogate` does but write: models, meta, trust region, parity data, losses."""
     if activation is None:
         activation = "softplus" if concave else MLPConfig.__dataclass_fields__["activation"].default
     fit_cfg = fit_cfg or FitConfig()
@@ -174,4 +190,4 @@ def _train(folders, hidden, activation, fit_cfg, split_seed, init, progress, tar
         target=target, members=members, planning=planning,
     )  # fmt: skip
     title = f"{data.robot} ({target}): test split, RMSE {metrics['test']['rmse']:.2f} N"
-    return models, meta, trust, (data.y[test], pred_test, data.sources[test], title)
+    return models, meta, trust, (data.y[test], pred_test, data.sources[test], title), histories

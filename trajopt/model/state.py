@@ -60,6 +60,23 @@ def _numeric_array(name: str, value) -> np.ndarray:
     return arr.astype(float)
 
 
+def _field(robot: Robot, name: str, value, shape: tuple[int, ...], nc: int) -> np.ndarray:
+    """One array field of a state as a finite float array of ``shape``; :class:`InvalidState` naming it."""
+    if value is None:
+        raise InvalidState(f"{name} is required for a state with {nc} contacts")
+    arr = _numeric_array(name, value)
+    if name == "lam" and arr.shape == (nc, 3):
+        arr = arr.reshape(-1)
+    if name == "normals" and nc == 0 and arr.size == 0:
+        arr = arr.reshape(0, 3)  # JSON writes no contacts' normals as []
+    if arr.shape != shape:
+        raise InvalidState(f"{name} has shape {arr.shape}, expected {shape} for {robot.name}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.flatnonzero(~np.isfinite(arr.ravel()))
+        raise InvalidState(f"{name} has non-finite entries (at {bad[:8].tolist()})")  # one line
+    return arr
+
+
 def make_state(
     robot: Robot,
     q,
@@ -89,21 +106,7 @@ def make_state(
         "lam": (lam, (3 * nc,)),
         "normals": (normals, (nc, 3)),
     }
-    arrays = {}
-    for name, (value, shape) in shapes.items():
-        if value is None:
-            raise InvalidState(f"{name} is required for a state with {nc} contacts")
-        arr = _numeric_array(name, value)
-        if name == "lam" and arr.shape == (nc, 3):
-            arr = arr.reshape(-1)
-        if name == "normals" and nc == 0 and arr.size == 0:
-            arr = arr.reshape(0, 3)  # JSON writes no contacts' normals as []
-        if arr.shape != shape:
-            raise InvalidState(f"{name} has shape {arr.shape}, expected {shape} for {robot.name}")
-        if not np.all(np.isfinite(arr)):
-            bad = np.flatnonzero(~np.isfinite(arr.ravel()))
-            raise InvalidState(f"{name} has non-finite entries (at {bad[:8].tolist()})")  # one line
-        arrays[name] = arr
+    arrays = {name: _field(robot, name, value, shape, nc) for name, (value, shape) in shapes.items()}
     if not (np.isfinite(mu) and 0 < mu <= MU_MAX):
         raise InvalidState(f"friction coefficient mu must be in (0, {MU_MAX:g}], got {mu}")
     norms = np.linalg.norm(arrays["normals"], axis=1)
