@@ -5,10 +5,13 @@ import contextlib
 import io
 import json
 import re
+import tomllib
+from pathlib import Path
 
 import pytest
 
-from training.cli.main import build_parser, main, package_version
+from training.cli.main import build_parser, main
+from trajopt import __version__
 
 
 def run(capsys, *argv):
@@ -58,9 +61,10 @@ def test_help_still_shows_informative_defaults_and_required(capsys):
 
 
 def test_version_prints_the_package_version(capsys):
+    project = tomllib.loads((Path(__file__).resolve().parents[2] / "pyproject.toml").read_text())["project"]
+    assert __version__ == project["version"]  # one version: the package's and the distribution's
     code, out, _ = run(capsys, "--version")
-    assert code == 0 and out.strip() == f"suf {package_version()}"
-    assert re.fullmatch(r"\d+\.\d+\.\d+\S*", package_version())
+    assert code == 0 and out.strip() == f"suf {project['version']}"
 
 
 def test_top_level_help_names_the_rl_environment(capsys):

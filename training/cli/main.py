@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from importlib import metadata
 from pathlib import Path
 
 from surrogate.errors import InvalidConfig, SufError
@@ -19,9 +18,7 @@ from training.cli import analyze, bench, datagen, info, learn, plan, rl, robots,
 from training.cli.common import writable_file, writable_folder
 from training.cli.interrupt import INTERRUPTED
 from training.cli.threads import limit_threads, stop_progress_monitor
-
-DISTRIBUTION = "robust-suf"
-"""The distribution name in ``pyproject.toml``, whose version ``suf --version`` prints."""
+from trajopt import __version__
 
 DESCRIPTION = (
     "Smallest unrejectable force (SUF) tools: the exact SUF of a state, datasets of it, "
@@ -41,7 +38,7 @@ class SufHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
     def _get_help_string(self, action: argparse.Action) -> str:
         """The help text, with the default appended where it is informative and not yet stated."""
         text = action.help or ""
-        flag = isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction))
+        flag = action.nargs == 0  # --overwrite, --quiet: present or not
         if action.required or flag or action.default is None or "default" in text:
             return text
         return super()._get_help_string(action)
@@ -68,18 +65,10 @@ class SufParser(argparse.ArgumentParser):
         self.exit(2, f"error: {self.prog}: {message} (see {self.prog} --help)\n")
 
 
-def package_version() -> str:
-    """The installed version of the ``robust-suf`` distribution."""
-    try:
-        return metadata.version(DISTRIBUTION)
-    except metadata.PackageNotFoundError:
-        return f"unknown ({DISTRIBUTION} is not installed: pip install -e .)"
-
-
 def build_parser() -> argparse.ArgumentParser:
     """Argument parser of the ``suf`` command."""
     parser = SufParser(prog="suf", description=DESCRIPTION)
-    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     bench_parser = sub.add_parser("bench", help="benchmarks that write Markdown tables")
     bench_sub = bench_parser.add_subparsers(dest="bench", required=True)
