@@ -90,7 +90,7 @@ def test_overwrite_replaces_a_checkpoint_whole(dataset, checkpoint, tmp_path):
     (ck / "rounds.md").write_text("a stale table of another run")
     r = suf("train", "--data", dataset, "--out", ck, "--hidden", 8, "--epochs", 3, "--quiet", "--overwrite")
     assert r.returncode == 0, r.stderr[-2000:]
-    assert {p.name for p in ck.iterdir()} == CHECKPOINT_FILES and not leftovers(tmp_path)
+    assert {p.name for p in ck.iterdir()} == CHECKPOINT_FILES | {"tensorboard"} and not leftovers(tmp_path)
 
 
 def test_an_interrupted_overwrite_keeps_the_old_checkpoint(dataset, checkpoint, tmp_path, monkeypatch):
