@@ -15,11 +15,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from surrogate.errors import EquilibriumInfeasible, InvalidConfig, InvalidState
+from trajopt.model.conic import solve_conic
 from trajopt.model.friction import contact_pyramids
 from trajopt.model.kinematics import inverse_dynamics, stance_jacobians
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState, make_state
-from trajopt.suf.conic import solve_conic
 
 
 def static_equilibrium(

@@ -1,7 +1,8 @@
 """The SUF of one state (``docs/DESIGN.md`` §3): the affine SUF and certified bounds of the true SUF ρ*.
 
+The Clarabel wrapper the programs share is :mod:`trajopt.model.conic` (the equilibrium uses it too).
+
 - :mod:`~trajopt.suf.program`: the affine-SUF cone program, built (not solved);
-- :mod:`~trajopt.suf.conic`: the Clarabel wrapper;
 - :mod:`~trajopt.suf.validity`: whether a state has a SUF at all (limits, pyramids);
 - :mod:`~trajopt.suf.affine`: solving it for one or many states, and the fixed-base closed form;
 - :mod:`~trajopt.suf.limb_lock`: the SUF with one contact limb locked;

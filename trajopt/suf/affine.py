@@ -13,10 +13,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from surrogate.errors import InvalidConfig
+from trajopt.model.conic import CONVERGED, ConicSolution, PatternSolver, default_settings, solve_conic
 from trajopt.model.kinematics import stance_jacobians
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState, make_state
-from trajopt.suf.conic import CONVERGED, ConicSolution, PatternSolver, default_settings, solve_conic
 from trajopt.suf.program import (
     CompiledSuf,
     SufStructure,

@@ -25,12 +25,12 @@ import numpy as np
 import scipy.sparse as sp
 
 from surrogate.errors import InvalidState
+from trajopt.model.conic import CONVERGED, PatternSolver, solve_conic
 from trajopt.model.friction import contact_pyramids
 from trajopt.model.kinematics import inverse_dynamics, stance_jacobians
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState, make_state
 from trajopt.suf.affine import RETRY_STATUSES, careful_suf_settings, classify, constraint_violation
-from trajopt.suf.conic import CONVERGED, PatternSolver, solve_conic
 from trajopt.suf.validity import torque_slack
 
 
@@ -137,7 +137,7 @@ class BestForceSolver:
     The sparsity pattern of ``A`` is structural (computed once from the Jacobians' nonzeros
     at two random configurations, with dense gravity and pyramids; a solve with an entry
     outside it raises), so each :meth:`solve` only writes the new values into a kept
-    Clarabel solver (:class:`~trajopt.suf.conic.PatternSolver`). A solve that stops with a
+    Clarabel solver (:class:`~trajopt.model.conic.PatternSolver`). A solve that stops with a
     retry status is solved again from scratch with the careful settings, as the affine solver
     does.
     """

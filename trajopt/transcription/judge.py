@@ -21,7 +21,7 @@ from trajopt.model.state import StanceState
 from trajopt.suf.affine import AffineSufResult, SufBatchSolver
 from trajopt.suf.best_forces import BestForceResult, BestForceSolver
 from trajopt.suf.rho_star import TrueSufResult, true_suf_of_state
-from trajopt.transcription.objectives.suf_surrogate import predict_trajectory
+from trajopt.transcription.surrogate_binding import predict_trajectory
 from trajopt.transcription.trajectory import Trajectory
 from trajopt.transcription.validation import Validation, validate
 

@@ -6,10 +6,10 @@ import pytest
 
 from tests.accuracy import SUF_RTOL
 from tests.reference import cvxpy_best_force_suf
+from trajopt.model.conic import default_settings
 from trajopt.model.equilibrium import static_equilibrium, static_residual
 from trajopt.suf.affine import SufBatchSolver
 from trajopt.suf.best_forces import best_force_suf
-from trajopt.suf.conic import default_settings
 
 
 def test_best_forces_match_cvxpy_and_beat_minimum_norm_forces(anymal, anymal_stances):

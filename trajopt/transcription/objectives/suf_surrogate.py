@@ -3,22 +3,17 @@
 Reduced form (default): the planning cost (ensemble mean − κ·spread − trust-region penalty)
 as callbacks with explicit derivatives (:mod:`trajopt.transcription.reduced_cost`). Lifted
 form: one network, each hidden layer a block of variables tied by equalities
-(:func:`~surrogate.network.casadi_export.lifted_mlp`). This module also binds a checkpoint
-to a loaded robot and evaluates it numerically on states and trajectories.
+(:func:`~surrogate.network.casadi_export.lifted_mlp`). Binding a checkpoint to a loaded robot
+and evaluating it numerically is :mod:`trajopt.transcription.surrogate_binding` (re-exported here).
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import casadi as ca
 import numpy as np
 
-from surrogate.cost import SurrogateCost, load_surrogate_cost
-from surrogate.features import FeatureSpec
+from surrogate.cost import SurrogateCost
 from surrogate.network.casadi_export import hidden_widths, lifted_mlp
-from trajopt.model.contacts import AllContacts
-from trajopt.model.robots import Robot
 from trajopt.transcription.objectives.base import (
     TORQUE_REGULARISER,
     Objective,
@@ -27,37 +22,13 @@ from trajopt.transcription.objectives.base import (
     torque_cost,
 )
 from trajopt.transcription.reduced_cost import ReducedCost, reduced_nlp
-
-
-def feature_spec(robot: Robot) -> FeatureSpec:
-    """The feature spec of ``robot`` (what a checkpoint for it must have been trained on)."""
-    return FeatureSpec(robot.nj, len(robot.spec.contact_frames), robot.spec.floating_base)
-
-
-def load_surrogate(robot: Robot, path: str | Path) -> SurrogateCost:
-    """Load a checkpoint for ``robot``; ``CheckpointMismatch`` if made for another robot, spec or URDF."""
-    return load_surrogate_cost(path, robot.name, robot.urdf_sha256, feature_spec(robot), robot.spec.as_dict())
-
-
-def state_features(surrogate: SurrogateCost, robot: Robot, states) -> np.ndarray:
-    """Feature rows of :class:`~trajopt.model.state.StanceState` values (the dataset layout)."""
-    rows = []
-    for st in states:
-        full = AllContacts.of_state(robot.spec.contact_frames, st)
-        rows.append(surrogate.features(st.q, st.tau, full.lam, full.mask, full.normals, st.mu))
-    return np.array(rows)
-
-
-def trajectory_features(surrogate: SurrogateCost, traj) -> np.ndarray:
-    """Feature rows of knots 0 … M−2 of a :class:`~trajopt.transcription.trajectory.Trajectory`."""
-    return np.array([surrogate.features(traj.q[k], traj.tau[k], traj.lam[k], traj.stance[k], traj.normals[k],
-                                        traj.mu) for k in range(traj.knots - 1)])  # fmt: skip
-
-
-def predict_trajectory(surrogate: SurrogateCost, traj) -> np.ndarray:
-    """``ρ̂`` at knots 0 … M−2 (the network's own view, never reported as the SUF)."""
-    return surrogate.predict(trajectory_features(surrogate, traj))
-
+from trajopt.transcription.surrogate_binding import (  # noqa: F401 (re-exported for the planners)
+    feature_spec,
+    load_surrogate,
+    predict_trajectory,
+    state_features,
+    trajectory_features,
+)
 
 DEFAULT_MOTION_WEIGHT = 0.0
 """The motion term is off for the learned cost: 1e-2 did not cut its iterations (``docs/DESIGN.md`` §4.2)."""
