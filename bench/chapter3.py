@@ -21,6 +21,7 @@ from tqdm import tqdm
 from bench.files import save_figure, write_atomic
 from bench.machine import run_conditions
 from surrogate.errors import InvalidConfig, PlanFailed
+from trajopt.measures import get_target
 from trajopt.metrics.cone_volume import ForceCone, cone_volume
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
@@ -93,7 +94,7 @@ def _cone_surrogate(robot, path: str, cone: ForceCone):
 
     surrogate = load_surrogate(robot, path)
     stored = surrogate.meta.training.get("cone")
-    if surrogate.target != "cone" or stored != cone.as_dict():
+    if not get_target(surrogate.target).needs_cone or stored != cone.as_dict():
         raise InvalidConfig(f"{path} predicts {surrogate.target} (cone {stored}), not the cone volume of "
                             f"{cone.as_dict()}")  # fmt: skip
     return surrogate

@@ -26,6 +26,7 @@ from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rn
 from surrogate.cost import SurrogateCost
 from surrogate.errors import InvalidConfig, PlanFailed
 from trajopt.defaults import DEFAULTS
+from trajopt.measures import PRIMARY, get_target
 from trajopt.model.robots import Robot, load_robot
 from trajopt.reports.tables import markdown_table
 from trajopt.suf.vertex import DIRECTION_COUNTS
@@ -142,7 +143,7 @@ def _failed(robot, task_name, i, objective, exc: PlanFailed, chain_time: float) 
 
 def label_of(objective: str, target: str) -> str:
     """Row label of an objective planning with a surrogate of ``target`` (``suf-surrogate-true``)."""
-    return objective if target == "affine" else f"{objective}-{target}"
+    return objective + get_target(target).suffix
 
 
 def compare_instance(robot: Robot, task, i: int, surrogates: list[SurrogateCost], options: SolveOptions,
@@ -202,7 +203,7 @@ def run_compare(cfg: CompareConfig, progress: bool = True) -> dict:
                  "python": platform.python_version()}  # fmt: skip
     jobs = [(r, t, i) for r, tasks in cfg.tasks.items() for t in tasks for i in range(cfg.instances)]
     robots = {name: load_robot(name) for name in cfg.tasks}
-    affine_only = cfg.target == "affine"
+    affine_only = get_target(cfg.target).primary
     surrogates = {name: [load_surrogate(robots[name], cfg.checkpoints[name])] if affine_only else []
                   for name in cfg.tasks}  # fmt: skip
     for name in cfg.tasks:
@@ -376,7 +377,7 @@ def true_tables(result: dict) -> str:
 def write_compare(result: dict, out: Path) -> None:
     """Write ``out`` (Markdown: the affine or the ρ* report, by the run's target) and its ``.json``."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    if result["config"].get("target") == "true":
+    if get_target(result["config"].get("target", PRIMARY)).of_rho_star:
         title, body = "Planning for the true SUF ρ* (`suf bench compare --target true`)", true_tables(result)
     else:
         title, body = "Surrogate vs exact bilevel formulation (`suf bench compare`)", tables(result)

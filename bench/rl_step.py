@@ -31,6 +31,7 @@ from training.rl_environment.stance import (
     resolve_checkpoint,
     stance_state,
 )
+from trajopt.measures import get_target
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
@@ -74,7 +75,8 @@ def bench_rl_step(
         errors: list[float] = []
         env.reset(seed=seed)
         network = env.surrogate or load_surrogate(env.robot, resolve_checkpoint(best_checkpoint))
-        stacked = StackedEnsemble.of(network.members) if network.target == "best" else None
+        configuration = get_target(network.target).of_configuration  # ρ_best: the configuration alone
+        stacked = StackedEnsemble.of(network.members) if configuration else None
         visited = []  # first the rollout alone (as training steps it), then the parts on its states
         for k in range(steps):
             if k and k % env.params.episode_steps == 0:
@@ -92,7 +94,7 @@ def bench_rl_step(
             times["equilibrium"].append(dt)
             exact, dt = _timed(best_suf, env.robot, solved.q, episode, env.best_solver)
             times["best-force SUF"].append(dt)
-            if network.target == "best":
+            if configuration:
                 args = (network, env.robot, solved.q, episode, stacked)
                 predicted, dt = _timed(predicted_best, *args)
                 times["network"].append(dt)
@@ -100,7 +102,7 @@ def bench_rl_step(
                     errors.append(predicted - exact.rho)
             if state is None:
                 continue
-            if network.target != "best":
+            if not configuration:
                 times["network"].append(_timed(predicted_suf, network, env.robot, state)[1])
             times["exact SUF"].append(_timed(exact_suf, env.solver, state)[1])
         rows.append({"environment": label, **{p: 1e3 * float(np.median(t)) for p, t in times.items()},

@@ -14,7 +14,7 @@ import numpy as np
 
 from datagen.storage import read_dataset
 from surrogate.errors import InvalidConfig
-from training.learning.data import TARGET_COLUMNS
+from trajopt.measures import get_target
 from trajopt.reports.tables import markdown_table
 
 
@@ -24,7 +24,8 @@ def round_row(folder: str | Path, target: str = "affine") -> dict:
     ``target`` names the label the planning network learned: ``affine`` (``rho``) or
     ``true`` (``rho_true_lower``; the dataset must be labelled ``true`` or ``both``).
     """
-    label, status, kept = TARGET_COLUMNS[target]
+    measure = get_target(target)
+    label, status, kept = measure.value_column, measure.status_column, measure.kept
     table, manifest = read_dataset(Path(folder))
     df = table.to_pandas()
     if not {"objective", "plan_status", "rho_pred"} <= set(df.columns):

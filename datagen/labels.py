@@ -3,8 +3,10 @@
 The cone volume is the thesis' g_F metric (DESIGN §4.1), and ρ_best the best-force SUF of
 the row's configuration (DESIGN §3.5); each is labelled with the affine SUF.
 
-``--label`` picks which are computed. Columns of a label that is not computed are NaN
-with status ``not_labelled`` in a fresh dataset; a relabelled dataset keeps its parent's.
+``--label`` picks which measures (:mod:`trajopt.measures`) are computed
+(:data:`LABEL_MEASURES`); each measure names its columns. Columns of a measure that is not
+computed are NaN with status ``not_labelled`` in a fresh dataset; a relabelled dataset keeps
+its parent's.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import time
 
 import numpy as np
 
+from trajopt.measures import get_measure
 from trajopt.metrics.cone_volume import ConeVolumeResult, ForceCone, cone_volume
 from trajopt.model.contacts import AllContacts
 from trajopt.model.robots import Robot
@@ -22,13 +25,32 @@ from trajopt.suf.best_forces import BestForceResult, best_force_suf
 from trajopt.suf.rho_star import TrueSufResult, true_suf_of_state
 from trajopt.suf.sensitivity import directional_derivatives, random_directions
 
-LABELS = ("affine", "true", "both", "cone", "best")
-"""``cone``: the affine SUF and the cone volume vol(P′ ∩ C) of the dataset's force cone (fixed base);
-``best``: the affine SUF and the best-force SUF ρ_best."""
+LABEL_MEASURES = {"affine": ("affine",), "true": ("true",), "both": ("affine", "true"),
+                  "cone": ("affine", "cone"), "best": ("affine", "best")}  # fmt: skip
+"""``--label`` → the measures its rows carry. ``cone``: the affine SUF and the cone volume vol(P′ ∩ C) of
+the dataset's force cone (fixed base); ``best``: the affine SUF and the best-force SUF ρ_best."""
+LABELS = tuple(LABEL_MEASURES)
 NOT_LABELLED = "not_labelled"
-AFFINE_LABELS = ("affine", "both", "cone", "best")
+
+
+def labels_with(measure: str) -> tuple[str, ...]:
+    """The labels whose rows carry the measure ``measure``."""
+    return tuple(label for label, names in LABEL_MEASURES.items() if measure in names)
+
+
+def computes(label: str, measure: str) -> bool:
+    """True when rows of ``label`` carry the measure ``measure``."""
+    return measure in LABEL_MEASURES[label]
+
+
+def needs_cone(label: str) -> bool:
+    """True when a measure of ``label`` is defined for a force cone (``--cone-axis``, ``--cone-angle``)."""
+    return any(get_measure(m).needs_cone for m in LABEL_MEASURES[label])
+
+
+AFFINE_LABELS = labels_with("affine")
 """Labels whose rows carry the affine SUF."""
-TRUE_LABELS = ("true", "both")
+TRUE_LABELS = labels_with("true")
 """Labels whose rows carry the ρ* bounds."""
 
 
@@ -89,7 +111,7 @@ def cone_columns(result: ConeVolumeResult | None) -> dict:
     """The cone-volume columns of a row: ``vol(P′ ∩ C)`` [N³] and its cube root [N] (``None``: none)."""
     if result is None:
         return {"cone_volume": float("nan"), "cone_root": float("nan"), "cone_status": NOT_LABELLED}
-    root = float(np.cbrt(result.volume)) if result.ok else float("nan")
+    root = get_measure("cone").value(result)
     return {"cone_volume": float(result.volume), "cone_root": root, "cone_status": result.status}
 
 
@@ -102,13 +124,13 @@ def best_columns(result: BestForceResult | None, seconds: float = float("nan")) 
     """The best-force SUF columns of a row: ``ρ_best`` [N], its status and time (``None``: not labelled)."""
     if result is None:
         return {"rho_best": float("nan"), "best_status": NOT_LABELLED, "best_time": float("nan")}
-    return {"rho_best": float(result.rho) if result.ok else float("nan"), "best_status": result.status,
+    return {"rho_best": get_measure("best").value(result), "best_status": result.status,
             "best_time": float(seconds)}  # fmt: skip
 
 
 def label_best(robot: Robot, state: StanceState, label: str) -> dict:
-    """ρ_best columns of ``state``'s configuration, contacts, normals and μ when ``label`` is ``best``."""
-    if label != "best":
+    """ρ_best columns of ``state``'s configuration, contacts, normals and μ when ``label`` carries ρ_best."""
+    if not computes(label, "best"):
         return best_columns(None)
     start = time.perf_counter()
     result = best_force_suf(robot, state.q, state.contacts, state.mu, state.normals)

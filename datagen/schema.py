@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import pyarrow as pa
 
+from trajopt.measures import get_measure
+
 SCHEMA_VERSION = "suf-dataset/5"
 """5 added the best-force SUF labels ``rho_best``, ``best_status``, ``best_time``;
 4 added the cone-volume labels ``cone_volume``, ``cone_root``, ``cone_status``; 3 the gradient
@@ -63,13 +65,13 @@ SCHEMA = pa.schema(
 )
 
 COLUMNS = tuple(SCHEMA.names)
-LABELLED = ("solved", "almost_solved")
+LABELLED = get_measure("affine").kept
 """SUF statuses whose ``rho`` is a converged value; training uses only these rows."""
-TRUE_LABELLED = ("converged",)
+TRUE_LABELLED = get_measure("true").kept
 """ρ* statuses whose bounds are certified within the tolerance."""
-CONE_LABELLED = ("solved",)
+CONE_LABELLED = get_measure("cone").kept
 """Cone-volume statuses whose volume is a computed value."""
-BEST_LABELLED = ("solved",)
+BEST_LABELLED = get_measure("best").kept
 """Best-force SUF statuses whose ``rho_best`` is a solved value."""
 
 

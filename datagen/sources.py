@@ -18,6 +18,7 @@ from datagen.labels import (
     TRUE_LABELS,
     affine_columns,
     affine_with_gradients,
+    computes,
     gradient_columns,
     label_best,
     label_cone,
@@ -259,7 +260,7 @@ def relabel_rows(
             row.update(label_true(robot, state, label, tol))
         if cone is not None:
             row.update(label_cone(robot, state, cone))
-        if label == "best":
+        if computes(label, "best"):
             row.update(label_best(robot, state, label))
         rows.append(row)
     return rows, ShardStats()

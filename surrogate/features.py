@@ -21,11 +21,12 @@ import numpy as np
 FEATURE_VERSION = "base-frame-v1"
 CONFIGURATION_VERSION = "configuration-v1"
 FEATURE_VERSIONS = (FEATURE_VERSION, CONFIGURATION_VERSION)
+TARGET_FEATURE_VERSIONS = {"affine": FEATURE_VERSION, "true": FEATURE_VERSION, "cone": FEATURE_VERSION,
+                           "best": CONFIGURATION_VERSION}  # fmt: skip
+"""Surrogate target → the features it is learned on: ρ_best (``best``) from the configuration alone.
 
-
-def feature_version(target: str) -> str:
-    """The feature version a target is learned on: ρ_best (``best``) from the configuration alone."""
-    return CONFIGURATION_VERSION if target == "best" else FEATURE_VERSION
+The data of the targets' measures (:mod:`trajopt.measures`), kept here so the ground floor needs no
+import upward."""
 
 
 @dataclass(frozen=True)

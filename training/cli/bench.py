@@ -20,6 +20,7 @@ from training.cli.common import (
     seed_int,
 )
 from trajopt.defaults import DEFAULTS
+from trajopt.measures import get_target
 from trajopt.model.robots import load_robot
 from trajopt.transcription.problem import SURROGATE_FORMS
 
@@ -174,7 +175,8 @@ def cmd_bench_compare(args: argparse.Namespace) -> int:
     from bench.compare import CompareConfig, run_compare, tables, true_tables, write_compare
     from datagen.instances import InstanceSamplerConfig
 
-    directions = tuple(args.directions) if args.directions else ((12, 42) if args.target == "true" else ())
+    of_rho_star = get_target(args.target).of_rho_star
+    directions = tuple(args.directions) if args.directions else ((12, 42) if of_rho_star else ())
     cfg = CompareConfig(instances=args.instances, knots=args.knots, target=args.target,
                         vertex_directions=directions)  # fmt: skip
     if args.robot:  # a robot of a spec file: its tasks, and checkpoints/NAME unless given
@@ -190,12 +192,12 @@ def cmd_bench_compare(args: argparse.Namespace) -> int:
     cfg.checkpoints.update(_keyed_paths(args.checkpoint, robots, "--checkpoint"))
     cfg.true_checkpoints.update(_keyed_paths(args.true_checkpoint, robots, "--true-checkpoint"))
     if args.no_true:
-        if args.target == "true":
+        if of_rho_star:
             raise InvalidConfig("--no-true drops the ρ* surrogate that --target true compares")
         cfg.true_checkpoints = {}
     result = run_compare(cfg, progress=not args.quiet)
     write_compare(result, Path(args.out))
-    print(true_tables(result) if args.target == "true" else tables(result))
+    print(true_tables(result) if of_rho_star else tables(result))
     print(f"written: {args.out} and {Path(args.out).with_suffix('.json')}")
     return 0
 

@@ -6,17 +6,17 @@ import argparse
 import os
 import sys
 
-from datagen.instances import InstanceSamplerConfig
-from datagen.labels import LABELS, TRUE_LABELS
-from datagen.run import (
+from datagen.config import (
     DEFAULT_SHARD_SIZE,
     MAX_GRADIENTS,
     MAX_SAMPLES,
     MAX_SHARD_SIZE,
     MAX_SHARDS,
     DatagenConfig,
-    generate,
 )
+from datagen.instances import InstanceSamplerConfig
+from datagen.labels import LABELS, TRUE_LABELS, needs_cone
+from datagen.run import generate
 from surrogate.errors import InvalidConfig
 from training.cli.common import (
     DEFAULT_ROBOT,
@@ -56,7 +56,7 @@ def check_applicable(args: argparse.Namespace) -> None:
     if args.tol is not None and args.label not in TRUE_LABELS:
         raise InvalidConfig(f"--tol is the certified gap of ρ*, which --label {args.label} does not compute "
                             f"(use --label {' or '.join(TRUE_LABELS)})")  # fmt: skip
-    check_cone_options(args, args.label == "cone", "--label cone")
+    check_cone_options(args, needs_cone(args.label), "--label cone")
 
 
 def check_cone_options(args: argparse.Namespace, applies: bool, where: str) -> None:
@@ -81,7 +81,7 @@ def cmd_datagen(args: argparse.Namespace) -> int:
         checkpoint=args.checkpoint, max_iter=args.max_iter or DEFAULTS.datagen_max_iter,
         instances=InstanceSamplerConfig(tasks=tuple(args.task or ())), label=args.label,
         tol=DEFAULTS.rho_star_tol if args.tol is None else args.tol, parent=args.parent,
-        gradients=args.gradients, cone=cone_of(args) if args.label == "cone" else None,
+        gradients=args.gradients, cone=cone_of(args) if needs_cone(args.label) else None,
     )  # fmt: skip
     workers = args.workers or max(1, os.cpu_count() or 1)
     manifest = generate(cfg, args.out, workers, args.backend, args.address, progress=not args.quiet)

@@ -29,6 +29,7 @@ from training.learning.config import (
     MAX_STANCES,
     MAX_WIDTH,
 )
+from trajopt.measures import get_target, target_names
 from trajopt.model.robots import load_robot
 
 
@@ -46,7 +47,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
     from training.learning.config import LearnConfig
     from training.learning.learn import validate
 
-    check_cone_options(args, args.target == "cone", "--target cone")
+    measure = get_target(args.target)
+    check_cone_options(args, measure.needs_cone, "--target cone")
     out = Path(args.out)
     check_replaceable(out, "checkpoint", is_checkpoint_folder, args.overwrite)
     robot = load_robot(args.robot)  # a bad robot or spec fails here, before any work
@@ -55,10 +57,10 @@ def cmd_learn(args: argparse.Namespace) -> int:
         plans=args.plans, round_plans=args.round_plans, max_rounds=args.max_rounds,
         hidden=tuple(args.hidden), members=args.members, kappa=args.kappa, trust_weight=args.trust_weight,
         plan_weight=args.plan_weight, error_tol=args.error_tol, seed=args.seed, gradients=args.gradients,
-        sobolev=args.sobolev, cone=cone_of(args) if args.target == "cone" else None, concave=args.concave,
+        sobolev=args.sobolev, cone=cone_of(args) if measure.needs_cone else None, concave=args.concave,
     )  # fmt: skip
     validate(cfg, robot)
-    suffix = ("" if args.target == "affine" else f"-{args.target}") + ("-concave" if args.concave else "")
+    suffix = measure.suffix + ("-concave" if args.concave else "")
     work = Path(args.work or Path("out") / "learn" / (robot.name + suffix))
     _check_apart(out, work)
     try:
@@ -93,8 +95,8 @@ def _run(args: argparse.Namespace, cfg, robot, out: Path, work: Path) -> int:
         print(f"\nstopped by the budget ({args.budget_min:g} min) before round {before}")
     met = chosen["mean abs(ρ̂−ρ) [N]"] <= cfg.error_tol
     share, err = 100 * chosen["share of exact gain"], chosen["mean abs(ρ̂−ρ) [N]"]
-    realised = (f"gain over torque {chosen['gain over torque [N]']:.2f} N" if cfg.target == "cone"
-                else f"share of the exact gain {share:.0f} %")  # fmt: skip
+    realised = (f"share of the exact gain {share:.0f} %" if get_target(cfg.target).exact_reference
+                else f"gain over torque {chosen['gain over torque [N]']:.2f} N")  # fmt: skip
     print(f"\nshipped round {chosen['round']}: {realised}, error on its own plans "
           f"{err:.2f} N ({'≤' if met else '>'} {cfg.error_tol:g} N), {chosen['below torque']} of "
           f"{chosen['compared']} plans below torque")  # fmt: skip
@@ -113,7 +115,7 @@ def register(sub, bench_sub) -> None:
         help="datasets, round checkpoints and learn.json (default: out/learn/ROBOT, "
         "with -TARGET and -concave when set)",
     )
-    p.add_argument("--target", choices=("affine", "true", "cone", "best"), default=d.target,
+    p.add_argument("--target", choices=target_names(), default=d.target,
                    help="affine SUF, true SUF ρ* (DESIGN §3), cone volume (§4.1, fixed base), "
                    "or ρ_best (§3.5)")  # fmt: skip
     add_cone_arguments(p)

@@ -20,6 +20,7 @@ from training.cli.common import (
     positive_int,
 )
 from trajopt.defaults import DEFAULTS
+from trajopt.measures import get_target
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
 from trajopt.suf.vertex import DIRECTION_COUNTS
@@ -44,11 +45,6 @@ def _load_surrogate(robot, objective: str, checkpoint: str | None, kappa=None, t
     from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
     return load_surrogate(robot, checkpoint).with_planning(kappa=kappa, trust_weight=trust_weight)
-
-
-LEARNED_METRICS = {"true": "certified ρ* lower bound mean", "cone": "exact ∛cone volume mean",
-                   "best": "exact ρ_best mean"}  # fmt: skip
-"""The metric a surrogate of another target than the affine SUF is judged by, against its warm start."""
 
 
 def below_warm_start(chain, chain_suf, metric: str = "exact SUF mean") -> str | None:
@@ -200,9 +196,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     judgement = judge_result(result, surrogate)
     chain_suf.append(judgement.affine_stats["mean"])
     learned = None  # a surrogate of another metric than the affine SUF is judged by that metric
-    metric = LEARNED_METRICS.get(surrogate.target) if surrogate is not None else None
+    measure = get_target(surrogate.target) if surrogate is not None else None
+    metric = measure.report_name if measure is not None and not measure.primary else None
     if metric is not None:
-        stars = surrogate.target == "true"  # ρ* of every solve only where it is the learned metric
+        stars = measure.of_rho_star  # ρ* of every solve only where it is the learned metric
         learned = [float(np.nanmean(judge_result(r, surrogate, rho_star=stars).label)) for r in chain[:-1]]
         learned.append(float(np.nanmean(judgement.label)))
     paths = _write_plan(args, chain, judgement, chain_suf, learned)

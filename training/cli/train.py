@@ -22,6 +22,7 @@ from training.learning.config import (
     MAX_WIDTH,
     check_network,
 )
+from trajopt.measures import PRIMARY, target_names
 from trajopt.reports.tables import markdown_table
 
 MLP_DEFAULTS = MLPConfig(in_dim=1)
@@ -95,7 +96,7 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--data", nargs="+", required=True, help="dataset folders (one robot)")
     p.add_argument("--out", required=True, help="checkpoint folder, e.g. checkpoints/NAME")
     p.add_argument("--init", help="fine-tune this checkpoint (keeps its architecture and normalisation)")
-    p.add_argument("--target", choices=("affine", "true", "cone", "best"), default="affine",
+    p.add_argument("--target", choices=target_names(), default=PRIMARY,
                    help="affine SUF rho, true SUF rho_true_lower (§3.2), cone_root (§4.1), "
                    "or rho_best (§3.5)")  # fmt: skip
     p.add_argument(

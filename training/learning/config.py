@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from surrogate.errors import require
+from trajopt.measures import get_target, target_names
 
 if TYPE_CHECKING:
     from trajopt.metrics.cone_volume import ForceCone
@@ -129,11 +130,10 @@ class LearnConfig:
     """Networks concave in the torques and forces by construction (softplus; DESIGN §7.2)."""
 
     def __post_init__(self) -> None:
-        require(
-            self.target in ("affine", "true", "cone", "best"),
-            f"target must be affine, true, cone or best, got {self.target!r}",
-        )
-        require((self.target == "cone") == (self.cone is not None),
+        require(self.target in target_names(),
+                f"target must be one of {', '.join(target_names())}, got {self.target!r}")  # fmt: skip
+        measure = get_target(self.target)
+        require(measure.needs_cone == (self.cone is not None),
                 "the cone target needs a force cone, and a force cone needs the cone target")  # fmt: skip
         require(min(self.stances, self.plans, self.round_plans, self.members, self.epochs,
                     self.finetune_epochs) >= 1, "sizes, members and epochs must be >= 1")  # fmt: skip
@@ -154,9 +154,9 @@ class LearnConfig:
         check_network(self.hidden, self.members)
         require(not self.concave or min(self.hidden) >= 2,
                 "a concave network needs every hidden layer at least 2 units wide")  # fmt: skip
-        require(not self.concave or self.target == "affine",
+        require(not self.concave or measure.concave_in_forces,
                 "concave networks are for the affine SUF, which is concave in the forces")  # fmt: skip
-        require(self.sobolev == 0 or (self.gradients > 0 and self.target == "affine"),
+        require(self.sobolev == 0 or (self.gradients > 0 and measure.gradient_labels),
                 "sobolev > 0 needs gradient labels (gradients > 0) of the affine target")  # fmt: skip
         self.fit_config(0), self.fit_config(1)  # the derived optimiser settings are valid too
 
@@ -168,8 +168,8 @@ class LearnConfig:
 
     @property
     def label(self) -> str:
-        """Datagen labels: the affine SUF, plus ρ* bounds for a ``true`` target or the cone volume."""
-        return {"affine": "affine", "true": "both", "cone": "cone", "best": "best"}[self.target]
+        """Datagen labels of the target (:attr:`Measure.datagen_label`): the affine SUF and the target."""
+        return get_target(self.target).datagen_label
 
     def as_dict(self) -> dict:
         """JSON-ready form, compared on resume (fields added later appear only when set)."""

@@ -14,11 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.schema import BEST_LABELLED, CONE_LABELLED, LABELLED, TRUE_LABELLED
+from datagen.labels import labels_with
 from datagen.storage import CorruptDataset, manifest_sha256, read_dataset
 from surrogate.checkpoint import spec_differences
 from surrogate.errors import InvalidConfig
-from surrogate.features import FeatureSpec, feature_version, features_numpy
+from surrogate.features import FeatureSpec, features_numpy
+from trajopt.measures import Measure, get_target
 
 
 @dataclass(frozen=True)
@@ -46,15 +47,6 @@ class TrainingData:
     """(rows, P) ``dρ/du`` labels (NaN where a row has fewer or none; affine target only)."""
     cone: dict | None = None
     """Target ``cone``: the force cone of the labels (``ForceCone.as_dict``), one for all datasets."""
-
-
-TARGET_COLUMNS = {
-    "affine": ("rho", "status", LABELLED),
-    "true": ("rho_true_lower", "true_status", TRUE_LABELLED),
-    "cone": ("cone_root", "cone_status", CONE_LABELLED),
-    "best": ("rho_best", "best_status", BEST_LABELLED),
-}
-"""Target → (label column, status column, statuses kept)."""
 
 
 def check_dataset_folders(folders: list[str | Path], what: str = "--data") -> None:
@@ -91,16 +83,47 @@ def check_distinct_datasets(folders: list[str | Path], manifests, what: str = "-
 def load_training_data(folders: list[str | Path], target: str = "affine") -> TrainingData:
     """Read, check and featurise dataset folders; all must be of the same robot and URDF.
 
-    ``target`` ``affine`` learns ``rho`` (DESIGN §3.1); ``true`` learns ``rho_true_lower``
-    (DESIGN §3.2), which needs datasets labelled with ``--label true`` or ``both``; ``best`` learns
-    ``rho_best`` (DESIGN §3.5) on the configuration features, from ``--label best``.
+    ``target`` is a learnable measure (:func:`trajopt.measures.get_target`): its value column is
+    learned on its feature version, from the rows whose status is one it keeps. ``affine``
+    learns ``rho`` (DESIGN §3.1); ``true`` learns ``rho_true_lower`` (DESIGN §3.2), from datasets
+    labelled ``--label true`` or ``both``; ``best`` learns ``rho_best`` (DESIGN §3.5) on the
+    configuration features, from ``--label best``.
     """
-    if target not in TARGET_COLUMNS:
-        raise InvalidConfig(f"target must be one of {tuple(TARGET_COLUMNS)}, got {target!r}")
-    label, status_column, kept = TARGET_COLUMNS[target]
+    measure = get_target(target)
     check_dataset_folders(folders)
     tables, manifests = zip(*(read_dataset(Path(f)) for f in folders))
     check_distinct_datasets(folders, manifests)
+    first = manifests[0]
+    _check_one_robot(folders, manifests)
+    spec = FeatureSpec(n_joints=_n_joints(tables[0]), n_contacts=len(first["robot_spec"]["contact_frames"]),
+                       floating_base=bool(first["robot_spec"]["floating_base"]),
+                       version=measure.feature_version)  # fmt: skip
+    rows = _labelled_rows(tables, spec, measure)
+    if not rows["y"]:
+        labels = " or ".join(labels_with(target))
+        raise CorruptDataset(f"no rows labelled for target {target!r} in {', '.join(map(str, folders))} "
+                             f"(label them with suf datagen --label {labels})")  # fmt: skip
+    cones = {json.dumps(m["config"]["cone"], sort_keys=True) for m in manifests if m["config"].get("cone")}
+    if measure.needs_cone and len(cones) > 1:
+        raise CorruptDataset(f"the datasets are labelled with different force cones: {sorted(cones)}")
+    X = np.array(rows["X"])
+    bad = ~np.isfinite(X).all(axis=1)
+    if bad.any():
+        raise CorruptDataset(f"{int(bad.sum())} labelled rows of {', '.join(map(str, folders))} have "
+                             "non-finite features (NaN or inf in q, tau, lam, normals or mu)")  # fmt: skip
+    digest = hashlib.sha256("".join(manifest_sha256(Path(f)) for f in folders).encode()).hexdigest()
+    grad_v, grad_y = _gradient_labels(spec, rows["grads"], len(rows["y"]), X.shape[1])
+    return TrainingData(
+        X=X, y=np.array(rows["y"]), groups=np.array(rows["groups"]), sources=np.array(rows["sources"]),
+        objectives=np.array(rows["objectives"]), spec=spec, robot=first["robot"],
+        urdf_sha256=first["urdf_sha256"], robot_spec=first["robot_spec"], dataset_sha256=digest,
+        dropped=rows["dropped"], target=target, grad_v=grad_v, grad_y=grad_y,
+        cone=json.loads(cones.pop()) if measure.needs_cone else None,
+    )  # fmt: skip
+
+
+def _check_one_robot(folders: list[str | Path], manifests) -> None:
+    """:class:`CorruptDataset` unless every dataset is of the first one's robot, URDF and spec."""
     first = manifests[0]
     for f, m in zip(folders, manifests):
         same_spec = not spec_differences(m["robot_spec"], first["robot_spec"])
@@ -110,51 +133,27 @@ def load_training_data(folders: list[str | Path], target: str = "affine") -> Tra
                 f"{folders[0]} for {first['robot']} (URDF {first['urdf_sha256'][:12]}…): "
                 "train one robot at a time"
             )
-    spec = FeatureSpec(
-        n_joints=_n_joints(tables[0]),
-        n_contacts=len(first["robot_spec"]["contact_frames"]),
-        floating_base=bool(first["robot_spec"]["floating_base"]),
-        version=feature_version(target),
-    )
-    X, y, groups, sources, objectives, dropped = [], [], [], [], [], {}
-    grads = []
+
+
+def _labelled_rows(tables, spec: FeatureSpec, measure: Measure) -> dict:
+    """Features, labels and provenance of the rows whose ``measure`` label is kept; the rest counted."""
+    out = {"X": [], "y": [], "groups": [], "sources": [], "objectives": [], "grads": [], "dropped": {}}
+    label, status_column = measure.value_column, measure.status_column
     for table in tables:
         cols = table.to_pydict()
         for i, status in enumerate(cols[status_column]):
-            if status not in kept or not np.isfinite(cols[label][i]):
-                dropped[status] = dropped.get(status, 0) + 1
+            if status not in measure.kept or not np.isfinite(cols[label][i]):
+                out["dropped"][status] = out["dropped"].get(status, 0) + 1
                 continue
             state = tuple(cols[c][i] for c in ("q", "tau", "lam", "contact_mask", "normals", "mu"))
-            X.append(features_numpy(spec, *state))
-            if target == "affine" and cols["grad_rho"][i]:
-                grads.append((len(y), state, cols["grad_dirs"][i], cols["grad_rho"][i]))
-            y.append(cols[label][i])
-            groups.append(cols["instance_id"][i])
-            sources.append(cols["source"][i])
-            objectives.append(cols["objective"][i] or "-")
-    if not y:
-        hint = {"true": " (label them with suf datagen --label true or both)",
-                "cone": " (label them with suf datagen --label cone)",
-                "best": " (label them with suf datagen --label best)"}.get(target, "")  # fmt: skip
-        raise CorruptDataset(
-            f"no rows labelled for target {target!r} in {', '.join(map(str, folders))}{hint}"
-        )
-    cones = {json.dumps(m["config"]["cone"], sort_keys=True) for m in manifests if m["config"].get("cone")}
-    if target == "cone" and len(cones) > 1:
-        raise CorruptDataset(f"the datasets are labelled with different force cones: {sorted(cones)}")
-    X = np.array(X)
-    bad = ~np.isfinite(X).all(axis=1)
-    if bad.any():
-        raise CorruptDataset(f"{int(bad.sum())} labelled rows of {', '.join(map(str, folders))} have "
-                             "non-finite features (NaN or inf in q, tau, lam, normals or mu)")  # fmt: skip
-    digest = hashlib.sha256("".join(manifest_sha256(Path(f)) for f in folders).encode()).hexdigest()
-    grad_v, grad_y = _gradient_labels(spec, grads, len(y), X.shape[1])
-    return TrainingData(
-        X=X, y=np.array(y), groups=np.array(groups), sources=np.array(sources),
-        objectives=np.array(objectives), spec=spec, robot=first["robot"], urdf_sha256=first["urdf_sha256"],
-        robot_spec=first["robot_spec"], dataset_sha256=digest, dropped=dropped, target=target,
-        grad_v=grad_v, grad_y=grad_y, cone=json.loads(cones.pop()) if target == "cone" else None,
-    )  # fmt: skip
+            out["X"].append(features_numpy(spec, *state))
+            if measure.gradient_labels and cols["grad_rho"][i]:
+                out["grads"].append((len(out["y"]), state, cols["grad_dirs"][i], cols["grad_rho"][i]))
+            out["y"].append(cols[label][i])
+            out["groups"].append(cols["instance_id"][i])
+            out["sources"].append(cols["source"][i])
+            out["objectives"].append(cols["objective"][i] or "-")
+    return out
 
 
 FEATURE_STEP = 1e-6

@@ -36,7 +36,7 @@ from surrogate.checkpoint import is_checkpoint_folder, load_ensemble, save_check
 from surrogate.errors import InvalidConfig, SolverFailed
 from surrogate.files import staged_folder
 from training.learning.config import LearnConfig
-from training.learning.data import TARGET_COLUMNS
+from trajopt.measures import get_target
 from trajopt.model.robots import REGISTERED
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.tasks import TASKS
@@ -213,7 +213,8 @@ def measure_round(folder: Path, target: str) -> dict:
     Share of the exact gain: ``Σ (surrogate − torque) / Σ (suf-exact − torque)`` of the
     per-instance label means, over the instances all three solved.
     """
-    label, status, kept = TARGET_COLUMNS[target]
+    measure = get_target(target)
+    label, status, kept = measure.value_column, measure.status_column, measure.kept
     df = read_dataset(folder)[0].to_pandas()
     planned = int(df.instance_id.nunique())
     df = df[df.plan_status.isin(SOLVED) & df[status].isin(kept)]
@@ -312,8 +313,12 @@ def best_round(rounds: list[dict], key: str = "share of exact gain") -> dict:
 
 
 def score_key(target: str) -> str:
-    """What ranks the rounds: the share of the exact gain, or for the cone target the gain over torque."""
-    return "gain over torque [N]" if target == "cone" else "share of exact gain"
+    """What ranks the rounds: the share of the exact gain, or else the gain over torque.
+
+    The gain over torque ranks a target whose reference optimum is not the ``suf-exact`` plan (the cone
+    volume; :attr:`~trajopt.measures.Measure.exact_reference`).
+    """
+    return "share of exact gain" if get_target(target).exact_reference else "gain over torque [N]"
 
 
 def is_measured(record: dict, target: str) -> bool:
@@ -373,8 +378,10 @@ def learn_summary(run: LearnRun, chosen: dict) -> str:
     total = sum(v["seconds"] for v in steps.values()) / 60
     times = ", ".join(f"{k} {v['seconds'] / 60:.1f}" for k, v in steps.items())
     cfg = run.cfg
-    realised = (f"gain of ∛vol over torque {chosen['gain over torque [N]']:.2f} N" if cfg.target == "cone"
-                else f"share of the exact gain {100 * chosen['share of exact gain']:.0f} %")  # fmt: skip
+    if get_target(cfg.target).exact_reference:
+        realised = f"share of the exact gain {100 * chosen['share of exact gain']:.0f} %"
+    else:
+        realised = f"gain of ∛vol over torque {chosen['gain over torque [N]']:.2f} N"
     return (
         f"`suf learn` of `{cfg.robot}` (target {cfg.target}): {cfg.stances} stances, {cfg.plans} plan "
         f"instances, {cfg.round_plans} fresh instances per round, {cfg.members} networks, κ {cfg.kappa}, "

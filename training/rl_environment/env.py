@@ -33,6 +33,7 @@ from training.rl_environment.stance import (
     reward,
     sample_episode,
 )
+from trajopt.measures import get_target
 from trajopt.model.robots import load_robot
 from trajopt.suf.affine import SufBatchSolver
 from trajopt.suf.best_forces import BestForceSolver
@@ -66,7 +67,7 @@ def robot_and_surrogate(params: StanceEnvParams):
         return robot, None
     surrogate = load_surrogate(robot, resolve_checkpoint(params.checkpoint))
     wants_best = params.reward == "best-surrogate"
-    if (surrogate.target == "best") != wants_best:
+    if get_target(surrogate.target).of_configuration != wants_best:
         raise InvalidConfig(f"reward {params.reward!r} needs a checkpoint of target "
                             f"{'best' if wants_best else 'affine'}; {params.checkpoint} has target "
                             f"{surrogate.target!r}")  # fmt: skip

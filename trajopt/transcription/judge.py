@@ -13,14 +13,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from surrogate.cost import SurrogateCost
-from surrogate.errors import InvalidConfig
 from trajopt.defaults import DEFAULTS
-from trajopt.metrics.cone_volume import ConeVolumeResult, ForceCone, cone_volume
+from trajopt.measures import PRIMARY, get_measure, get_target
+from trajopt.metrics.cone_volume import ConeVolumeResult
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState
-from trajopt.suf.affine import AffineSufResult, SufBatchSolver
-from trajopt.suf.best_forces import BestForceResult, BestForceSolver
-from trajopt.suf.rho_star import TrueSufResult, true_suf_of_state
+from trajopt.suf.affine import AffineSufResult
+from trajopt.suf.best_forces import BestForceResult
+from trajopt.suf.rho_star import TrueSufResult
 from trajopt.transcription.surrogate_binding import predict_trajectory
 from trajopt.transcription.trajectory import Trajectory
 from trajopt.transcription.validation import Validation, validate
@@ -47,11 +47,13 @@ class Judgement:
     prediction: np.ndarray | None = None
     """The surrogate's ρ̂ at every knot (None without a surrogate)."""
     target: str = ""
-    """The label the surrogate learned: ``affine``, ``true``, ``cone`` or ``best``."""
+    """The measure the surrogate learned (:func:`trajopt.measures.get_target`); empty without one."""
     cone_results: tuple[ConeVolumeResult, ...] = ()
     """``cone`` surrogates: the exact cone volume of every knot, for the checkpoint's cone."""
     best_results: tuple[BestForceResult, ...] = ()
-    """``best`` surrogates: ρ_best of every knot's configuration, contacts, μ and normals (DESIGN §3.5)."""
+    """``best`` surrogates: ρ_best of every knot's configuration, contacts, μ and normals (DESIGN §3.5).
+
+    A surrogate's target names its field here (:attr:`~trajopt.measures.Measure.judge_field`)."""
 
     @property
     def affine(self) -> np.ndarray:
@@ -85,16 +87,10 @@ class Judgement:
 
     @property
     def label(self) -> np.ndarray:
-        """The exact value of the surrogate's target per knot (affine, ρ* lower, ∛cone volume, ρ_best)."""
-        if self.target == "true":
-            return self.rho_star[:, 0]
-        if self.target == "cone":
-            return np.array([np.cbrt(r.volume) if r.ok else np.nan for r in self.cone_results])
-        if self.target == "best":
-            return np.array([r.rho if r.ok else np.nan for r in self.best_results], float)
-        if self.target in ("affine", ""):
-            return self.affine
-        raise InvalidConfig(f"no exact label for a surrogate target {self.target!r}")
+        """The exact value of the surrogate's target per knot (:meth:`Measure.value` of its judge field)."""
+        measure = get_target(self.target or PRIMARY)
+        results = getattr(self, measure.judge_field)
+        return measure.values(results) if results else np.full(len(self.states), np.nan)
 
     def as_dict(self) -> dict:
         """JSON-ready summary."""
@@ -121,29 +117,17 @@ def judge(
     """Validate ``traj`` with Pinocchio and evaluate the exact SUFs (and the surrogate) at every knot."""
     validation = validate(robot, traj, ee_targets)
     states = tuple(traj.states(robot))
-    affine = tuple(SufBatchSolver(robot).solve_many(states))
-    stars = tuple(true_suf_of_state(robot, s, tol) for s in states) if rho_star else ()
-    prediction = predict_trajectory(surrogate, traj) if surrogate is not None else None
-    cones = ()
-    if surrogate is not None and surrogate.target == "cone":
-        stored = surrogate.meta.training["cone"]
-        cone = ForceCone(tuple(stored["axis"]), stored["half_angle_deg"], stored["faces"])
-        cones = tuple(cone_volume(robot, s, cone) for s in states)
-    best = best_of_states(robot, states) if surrogate is not None and surrogate.target == "best" else ()
-    return Judgement(
-        validation, states, affine, stars, prediction, surrogate.target if surrogate else "", cones, best
-    )
-
-
-def best_of_states(robot: Robot, states: tuple[StanceState, ...]) -> tuple[BestForceResult, ...]:
-    """ρ_best of each state's configuration with its contacts, μ and normals (one solver per contact set)."""
-    solvers: dict[tuple[str, ...], BestForceSolver] = {}
-    out = []
-    for s in states:
-        if s.contacts not in solvers:
-            solvers[s.contacts] = BestForceSolver(robot, s.contacts)
-        out.append(solvers[s.contacts].solve(s.q, s.mu, s.normals))
-    return tuple(out)
+    results = {"affine_results": tuple(get_measure("affine").compute_many(robot, states)),
+               "rho_star_results": tuple(get_measure("true").compute_many(robot, states, tol=tol))
+               if rho_star else ()}  # fmt: skip
+    if surrogate is None:
+        return Judgement(validation, states, **results)
+    target = get_target(surrogate.target)
+    if target.judge_field not in results:  # the surrogate's own measure, where the judge has not computed it
+        options = target.options_of_training(surrogate.meta.training)
+        results[target.judge_field] = tuple(target.compute_many(robot, states, **options))
+    prediction = predict_trajectory(surrogate, traj)
+    return Judgement(validation, states, prediction=prediction, target=surrogate.target, **results)
 
 
 def judge_result(result, surrogate: SurrogateCost | None = None, rho_star: bool = True,
