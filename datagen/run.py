@@ -84,7 +84,7 @@ def _versions() -> dict:
 
 
 def _provenance(robot: Robot, cfg: DatagenConfig) -> dict:
-    from trajopt.suf.affine import suf_settings
+    from trajopt.suf.certify import suf_settings
 
     settings = suf_settings()
     clarabel = {k: getattr(settings, k) for k in dir(settings) if not k.startswith("_")

@@ -3,7 +3,7 @@ relies on"). Tests compare solver outputs at these, never at round-off: another 
 another iterate path and stops elsewhere inside the same tolerance."""
 
 from trajopt.model.conic import default_settings
-from trajopt.suf.affine import GAP_TOL
+from trajopt.suf.certify import GAP_TOL
 from trajopt.transcription.solve import SolveOptions
 
 CLARABEL_GAP_RTOL = default_settings().reduced_tol_gap_rel

@@ -5,6 +5,7 @@ The Clarabel wrapper the programs share is :mod:`trajopt.model.conic` (the equil
 - :mod:`~trajopt.suf.program`: the affine-SUF cone program, built (not solved);
 - :mod:`~trajopt.suf.validity`: whether a state has a SUF at all (limits, pyramids);
 - :mod:`~trajopt.suf.affine`: solving it for one or many states, and the fixed-base closed form;
+- :mod:`~trajopt.suf.certify`: the solver settings and the independent check of a converged answer;
 - :mod:`~trajopt.suf.limb_lock`: the SUF with one contact limb locked;
 - :mod:`~trajopt.suf.rho_star`: ρ* by radial LPs and inner-hull refinement;
 - :mod:`~trajopt.suf.vertex`: the vertex rule, a second certified lower bound of ρ* (one LP);

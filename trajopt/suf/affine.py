@@ -13,10 +13,17 @@ import numpy as np
 import scipy.sparse as sp
 
 from surrogate.errors import InvalidConfig
-from trajopt.model.conic import CONVERGED, ConicSolution, PatternSolver, default_settings, solve_conic
+from trajopt.model.conic import CONVERGED, ConicSolution, PatternSolver, solve_conic
 from trajopt.model.kinematics import stance_jacobians
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState, make_state
+from trajopt.suf.certify import (
+    RETRY_STATUSES,
+    careful_suf_settings,
+    classify,
+    constraint_violation,
+    suf_settings,
+)
 from trajopt.suf.program import (
     CompiledSuf,
     SufStructure,
@@ -32,35 +39,6 @@ PIN_TOL = 1e-5
 the equality it implies (``K̄_τ[i, :] = 0``, ``aᵀK̄_λ,c = 0``, or ``K̄_λ,c = 0`` for an
 unloaded foot). This can only shrink the feasible set, so ``ρ`` stays a certified lower
 bound; it is lower than the exact value by at most the margin times the constraint's dual."""
-
-
-def suf_settings():
-    """Clarabel settings for the SUF program: defaults without iterative refinement.
-
-    Refinement cost about a third of the solve time on anymal_kinova stances and changed
-    ``ρ`` by less than 1e-10 relative (measured in development; the tests compare every
-    solve with independent references).
-    """
-    settings = default_settings()
-    settings.iterative_refinement_enable = False
-    return settings
-
-
-RETRY_STATUSES = ("numerical_error", "insufficient_progress")
-"""Solver failures that :meth:`SufBatchSolver.solve` retries once with :func:`careful_suf_settings`."""
-
-
-def careful_suf_settings():
-    """Settings of the retry: iterative refinement and presolve on, more static regularisation.
-
-    On 40,000 sampled stances (seed 1, a quarter with a lifted foot) 81 solves stopped with
-    ``numerical_error`` or ``insufficient_progress`` under :func:`suf_settings`, mostly on
-    three-contact stances; these settings solved every one of the ten examined.
-    """
-    settings = default_settings()
-    settings.presolve_enable = True
-    settings.static_regularization_constant = 1e-7
-    return settings
 
 
 @dataclass(frozen=True)
@@ -88,7 +66,7 @@ class AffineSufResult:
     ``status`` is ``solved`` / ``almost_solved`` when ``rho`` is valid, ``invalid_state``
     when the state already violates a limit or pyramid (see ``violations``),
     ``uncertified`` when the solver converged but its answer violates the constraints
-    recomputed from the data (:func:`constraint_violation`), or the solver's failure
+    recomputed from the data (:func:`~trajopt.suf.certify.constraint_violation`), or the solver's failure
     (``infeasible``, ``unbounded``, ``max_iterations``, ...). ``rho`` is
     NaN whenever the status is not a converged one. Gains ``K = K̄ / ρ`` map a force
     ``f`` (for a shaped ball, the unit direction scaled by ``ρ``) to ``Δλ = K_λ f``,
@@ -115,7 +93,7 @@ class AffineSufResult:
     attempts: int = 1
     """2 when the first solve failed numerically and the careful retry produced this result."""
     solver_status: str = ""
-    """Clarabel's own status; ``status`` adds the independent checks of :func:`classify`."""
+    """Clarabel's own status; ``status`` adds the checks of :func:`~trajopt.suf.certify.classify`."""
     duality_gap: float = float("nan")
     """[N] Primal minus dual objective: the optimum is at most this above ``rho``."""
     point: ProgramPoint | None = None
@@ -128,64 +106,9 @@ class AffineSufResult:
 
 
 def _invalid(state: StanceState, frame: str, violations: tuple[str, ...], nj: int) -> AffineSufResult:
-    nan_l = np.full((3 * len(state.contacts), 3), np.nan)
-    nan_t = np.full((nj, 3), np.nan)
-    return AffineSufResult(
-        np.nan,
-        "invalid_state",
-        nan_l,
-        nan_t,
-        nan_l,
-        nan_t,
-        0,
-        np.nan,
-        np.nan,
-        0.0,
-        0.0,
-        state.contacts,
-        frame,
-        (),
-        violations,
-    )
-
-
-CERTIFY_TOL = {"solved": 1e-6, "almost_solved": 1e-4}
-"""Relative violation of DESIGN §3.1's constraints above which a converged solve is not reported as such."""
-GAP_TOL = 1e-4
-"""Relative duality gap of a ``solved`` answer: ρ is then within 0.01 % of the optimum (DESIGN §6).
-
-Clarabel's own test (relative gap 1e-8) sits below the interior-point floor of some robots:
-on example-robot-data's B1 + Z1, 181 of 400 random stances stopped ``AlmostSolved`` with
-gaps of 1e-6 to 1e-5 of ρ, while ρ agreed with SCS to 1e-6 relative and the gains were
-feasible to 1e-13. ``solved`` here means what it says on any robot: the gains satisfy the
-recomputed constraints to 1e-6 (so ρ is a certified lower bound) and the gap is at most
-1e-4 of ρ, both checked by :func:`classify`; Clarabel's own status is kept in ``solver_status``."""
-
-
-def classify(solver_status: str, violation: float, gap: float, objective: float) -> str:
-    """The reported status of a solve from Clarabel's status and the independent checks."""
-    if solver_status not in CONVERGED:
-        return solver_status
-    if violation <= CERTIFY_TOL["solved"] and gap <= GAP_TOL * max(1.0, abs(objective)):
-        return "solved"
-    return solver_status if violation <= CERTIFY_TOL[solver_status] else "uncertified"
-
-
-def constraint_violation(J_s, J_e, pyramids, slack, lam, rho, K_bar, n_base: int) -> float:
-    """Largest violation of the §3.1 constraints by ``(ρ, K̄_λ)``, relative to the data's magnitude.
-
-    Recomputed from the state's data, independently of the solver's own residuals: base
-    balance, torque cones and friction cones.
-    """
-    K_tau = -(J_s[:, n_base:].T @ K_bar + rho * J_e[:, n_base:].T)
-    scale = 1.0 + rho * np.abs(J_e).max() + np.abs(slack).max(initial=0.0) + np.abs(lam).max(initial=0.0)
-    worst = [np.linalg.norm(K_tau, axis=1) - slack]
-    if n_base:
-        worst.append(np.abs(J_s[:, :n_base].T @ K_bar + rho * J_e[:, :n_base].T).ravel())
-    for c, P in enumerate(pyramids):
-        Kc = K_bar[3 * c : 3 * c + 3]
-        worst.append(P @ lam[3 * c : 3 * c + 3] + np.linalg.norm(P @ Kc, axis=1))
-    return float(max(w.max(initial=-np.inf) for w in worst)) / scale
+    nan_l, nan_t = np.full((3 * len(state.contacts), 3), np.nan), np.full((nj, 3), np.nan)
+    return AffineSufResult(np.nan, "invalid_state", nan_l, nan_t, nan_l, nan_t, 0, np.nan, np.nan, 0.0, 0.0,
+                           state.contacts, frame, (), violations)  # fmt: skip
 
 
 def _binding(s: SufStructure, sol: ConicSolution, b: np.ndarray) -> tuple[Binding, ...]:
@@ -201,6 +124,18 @@ def _binding(s: SufStructure, sol: ConicSolution, b: np.ndarray) -> tuple[Bindin
     return tuple(
         Binding(names[i], names[i].split()[0], float(dual[i])) for i in np.argsort(-dual) if active[i]
     )
+
+
+def _solve_with_retry(compiled: CompiledSuf, solver: PatternSolver, A_data: np.ndarray, b: np.ndarray
+                      ) -> tuple[ConicSolution, int]:  # fmt: skip
+    """The program's solution and the attempts it took: a numerical failure is solved again, carefully."""
+    sol = solver.solve(A_data, b)
+    if sol.status not in RETRY_STATUSES:
+        return sol, 1
+    s = compiled.structure
+    A = sp.csc_matrix((A_data, compiled.rows, compiled.indptr), shape=compiled.shape)
+    P = sp.csc_matrix((compiled.shape[1], compiled.shape[1]))
+    return solve_conic(P, s.objective(), A, b, s.cones(), careful_suf_settings()), 2
 
 
 class SufBatchSolver:
@@ -289,11 +224,7 @@ class SufBatchSolver:
         J_e = jac.J_e if self._shape_T is None else self._shape_T @ jac.J_e
         b = assemble_rhs(s, slack, margins)
         A_data = compiled.matrix_data(jac.J_s, J_e, pyramids)
-        sol, attempts = solver.solve(A_data, b), 1
-        if sol.status in RETRY_STATUSES:
-            A = sp.csc_matrix((A_data, compiled.rows, compiled.indptr), shape=compiled.shape)
-            P = sp.csc_matrix((compiled.shape[1], compiled.shape[1]))
-            sol, attempts = solve_conic(P, s.objective(), A, b, s.cones(), careful_suf_settings()), 2
+        sol, attempts = _solve_with_retry(compiled, solver, A_data, b)
         rho = float(sol.x[0]) if sol.converged else np.nan
         K_lambda_bar = sol.x[1:].reshape(3, 3 * s.n_contacts).T
         violation = np.nan
@@ -309,25 +240,14 @@ class SufBatchSolver:
         K_tau_bar = -(Jsj.T @ K_lambda_bar + rho * Jej.T)
         scale = 1.0 / rho if rho > 0 else np.nan
         return AffineSufResult(
-            rho=rho,
-            status=status,
-            K_lambda=K_lambda_bar * scale,
-            K_tau=K_tau_bar * scale,
-            K_lambda_bar=K_lambda_bar,
-            K_tau_bar=K_tau_bar,
-            iterations=sol.iterations,
-            primal_residual=sol.primal_residual,
-            dual_residual=sol.dual_residual,
-            solve_time=sol.solve_time,
-            wall_time=time.perf_counter() - start,
-            contacts=state.contacts,
-            frame=self.frame,
-            binding=_binding(s, sol, b) if status in CONVERGED and explain else (),
-            attempts=attempts,
-            solver_status=sol.status,
-            duality_gap=gap if sol.converged else np.nan,
+            rho=rho, status=status, K_lambda=K_lambda_bar * scale, K_tau=K_tau_bar * scale,
+            K_lambda_bar=K_lambda_bar, K_tau_bar=K_tau_bar, iterations=sol.iterations,
+            primal_residual=sol.primal_residual, dual_residual=sol.dual_residual, solve_time=sol.solve_time,
+            wall_time=time.perf_counter() - start, contacts=state.contacts, frame=self.frame,
+            binding=_binding(s, sol, b) if status in CONVERGED and explain else (), attempts=attempts,
+            solver_status=sol.status, duality_gap=gap if sol.converged else np.nan,
             point=ProgramPoint(compiled, np.array(sol.x), np.array(sol.z)) if keep_point else None,
-        )
+        )  # fmt: skip
 
     def solve_many(
         self, states, locked: tuple[str, ...] = (), progress: bool = False, explain: bool = False

@@ -30,7 +30,7 @@ from trajopt.model.friction import contact_pyramids
 from trajopt.model.kinematics import inverse_dynamics, stance_jacobians
 from trajopt.model.robots import Robot
 from trajopt.model.state import StanceState, make_state
-from trajopt.suf.affine import RETRY_STATUSES, careful_suf_settings, classify, constraint_violation
+from trajopt.suf.certify import RETRY_STATUSES, careful_suf_settings, classify, constraint_violation
 from trajopt.suf.validity import torque_slack
 
 

@@ -14,7 +14,8 @@ from trajopt.model.equilibrium import static_equilibrium
 from trajopt.model.robots import load_robot
 from trajopt.model.stances import StanceSamplerConfig, sample_stances
 from trajopt.model.state import make_state
-from trajopt.suf.affine import CERTIFY_TOL, SufBatchSolver
+from trajopt.suf.affine import SufBatchSolver
+from trajopt.suf.certify import CERTIFY_TOL
 from trajopt.suf.rho_star import true_suf_of_state
 
 PROPERTY = settings(max_examples=25, deadline=None, derandomize=True,
