@@ -39,6 +39,36 @@ def _gradient_loss(model: SufMLP, X, V, Y, M, scale: float) -> torch.Tensor:
     return torch.sum(M * ((pred - Y) / scale) ** 2) / torch.sum(M)
 
 
+def _sobolev_terms(cfg: FitConfig, gradients, as_t) -> tuple | None:
+    """``(J_φ u, dρ/du, mask, scale)`` tensors of the gradient labels; None without Sobolev training."""
+    if not (cfg.sobolev > 0 and gradients is not None and np.isfinite(gradients[1]).any()):
+        return None
+    V, Y = gradients
+    return as_t(V), as_t(np.nan_to_num(Y)), as_t(np.isfinite(Y).astype(float)), float(np.nanstd(Y)) or 1.0
+
+
+def _epoch(model: SufMLP, opt, order: torch.Tensor, rows: tuple, cfg: FitConfig, sobolev: tuple | None
+           ) -> float:  # fmt: skip
+    """One pass over the training ``rows`` ``(X, y, w)`` in the batches of ``order``; the weighted loss sum.
+
+    ``sobolev``: ``(J_φ u, dρ/du, mask, scale)`` of the gradient labels, or None for values only.
+    """
+    Xt, yt, wt = rows
+    total = 0.0
+    for start in range(0, Xt.shape[0], cfg.batch):
+        idx = order[start : start + cfg.batch]
+        opt.zero_grad()
+        loss = _loss(model, Xt[idx], yt[idx], wt[idx])
+        if sobolev:
+            Gv, Gy, Gm, g_scale = sobolev
+            loss = loss + cfg.sobolev * _gradient_loss(model, Xt[idx], Gv[idx], Gy[idx], Gm[idx], g_scale)
+        loss.backward()
+        opt.step()
+        model.project()
+        total += float(loss.detach()) * float(wt[idx].sum())
+    return total
+
+
 def fit(
     model: SufMLP,
     X_train: np.ndarray,
@@ -68,11 +98,7 @@ def fit(
     Xt, yt, Xv, yv = as_t(X_train), as_t(y_train), as_t(X_val), as_t(y_val)
     wt = as_t(np.ones(len(y_train)) if w_train is None else w_train)
     wv = as_t(np.ones(len(y_val)) if w_val is None else w_val)
-    sobolev = cfg.sobolev > 0 and gradients is not None and np.isfinite(gradients[1]).any()
-    if sobolev:
-        Gv, Gy = as_t(gradients[0]), as_t(np.nan_to_num(gradients[1]))
-        Gm = as_t(np.isfinite(gradients[1]).astype(float))
-        g_scale = float(np.nanstd(gradients[1])) or 1.0
+    sobolev = _sobolev_terms(cfg, gradients, as_t)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5, patience=cfg.patience // 4)
     gen = torch.Generator(device="cpu").manual_seed(cfg.seed)
@@ -81,17 +107,7 @@ def fit(
     for epoch in bar:
         model.train()
         order = torch.randperm(Xt.shape[0], generator=gen).to(device)
-        total = 0.0
-        for start in range(0, Xt.shape[0], cfg.batch):
-            idx = order[start : start + cfg.batch]
-            opt.zero_grad()
-            loss = _loss(model, Xt[idx], yt[idx], wt[idx])
-            if sobolev:
-                loss = loss + cfg.sobolev * _gradient_loss(model, Xt[idx], Gv[idx], Gy[idx], Gm[idx], g_scale)
-            loss.backward()
-            opt.step()
-            model.project()
-            total += float(loss.detach()) * float(wt[idx].sum())
+        total = _epoch(model, opt, order, (Xt, yt, wt), cfg, sobolev)
         model.eval()
         with torch.no_grad():
             val = float(_loss(model, Xv, yv, wv))

@@ -106,53 +106,15 @@ def _train(folders, hidden, activation, fit_cfg, split_seed, init, progress, tar
             f"too few task instances ({np.unique(data.groups).size}) for a train/val/test split"
         )
     if init is not None:
-        models, _, _ = load_ensemble(init, data.robot, data.urdf_sha256, data.spec, target, data.robot_spec)
-        init_concave = bool(models[0].config.concave_in)
-        if init_concave != concave:
-            shape = "is concave in the forces" if init_concave else "is not concave in the forces"
-            raise InvalidConfig(f"{init} {shape}: fine-tune it {'with' if init_concave else 'without'} "
-                                "--concave")  # fmt: skip
-        if len(models) != members:
-            raise InvalidConfig(f"{init} has {len(models)} members, not {members}: fine-tune with --members "
-                                f"{len(models)}")  # fmt: skip
+        models = _initial_models(init, data, target, members, concave)
     else:
-        Xt, yt = data.X[split.train], data.y[split.train]
-        models = []
-        for _ in range(members):
-            shape = {"concave_in": data.spec.force_indices(), "context": min(hidden) // 2} if concave else {}
-            config = MLPConfig(in_dim=data.spec.dim, hidden=tuple(hidden), activation=activation, **shape)
-            model = SufMLP(config).double()
-            model.set_normalisation(Xt.mean(0), Xt.std(0), yt.mean(), yt.std())
-            models.append(model)
-    weights = np.where(data.sources == "plans", plan_weight, 1.0)
-    histories = []
-    for i, model in enumerate(models):
-        model.train()
-        cfg_i = dataclasses.replace(fit_cfg, seed=fit_cfg.seed + i)
-        grads = None if data.grad_v is None else (data.grad_v[split.train], data.grad_y[split.train])
-        histories.append(fit(model, data.X[split.train], data.y[split.train], data.X[split.val],
-                             data.y[split.val], cfg_i, progress, weights[split.train], weights[split.val],
-                             desc=f"train {i + 1}/{members}", gradients=grads))  # fmt: skip
-        model.eval()
+        models = _new_models(data, split, hidden, activation, members, concave)
+    histories = _fit_members(models, data, split, fit_cfg, plan_weight, progress)
     trust = fit_trust_region(data.X[split.train], trust_quantile)
-    test, val = split.test, split.val
-    ensemble = lambda X: np.mean([predict(m, X) for m in models], axis=0)  # noqa: E731
-    pred_test = ensemble(data.X[test])
-    if not np.isfinite(ensemble(data.X)).all():
-        raise SolverFailed("training diverged: the trained networks predict NaN or inf on some rows; "
-                           "nothing was written: lower --lr or check the data")  # fmt: skip
-    metrics = {
-        "test": regression_metrics(data.y[test], pred_test),
-        "val": regression_metrics(data.y[val], ensemble(data.X[val])),
-        "test by source": metrics_by(data.y[test], pred_test, data.sources[test]),
-        "test by objective": metrics_by(data.y[test], pred_test, data.objectives[test]),
-    }
-    if data.grad_v is not None:
-        V, Y = data.grad_v[test], data.grad_y[test]
-        metrics["test gradients"] = gradient_metrics(models, data.X[test], V, Y)
+    metrics, pred_test = _test_metrics(models, data, split)
     training = {
         "datasets": [str(f) for f in folders],
-        "rows": {"train": int(split.train.size), "val": int(val.size), "test": int(test.size)},
+        "rows": {"train": int(split.train.size), "val": int(split.val.size), "test": int(split.test.size)},
         "instances": int(np.unique(data.groups).size),
         "target": f"{target}: {TARGETS[target]}",
         **({"cone": data.cone} if data.cone is not None else {}),
@@ -170,8 +132,71 @@ def _train(folders, hidden, activation, fit_cfg, split_seed, init, progress, tar
     }
     meta = CheckpointMeta(
         robot=data.robot, urdf_sha256=data.urdf_sha256, robot_spec=data.robot_spec, features=data.spec,
-        config=model.config, dataset_sha256=data.dataset_sha256, metrics=metrics, training=training,
+        config=models[-1].config, dataset_sha256=data.dataset_sha256, metrics=metrics, training=training,
         target=target, members=members, planning=planning,
     )  # fmt: skip
     title = f"{data.robot} ({target}): test split, RMSE {metrics['test']['rmse']:.2f} N"
+    test = split.test
     return models, meta, trust, (data.y[test], pred_test, data.sources[test], title)
+
+
+def _initial_models(init, data, target: str, members: int, concave: bool) -> list[SufMLP]:
+    """The networks of the checkpoint ``init`` to fine-tune, checked to match ``members`` and ``concave``."""
+    models, _, _ = load_ensemble(init, data.robot, data.urdf_sha256, data.spec, target, data.robot_spec)
+    init_concave = bool(models[0].config.concave_in)
+    if init_concave != concave:
+        shape = "is concave in the forces" if init_concave else "is not concave in the forces"
+        raise InvalidConfig(f"{init} {shape}: fine-tune it {'with' if init_concave else 'without'} "
+                            "--concave")  # fmt: skip
+    if len(models) != members:
+        raise InvalidConfig(f"{init} has {len(models)} members, not {members}: fine-tune with --members "
+                            f"{len(models)}")  # fmt: skip
+    return models
+
+
+def _new_models(data, split, hidden, activation: str, members: int, concave: bool) -> list[SufMLP]:
+    """``members`` fresh networks, normalised to the training split."""
+    Xt, yt = data.X[split.train], data.y[split.train]
+    models = []
+    for _ in range(members):
+        shape = {"concave_in": data.spec.force_indices(), "context": min(hidden) // 2} if concave else {}
+        config = MLPConfig(in_dim=data.spec.dim, hidden=tuple(hidden), activation=activation, **shape)
+        model = SufMLP(config).double()
+        model.set_normalisation(Xt.mean(0), Xt.std(0), yt.mean(), yt.std())
+        models.append(model)
+    return models
+
+
+def _fit_members(models, data, split, fit_cfg: FitConfig, plan_weight: float, progress: bool) -> list:
+    """Fit each network from seed ``fit_cfg.seed + i``; plan rows weigh ``plan_weight``. Their histories."""
+    weights = np.where(data.sources == "plans", plan_weight, 1.0)
+    histories = []
+    for i, model in enumerate(models):
+        model.train()
+        cfg_i = dataclasses.replace(fit_cfg, seed=fit_cfg.seed + i)
+        grads = None if data.grad_v is None else (data.grad_v[split.train], data.grad_y[split.train])
+        histories.append(fit(model, data.X[split.train], data.y[split.train], data.X[split.val],
+                             data.y[split.val], cfg_i, progress, weights[split.train], weights[split.val],
+                             desc=f"train {i + 1}/{len(models)}", gradients=grads))  # fmt: skip
+        model.eval()
+    return histories
+
+
+def _test_metrics(models, data, split) -> tuple[dict, np.ndarray]:
+    """The ensemble's metrics on the test and validation splits, and its test predictions."""
+    test, val = split.test, split.val
+    ensemble = lambda X: np.mean([predict(m, X) for m in models], axis=0)  # noqa: E731
+    pred_test = ensemble(data.X[test])
+    if not np.isfinite(ensemble(data.X)).all():
+        raise SolverFailed("training diverged: the trained networks predict NaN or inf on some rows; "
+                           "nothing was written: lower --lr or check the data")  # fmt: skip
+    metrics = {
+        "test": regression_metrics(data.y[test], pred_test),
+        "val": regression_metrics(data.y[val], ensemble(data.X[val])),
+        "test by source": metrics_by(data.y[test], pred_test, data.sources[test]),
+        "test by objective": metrics_by(data.y[test], pred_test, data.objectives[test]),
+    }
+    if data.grad_v is not None:
+        V, Y = data.grad_v[test], data.grad_y[test]
+        metrics["test gradients"] = gradient_metrics(models, data.X[test], V, Y)
+    return metrics, pred_test
