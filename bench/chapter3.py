@@ -21,8 +21,8 @@ from tqdm import tqdm
 from bench.files import save_figure, write_atomic
 from bench.machine import run_conditions
 from surrogate.errors import InvalidConfig, PlanFailed
-from trajopt.measures import get_target
-from trajopt.metrics.cone_volume import ForceCone, cone_volume
+from trajopt.measures import get_measure, get_target
+from trajopt.metrics.cone_volume import ForceCone
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.judge import judge_result
@@ -70,7 +70,7 @@ def instances(cfg: Chapter3Config) -> list:
 
 def _judge(robot, result, cone: ForceCone) -> dict:
     j = judge_result(result)
-    volumes = [cone_volume(robot, s, cone) for s in j.states]
+    volumes = get_measure("cone").compute_many(robot, j.states, cone=cone)
     tau = result.blocks["tau"]
     return {
         "status": result.status,

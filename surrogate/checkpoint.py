@@ -191,6 +191,7 @@ TARGETS = {
     "cone": "∛vol(P′ ∩ C) [N], the cube root of the thesis' g_F cone volume (DESIGN §4.1)",
     "best": "the best-force SUF ρ_best of the configuration (DESIGN §3.5)",
 }
+"""Surrogate target → what it predicts (the model card's line; the summaries of :mod:`trajopt.measures`)."""
 
 
 def _concavity_line(meta: CheckpointMeta) -> str:

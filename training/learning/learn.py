@@ -313,11 +313,7 @@ def best_round(rounds: list[dict], key: str = "share of exact gain") -> dict:
 
 
 def score_key(target: str) -> str:
-    """What ranks the rounds: the share of the exact gain, or else the gain over torque.
-
-    The gain over torque ranks a target whose reference optimum is not the ``suf-exact`` plan (the cone
-    volume; :attr:`~trajopt.measures.Measure.exact_reference`).
-    """
+    """What ranks rounds: the share of the exact gain, or the gain over torque (no suf-exact reference)."""
     return "share of exact gain" if get_target(target).exact_reference else "gain over torque [N]"
 
 
@@ -378,10 +374,9 @@ def learn_summary(run: LearnRun, chosen: dict) -> str:
     total = sum(v["seconds"] for v in steps.values()) / 60
     times = ", ".join(f"{k} {v['seconds'] / 60:.1f}" for k, v in steps.items())
     cfg = run.cfg
-    if get_target(cfg.target).exact_reference:
-        realised = f"share of the exact gain {100 * chosen['share of exact gain']:.0f} %"
-    else:
-        realised = f"gain of ∛vol over torque {chosen['gain over torque [N]']:.2f} N"
+    exact = get_target(cfg.target).exact_reference
+    realised = (f"share of the exact gain {100 * chosen['share of exact gain']:.0f} %" if exact
+                else f"gain of ∛vol over torque {chosen['gain over torque [N]']:.2f} N")  # fmt: skip
     return (
         f"`suf learn` of `{cfg.robot}` (target {cfg.target}): {cfg.stances} stances, {cfg.plans} plan "
         f"instances, {cfg.round_plans} fresh instances per round, {cfg.members} networks, κ {cfg.kappa}, "

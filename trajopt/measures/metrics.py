@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from surrogate.checkpoint import TARGETS
 from surrogate.features import TARGET_FEATURE_VERSIONS
 from trajopt.measures.measure import Measure, register
 from trajopt.measures.suf import NAN  # the SUF measures register first
@@ -32,7 +33,7 @@ def _cone_of_training(training: dict) -> dict:
 
 
 CONE = register(Measure(
-    "cone", "∛vol(P′ ∩ C) [N], the cube root of the thesis' g_F cone volume (DESIGN §4.1)", "N",
+    "cone", TARGETS["cone"], "N",
     _cone_one, _each(_cone_one), lambda r: np.cbrt(r.volume) if r.ok else NAN,
     report_name="exact ∛cone volume mean", columns=("cone_volume", "cone_root", "cone_status"),
     value_column="cone_root", status_column="cone_status", kept=("solved",), judge_field="cone_results",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from surrogate.checkpoint import TARGETS
 from surrogate.features import TARGET_FEATURE_VERSIONS
 from trajopt.defaults import DEFAULTS
 from trajopt.measures.measure import Measure, register
@@ -27,7 +28,7 @@ def _rho(result) -> float:
 
 
 AFFINE = register(Measure(
-    "affine", "the affine SUF ρ (DESIGN §3.1)", "N", _affine_one, _affine_many, _rho,
+    "affine", TARGETS["affine"], "N", _affine_one, _affine_many, _rho,
     report_name="exact SUF mean",
     columns=("rho", "status", "iterations", "primal_residual", "dual_residual", "solve_time", "suf_attempts",
              "affine_binding"),
@@ -46,7 +47,7 @@ def _true_many(robot, states, tol=DEFAULTS.rho_star_tol):
 
 
 TRUE = register(Measure(
-    "true", "the true SUF ρ*, its certified lower bound (DESIGN §3.2)", "N", _true_one, _true_many,
+    "true", TARGETS["true"], "N", _true_one, _true_many,
     lambda r: r.lower if r.ok else NAN, report_name="certified ρ* lower bound mean",
     columns=("rho_true_lower", "rho_true_upper", "true_status", "true_lps", "true_time", "true_binding"),
     value_column="rho_true_lower", status_column="true_status", kept=("converged",),
@@ -85,7 +86,7 @@ def best_of_states(robot, states) -> list:
 
 
 BEST = register(Measure(
-    "best", "the best-force SUF ρ_best of the configuration (DESIGN §3.5)", "N", _best_one, best_of_states,
+    "best", TARGETS["best"], "N", _best_one, best_of_states,
     _rho, report_name="exact ρ_best mean", columns=("rho_best", "best_status", "best_time"),
     value_column="rho_best", status_column="best_status", kept=("solved",), judge_field="best_results",
     feature_version=TARGET_FEATURE_VERSIONS["best"], datagen_label="best", of_configuration=True,
