@@ -1,5 +1,8 @@
 """The measure registry: every measure's batch is its per-state computation; names are checked."""
 
+import ast
+from pathlib import Path
+
 import numpy as np
 import pytest
 from accuracy import TWO_SUF_RTOL
@@ -87,3 +90,37 @@ def test_options_are_checked():
         cone.compute_many(anymal, [], cone=ForceCone())
     with pytest.raises(InvalidConfig, match="takes options"):
         get_measure("affine").compute_many(panda, [], tol=0.1)
+
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def _target_branches(path: Path):
+    """``x.target == "cone"``-like comparisons of a target (or label) with a measure's name in ``path``."""
+    names = set(measure_names()) | set(LABEL_MEASURES)
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not isinstance(node, ast.Compare):
+            continue
+        sides = [node.left, *node.comparators]
+        named = any(isinstance(s, (ast.Name, ast.Attribute)) and (getattr(s, "id", None) or s.attr)
+                    in ("target", "label") for s in sides)  # fmt: skip
+        flat = [e for s in sides for e in (s.elts if isinstance(s, ast.Tuple) else [s])]
+        literal = [e.value for e in flat if isinstance(e, ast.Constant)]
+        if named and any(v in names for v in literal):
+            yield f"{path.relative_to(ROOT)}:{node.lineno}"
+
+
+def test_no_code_branches_on_a_target_name():
+    paths = [p for package in ("surrogate", "trajopt", "datagen", "training", "bench")
+             for p in sorted((ROOT / package).rglob("*.py"))]  # fmt: skip
+    found = [hit for path in paths for hit in _target_branches(path)]
+    assert not found, f"look the measure up (trajopt.measures.get_measure) instead: {found}"
+
+
+def test_the_judge_reads_no_objective_and_the_model_no_suf_program():
+    for path, forbidden in (("trajopt/transcription/judge.py", "trajopt.transcription.objectives"),
+                            ("trajopt/model", "trajopt.suf")):  # fmt: skip
+        files = [ROOT / path] if path.endswith(".py") else sorted((ROOT / path).rglob("*.py"))
+        for f in files:
+            imported = [n.module for n in ast.walk(ast.parse(f.read_text())) if isinstance(n, ast.ImportFrom)]
+            assert not [m for m in imported if m and m.startswith(forbidden)], f
