@@ -117,9 +117,9 @@ def judge(
     """Validate ``traj`` with Pinocchio and evaluate the exact SUFs (and the surrogate) at every knot."""
     validation = validate(robot, traj, ee_targets)
     states = tuple(traj.states(robot))
-    results = {"affine_results": tuple(get_measure("affine").compute_many(robot, states)),
-               "rho_star_results": tuple(get_measure("true").compute_many(robot, states, tol=tol))
-               if rho_star else ()}  # fmt: skip
+    affine, star = get_measure(PRIMARY), get_measure("true")
+    stars = tuple(star.compute_many(robot, states, tol=tol)) if rho_star else ()
+    results = {affine.judge_field: tuple(affine.compute_many(robot, states)), star.judge_field: stars}
     if surrogate is None:
         return Judgement(validation, states, **results)
     target = get_target(surrogate.target)
