@@ -87,7 +87,7 @@ class Measure:
         return self.one(robot, state, **options)
 
     def compute_many(self, robot, states: Sequence, **options) -> list:
-        """The results of each state of ``robot``, in order (the same values as :meth:`compute` of each)."""
+        """The results of each state, in order: :meth:`compute` of each, to its solver's tolerance."""
         self._check_options(robot, options)
         return list(self.many(robot, tuple(states), **options))
 
