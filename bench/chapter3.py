@@ -21,7 +21,8 @@ from tqdm import tqdm
 from bench.machine import run_conditions
 from bench.report import write_report
 from surrogate.errors import InvalidConfig, PlanFailed
-from trajopt.metrics.cone_volume import ForceCone, cone_volume
+from trajopt.measures import get_measure, get_target
+from trajopt.metrics.cone_volume import ForceCone
 from trajopt.model.robots import load_robot
 from trajopt.reports.figures import legend_below, pyplot, save_figure
 from trajopt.reports.tables import markdown_table
@@ -70,7 +71,7 @@ def instances(cfg: Chapter3Config) -> list:
 
 def _judge(robot, result, cone: ForceCone) -> dict:
     j = judge_result(result)
-    volumes = [cone_volume(robot, s, cone) for s in j.states]
+    volumes = get_measure("cone").compute_many(robot, j.states, cone=cone)
     tau = result.blocks["tau"]
     return {
         "status": result.status,
@@ -94,7 +95,7 @@ def _cone_surrogate(robot, path: str, cone: ForceCone):
 
     surrogate = load_surrogate(robot, path)
     stored = surrogate.meta.training.get("cone")
-    if surrogate.target != "cone" or stored != cone.as_dict():
+    if not get_target(surrogate.target).needs_cone or stored != cone.as_dict():
         raise InvalidConfig(f"{path} predicts {surrogate.target} (cone {stored}), not the cone volume of "
                             f"{cone.as_dict()}")  # fmt: skip
     return surrogate

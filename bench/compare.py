@@ -25,6 +25,7 @@ from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rn
 from surrogate.cost import SurrogateCost
 from surrogate.errors import InvalidConfig, PlanFailed
 from trajopt.defaults import DEFAULTS
+from trajopt.measures import get_target
 from trajopt.model.robots import Robot, load_robot
 from trajopt.suf.vertex import DIRECTION_COUNTS
 from trajopt.transcription.judge import judge_result
@@ -140,7 +141,7 @@ def _failed(robot, task_name, i, objective, exc: PlanFailed, chain_time: float) 
 
 def label_of(objective: str, target: str) -> str:
     """Row label of an objective planning with a surrogate of ``target`` (``suf-surrogate-true``)."""
-    return objective if target == "affine" else f"{objective}-{target}"
+    return objective + get_target(target).suffix
 
 
 def compare_instance(robot: Robot, task, i: int, surrogates: list[SurrogateCost], options: SolveOptions,
@@ -200,7 +201,7 @@ def run_compare(cfg: CompareConfig, progress: bool = True) -> dict:
                  "python": platform.python_version()}  # fmt: skip
     jobs = [(r, t, i) for r, tasks in cfg.tasks.items() for t in tasks for i in range(cfg.instances)]
     robots = {name: load_robot(name) for name in cfg.tasks}
-    affine_only = cfg.target == "affine"
+    affine_only = get_target(cfg.target).primary
     surrogates = {name: [load_surrogate(robots[name], cfg.checkpoints[name])] if affine_only else []
                   for name in cfg.tasks}  # fmt: skip
     for name in cfg.tasks:
@@ -233,7 +234,8 @@ def config_of(args: Namespace) -> CompareConfig:
     """The :class:`CompareConfig` of ``suf bench compare``'s options."""
     from bench.arguments import keyed_paths
 
-    directions = tuple(args.directions) if args.directions else ((12, 42) if args.target == "true" else ())
+    of_rho_star = get_target(args.target).of_rho_star
+    directions = tuple(args.directions) if args.directions else ((12, 42) if of_rho_star else ())
     cfg = CompareConfig(instances=args.instances, knots=args.knots, target=args.target,
                         vertex_directions=directions)  # fmt: skip
     if args.robot:  # a robot of a spec file: its tasks, and checkpoints/NAME unless given
@@ -249,7 +251,7 @@ def config_of(args: Namespace) -> CompareConfig:
     cfg.checkpoints.update(keyed_paths(args.checkpoint, robots, "--checkpoint"))
     cfg.true_checkpoints.update(keyed_paths(args.true_checkpoint, robots, "--true-checkpoint"))
     if args.no_true:
-        if args.target == "true":
+        if of_rho_star:
             raise InvalidConfig("--no-true drops the ρ* surrogate that --target true compares")
         cfg.true_checkpoints = {}
     return cfg
@@ -261,4 +263,4 @@ def run(args: Namespace) -> str:
 
     result = run_compare(config_of(args), progress=not args.quiet)
     write_compare(result, Path(args.out))
-    return true_tables(result) if args.target == "true" else tables(result)
+    return true_tables(result) if get_target(args.target).of_rho_star else tables(result)

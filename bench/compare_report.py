@@ -14,6 +14,7 @@ from bench.compare import EXACT_RHO_STAR_PLANNERS, objective_labels
 from bench.report import write_report
 from datagen.instances import COMPARE_STREAM
 from trajopt.defaults import DEFAULTS
+from trajopt.measures import PRIMARY, get_target
 from trajopt.reports.tables import markdown_table
 
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -160,7 +161,7 @@ def true_tables(result: dict) -> str:
 
 def write_compare(result: dict, out: Path) -> None:
     """Write ``out`` (Markdown: the affine or the ρ* report, by the run's target) and its ``.json``."""
-    if result["config"].get("target") == "true":
+    if get_target(result["config"].get("target", PRIMARY)).of_rho_star:
         title, body = "Planning for the true SUF ρ* (`suf bench compare --target true`)", true_tables(result)
     else:
         title, body = "Surrogate vs exact bilevel formulation (`suf bench compare`)", tables(result)

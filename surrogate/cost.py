@@ -103,7 +103,7 @@ class SurrogateCost:
     def predict(self, X: np.ndarray) -> np.ndarray:
         """``ρ̂`` (the members' mean) of feature rows ``X``: the network's view, never reported as the SUF.
 
-        For a robot and a state, :func:`trajopt.transcription.objectives.suf_surrogate.predict_state`
+        For a robot and a state, :func:`trajopt.transcription.surrogate_binding.predict_state`
         computes the feature rows itself (this ground-floor module knows no robot).
         """
         return self.planning_cost.mean(X)

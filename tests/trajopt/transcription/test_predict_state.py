@@ -5,7 +5,7 @@ import pytest
 
 from surrogate.errors import CheckpointMismatch
 from trajopt.model.equilibrium import static_equilibrium
-from trajopt.transcription.objectives.suf_surrogate import load_surrogate, predict_state, state_features
+from trajopt.transcription.surrogate_binding import load_surrogate, predict_state, state_features
 
 
 @pytest.fixture(scope="module")
