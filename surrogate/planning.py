@@ -22,9 +22,8 @@ from surrogate.network.arrays import MLPArrays
 from surrogate.network.explicit import Derivatives, mlp_derivatives
 
 STD_SMOOTHING = 1.0
-"""[N] ε of ``√(var + ε²) − ε``. A small ε (1e-3 N was tried) makes the spread's curvature
-``~|∇ρ̂_i − ∇ρ̂_j|²/ε`` where the members agree, and IPOPT then stalls (anymal pick-place,
-11 knots: over 500 iterations against 62 with κ = 0)."""
+"""[N] ε of ``√(var + ε²) − ε``: the spread's curvature is ``~|∇ρ̂_i − ∇ρ̂_j|²/ε`` where the
+members agree, so ε is large enough to keep it bounded (why: ``bench/NOTES.md`` §learn)."""
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,8 @@ from trajopt.model.conic import CONVERGED, default_settings
 def suf_settings():
     """Clarabel settings for the SUF program: defaults without iterative refinement.
 
-    Refinement cost about a third of the solve time on anymal_kinova stances and changed
-    ``ρ`` by less than 1e-10 relative (measured in development; the tests compare every
-    solve with independent references).
+    Why refinement is off: DESIGN §6 (its measurement: ``bench/NOTES.md`` §suf); the tests
+    compare every solve with independent references.
     """
     settings = default_settings()
     settings.iterative_refinement_enable = False
