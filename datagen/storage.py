@@ -15,9 +15,7 @@ count, SHA-256) and raises :class:`CorruptDataset` naming the first bad one.
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
 from pathlib import Path
 
 import pyarrow as pa
@@ -26,35 +24,14 @@ import pyarrow.parquet as pq
 from datagen.labels import best_columns, cone_columns, gradient_columns, true_columns
 from datagen.schema import SCHEMA
 from surrogate.errors import CorruptDataset
+from surrogate.manifest import MANIFEST, atomic_write_bytes, sha256_file, write_json
 
-MANIFEST = "manifest.json"
 DATA = "data"
 
 
 def shard_path(folder: Path, shard: int) -> Path:
     """Path of shard number ``shard``."""
     return Path(folder) / DATA / f"shard-{shard:05d}.parquet"
-
-
-def sha256_file(path: Path) -> str:
-    """Hex SHA-256 of a file."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-def _atomic_write_bytes(path: Path, writer) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "wb") as fh:
-            writer(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 OWNER_KEY = b"suf.dataset"
@@ -79,7 +56,7 @@ def write_shard(
     if stats is not None:
         metadata[STATS_KEY] = json.dumps(stats, sort_keys=True).encode()
     stamped = table.replace_schema_metadata(metadata)
-    _atomic_write_bytes(path, lambda fh: pq.write_table(stamped, fh, compression="zstd"))
+    atomic_write_bytes(path, lambda fh: pq.write_table(stamped, fh, compression="zstd"))
     return {"file": f"{DATA}/{path.name}", "rows": table.num_rows, "sha256": sha256_file(path)}
 
 
@@ -126,8 +103,7 @@ def shard_entry(folder: Path, shard: int) -> dict:
 
 def write_manifest(folder: Path, manifest: dict) -> None:
     """Write ``manifest.json`` atomically."""
-    text = json.dumps(manifest, indent=2, sort_keys=False) + "\n"
-    _atomic_write_bytes(Path(folder) / MANIFEST, lambda fh: fh.write(text.encode()))
+    write_json(Path(folder) / MANIFEST, manifest)
 
 
 def read_manifest(folder: Path) -> dict:

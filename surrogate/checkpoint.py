@@ -9,14 +9,18 @@ generated ``card.md``. :func:`load_checkpoint` checks what the caller expects an
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from surrogate.errors import CheckpointError, CheckpointMismatch, InvalidConfig
 from surrogate.features import FeatureSpec
+from surrogate.manifest import (
+    is_checkpoint_folder,  # noqa: F401 (imported from here by the training commands)
+    sha256_file,
+    verify_checkpoint_manifest,
+    write_checkpoint_manifest,
+)
 from surrogate.network.arrays import MLPArrays, MLPConfig
 
 FORMAT = "robust-suf-surrogate/2"
@@ -118,61 +122,18 @@ def save_checkpoint(folder: str | Path, models, meta: CheckpointMeta, trust=None
     return folder
 
 
-MANIFEST = "manifest.json"
-MANIFEST_FORMAT = "robust-suf-checkpoint-manifest/1"
 HASHED = ("model.pt",)
 """Files of a checkpoint folder whose SHA-256 the manifest holds and loading verifies."""
 
 
 def write_manifest(folder: str | Path) -> Path:
     """Write ``manifest.json``: the SHA-256 and size of every file in :data:`HASHED`."""
-    folder = Path(folder)
-    files = {name: {"sha256": sha256_file(folder / name), "bytes": (folder / name).stat().st_size}
-             for name in HASHED}  # fmt: skip
-    path = folder / MANIFEST
-    tmp = path.with_name(MANIFEST + ".tmp")
-    tmp.write_text(json.dumps({"format": MANIFEST_FORMAT, "files": files}, indent=2) + "\n")
-    tmp.replace(path)
-    return path
-
-
-def is_checkpoint_folder(path: str | Path) -> bool:
-    """``path`` is a folder with a checkpoint manifest (:data:`MANIFEST_FORMAT`).
-
-    The only kind of folder a checkpoint may replace (:func:`surrogate.files.staged_folder`).
-    """
-    try:
-        manifest = json.loads((Path(path) / MANIFEST).read_text())
-    except (OSError, ValueError):
-        return False
-    return isinstance(manifest, dict) and manifest.get("format") == MANIFEST_FORMAT
+    return write_checkpoint_manifest(folder, HASHED)
 
 
 def verify_manifest(folder: Path) -> None:
     """Raise :class:`CheckpointError` unless every hashed file matches ``manifest.json``."""
-    path = folder / MANIFEST
-    try:
-        manifest = json.loads(path.read_text())
-        files = manifest["files"]
-    except FileNotFoundError as exc:
-        raise CheckpointError(
-            f"{folder} has no {MANIFEST} with content hashes: it cannot be verified"
-        ) from exc
-    except (ValueError, KeyError, TypeError) as exc:
-        raise CheckpointError(f"{path} is not a checkpoint manifest: {exc}") from exc
-    for name in HASHED:
-        entry = files.get(name) if isinstance(files, dict) else None
-        if not isinstance(entry, dict) or "sha256" not in entry:
-            raise CheckpointError(f"{path} lists no SHA-256 for {name}")
-        if sha256_file(folder / name) != entry["sha256"]:
-            raise CheckpointError(
-                f"{folder / name} differs from {MANIFEST} (SHA-256 mismatch): the checkpoint is corrupt"
-            )
-
-
-def sha256_file(path: Path) -> str:
-    """Hex SHA-256 of a file."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    verify_checkpoint_manifest(folder, HASHED)
 
 
 def _metric_rows(metrics: dict, prefix: str = "") -> list[str]:

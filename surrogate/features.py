@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from surrogate.quaternion import quat_to_matrix, quat_to_matrix_sym
+
 FEATURE_VERSION = "base-frame-v1"
 CONFIGURATION_VERSION = "configuration-v1"
 FEATURE_VERSIONS = (FEATURE_VERSION, CONFIGURATION_VERSION)
@@ -68,26 +70,6 @@ class FeatureSpec:
         return out + ["mu"]
 
 
-def _rotation_np(quat: np.ndarray) -> np.ndarray:
-    x, y, z, w = quat
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def _rotation_ca(quat):
-    x, y, z, w = quat[0], quat[1], quat[2], quat[3]
-    return ca.vertcat(
-        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
-        ca.horzcat(2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
-        ca.horzcat(2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
-    )
-
-
 def features_numpy(spec: FeatureSpec, q, tau, lam, stance, normals, mu) -> np.ndarray:
     """Features of one state.
 
@@ -95,7 +77,7 @@ def features_numpy(spec: FeatureSpec, q, tau, lam, stance, normals, mu) -> np.nd
     zero force where ``stance`` is 0.
     """
     q, tau, lam = np.asarray(q, float), np.asarray(tau, float), np.asarray(lam, float)
-    R = _rotation_np(q[3:7]) if spec.floating_base else np.eye(3)
+    R = quat_to_matrix(q[3:7]) if spec.floating_base else np.eye(3)
     joints = q[7:] if spec.floating_base else q
     forces = spec.uses_forces
     parts = [joints, *([tau] if forces else []), R.T @ np.array([0.0, 0.0, -1.0])]
@@ -113,7 +95,7 @@ def features_casadi(spec: FeatureSpec, q, tau, lam, stance, normals, mu):
 
     Every argument may be symbolic or numeric; ``normals`` is ``(n_c, 3)`` or flat ``3 n_c``.
     """
-    R = _rotation_ca(q[3:7]) if spec.floating_base else ca.DM.eye(3)
+    R = quat_to_matrix_sym(q[3:7]) if spec.floating_base else ca.DM.eye(3)
     joints = q[7:] if spec.floating_base else q
     forces = spec.uses_forces
     parts = [joints, *([tau] if forces else []), R.T @ ca.DM([0.0, 0.0, -1.0])]

@@ -203,7 +203,7 @@ def test_a_dataset_of_the_first_format_reads_with_rho_true_not_labelled(tmp_path
                            "true_time", "true_binding"])  # fmt: skip
     pq.write_table(v1, path)
     manifest = json.loads((tmp_path / "manifest.json").read_text())
-    from datagen.storage import sha256_file
+    from surrogate.manifest import sha256_file
 
     manifest["shards"][0]["sha256"] = sha256_file(path)
     (tmp_path / "manifest.json").write_text(json.dumps(manifest))

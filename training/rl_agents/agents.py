@@ -22,8 +22,8 @@ import numpy as np
 from tqdm import tqdm
 
 from bench.files import save_figure, write_atomic
-from surrogate.checkpoint import sha256_file
 from surrogate.errors import CheckpointError, InvalidConfig, require
+from surrogate.manifest import sha256_file
 from training.rl_environment.stance import StanceEnvParams
 
 ALGOS = ("PPO", "SAC")

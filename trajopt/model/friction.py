@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from surrogate.quaternion import heading
+
 FACE_NAMES = ("+t", "-t", "+b", "-b", "unilateral")
 MU_MAX = 1e4
 """Largest friction coefficient accepted: far past any surface (rubber on concrete is about 1), where the
@@ -45,8 +47,7 @@ def base_heading(q: np.ndarray, floating_base: bool) -> np.ndarray:
     """World x-axis of the floating base (pyramid reference); world x for a fixed base."""
     if not floating_base:
         return WORLD_X
-    x, y, z, w = (float(v) for v in q[3:7])  # first column of the rotation of a unit quaternion
-    return np.array([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)])
+    return heading(q[3:7])
 
 
 def contact_pyramids(q: np.ndarray, floating_base: bool, normals: np.ndarray, mu: float) -> np.ndarray:

@@ -1,8 +1,8 @@
 """Spatial algebra in CasADi expressions: skew matrices, quaternions, exponentials, 6-D motions and forces.
 
 Pinocchio's conventions (``docs/DESIGN.md`` §1): motions and forces are ``(linear, angular)``;
-quaternions are ``(x, y, z, w)``. Used by :mod:`trajopt.model.symbolic`; tested through it
-against Pinocchio.
+quaternions are ``(x, y, z, w)``, their rotation is :mod:`surrogate.quaternion`. Used by
+:mod:`trajopt.model.symbolic`; tested through it against Pinocchio.
 """
 
 from __future__ import annotations
@@ -17,16 +17,6 @@ def skew(w):
         ca.horzcat(0, -w[2], w[1]),
         ca.horzcat(w[2], 0, -w[0]),
         ca.horzcat(-w[1], w[0], 0),
-    )
-
-
-def quat_to_matrix(quat):
-    """Rotation matrix of a unit quaternion ``(x, y, z, w)`` (Pinocchio's order)."""
-    x, y, z, w = quat[0], quat[1], quat[2], quat[3]
-    return ca.vertcat(
-        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
-        ca.horzcat(2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
-        ca.horzcat(2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
     )
 
 

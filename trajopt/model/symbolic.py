@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 
 from surrogate.errors import InvalidConfig, UnsupportedModel
+from surrogate.quaternion import quat_to_matrix_sym
 from trajopt.model.robots import Robot
 from trajopt.model.spatial_sym import (
     act_force,
@@ -27,7 +28,6 @@ from trajopt.model.spatial_sym import (
     motion_cross,
     quat_exp,
     quat_multiply,
-    quat_to_matrix,
     skew,
     skew_np,
 )
@@ -105,7 +105,7 @@ class SymbolicRobot:
     def _joint_transform(self, j: _Joint, q):
         if j.kind == "freeflyer":
             quat = q[j.idx_q + 3 : j.idx_q + 7]
-            return quat_to_matrix(quat), q[j.idx_q : j.idx_q + 3]
+            return quat_to_matrix_sym(quat), q[j.idx_q : j.idx_q + 3]
         return axis_rotation(j.axis, q[j.idx_q]), ca.DM.zeros(3)
 
     def placements(self, q):
@@ -261,7 +261,7 @@ class SymbolicRobot:
                 p, quat = q[j.idx_q : j.idx_q + 3], q[j.idx_q + 3 : j.idx_q + 7]
                 lin, ang = v[j.idx_v : j.idx_v + 3], v[j.idx_v + 3 : j.idx_v + 6]
                 parts += [
-                    p + quat_to_matrix(quat) @ exp6_translation(lin, ang),
+                    p + quat_to_matrix_sym(quat) @ exp6_translation(lin, ang),
                     quat_multiply(quat, quat_exp(ang)),
                 ]
             else:

@@ -78,7 +78,7 @@ def default_frames(robot: Robot) -> tuple[str, ...]:
 
 
 @dataclass(frozen=True)
-class Polytope:
+class KnotPolytope:
     """``F`` at one knot: boundary points over a sphere of directions, and its hull."""
 
     knot: int
@@ -99,7 +99,7 @@ def fibonacci_sphere(n: int) -> np.ndarray:
     return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
 
 
-def force_polytope(robot: Robot, state: StanceState, knot: int, directions: int = 400) -> Polytope:
+def force_polytope(robot: Robot, state: StanceState, knot: int, directions: int = 400) -> KnotPolytope:
     """Sample ``F`` by radial LPs (DESIGN §3.2); raises :class:`BadTrajectory` if the state is invalid."""
     lp = RadialLP(robot, state, robot.spec.ee_frame)
     points = []
@@ -111,7 +111,7 @@ def force_polytope(robot: Robot, state: StanceState, knot: int, directions: int 
     points = np.array(points)
     affine = SufBatchSolver(robot).solve(state).rho
     true = true_suf_of_state(robot, state)
-    return Polytope(knot, points, ConvexHull(points).simplices, float(affine), float(true.lower))
+    return KnotPolytope(knot, points, ConvexHull(points).simplices, float(affine), float(true.lower))
 
 
 @dataclass(frozen=True)
@@ -126,7 +126,7 @@ class Analysis:
     """Contact → relative SUF drop when that limb is locked (NaN where it swings)."""
     frame_suf: dict[str, np.ndarray]
     """Frame → affine SUF of a force at that frame."""
-    polytope: Polytope
+    polytope: KnotPolytope
 
 
 def analyse(

@@ -29,7 +29,7 @@ from trajopt.suf.validity import clipped_margins, state_pyramids, state_violatio
 
 
 @dataclass(frozen=True)
-class Polytope:
+class GeodesicPolytope:
     """Vertices of a polytope with inradius 1, and its circumradius ``R`` (= ``R/r``)."""
 
     vertices: np.ndarray
@@ -37,7 +37,7 @@ class Polytope:
 
 
 @lru_cache(maxsize=8)
-def geodesic_polytope(subdivisions: int = 0) -> Polytope:
+def geodesic_polytope(subdivisions: int = 0) -> GeodesicPolytope:
     """The icosahedron (0: 12 vertices), or its geodesic subdivision (1: 42, 2: 162, …), inradius 1."""
     if subdivisions < 0:
         raise InvalidConfig(f"subdivisions must be >= 0, got {subdivisions}")
@@ -50,7 +50,7 @@ def geodesic_polytope(subdivisions: int = 0) -> Polytope:
     for _ in range(subdivisions):
         V, faces = _subdivide(V, faces)
     inradius = float(np.min(-ConvexHull(V).equations[:, 3]))  # facet offsets of unit normals
-    return Polytope(V / inradius, 1.0 / inradius)
+    return GeodesicPolytope(V / inradius, 1.0 / inradius)
 
 
 def _subdivide(V: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -8,14 +8,14 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from surrogate.quaternion import heading_sym
 from trajopt.model.symbolic import SymbolicRobot
 from trajopt.transcription.builder import Context, stance_groups
 
 
 def base_heading_sym(q):
     """Base x-axis in the world from the quaternion (the pyramid reference, §2)."""
-    x, y, z, w = q[3], q[4], q[5], q[6]
-    return ca.vertcat(1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y))
+    return heading_sym(q[3:7])
 
 
 def pyramid_rows_sym(q, normal: np.ndarray, mu: float, floating_base: bool):
