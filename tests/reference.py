@@ -137,3 +137,15 @@ def cvxpy_best_force_suf(robot, q, contacts, mu, normals, frame=None):
     problem.solve(solver=cp.CLARABEL)
     assert problem.status == cp.OPTIMAL, problem.status
     return float(rho.value)
+
+
+def sign_violation(config, weights) -> float:
+    """Largest violation by ``weights`` of the signs :func:`weight_signs` allows (0: concave as set)."""
+    from surrogate.network.arrays import weight_signs
+
+    worst = 0.0
+    for W, S in zip(weights, weight_signs(config), strict=True):
+        W = np.asarray(W, float)
+        worst = max(worst, float(np.max(np.abs(W[S == 0]), initial=0.0)),
+                    float(np.max(-W[S > 0], initial=0.0)), float(np.max(W[S < 0], initial=0.0)))  # fmt: skip
+    return worst

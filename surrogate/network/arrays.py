@@ -85,16 +85,6 @@ def weight_signs(config: MLPConfig) -> list[np.ndarray]:
     return signs
 
 
-def sign_violation(config: MLPConfig, weights: list[np.ndarray]) -> float:
-    """Largest violation of :func:`weight_signs` by ``weights`` (0: concave as configured)."""
-    worst = 0.0
-    for W, S in zip(weights, weight_signs(config), strict=True):
-        W = np.asarray(W, float)
-        worst = max(worst, float(np.max(np.abs(W[S == 0]), initial=0.0)),
-                    float(np.max(-W[S > 0], initial=0.0)), float(np.max(W[S < 0], initial=0.0)))  # fmt: skip
-    return worst
-
-
 @dataclass(frozen=True)
 class MLPArrays:
     """Plain float64 arrays of a trained network: enough to rebuild it anywhere."""

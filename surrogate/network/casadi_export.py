@@ -11,7 +11,6 @@ them with ``torch.func`` (values, gradients, Hessians).
 from __future__ import annotations
 
 import casadi as ca
-import numpy as np
 
 from surrogate.errors import InvalidConfig
 from surrogate.network.arrays import ACTIVATIONS, MLPArrays
@@ -73,9 +72,3 @@ def lifted_mlp(arrays: MLPArrays, X, Z: list):
         lifted, nested = activation(act, Z_l), activation(act, nested_z)
     rho = arrays.y_mean + arrays.y_std * (ca.DM(W_out) @ lifted + ca.DM(b_out) @ ones)
     return rho, residuals, values
-
-
-def batch_predict(arrays: MLPArrays, X: np.ndarray) -> np.ndarray:
-    """The nested SX function on the rows of ``X`` (a test of the export against torch)."""
-    f = mlp_function(arrays).map(X.shape[0])
-    return np.array(f(np.asarray(X, float).T)).ravel()

@@ -11,9 +11,10 @@ import torch
 
 from surrogate.errors import InvalidConfig
 from surrogate.features import FeatureSpec
-from surrogate.network.arrays import MLPConfig, sign_violation, weight_signs
+from surrogate.network.arrays import MLPConfig, weight_signs
 from surrogate.network.casadi_export import mlp_function
 from surrogate.network.torch_module import SufMLP, mlp_arrays
+from tests.reference import sign_violation
 from training.learning.config import FitConfig
 from training.learning.fit import fit
 

@@ -9,7 +9,7 @@ import torch
 from torch.func import grad, hessian
 
 from surrogate.network.arrays import MLPConfig
-from surrogate.network.casadi_export import batch_predict, mlp_function
+from surrogate.network.casadi_export import mlp_function
 from surrogate.network.torch_module import SufMLP, mlp_arrays
 
 
@@ -47,7 +47,8 @@ def test_batch_prediction_matches_torch():
     X = np.random.default_rng(2).normal(size=(50, 7))
     with torch.no_grad():
         expected = model(torch.tensor(X)).numpy()
-    np.testing.assert_allclose(batch_predict(mlp_arrays(model), X), expected, atol=1e-9)
+    batch = mlp_function(mlp_arrays(model)).map(X.shape[0])
+    np.testing.assert_allclose(np.array(batch(X.T)).ravel(), expected, atol=1e-9)
 
 
 def test_constant_features_are_not_divided_by_zero():

@@ -207,9 +207,9 @@ def test_the_true_suf_compare_runs_suf_vertex_and_the_true_surrogate_only(panda_
 def test_a_concave_surrogate_trains_plans_and_refuses_a_mixed_fine_tune(panda_data, panda_checkpoint,
                                                                         tmp_path):  # fmt: skip
     from surrogate.errors import InvalidConfig
-    from surrogate.network.arrays import sign_violation
     from surrogate.network.explicit import mlp_derivatives
     from surrogate.network.torch_module import mlp_arrays
+    from tests.reference import sign_violation
 
     cfg = FitConfig(epochs=30, batch=32, patience=30)
     (model,), meta = train_surrogate([str(panda_data)], tmp_path / "cc", hidden=(24, 24), fit_cfg=cfg,

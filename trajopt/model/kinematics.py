@@ -65,11 +65,6 @@ def stance_jacobians(
     return StanceJacobians(J_s=J_s, J_e=linear(frame, "frame"))
 
 
-def generalized_gravity(robot: Robot, data: pin.Data, q: np.ndarray) -> np.ndarray:
-    """Gravity term ``g(q)`` of ``h(q, v)`` (n_v)."""
-    return pin.computeGeneralizedGravity(robot.model, data, at_origin(robot, q)).copy()
-
-
 def inverse_dynamics(
     robot: Robot,
     data: pin.Data,

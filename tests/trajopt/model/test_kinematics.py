@@ -4,7 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from trajopt.model.kinematics import frame_positions, generalized_gravity, inverse_dynamics, stance_jacobians
+from trajopt.model.kinematics import frame_positions, inverse_dynamics, stance_jacobians
 
 
 def random_q(robot, rng):
@@ -37,7 +37,8 @@ def test_gravity_is_gradient_of_potential_energy(any_robot):
     rng = np.random.default_rng(1)
     model, data = any_robot.model, any_robot.model.createData()
     q = random_q(any_robot, rng)
-    g = generalized_gravity(any_robot, data, q)
+    zero = np.zeros(model.nv)  # at rest, unloaded: the generalised forces are g(q)
+    g = inverse_dynamics(any_robot, data, q, zero, zero, np.zeros((0, model.nv)), np.zeros(0))
     eps = 1e-6
     for k in range(model.nv):
         dv = np.zeros(model.nv)
