@@ -8,7 +8,8 @@ import pytest
 
 from surrogate.errors import InvalidRobotSpec
 from tests.reference import jacobians
-from trajopt.model.robots import REGISTERED, Payload, RobotSpec, load_robot, spec_from_toml
+from trajopt.model.robot_spec import Payload, RobotSpec, spec_from_toml
+from trajopt.model.robots import REGISTERED, load_robot
 from trajopt.model.symbolic import SymbolicRobot
 
 
