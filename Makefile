@@ -115,11 +115,11 @@ best-checkpoint: install
 		--budget-min 40 --ship-below-torque --out checkpoints/anymal_kinova-best
 rl-v1: install
 	for seed in 0 1 2; do for algo in PPO SAC; do \
-		$(BIN)/suf rl train --env v1 --algo $$algo --seed $$seed --timesteps 30000 --envs 1 --quiet \
+		$(BIN)/suf rl train --algo $$algo --seed $$seed --timesteps 30000 --envs 1 --quiet \
 			--overwrite --out $(RL_V1)/$$algo-$$seed; done; done
 	$(BIN)/suf rl curves --overwrite $(RL_V1)/PPO-0 $(RL_V1)/PPO-1 $(RL_V1)/PPO-2 $(RL_V1)/SAC-0 $(RL_V1)/SAC-1 \
 		$(RL_V1)/SAC-2 --out bench/rl_v1_curves.png
-	$(BIN)/suf rl train --env v1 --algo PPO --seed 0 --timesteps 100000 --envs 1 --quiet \
+	$(BIN)/suf rl train --algo PPO --seed 0 --timesteps 100000 --envs 1 --quiet \
 		--reward $(RL_V1_REWARD) --overwrite --out checkpoints/rl-ppo-v1
 	$(BIN)/suf rl eval checkpoints/rl-ppo-v1 --episodes 100
 	$(BIN)/suf rl bench --overwrite --steps 300

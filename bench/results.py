@@ -86,8 +86,6 @@ SECTIONS = (
             "make true-checkpoints"),
     Section("Shipped ρ* surrogate panda", "checkpoints/panda-true/card.md", "make true-checkpoints"),
     Section("RL environment step by part", "bench/rl_step.md", "suf rl bench --overwrite --steps 300"),
-    Section("RL policy on suf/RobustStance-v0", "checkpoints/rl-ppo-anymal_kinova/eval.md",
-            "suf rl eval checkpoints/rl-ppo-anymal_kinova --episodes 100 --reference-episodes 10"),
     Section("suf learn rounds: anymal_kinova ρ_best surrogate (shipped, RobustStance-v1)",
             "checkpoints/anymal_kinova-best/rounds.md", "make best-checkpoint"),
     Section("RL policy on suf/RobustStance-v1", "checkpoints/rl-ppo-v1/eval.md", "make rl-v1",

@@ -1,12 +1,11 @@
-"""``suf rl bench``: the environment step's time by part, on seeded random rollouts (v0 and v1).
+"""``suf rl bench``: the environment step's time by part, on seeded random rollouts (both rewards).
 
 The rollout is timed alone first, as training steps it ('step'); then each step's parts are
-timed again on the states it reached: the compiled
-IK (:mod:`training.rl_environment.ik`, from the step's start), the arm's null space (v1), the equilibrium
-QP (minimum-norm forces, v0 only), the network (v0: the SUF surrogate; v1: the ρ_best
-surrogate, folded into one network by :class:`~surrogate.network.arrays.StackedEnsemble`),
-the exact affine SUF and the exact best-force SUF ρ_best (one SOCP). ``step`` is the
-environment's whole ``step()``; a part a version does not run is still timed, for scale.
+timed again on the states it reached: the compiled IK (:mod:`training.rl_environment.ik`, from
+the step's start), the arm's null space, the ρ_best network (folded into one network by
+:class:`~surrogate.network.arrays.StackedEnsemble`) and the exact best-force SUF ρ_best (one
+SOCP). ``step`` is the environment's whole ``step()``; a part a reward does not run is still
+timed, for scale.
 """
 
 from __future__ import annotations
@@ -20,21 +19,18 @@ import numpy as np
 from bench.files import write_atomic
 from bench.machine import run_conditions
 from surrogate.network.arrays import StackedEnsemble
-from training.rl_environment.env import RobustStanceEnv, RobustStanceV1, v1_params
+from training.rl_environment.env import RobustStanceEnv
 from training.rl_environment.stance import (
     base_configuration,
     best_suf,
-    exact_suf,
     ik_targets,
     predicted_best,
-    predicted_suf,
     resolve_checkpoint,
-    stance_state,
 )
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
-PARTS = ("step", "IK", "null space", "equilibrium", "network", "exact SUF", "best-force SUF")
+PARTS = ("step", "IK", "null space", "network", "best-force SUF")
 
 
 def _timed(fn, *args):
@@ -53,20 +49,15 @@ def _error_stats(errors: list[float]) -> dict | None:
 
 
 def _environments(best_checkpoint: str):
-    yield "v0, surrogate reward", RobustStanceEnv()
-    yield "v0, exact reward", RobustStanceEnv(reward="exact")
-    yield "v1, exact ρ_best reward", RobustStanceV1()
+    yield "exact ρ_best reward", RobustStanceEnv()
     if resolve_checkpoint(best_checkpoint).exists():
-        yield (
-            "v1, ρ_best surrogate reward",
-            RobustStanceV1(v1_params("best-surrogate", checkpoint=best_checkpoint)),
-        )
+        yield "ρ_best surrogate reward", RobustStanceEnv(reward="best-surrogate", checkpoint=best_checkpoint)
 
 
 def bench_rl_step(
     steps: int = 200, seed: int = 0, best_checkpoint: str = "checkpoints/anymal_kinova-best"
 ) -> dict:
-    """Median milliseconds of each part, per environment version and reward."""
+    """Median milliseconds of each part, per reward."""
     rows = []
     for label, env in _environments(best_checkpoint):
         rng = np.random.default_rng(seed)
@@ -74,7 +65,7 @@ def bench_rl_step(
         errors: list[float] = []
         env.reset(seed=seed)
         network = env.surrogate or load_surrogate(env.robot, resolve_checkpoint(best_checkpoint))
-        stacked = StackedEnsemble.of(network.members) if network.target == "best" else None
+        stacked = StackedEnsemble.of(network.members)
         visited = []  # first the rollout alone (as training steps it), then the parts on its states
         for k in range(steps):
             if k and k % env.params.episode_steps == 0:
@@ -88,21 +79,12 @@ def bench_rl_step(
             q0 = base_configuration(episode, offset, q_prev)
             solved, dt = _timed(env.ik.solve, q0, ik_targets(episode))
             times["IK"].append(dt)
-            state, dt = _timed(stance_state, env.robot, solved.q, episode)
-            times["equilibrium"].append(dt)
             exact, dt = _timed(best_suf, env.robot, solved.q, episode, env.best_solver)
             times["best-force SUF"].append(dt)
-            if network.target == "best":
-                args = (network, env.robot, solved.q, episode, stacked)
-                predicted, dt = _timed(predicted_best, *args)
-                times["network"].append(dt)
-                if exact.ok:
-                    errors.append(predicted - exact.rho)
-            if state is None:
-                continue
-            if network.target != "best":
-                times["network"].append(_timed(predicted_suf, network, env.robot, state)[1])
-            times["exact SUF"].append(_timed(exact_suf, env.solver, state)[1])
+            predicted, dt = _timed(predicted_best, network, env.robot, solved.q, episode, stacked)
+            times["network"].append(dt)
+            if exact.ok:
+                errors.append(predicted - exact.rho)
         rows.append({"environment": label, **{p: 1e3 * float(np.median(t)) for p, t in times.items()},
                      "network error": _error_stats(errors)})  # fmt: skip
     machine = run_conditions()
@@ -118,13 +100,13 @@ def write_bench_rl_step(result: dict, out: Path) -> str:
         f"{result['seed']}), medians, {result['machine']}. 'step' is the whole `env.step()` in a rollout "
         "timed alone, as training runs it; the parts are timed afterwards on the states it reached, one "
         "after another, so each pays for cold caches (the step's sum is less than theirs). 'null space' "
-        "evaluates the gripper Jacobian too (a step reuses the IK's); 'network' is the SUF surrogate on "
-        "v0 rows and the ρ_best surrogate on v1 rows.\n\n" + markdown_table(header, body) + "\n"
+        "evaluates the gripper Jacobian too (a step reuses the IK's); 'network' is the ρ_best surrogate."
+        "\n\n" + markdown_table(header, body) + "\n"
     )
     steps = {r["environment"]: r["step"] for r in result["rows"]}
-    exact, learned = steps.get("v1, exact ρ_best reward"), steps.get("v1, ρ_best surrogate reward")
+    exact, learned = steps.get("exact ρ_best reward"), steps.get("ρ_best surrogate reward")
     if exact and learned:
-        text += (f"\nv1 step: ρ_best surrogate reward {learned:.3f} ms, exact {exact:.3f} ms "
+        text += (f"\nStep: ρ_best surrogate reward {learned:.3f} ms, exact {exact:.3f} ms "
                  f"({exact / learned:.1f}×).\n")  # fmt: skip
     for r in result["rows"]:
         e = r.get("network error")

@@ -264,7 +264,7 @@ def test_rl_eval_on_junk(make, tmp_path):
     if make == "plain_file":
         run.write_text("junk")
     elif make != "missing":
-        shutil.copytree(ROOT / "checkpoints" / "rl-ppo-anymal_kinova", run)
+        shutil.copytree(ROOT / "checkpoints" / "rl-ppo-v1", run)
         zipped = (run / "model.zip").read_bytes()
         (run / "model.zip").write_bytes(b"not a zip" if make == "text_zip" else zipped[: len(zipped) // 2])
     refused(suf("rl", "eval", run, "--episodes", "1", "--quiet", "--out", tmp_path / "ev"))

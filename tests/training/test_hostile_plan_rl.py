@@ -323,7 +323,7 @@ def test_a_best_checkpoints_error_is_against_rho_best_not_the_affine_suf(tmp_pat
 
 
 # -- items 2 and 3: suf rl ----------------------------------------------------------------------
-RUN = ROOT / "checkpoints" / "rl-ppo-anymal_kinova"
+RUN = ROOT / "checkpoints" / "rl-ppo-v1"
 
 
 @pytest.fixture
@@ -406,11 +406,12 @@ def test_rl_curves_of_a_folder_without_episodes_is_one_error_line(tmp_path):
 
 def test_rl_train_refuses_a_checkpoint_of_another_robot_before_its_workers(tmp_path):
     out = tmp_path / "run"
-    argv = ["rl", "train", "--checkpoint", "checkpoints/panda", "--envs", "2", "--timesteps", "100"]
+    argv = ["rl", "train", "--reward", "best-surrogate", "--checkpoint", "checkpoints/panda", "--envs", "2",
+            "--timesteps", "100"]  # fmt: skip
     r = suf(*argv, "--quiet", "--out", out)
     refused(r, match="does not match")
     assert not out.exists() and not leftovers(out)
-    ignored = suf("rl", "train", "--env", "v1", "--checkpoint", "checkpoints/panda", "--out", out)
+    ignored = suf("rl", "train", "--checkpoint", "checkpoints/panda", "--out", out)
     refused(ignored, match="--checkpoint is not used")
     assert not out.exists()
 

@@ -196,10 +196,7 @@ def test_bench_levers_names_the_robot_without_a_checkpoint(tmp_path):
     assert "anymal" not in line and "--checkpoint none" in line
 
 
-def test_one_rl_run_given_twice_is_not_two_seeds_and_references_need_episodes(tmp_path):
-    run = ROOT / "checkpoints" / "rl-ppo-anymal_kinova"
+def test_one_rl_run_given_twice_is_not_two_seeds(tmp_path):
+    run = ROOT / "checkpoints" / "rl-ppo-v1"
     refused(suf("rl", "curves", run, f"{run}/", "--out", tmp_path / "c.png"), match="given twice")
     assert not (tmp_path / "c.png").exists()
-    refused(suf("rl", "eval", run, "--episodes", "1", "--reference-episodes", "5", "--out", tmp_path / "ev"),
-            match="--reference-episodes 5 exceeds --episodes 1")  # fmt: skip
-    assert not (tmp_path / "ev").exists()

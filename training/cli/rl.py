@@ -1,4 +1,4 @@
-"""``suf rl train`` and ``suf rl eval``."""
+"""``suf rl train``, ``suf rl eval``, ``suf rl curves`` and ``suf rl bench`` on ``suf/RobustStance-v1``."""
 
 from __future__ import annotations
 
@@ -32,48 +32,27 @@ def png_path(text: str) -> Path:
 
 
 def cmd_rl_train(args: argparse.Namespace) -> int:
-    """Train a policy on suf/RobustStance-v0 (or -v1) and write the run folder."""
+    """Train a policy on suf/RobustStance-v1 and write the run folder."""
     from surrogate.files import check_replaceable, refuse_inside_output, staged_folder
-    from training.rl_agents.agents import check_training, is_run_folder, train_policy
-    from training.rl_environment.env import v1_params
+    from training.rl_agents.agents import ENV_ID, check_training, is_run_folder, train_policy
     from training.rl_environment.stance import StanceEnvParams
 
     own = {"checkpoint": args.checkpoint} if args.checkpoint else {}
-    if args.env == "v1":  # base + arm null space, a best-force SUF reward
-        params = v1_params(args.reward or "best", **own)
-    elif (args.reward or "surrogate") not in ("surrogate", "exact"):
-        raise InvalidConfig(f"v0's reward is surrogate or exact, got {args.reward!r} (best rewards are v1's)")
-    else:
-        params = StanceEnvParams(reward=args.reward or "surrogate", **own)
+    params = StanceEnvParams(reward=args.reward, **own)
     if args.checkpoint and params.reward == "best":
-        raise InvalidConfig("--checkpoint is not used by the exact 'best' reward (v1 observes no network); "
-                            "drop it, or use --reward best-surrogate")  # fmt: skip
-    env_id = f"suf/RobustStance-{args.env}"
+        raise InvalidConfig("--checkpoint is not used by the exact 'best' reward (the policy observes no "
+                            "network); drop it, or use --reward best-surrogate")  # fmt: skip
     out = Path(args.out)
     refuse_inside_output(out)
     check_replaceable(out, RUN_KIND, is_run_folder, args.overwrite)  # before any work
     check_training(params, args.algo, args.timesteps, args.envs)
     with staged_folder(out, RUN_KIND, is_run_folder, overwrite=args.overwrite) as staging:
         record = train_policy(params, staging, args.algo, args.timesteps, args.envs, args.seed,
-                              not args.quiet, env_id)  # fmt: skip
-    print(f"{record['algo']} on {env_id} ({params.reward} reward): {record['timesteps']} steps, "
+                              not args.quiet)  # fmt: skip
+    print(f"{record['algo']} on {ENV_ID} ({params.reward} reward): {record['timesteps']} steps, "
           f"{record['n_envs']} envs, {record['wall_time']:.0f} s")  # fmt: skip
     print(f"written: {args.out}/model.zip, run.json, progress.csv, monitor/, learning_curve.png")
     return 0
-
-
-def _summary(result: dict) -> list[tuple]:
-    rows = result["episodes"]
-    keys = [k for k in ("policy", "nominal", "random", "best random pose") if k in rows[0]]
-    cols = {k: np.array([r[k] for r in rows]) for k in keys}
-    out = [(k, len(v), float(v.mean()), float(np.median(v)), float(v.min())) for k, v in cols.items()]
-    refs = [r["reference"] for r in rows if "reference" in r]
-    for key in ("own_forces", "min_norm_forces"):
-        v = np.array([x[key] for x in refs], float)
-        if v.size:
-            out.append((f"suf-exact reference ({key.replace('_', ' ')})", int(np.isfinite(v).sum()),
-                        float(np.nanmean(v)), float(np.nanmedian(v)), float(np.nanmin(v))))  # fmt: skip
-    return out
 
 
 def cmd_rl_eval(args: argparse.Namespace) -> int:
@@ -86,53 +65,34 @@ def cmd_rl_eval(args: argparse.Namespace) -> int:
 
 
 def _rl_eval(args: argparse.Namespace, out: Path) -> int:
-    from training.rl_agents.agents import episodes, load_run
-    from training.rl_agents.evaluate import evaluate, time_to_return
+    """Exact final ρ_best of the policy against nominal, random, search and optimiser; eval.md and .json."""
+    from training.rl_agents.agents import load_run
+    from training.rl_agents.evaluate import evaluate, summary
 
-    if args.reference_episodes is None:
-        args.reference_episodes = min(10, args.episodes)
-    elif args.reference_episodes > args.episodes:
-        raise InvalidConfig(f"--reference-episodes {args.reference_episodes} exceeds --episodes "
-                            f"{args.episodes}: only evaluated episodes get a reference")  # fmt: skip
     model, params, record = load_run(args.model)
-    if args.exact_run:
-        episodes(args.exact_run)  # its learning curve is read after the evaluation: checked now
-    if record.get("env_id", "suf/RobustStance-v0") == "suf/RobustStance-v1":
-        return _eval_v1(args, model, params, record, out)
-    result = evaluate(model, params, args.episodes, args.seed, args.reference_episodes, not args.quiet,
-                      args.search_samples)  # fmt: skip
+    result = evaluate(model, params, args.episodes, args.seed, args.search_samples,
+                      args.optimiser_evaluations, not args.quiet)  # fmt: skip
     result["run"] = record
+    result["summary"] = total = summary(result)
     rows = result["episodes"]
-    pol, nom = np.array([r["policy"] for r in rows]), np.array([r["nominal"] for r in rows])
-    refs = [(r["policy"], r["reference"]["own_forces"]) for r in rows if "reference" in r]
-    share = float(np.nanmean([p / o for p, o in refs])) if refs else float("nan")
-    result["share_of_reference"] = share
-    result["beats_nominal_on_average"] = bool(pol.mean() > nom.mean())
-    if args.exact_run:
-        result["time_to_return"] = time_to_return(args.model, args.exact_run)
+    keys = ("policy", "nominal", "random", "best random posture", "optimiser")
+    table = [(k, len(rows), float(np.mean([r[k] for r in rows])), float(np.median([r[k] for r in rows])),
+              float(np.min([r[k] for r in rows]))) for k in keys]  # fmt: skip
     text = f"# `suf rl eval {args.model}`: {args.episodes} seeded episodes from seed {args.seed}\n\n"
-    text += ("Exact final SUF [N] (DESIGN §3.1) of each episode's last state. 'best random pose': the "
-             f"best of {args.search_samples} base poses drawn in the pose limits (exact SUF, the "
-             "environment's IK and minimum-norm forces). The suf-exact reference also chooses the "
-             "contact forces; 'min norm forces' re-evaluates its configuration with the environment's "
-             "forces.\n\n")  # fmt: skip
-    text += markdown_table(("controller", "episodes", "mean [N]", "median [N]", "min [N]"), _summary(result))
-    text += f"\n\n- policy − nominal, mean: {pol.mean() - nom.mean():+.2f} N "
-    text += f"(policy better on {int((pol > nom).sum())}/{len(pol)} episodes)\n"
-    text += (
-        f"- policy / suf-exact reference (own forces), mean over {len(refs)} episodes: {100 * share:.1f} %\n"
-    )
-    st, ex = result["step_time_surrogate"], result["step_time_exact"]
-    text += f"- env step, median: surrogate reward {1e3 * st:.2f} ms, exact reward {1e3 * ex:.2f} ms "
-    text += f"({ex / st:.1f}× faster with the surrogate)\n"
-    sufs = result["suf_time"]
-    text += (f"- the SUF alone, median per state: surrogate {1e6 * sufs['surrogate']:.0f} µs, exact "
-             f"{1e6 * sufs['exact']:.0f} µs ({sufs['exact'] / sufs['surrogate']:.0f}×); the rest of a step "
-             "(IK, equilibrium) is shared by both rewards\n")  # fmt: skip
-    if "time_to_return" in result:
-        ttr = result["time_to_return"]
-        text += (f"- wall time to a smoothed return of {ttr['level']:.2f}: this run {ttr['a']:.0f} s, "
-                 f"{args.exact_run} {ttr['b']:.0f} s\n")  # fmt: skip
+    text += ("Exact final ρ_best [N] (DESIGN §3.5) of each episode's last configuration. 'best random "
+             f"posture': the best of {args.search_samples} uniform postures (base offset and arm null "
+             "space, training/rl_environment/posture.py); 'optimiser': Powell's method on the same 9 posture "
+             f"variables, at most {args.optimiser_evaluations} exact solves per episode.\n\n")  # fmt: skip
+    text += markdown_table(("controller", "episodes", "mean [N]", "median [N]", "min [N]"), table)
+    n = total["episodes"]
+    text += (f"\n\n- policy beats nominal on {total['policy beats nominal']}/{n} episodes; "
+             f"policy − nominal mean {total['policy gain mean [N]']:+.2f} N, optimiser − nominal "
+             f"{total['optimiser gain mean [N]']:+.2f} N: {100 * total['share of optimiser gain']:.0f} % "
+             "of the optimiser's gain\n")  # fmt: skip
+    text += f"- policy ≥ best random posture on {total['policy ≥ best random posture']}/{n} episodes\n"
+    text += (f"- inference {1e3 * result['inference_s']:.3f} ms per decision (median); the optimiser "
+             f"{total['optimiser seconds mean']:.2f} s per episode (mean); env step "
+             f"{1e3 * result['step_time']:.2f} ms with the policy's reward ({params.reward})\n")  # fmt: skip
     return _write_eval(args, out, text, result)
 
 
@@ -186,36 +146,6 @@ def _write_eval(args: argparse.Namespace, out: Path, text: str, result: dict) ->
     return 0
 
 
-def _eval_v1(args: argparse.Namespace, model, params, record: dict, out: Path) -> int:
-    """``suf rl eval`` of a v1 run: exact final ρ_best against nominal, random, search and optimiser."""
-    from training.rl_agents.evaluate import evaluate_v1, v1_summary
-
-    result = evaluate_v1(model, params, args.episodes, args.seed, args.search_samples,
-                         args.optimiser_evaluations, not args.quiet)  # fmt: skip
-    result["run"] = record
-    result["summary"] = summary = v1_summary(result)
-    rows = result["episodes"]
-    keys = ("policy", "nominal", "random", "best random posture", "optimiser")
-    table = [(k, len(rows), float(np.mean([r[k] for r in rows])), float(np.median([r[k] for r in rows])),
-              float(np.min([r[k] for r in rows]))) for k in keys]  # fmt: skip
-    text = f"# `suf rl eval {args.model}`: {args.episodes} seeded v1 episodes from seed {args.seed}\n\n"
-    text += ("Exact final ρ_best [N] (DESIGN §3.5) of each episode's last configuration. 'best random "
-             f"posture': the best of {args.search_samples} uniform postures (base offset and arm null "
-             "space, training/rl_environment/posture.py); 'optimiser': Powell's method on the same 9 posture "
-             f"variables, at most {args.optimiser_evaluations} exact solves per episode.\n\n")  # fmt: skip
-    text += markdown_table(("controller", "episodes", "mean [N]", "median [N]", "min [N]"), table)
-    n = summary["episodes"]
-    text += (f"\n\n- policy beats nominal on {summary['policy beats nominal']}/{n} episodes; "
-             f"policy − nominal mean {summary['policy gain mean [N]']:+.2f} N, optimiser − nominal "
-             f"{summary['optimiser gain mean [N]']:+.2f} N: {100 * summary['share of optimiser gain']:.0f} % "
-             "of the optimiser's gain\n")  # fmt: skip
-    text += f"- policy ≥ best random posture on {summary['policy ≥ best random posture']}/{n} episodes\n"
-    text += (f"- inference {1e3 * result['inference_s']:.3f} ms per decision (median); the optimiser "
-             f"{summary['optimiser seconds mean']:.2f} s per episode (mean); env step "
-             f"{1e3 * result['step_time']:.2f} ms with the policy's reward ({params.reward})\n")  # fmt: skip
-    return _write_eval(args, out, text, result)
-
-
 def cmd_rl_curves(args: argparse.Namespace) -> int:
     """Mean ± std learning curves across seeds, per algorithm: a PNG and its CSV."""
     from training.rl_agents.agents import seed_curves, seed_curves_outputs
@@ -243,18 +173,16 @@ def cmd_rl_bench(args: argparse.Namespace) -> int:
 
 def register(sub, bench_sub) -> None:
     """Add ``suf rl``."""
-    rl = sub.add_parser("rl", help="reinforcement learning on suf/RobustStance-v0 (stable-baselines3)")
+    rl = sub.add_parser("rl", help="reinforcement learning on suf/RobustStance-v1 (stable-baselines3)")
     rl_sub = rl.add_subparsers(dest="rl", required=True)
     p = rl_sub.add_parser("train", help="train a policy")
     p.add_argument("--algo", choices=("PPO", "SAC"), default="PPO", help="stable-baselines3 algorithm")
-    p.add_argument("--env", choices=("v0", "v1"), default="v0",
-                   help="v0: base moves, SUF reward; v1: base + arm null space, ρ_best reward")  # fmt: skip
     p.add_argument("--timesteps", type=positive_int, default=TIMESTEPS, help="environment steps to train for")
-    p.add_argument("--reward", choices=("surrogate", "exact", "best", "best-surrogate"),
-                   help="v0: surrogate (default) or exact affine SUF; v1: best (exact ρ_best, default) or "
-                   "best-surrogate (the ρ_best network)")  # fmt: skip
-    p.add_argument("--checkpoint", help="surrogate checkpoint (default: checkpoints/anymal_kinova, "
-                   "v1: checkpoints/anymal_kinova-best)")  # fmt: skip
+    p.add_argument("--reward", choices=("best", "best-surrogate"), default="best",
+                   help="best: the exact ρ_best; best-surrogate: the ρ_best network of "
+                   "--checkpoint")  # fmt: skip
+    p.add_argument("--checkpoint", help="ρ_best surrogate of --reward best-surrogate "
+                   "(default: checkpoints/anymal_kinova-best)")  # fmt: skip
     p.add_argument(
         "--envs",
         type=bounded_int(0, 64),
@@ -267,25 +195,16 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--overwrite", action="store_true", help="replace a run already in --out, whole")
     add_threads_argument(p)
     p.set_defaults(func=cmd_rl_train, outputs={"out": "folder"})
-    p = rl_sub.add_parser("eval", help="evaluate a trained policy by the exact final SUF")
+    p = rl_sub.add_parser("eval", help="evaluate a trained policy by the exact final ρ_best")
     p.add_argument("model", help="run folder written by suf rl train")
     p.add_argument("--episodes", type=positive_int, default=100, help="seeded evaluation episodes")
     p.add_argument(
         "--seed", type=seed_int, default=10_000, help="first evaluation seed (training uses others)"
     )
-    p.add_argument(
-        "--reference-episodes",
-        type=nonnegative_int,
-        help="episodes that also get a suf-exact solve (default: 10, or --episodes if fewer)",
-    )
     p.add_argument("--search-samples", type=nonnegative_int, default=100,
-                   help="baseline: best exact SUF of N random base poses (v1: postures) per episode (0: skip "
-                   "on v0)")  # fmt: skip
+                   help="baseline: best exact ρ_best of N random postures per episode")  # fmt: skip
     p.add_argument("--optimiser-evaluations", type=positive_int, default=600,
-                   help="v1 baseline: exact ρ_best solves of the per-episode posture optimiser")  # fmt: skip
-    p.add_argument(
-        "--exact-run", help="a run trained with the exact reward, for the wall time to the same return"
-    )
+                   help="baseline: exact ρ_best solves of the per-episode posture optimiser")  # fmt: skip
     p.add_argument("--out", help="default: the run folder")
     p.add_argument("--overwrite", action="store_true", help="replace an evaluation already there")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -295,7 +214,7 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--out", type=png_path, default="bench/rl_curves.png", help="PNG file (its CSV beside it)")
     p.add_argument("--overwrite", action="store_true", help="replace the output files if they exist")
     p.set_defaults(func=guarded(cmd_rl_curves, (".csv",)), outputs={"out": "file"})
-    p = rl_sub.add_parser("bench", help="the environment step's time by part (v0 and v1)")
+    p = rl_sub.add_parser("bench", help="the environment step's time by part (both rewards)")
     p.add_argument("--steps", type=positive_int, default=200, help="random steps per environment")
     p.add_argument("--seed", type=seed_int, default=0, help="rollout seed")
     add_out_file(p, "bench/rl_step.md", "Markdown table (its JSON beside it)")

@@ -1,4 +1,4 @@
-"""Training and evaluating stable-baselines3 policies on ``suf/RobustStance-v0`` and ``-v1``.
+"""Training and evaluating stable-baselines3 policies on ``suf/RobustStance-v1``.
 
 A run folder holds ``model.zip``, ``run.json`` (the environment's params, the algorithm,
 timesteps, seed, wall time, versions), ``monitor/*.monitor.csv`` (one per environment:
@@ -27,8 +27,8 @@ from surrogate.manifest import sha256_file
 from training.rl_environment.stance import StanceEnvParams
 
 ALGOS = ("PPO", "SAC")
-RETIRED_PARAMS = ("ik_iterations",)
-"""Params of older run records that no longer exist: the compiled IK stops by tolerance (``ik_calls``)."""
+ENV_ID = "suf/RobustStance-v1"
+"""The environment every run is trained on (:class:`~training.rl_environment.env.RobustStanceEnv`)."""
 
 
 def _algo(name: str):
@@ -43,12 +43,10 @@ def make_env(params: StanceEnvParams, monitor_file: str | None = None):
     """A monitored :class:`~training.rl_environment.env.RobustStanceEnv` (picklable, for vector envs)."""
     from stable_baselines3.common.monitor import Monitor
 
-    from training.rl_environment.env import RobustStanceEnv, RobustStanceV1
-
-    env_class = RobustStanceV1 if params.arm_null_space else RobustStanceEnv
+    from training.rl_environment.env import RobustStanceEnv
 
     def factory():
-        return Monitor(env_class(params), monitor_file)
+        return Monitor(RobustStanceEnv(params), monitor_file)
 
     return factory
 
@@ -92,21 +90,9 @@ def check_training(params: StanceEnvParams, algo: str, timesteps: int, n_envs: i
     return n_envs
 
 
-def train_policy(
-    params: StanceEnvParams,
-    out: str | Path,
-    algo: str,
-    timesteps: int,
-    n_envs: int = 0,
-    seed: int = 0,
-    progress: bool = True,
-    env_id: str = "suf/RobustStance-v0",
-) -> dict:
-    """Train ``timesteps`` steps of ``algo`` and save the policy; returns the run record (``run.json``).
-
-    ``env_id`` is recorded; the environment is the one ``params`` define (v1: a ρ_best reward
-    with ``arm_null_space=3``).
-    """
+def train_policy(params: StanceEnvParams, out: str | Path, algo: str, timesteps: int, n_envs: int = 0,
+                 seed: int = 0, progress: bool = True) -> dict:  # fmt: skip
+    """Train ``timesteps`` steps of ``algo`` and save the policy; returns the run record (``run.json``)."""
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
@@ -128,7 +114,7 @@ def train_policy(
     model.save(out / "model.zip")
     record = {
         "model_sha256": sha256_file(out / "model.zip"),
-        "env_id": env_id, "params": dataclasses.asdict(params), "algo": algo,
+        "env_id": ENV_ID, "params": dataclasses.asdict(params), "algo": algo,
         "timesteps": timesteps, "n_envs": n_envs, "seed": seed, "algo_kwargs": kwargs, "wall_time": wall,
         "versions": {n: importlib.metadata.version(n) for n in ("stable-baselines3", "gymnasium", "torch")},
         "command": " ".join(sys.argv),
@@ -266,11 +252,15 @@ def load_run(run: str | Path):
         raise CheckpointError(f"{run} is not a run folder written by suf rl train")
     try:
         record = json.loads((run / "run.json").read_text())
-        raw = {k: v for k, v in record["params"].items() if k not in RETIRED_PARAMS}
+        env_id = record.get("env_id")
+        raw = record["params"]
         params = StanceEnvParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in raw.items()})
         algo = _algo(record["algo"])
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise CheckpointError(f"{run}/run.json cannot be read as a run record: {exc}") from exc
+    if env_id != ENV_ID:
+        raise CheckpointError(f"{run} is a run of {env_id!r}, not of {ENV_ID}, the only environment "
+                              "(suf/RobustStance-v0 is retired): train it again")  # fmt: skip
     if not zipfile.is_zipfile(run / "model.zip"):
         raise CheckpointError(f"{run}/model.zip is missing or not a policy archive")
     expected = record.get("model_sha256")
@@ -289,11 +279,10 @@ def write_card(run: str | Path) -> Path:
     run = Path(run)
     record = json.loads((run / "run.json").read_text())
     p = record["params"]
-    learned = p["reward"] in ("surrogate", "best-surrogate")
-    source = f"the surrogate {p['checkpoint']}" if learned else "the exact solver"
+    source = f"the surrogate {p['checkpoint']}" if p["reward"] == "best-surrogate" else "the exact solver"
     lines = [
         f"# {record['algo']} policy for `{record['env_id']}` ({p['robot']})\n",
-        f"- reward: `{p['reward']}` (SUF from {source})",
+        f"- reward: `{p['reward']}` (ρ_best from {source})",
         f"- timesteps: {record['timesteps']}, environments: {record['n_envs']}, seed {record['seed']}",
         f"- wall time: {record['wall_time']:.0f} s; versions: {record['versions']}",
         f"- algorithm options: `{record['algo_kwargs']}`; command: `{record['command']}`",

@@ -1,12 +1,14 @@
-"""``suf/RobustStance-v0``: a thin gymnasium shell around :mod:`training.rl_environment.stance`.
+"""``suf/RobustStance-v1``: a thin gymnasium shell around :mod:`training.rl_environment.stance`.
 
 Observation (float32): base offset (6), joint positions (n_j), gripper target minus its
-nominal position (3), slope [rad], μ, and in v0 the predicted SUF / ``suf_scale`` (v1 observes
-only what a robot knows: no prediction). Action: base offset change in [−1, 1]⁶, scaled by
-the step sizes (v1: then 3 arm null-space motions). Reward:
-:func:`~training.rl_environment.stance.reward`. Episodes end by truncation after ``episode_steps``;
-``info['exact_suf']`` on the last step is the exact SUF the episode is judged by (v0 the
-affine SUF, DESIGN §3.1; v1 ρ_best, §3.5), whatever the reward. All randomness comes from
+nominal position (3), slope [rad], μ: only what a robot knows. Action: base offset change in
+[−1, 1]⁶ scaled by the step sizes, then ``arm_null_space`` (3) arm motions along the null space
+of the gripper's position (the gripper stays on target; IK re-solves the rest). Reward:
+:func:`~training.rl_environment.stance.reward`, the change of ρ_best (DESIGN §3.5), the SUF the
+configuration allows with its best contact forces, which the policy cannot choose but the
+controller can: exact by default, ``reward='best-surrogate'`` for the shipped ρ_best network.
+Episodes end by truncation after ``episode_steps``; ``info['exact_suf']`` on the last step is
+the exact ρ_best the episode is judged by, whatever the reward. All randomness comes from
 ``self.np_random`` (seeded by ``reset(seed=...)``).
 """
 
@@ -22,7 +24,6 @@ from surrogate.errors import InvalidConfig
 from surrogate.network.arrays import StackedEnsemble
 from training.rl_environment.ik import CompiledIK
 from training.rl_environment.stance import (
-    BEST_REWARDS,
     StanceEnvParams,
     StanceOutcome,
     action_step,
@@ -34,23 +35,11 @@ from training.rl_environment.stance import (
     sample_episode,
 )
 from trajopt.model.robots import load_robot
-from trajopt.suf.affine import SufBatchSolver
 from trajopt.suf.best_forces import BestForceSolver
 from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 
-V1_CHECKPOINT = "checkpoints/anymal_kinova-best"
-"""The shipped ρ_best surrogate (``suf learn --target best``) of v1's ``best-surrogate`` reward."""
-SUF_OBSERVATION_CAP = 1000.0
-"""[N] The predicted SUF enters the observation clipped to ± this (a network can extrapolate)."""
-
-
-def v1_params(reward: str = "best", **overrides) -> StanceEnvParams:
-    """v1's params: base plus 3 arm null-space actions, a ρ_best reward (``best`` or ``best-surrogate``)."""
-    if reward not in BEST_REWARDS:
-        raise InvalidConfig(f"v1's reward must be one of {BEST_REWARDS}, got {reward!r}")
-    return StanceEnvParams(
-        **{"reward": reward, "arm_null_space": 3, "checkpoint": V1_CHECKPOINT, **overrides}
-    )
+ENV_ID = "suf/RobustStance-v1"
+"""The gymnasium id of :class:`RobustStanceEnv` (registered by importing :mod:`training.rl_environment`)."""
 
 
 def robot_and_surrogate(params: StanceEnvParams):
@@ -65,11 +54,9 @@ def robot_and_surrogate(params: StanceEnvParams):
     if params.reward == "best":
         return robot, None
     surrogate = load_surrogate(robot, resolve_checkpoint(params.checkpoint))
-    wants_best = params.reward == "best-surrogate"
-    if (surrogate.target == "best") != wants_best:
-        raise InvalidConfig(f"reward {params.reward!r} needs a checkpoint of target "
-                            f"{'best' if wants_best else 'affine'}; {params.checkpoint} has target "
-                            f"{surrogate.target!r}")  # fmt: skip
+    if surrogate.target != "best":
+        raise InvalidConfig(f"reward {params.reward!r} needs a checkpoint of target 'best'; "
+                            f"{params.checkpoint} has target {surrogate.target!r}")  # fmt: skip
     return robot, surrogate
 
 
@@ -78,14 +65,13 @@ def observation_box(params: StanceEnvParams, robot) -> gym.spaces.Box:
     limit = np.asarray(params.pose_limit, float)
     lo_q, hi_q = robot.model.lowerPositionLimit[7:], robot.model.upperPositionLimit[7:]
     target = np.full(3, params.target_range)
-    cap = [] if params.reward in BEST_REWARDS else [SUF_OBSERVATION_CAP / params.suf_scale]
-    low = np.r_[-limit, lo_q, -target, 0.0, params.mu_range[0], -np.array(cap)]
-    high = np.r_[limit, hi_q, target, np.deg2rad(params.max_slope_deg), params.mu_range[1], cap]
+    low = np.r_[-limit, lo_q, -target, 0.0, params.mu_range[0]]
+    high = np.r_[limit, hi_q, target, np.deg2rad(params.max_slope_deg), params.mu_range[1]]
     return gym.spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
 
 class RobustStanceEnv(gym.Env):
-    """Move the base of a standing quadruped-with-arm to make it robust (see the module docstring)."""
+    """Move the base and arm of a standing quadruped-with-arm to make it robust (see the module docstring)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
@@ -95,11 +81,9 @@ class RobustStanceEnv(gym.Env):
             raise InvalidConfig(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
         self.robot, self.surrogate = robot_and_surrogate(self.params)
-        wants_best = self.params.reward == "best-surrogate"
-        self.solver = SufBatchSolver(self.robot)
         self.ik = CompiledIK(self.robot)
         self.best_solver = BestForceSolver(self.robot)
-        self.stacked = StackedEnsemble.of(self.surrogate.members) if wants_best else None
+        self.stacked = StackedEnsemble.of(self.surrogate.members) if self.surrogate else None
         self.observation_space = observation_box(self.params, self.robot)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (6 + self.params.arm_null_space,), np.float32)
         self.episode = None
@@ -108,21 +92,18 @@ class RobustStanceEnv(gym.Env):
         self.history: list[np.ndarray] = []
 
     def _obs(self) -> np.ndarray:
-        p, e, now = self.params, self.episode, self.now
+        e, now = self.episode, self.now
         extra = [np.deg2rad(e.slope_deg), e.mu]
-        if p.reward not in BEST_REWARDS:
-            extra.append(now.suf_pred / p.suf_scale)
         obs = np.concatenate([now.offset, now.q[7:], e.target_offset, extra]).astype(np.float32)
         return np.clip(obs, self.observation_space.low, self.observation_space.high)
 
     def _info(self, final: bool) -> dict:
         info = {"ik_residual": self.now.ik_residual, "violations": len(self.now.violations),
                 "slope_deg": self.episode.slope_deg}  # fmt: skip
-        if self.params.reward != "best":  # v0 and best-surrogate carry a network's prediction
+        if self.surrogate is not None:  # best-surrogate: the network's prediction
             info["suf_pred"] = self.now.suf_pred
         if final:
-            info["exact_suf"] = exact_final(self.robot, self.solver, self.now, self.episode, self.params,
-                                            self.best_solver)  # fmt: skip
+            info["exact_suf"] = exact_final(self.robot, self.now, self.episode, self.params, self.best_solver)
         return info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -132,25 +113,25 @@ class RobustStanceEnv(gym.Env):
         self.episode = sample_episode(self.params, self.robot, self.np_random)
         e = self.episode
         self.now = move(self.robot, self.ik, e, np.zeros(6), e.q_nominal, self.params, self.surrogate,
-                        self.solver, self.stacked, self.best_solver)  # fmt: skip
+                        self.stacked, self.best_solver)  # fmt: skip
         self.steps = 0
         self.history = [self.now.q.copy()]
         return self._obs(), self._info(final=False)
 
     def step(self, action):
-        """Move the base by the scaled action, re-solve IK and equilibrium, reward the SUF change."""
+        """Move the base and the arm by the scaled action, re-solve IK, reward the change of ρ_best."""
         if self.now is None:
             raise RuntimeError("call reset() before step()")
         action = np.asarray(action, float)
         offset = clip_offset(self.now.offset + action_step(action[:6], self.params), self.params)
         prev = self.now
         start = prev.q
-        if self.params.arm_null_space:  # v1: the arm moves in the null space of its EE position
+        if self.params.arm_null_space:  # the arm moves in the null space of its EE position
             basis = self.ik.arm_null_space(prev.q, self.params.arm_null_space, prev.arm_jacobian)
             start = prev.q.copy()
             start[self.ik.arm_columns] += basis @ (np.clip(action[6:], -1.0, 1.0) * self.params.step_arm)
         self.now = move(self.robot, self.ik, self.episode, offset, start, self.params, self.surrogate,
-                        self.solver, self.stacked, self.best_solver)  # fmt: skip
+                        self.stacked, self.best_solver)  # fmt: skip
         self.steps += 1
         self.history.append(self.now.q.copy())
         truncated = self.steps >= self.params.episode_steps
@@ -177,18 +158,3 @@ class RobustStanceEnv(gym.Env):
         Q = np.array(self.history)
         suf = np.full(len(Q), np.nan)
         return write_animation_html(self.robot, Q, suf, 1.0 / self.metadata["render_fps"], Path(path))
-
-
-class RobustStanceV1(RobustStanceEnv):
-    """``suf/RobustStance-v1``: base and arm null-space actions; the reward is the best-force SUF.
-
-    Actions: the v0 base offset change (6), then 3 arm motions along the null space of the
-    gripper's position (the gripper stays on target; IK re-solves the rest). The reward is the
-    change of ρ_best (DESIGN §3.5), the SUF the configuration allows with its best contact
-    forces, which the policy cannot choose but the controller can: exact by default,
-    ``reward='best-surrogate'`` for the shipped ρ_best network (:data:`V1_CHECKPOINT`).
-    """
-
-    def __init__(self, params: StanceEnvParams | None = None, render_mode: str | None = None, **overrides):
-        base = params or v1_params()
-        super().__init__(base, render_mode, **overrides)

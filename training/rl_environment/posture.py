@@ -1,4 +1,4 @@
-"""v1's posture variables and the search baselines over them: random postures and an optimiser.
+"""The posture variables and the search baselines over them: random postures and an optimiser.
 
 A posture ``p ∈ [−1, 1]⁹`` is a base offset (``p[:6]`` × the pose limits) and an arm motion
 along the gripper's null space at the nominal configuration (``p[6:]`` × :data:`ARM_RANGE`);

@@ -1,14 +1,12 @@
 """The robust-stance problem as pure functions: episodes, base moves, IK, equilibrium, reward.
 
 The quadruped with an arm stands with its feet fixed on flat or sloped ground; its gripper
-holds a target drawn per episode. An action moves the base pose by a bounded step (v1: and
-the arm along its gripper's null space); compiled damped least-squares IK
+holds a target drawn per episode. An action moves the base pose by a bounded step and the
+arm along its gripper's null space; compiled damped least-squares IK
 (:mod:`training.rl_environment.ik`) re-solves the joints so that the feet stay put and the gripper stays
-on target. v0: static equilibrium with minimum-norm forces (docs/DESIGN.md §1–2) gives the
-forces and torques, and the SUF (DESIGN §3.1) of that state, predicted or exact, is the
-robustness. v1: the robustness is the best-force SUF ρ_best of the configuration (DESIGN
-§3.5), exact (one SOCP) or predicted from the configuration alone, so a v1 step needs no
-equilibrium. :class:`training.rl_environment.env.RobustStanceEnv` is a thin gymnasium shell.
+on target. The robustness is the best-force SUF ρ_best of the configuration (DESIGN §3.5),
+exact (one SOCP) or predicted from the configuration alone by a ``best``-target surrogate.
+:class:`training.rl_environment.env.RobustStanceEnv` is a thin gymnasium shell.
 """
 
 from __future__ import annotations
@@ -20,24 +18,19 @@ import numpy as np
 import pinocchio as pin
 
 from surrogate.cost import SurrogateCost
-from surrogate.errors import EquilibriumInfeasible, InvalidConfig
+from surrogate.errors import InvalidConfig
 from surrogate.network.arrays import StackedEnsemble
 from training.rl_environment.ik import CompiledIK
-from trajopt.model.equilibrium import static_equilibrium
 from trajopt.model.friction import slope_normal
 from trajopt.model.kinematics import frame_positions
 from trajopt.model.robots import Robot
 from trajopt.model.stances import nominal_on_slope
 from trajopt.model.state import StanceState
-from trajopt.suf.affine import SufBatchSolver
 from trajopt.suf.best_forces import BestForceSolver
-from trajopt.suf.validity import state_violations
-from trajopt.transcription.objectives.suf_surrogate import state_features
 
-REWARDS = ("surrogate", "exact", "best", "best-surrogate")
-"""v0: the affine SUF of the minimum-norm state, predicted or exact. v1: the best-force SUF
-ρ_best of the configuration (DESIGN §3.5), exact (``best``) or predicted (``best-surrogate``)."""
-BEST_REWARDS = ("best", "best-surrogate")
+REWARDS = ("best", "best-surrogate")
+"""The best-force SUF ρ_best of the configuration (DESIGN §3.5), exact (``best``) or predicted
+(``best-surrogate``, the network of :attr:`StanceEnvParams.checkpoint`)."""
 ROOT = Path(__file__).resolve().parents[2]
 """The project folder: a relative checkpoint path not found from the working directory is looked up here."""
 
@@ -53,10 +46,10 @@ class StanceEnvParams:
     """Everything that defines the environment (saved with a trained policy)."""
 
     robot: str = "anymal_kinova"
-    checkpoint: str = "checkpoints/anymal_kinova"
-    """Surrogate of the v0 observation's predicted SUF and of ``reward='surrogate'`` or
-    ``'best-surrogate'`` (a ``best``-target checkpoint); not loaded for ``reward='best'``."""
-    reward: str = "surrogate"
+    checkpoint: str = "checkpoints/anymal_kinova-best"
+    """The ρ_best surrogate (``suf learn --target best``) of ``reward='best-surrogate'``; not loaded
+    for ``reward='best'``."""
+    reward: str = "best"
     episode_steps: int = 25
     step_translation: float = 0.01
     """[m] Largest base translation per step along each axis."""
@@ -76,9 +69,9 @@ class StanceEnvParams:
     ik_penalty: float = 100.0
     """Reward lost per metre of IK residual (feet and gripper), at most ``limit_penalty`` a step."""
     limit_penalty: float = 1.0
-    """Reward lost on a step whose state has no valid equilibrium or violates a limit."""
-    arm_null_space: int = 0
-    """v1: action entries that move the arm in the null space of its EE position (0 in v0)."""
+    """Reward lost on a step whose configuration no forces within the limits hold."""
+    arm_null_space: int = 3
+    """Action entries that move the arm in the null space of its EE position (0: the base alone)."""
     step_arm: float = 0.05
     """[rad] Largest arm motion per step along each null-space direction."""
 
@@ -112,23 +105,24 @@ class Episode:
 
 @dataclass(frozen=True)
 class StanceOutcome:
-    """The robot after one move: configuration, IK residual, equilibrium state, SUF."""
+    """The robot after one move: configuration, IK residual, the state of ρ_best's forces, SUF."""
 
     offset: np.ndarray
     q: np.ndarray
     ik_residual: float
     state: StanceState | None
-    """None when no equilibrium exists (forces outside the pyramids)."""
+    """The state with ρ_best's optimal forces (``reward='best'``); None when not solved."""
     violations: tuple[str, ...]
     suf: float
-    """SUF used by the reward (predicted or exact); 0 for an invalid state."""
+    """ρ_best used by the reward (predicted or exact); 0 for an invalid state."""
     suf_pred: float
+    """The network's ρ̂_best (NaN for the exact reward)."""
     arm_jacobian: np.ndarray | None = None
     """(3, n_arm) gripper Jacobian on its limb at ``q`` (from the IK call), for the next null space."""
 
     @property
     def valid(self) -> bool:
-        """True when the state holds (v0: equilibrium within the limits; v1: ρ_best solved or predicted)."""
+        """True when ρ_best was solved (forces within the limits hold the pose) or predicted."""
         return not self.violations
 
 
@@ -162,28 +156,6 @@ def ik_targets(episode: Episode) -> np.ndarray:
     return np.concatenate([episode.feet.ravel(), episode.target])
 
 
-def stance_state(robot: Robot, q: np.ndarray, episode: Episode) -> StanceState | None:
-    """Static equilibrium with minimum-norm forces, or None if the pyramids cannot hold it."""
-    normals = np.tile(episode.normal, (len(robot.spec.contact_frames), 1))
-    try:
-        return static_equilibrium(robot, q, robot.spec.contact_frames, episode.mu, normals)
-    except EquilibriumInfeasible:
-        return None
-
-
-def predicted_suf(surrogate: SurrogateCost, robot: Robot, state: StanceState) -> float:
-    """The surrogate's SUF of a state (NumPy forward pass)."""
-    return float(surrogate.predict(state_features(surrogate, robot, [state]))[0])
-
-
-def exact_suf(solver: SufBatchSolver, state: StanceState | None) -> float:
-    """Exact affine SUF (DESIGN §3.1); 0 for no equilibrium, an invalid state or a failed solve."""
-    if state is None:
-        return 0.0
-    res = solver.solve(state, explain=False)
-    return float(res.rho) if res.ok else 0.0
-
-
 def best_suf(robot: Robot, q: np.ndarray, episode: Episode, solver: BestForceSolver | None = None):
     """Exact best-force SUF of ``q`` on the episode's ground (DESIGN §3.5): a :class:`BestForceResult`.
 
@@ -213,14 +185,13 @@ def move(
     q_prev: np.ndarray,
     params: StanceEnvParams,
     surrogate: SurrogateCost | None,
-    solver: SufBatchSolver,
     stacked: StackedEnsemble | None = None,
     best_solver: BestForceSolver | None = None,
 ) -> StanceOutcome:
-    """The robot at base ``offset``: IK warm-started at ``q_prev``, then the SUF of the reward kind.
+    """The robot at base ``offset``: IK warm-started at ``q_prev``, then ρ_best of the reward kind.
 
-    v0 rewards solve the minimum-norm equilibrium; ``best`` solves ρ_best's SOCP (its state
-    carries the optimal forces); ``best-surrogate`` only evaluates the network.
+    ``best`` solves ρ_best's SOCP (its state carries the optimal forces); ``best-surrogate``
+    only evaluates the network.
     """
     start = base_configuration(episode, offset, q_prev)
     solved = ik.solve(start, ik_targets(episode), max_calls=params.ik_calls)
@@ -228,32 +199,19 @@ def move(
     if params.reward == "best-surrogate":
         pred = predicted_best(surrogate, robot, q, episode, stacked)
         return StanceOutcome(offset, q, solved.residual, None, (), pred, pred, J)
-    if params.reward == "best":
-        result = best_suf(robot, q, episode, best_solver)
-        violations = () if result.ok else (f"no forces hold the pose within the limits ({result.status})",)
-        rho = float(result.rho) if result.ok else 0.0
-        return StanceOutcome(offset, q, solved.residual, result.state, violations, rho, float("nan"), J)
-    state = stance_state(robot, q, episode)
-    violations = (
-        ("no equilibrium forces in the pyramids",) if state is None else state_violations(robot, state)
-    )
-    valid = state is not None and not violations
-    pred = predicted_suf(surrogate, robot, state) if valid else 0.0
-    suf = 0.0
-    if valid:
-        suf = pred if params.reward == "surrogate" else exact_suf(solver, state)
-    return StanceOutcome(offset, q, solved.residual, state, violations, suf, pred, J)
+    result = best_suf(robot, q, episode, best_solver)
+    violations = () if result.ok else (f"no forces hold the pose within the limits ({result.status})",)
+    rho = float(result.rho) if result.ok else 0.0
+    return StanceOutcome(offset, q, solved.residual, result.state, violations, rho, float("nan"), J)
 
 
-def exact_final(robot: Robot, solver: SufBatchSolver, outcome: StanceOutcome, episode: Episode,
-                params: StanceEnvParams, best_solver: BestForceSolver | None = None) -> float:  # fmt: skip
-    """The exact SUF an episode is judged by: v0 the affine SUF (§3.1), v1 ρ_best (§3.5); 0 if invalid."""
+def exact_final(robot: Robot, outcome: StanceOutcome, episode: Episode, params: StanceEnvParams,
+                best_solver: BestForceSolver | None = None) -> float:  # fmt: skip
+    """The exact ρ_best (§3.5) an episode is judged by; 0 if no forces hold the pose."""
     if params.reward == "best":
         return outcome.suf
-    if params.reward == "best-surrogate":
-        result = best_suf(robot, outcome.q, episode, best_solver)
-        return float(result.rho) if result.ok else 0.0
-    return exact_suf(solver, outcome.state) if not outcome.violations else 0.0
+    result = best_suf(robot, outcome.q, episode, best_solver)
+    return float(result.rho) if result.ok else 0.0
 
 
 def reward(prev: StanceOutcome, now: StanceOutcome, params: StanceEnvParams) -> float:

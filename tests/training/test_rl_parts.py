@@ -1,4 +1,4 @@
-"""RobustStance-v1's parts: compiled IK, configuration features, ρ_best labels, posture baselines, eval."""
+"""The environment's parts: compiled IK, configuration features, ρ_best labels, posture baselines, eval."""
 
 import json
 
@@ -10,7 +10,7 @@ import training.rl_environment  # noqa: F401  (registers the environments)
 from surrogate.errors import InvalidConfig
 from surrogate.features import CONFIGURATION_VERSION, FeatureSpec, features_casadi, features_numpy
 from training.cli.main import main
-from training.rl_environment.env import RobustStanceV1, v1_params
+from training.rl_environment.env import RobustStanceEnv
 from training.rl_environment.ik import CompiledIK, _blocks
 from training.rl_environment.posture import (
     optimise_posture,
@@ -18,14 +18,14 @@ from training.rl_environment.posture import (
     posture_value,
     random_postures,
 )
-from training.rl_environment.stance import best_suf, ik_targets
+from training.rl_environment.stance import StanceEnvParams, best_suf, ik_targets
 from trajopt.model.kinematics import frame_positions
 from trajopt.model.robots import load_robot
 
 
 @pytest.fixture(scope="module")
 def env():
-    return RobustStanceV1()
+    return RobustStanceEnv()
 
 
 def test_compiled_ik_lands_feet_and_gripper_by_pinocchio_and_stops_on_stagnation(env):
@@ -119,16 +119,16 @@ def test_posture_baselines_never_fall_below_nominal_and_value_is_the_exact_best_
     assert posture_value(env.robot, env.ik, e, p, best.posture) == pytest.approx(best.rho)
 
 
-def test_v1_rewards_need_the_right_checkpoint():
-    with pytest.raises(InvalidConfig, match="v1's reward"):
-        v1_params("exact")
-    with pytest.raises(InvalidConfig, match="target best"):
-        RobustStanceV1(v1_params("best-surrogate", checkpoint="checkpoints/anymal_kinova"))
-    assert RobustStanceV1().surrogate is None  # the exact reward loads no network
+def test_the_rewards_need_the_right_checkpoint():
+    with pytest.raises(InvalidConfig, match="reward must be one of"):
+        StanceEnvParams(reward="exact")
+    with pytest.raises(InvalidConfig, match="target 'best'"):
+        RobustStanceEnv(StanceEnvParams(reward="best-surrogate", checkpoint="checkpoints/anymal_kinova"))
+    assert RobustStanceEnv().surrogate is None  # the exact reward loads no network
 
 
-def test_v1_with_the_shipped_rho_best_network_steps_and_reports_the_exact_value():
-    e = RobustStanceV1(v1_params("best-surrogate"))
+def test_the_shipped_rho_best_network_steps_and_reports_the_exact_value():
+    e = RobustStanceEnv(reward="best-surrogate")
     obs, _ = e.reset(seed=8)
     assert obs.shape == e.observation_space.shape == (29,)
     for _ in range(e.params.episode_steps):
@@ -138,15 +138,13 @@ def test_v1_with_the_shipped_rho_best_network_steps_and_reports_the_exact_value(
     assert abs(info["suf_pred"] - exact) < 0.2 * exact  # a network of ρ_best, not of something else
 
 
-def test_v1_eval_and_curves_from_two_seeds(tmp_path, capsys):
+def test_eval_and_curves_from_two_seeds(tmp_path, capsys):
     runs = []
     for seed in (0, 1):
         out = tmp_path / f"v1-{seed}"
         argv = [
             "rl",
             "train",
-            "--env",
-            "v1",
             "--timesteps",
             "128",
             "--envs",
@@ -179,10 +177,9 @@ def test_v1_eval_and_curves_from_two_seeds(tmp_path, capsys):
     assert main(["rl", "curves", *runs, "--out", str(tmp_path / "curves.png")]) == 0
     csv = (tmp_path / "curves.csv").read_text().splitlines()
     assert csv[0] == "algo,steps,mean,std" and all(line.startswith("PPO,") for line in csv[1:])
-    assert main(["rl", "train", "--env", "v0", "--reward", "best", "--out", str(tmp_path / "x")]) == 2
 
 
-def test_the_shipped_v1_policy_is_hash_checked_and_acts_within_bounds(tmp_path):
+def test_the_shipped_policy_is_hash_checked_and_acts_within_bounds(tmp_path):
     import shutil
 
     from surrogate.errors import CheckpointError
@@ -194,7 +191,7 @@ def test_the_shipped_v1_policy_is_hash_checked_and_acts_within_bounds(tmp_path):
         and params.reward == "best"
         and record["timesteps"] == 100_000
     )
-    env = RobustStanceV1(params)
+    env = RobustStanceEnv(params)
     obs, _ = env.reset(seed=10_000)
     action, _ = model.predict(obs, deterministic=True)
     assert action.shape == (9,) and np.all(np.abs(action) <= 1 + 1e-6)
