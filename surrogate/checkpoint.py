@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from surrogate.card import TARGETS, model_card  # noqa: F401 (TARGETS: imported from here by training)
 from surrogate.errors import CheckpointError, CheckpointMismatch, InvalidConfig
 from surrogate.features import FeatureSpec
 from surrogate.manifest import (
@@ -136,64 +137,6 @@ def verify_manifest(folder: Path) -> None:
     verify_checkpoint_manifest(folder, HASHED)
 
 
-def _metric_rows(metrics: dict, prefix: str = "") -> list[str]:
-    rows = []
-    for k, v in metrics.items():
-        if isinstance(v, dict):
-            rows += _metric_rows(v, f"{prefix}{k} · ")
-        else:
-            rows.append(f"| {prefix}{k} | {v:.4g} |" if isinstance(v, float) else f"| {prefix}{k} | {v} |")
-    return rows
-
-
-TARGETS = {
-    "affine": "the affine SUF ρ (DESIGN §3.1)",
-    "true": "the true SUF ρ*, its certified lower bound (DESIGN §3.2)",
-    "cone": "∛vol(P′ ∩ C) [N], the cube root of the thesis' g_F cone volume (DESIGN §4.1)",
-    "best": "the best-force SUF ρ_best of the configuration (DESIGN §3.5)",
-}
-
-
-def _concavity_line(meta: CheckpointMeta) -> str:
-    """The card's line on a network concave in some inputs (empty otherwise)."""
-    c = meta.config
-    if not c.concave_in:
-        return ""
-    names = meta.features.names()
-    listed = ", ".join(names[i] for i in c.concave_in)
-    return (f"- concave by construction in {len(c.concave_in)} inputs ({listed}); {c.context} context "
-            f"units per hidden layer (DESIGN §7.2)\n")  # fmt: skip
-
-
-def model_card(meta: CheckpointMeta, weights_sha256: str) -> str:
-    """Markdown card of a checkpoint."""
-    metrics = "\n".join(_metric_rows(meta.metrics))
-    training = "".join(f"- {k}: `{v}`\n" for k, v in meta.training.items()) or "- not recorded\n"
-    planning = ", ".join(f"{k} {v}" for k, v in meta.planning.items()) or "mean of the members"
-    rounds = ""
-    if meta.rounds:
-        keys = list(meta.rounds[0])
-        cell = lambda v: f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
-        lines = [" | ".join(cell(r.get(k, "")) for k in keys) for r in meta.rounds]
-        rounds = ("## Rounds (`suf learn`)\n\n| " + " | ".join(keys) + " |\n|" + "---|" * len(keys) + "\n"
-                  + "".join(f"| {line} |\n" for line in lines) + "\n")  # fmt: skip
-    return (
-        f"# SUF surrogate for `{meta.robot}`\n\n"
-        f"- target: `{meta.target}`, {TARGETS.get(meta.target, 'unknown')}\n"
-        f"- format: {meta.format}; weights sha256 `{weights_sha256}`\n"
-        f"- robot URDF sha256 `{meta.urdf_sha256}`\n"
-        f"- dataset manifest sha256 `{meta.dataset_sha256}`\n"
-        f"- features: `{meta.features.version}`, {meta.features.dim} inputs\n"
-        f"- MLP: hidden {list(meta.config.hidden)}, activation {meta.config.activation}; "
-        f"{meta.members} member(s)\n"
-        f"{_concavity_line(meta)}"
-        f"- planning cost: {planning} (DESIGN §7)\n\n"
-        f"## Training\n\n{training}\n{rounds}"
-        f"## Metrics (exact `{meta.target}` label vs prediction, newtons)\n\n"
-        f"| metric | value |\n|---|---|\n{metrics}\n"
-    )
-
-
 def load_checkpoint(
     folder: str | Path,
     robot: str | None = None,
@@ -216,15 +159,34 @@ def load_ensemble(
     robot_spec: dict | None = None,
 ) -> tuple[list, CheckpointMeta, object]:
     """Every member's PyTorch model, the meta and the trust region (or None), checked as above."""
-    import torch
-
     from surrogate.network.torch_module import SufMLP
-    from surrogate.planning import TrustRegion
 
     path = Path(folder) / "model.pt" if Path(folder).is_dir() else Path(folder)
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path} (expected a folder with model.pt)")
     verify_manifest(path.parent)
+    meta, states, trust = _read_payload(path)
+    differences = _differences(meta, robot, urdf_sha256, features, target, robot_spec)
+    if differences:
+        raise CheckpointMismatch(path, differences)
+    if meta.config.in_dim != meta.features.dim:
+        raise CheckpointError(f"{path}: the network takes {meta.config.in_dim} inputs, its features are "
+                              f"{meta.features.dim}")  # fmt: skip
+    models = []
+    for i, state in enumerate(states):
+        check_state(state, meta.config, f"{path} member {i}")
+        model = SufMLP(meta.config).double()
+        model.load_state_dict(state)
+        models.append(model.eval())
+    return models, meta, trust
+
+
+def _read_payload(path: Path) -> tuple[CheckpointMeta, list, object]:
+    """The meta, the members' state dicts and the trust region of ``model.pt``; :class:`CheckpointError`."""
+    import torch
+
+    from surrogate.planning import TrustRegion
+
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
         raw = payload["meta"]
@@ -243,6 +205,11 @@ def load_ensemble(
         raise CheckpointError(f"{path} has format {payload.get('format')!r}, expected {READABLE_FORMATS}")
     if len(states) != meta.members:
         raise CheckpointError(f"{path} holds {len(states)} networks but its meta says {meta.members}")
+    return meta, states, trust
+
+
+def _differences(meta: CheckpointMeta, robot, urdf_sha256, features, target, robot_spec) -> list[str]:
+    """What differs between the checkpoint's meta and what the caller expects (None: not checked)."""
     differences = []
     if robot is not None and robot != meta.robot:
         differences.append(f"robot is {meta.robot!r}, expected {robot!r}")
@@ -258,18 +225,7 @@ def load_ensemble(
         )
     if target is not None and target != meta.target:
         differences.append(f"target is {meta.target!r}, expected {target!r}")
-    if differences:
-        raise CheckpointMismatch(path, differences)
-    if meta.config.in_dim != meta.features.dim:
-        raise CheckpointError(f"{path}: the network takes {meta.config.in_dim} inputs, its features are "
-                              f"{meta.features.dim}")  # fmt: skip
-    models = []
-    for i, state in enumerate(states):
-        check_state(state, meta.config, f"{path} member {i}")
-        model = SufMLP(meta.config).double()
-        model.load_state_dict(state)
-        models.append(model.eval())
-    return models, meta, trust
+    return differences
 
 
 def state_shapes(config: MLPConfig) -> dict[str, tuple[int, ...]]:
