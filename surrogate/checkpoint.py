@@ -25,8 +25,8 @@ from surrogate.manifest import (
 from surrogate.network.arrays import MLPArrays, MLPConfig
 
 FORMAT = "robust-suf-surrogate/2"
-READABLE_FORMATS = ("robust-suf-surrogate/1", FORMAT)
-"""Format 2 holds an ensemble (one state dict per member) and a trust region; 1, a single network."""
+"""An ensemble (one state dict per member) and a trust region; the only format read (format 1, a
+single network, is retired: ``suf learn`` rebuilds such a checkpoint)."""
 
 
 @dataclass(frozen=True)
@@ -195,14 +195,15 @@ def _read_payload(path: Path) -> tuple[CheckpointMeta, list, object]:
                "config": MLPConfig(**{**raw["config"], "hidden": tuple(raw["config"]["hidden"]),
                                       "concave_in": tuple(raw["config"].get("concave_in", ()))})}
         )  # fmt: skip
-        states = payload["state_dicts"] if "state_dicts" in payload else [payload["state_dict"]]
+        if payload.get("format") != FORMAT:
+            raise CheckpointError(f"it has format {payload.get('format')!r}, expected {FORMAT!r} (rebuild it "
+                                  "with suf learn)")  # fmt: skip
+        states = payload["state_dicts"]
         trust = TrustRegion.from_lists(payload["trust"]) if payload.get("trust") else None
     except CheckpointError as exc:
         raise CheckpointError(f"{path}: {exc}") from exc
     except Exception as exc:  # a corrupt or foreign file: say so, with the cause
         raise CheckpointError(f"cannot read checkpoint {path}: {exc}") from exc
-    if payload.get("format") not in READABLE_FORMATS:
-        raise CheckpointError(f"{path} has format {payload.get('format')!r}, expected {READABLE_FORMATS}")
     if len(states) != meta.members:
         raise CheckpointError(f"{path} holds {len(states)} networks but its meta says {meta.members}")
     return meta, states, trust

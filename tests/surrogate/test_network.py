@@ -163,12 +163,25 @@ def test_flipped_bytes_in_the_weights_are_refused(tmp_path):
         load_checkpoint(folder)
 
 
-def test_shipped_checkpoints_verify():
-    from surrogate.checkpoint import load_checkpoint
+def test_shipped_checkpoints_verify_and_are_of_the_one_format():
+    from surrogate.checkpoint import FORMAT, load_checkpoint
 
     for name in ("anymal_kinova", "panda", "anymal_kinova-true", "panda-true"):
         _, meta = load_checkpoint(Path("checkpoints") / name)
-        assert meta.robot in name
+        assert meta.robot in name and meta.format == FORMAT
+
+
+def test_a_format_1_checkpoint_is_refused_with_the_fix(tmp_path):
+    from surrogate.checkpoint import CheckpointError, load_checkpoint, write_manifest
+
+    _, folder = _checkpoint(tmp_path)
+    payload = torch.load(folder / "model.pt", weights_only=True)
+    payload = {"format": "robust-suf-surrogate/1", "state_dict": payload["state_dicts"][0],
+               "meta": {**payload["meta"], "format": "robust-suf-surrogate/1"}}  # fmt: skip
+    torch.save(payload, folder / "model.pt")
+    write_manifest(folder)  # the hashes match: only the format is old
+    with pytest.raises(CheckpointError, match="format 'robust-suf-surrogate/1'.*rebuild it with suf learn"):
+        load_checkpoint(folder)
 
 
 def test_a_folded_ensemble_predicts_the_members_mean():

@@ -92,7 +92,7 @@ def test_corrupt_normalisation_or_trust_region_is_refused_at_load(checkpoint, ch
     ck = tmp_path / "ck"
     shutil.copytree(checkpoint, ck)
     payload = torch.load(ck / "model.pt", weights_only=True)
-    state = (payload["state_dicts"] if "state_dicts" in payload else [payload["state_dict"]])[0]
+    state = payload["state_dicts"][0]
     if change == "x_std zero":
         state["x_std"][0] = 0.0
     elif change == "y_std negative":
