@@ -9,19 +9,24 @@ generated ``card.md``. :func:`load_checkpoint` checks what the caller expects an
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from surrogate.card import TARGETS, model_card  # noqa: F401 (TARGETS: imported from here by training)
 from surrogate.errors import CheckpointError, CheckpointMismatch, InvalidConfig
 from surrogate.features import FeatureSpec
+from surrogate.manifest import (
+    is_checkpoint_folder,  # noqa: F401 (imported from here by the training commands)
+    sha256_file,
+    verify_checkpoint_manifest,
+    write_checkpoint_manifest,
+)
 from surrogate.network.arrays import MLPArrays, MLPConfig
 
 FORMAT = "robust-suf-surrogate/2"
-READABLE_FORMATS = ("robust-suf-surrogate/1", FORMAT)
-"""Format 2 holds an ensemble (one state dict per member) and a trust region; 1, a single network."""
+"""An ensemble (one state dict per member) and a trust region; the only format read (format 1, a
+single network, is retired: ``suf learn`` rebuilds such a checkpoint)."""
 
 
 @dataclass(frozen=True)
@@ -118,120 +123,18 @@ def save_checkpoint(folder: str | Path, models, meta: CheckpointMeta, trust=None
     return folder
 
 
-MANIFEST = "manifest.json"
-MANIFEST_FORMAT = "robust-suf-checkpoint-manifest/1"
 HASHED = ("model.pt",)
 """Files of a checkpoint folder whose SHA-256 the manifest holds and loading verifies."""
 
 
 def write_manifest(folder: str | Path) -> Path:
     """Write ``manifest.json``: the SHA-256 and size of every file in :data:`HASHED`."""
-    folder = Path(folder)
-    files = {name: {"sha256": sha256_file(folder / name), "bytes": (folder / name).stat().st_size}
-             for name in HASHED}  # fmt: skip
-    path = folder / MANIFEST
-    tmp = path.with_name(MANIFEST + ".tmp")
-    tmp.write_text(json.dumps({"format": MANIFEST_FORMAT, "files": files}, indent=2) + "\n")
-    tmp.replace(path)
-    return path
-
-
-def is_checkpoint_folder(path: str | Path) -> bool:
-    """``path`` is a folder with a checkpoint manifest (:data:`MANIFEST_FORMAT`).
-
-    The only kind of folder a checkpoint may replace (:func:`surrogate.files.staged_folder`).
-    """
-    try:
-        manifest = json.loads((Path(path) / MANIFEST).read_text())
-    except (OSError, ValueError):
-        return False
-    return isinstance(manifest, dict) and manifest.get("format") == MANIFEST_FORMAT
+    return write_checkpoint_manifest(folder, HASHED)
 
 
 def verify_manifest(folder: Path) -> None:
     """Raise :class:`CheckpointError` unless every hashed file matches ``manifest.json``."""
-    path = folder / MANIFEST
-    try:
-        manifest = json.loads(path.read_text())
-        files = manifest["files"]
-    except FileNotFoundError as exc:
-        raise CheckpointError(
-            f"{folder} has no {MANIFEST} with content hashes: it cannot be verified"
-        ) from exc
-    except (ValueError, KeyError, TypeError) as exc:
-        raise CheckpointError(f"{path} is not a checkpoint manifest: {exc}") from exc
-    for name in HASHED:
-        entry = files.get(name) if isinstance(files, dict) else None
-        if not isinstance(entry, dict) or "sha256" not in entry:
-            raise CheckpointError(f"{path} lists no SHA-256 for {name}")
-        if sha256_file(folder / name) != entry["sha256"]:
-            raise CheckpointError(
-                f"{folder / name} differs from {MANIFEST} (SHA-256 mismatch): the checkpoint is corrupt"
-            )
-
-
-def sha256_file(path: Path) -> str:
-    """Hex SHA-256 of a file."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def _metric_rows(metrics: dict, prefix: str = "") -> list[str]:
-    rows = []
-    for k, v in metrics.items():
-        if isinstance(v, dict):
-            rows += _metric_rows(v, f"{prefix}{k} · ")
-        else:
-            rows.append(f"| {prefix}{k} | {v:.4g} |" if isinstance(v, float) else f"| {prefix}{k} | {v} |")
-    return rows
-
-
-TARGETS = {
-    "affine": "the affine SUF ρ (DESIGN §3.1)",
-    "true": "the true SUF ρ*, its certified lower bound (DESIGN §3.2)",
-    "cone": "∛vol(P′ ∩ C) [N], the cube root of the thesis' g_F cone volume (DESIGN §4.1)",
-    "best": "the best-force SUF ρ_best of the configuration (DESIGN §3.5)",
-}
-"""Surrogate target → what it predicts (the model card's line; the summaries of :mod:`trajopt.measures`)."""
-
-
-def _concavity_line(meta: CheckpointMeta) -> str:
-    """The card's line on a network concave in some inputs (empty otherwise)."""
-    c = meta.config
-    if not c.concave_in:
-        return ""
-    names = meta.features.names()
-    listed = ", ".join(names[i] for i in c.concave_in)
-    return (f"- concave by construction in {len(c.concave_in)} inputs ({listed}); {c.context} context "
-            f"units per hidden layer (DESIGN §7.2)\n")  # fmt: skip
-
-
-def model_card(meta: CheckpointMeta, weights_sha256: str) -> str:
-    """Markdown card of a checkpoint."""
-    metrics = "\n".join(_metric_rows(meta.metrics))
-    training = "".join(f"- {k}: `{v}`\n" for k, v in meta.training.items()) or "- not recorded\n"
-    planning = ", ".join(f"{k} {v}" for k, v in meta.planning.items()) or "mean of the members"
-    rounds = ""
-    if meta.rounds:
-        keys = list(meta.rounds[0])
-        cell = lambda v: f"{v:.4g}" if isinstance(v, float) else str(v)  # noqa: E731
-        lines = [" | ".join(cell(r.get(k, "")) for k in keys) for r in meta.rounds]
-        rounds = ("## Rounds (`suf learn`)\n\n| " + " | ".join(keys) + " |\n|" + "---|" * len(keys) + "\n"
-                  + "".join(f"| {line} |\n" for line in lines) + "\n")  # fmt: skip
-    return (
-        f"# SUF surrogate for `{meta.robot}`\n\n"
-        f"- target: `{meta.target}`, {TARGETS.get(meta.target, 'unknown')}\n"
-        f"- format: {meta.format}; weights sha256 `{weights_sha256}`\n"
-        f"- robot URDF sha256 `{meta.urdf_sha256}`\n"
-        f"- dataset manifest sha256 `{meta.dataset_sha256}`\n"
-        f"- features: `{meta.features.version}`, {meta.features.dim} inputs\n"
-        f"- MLP: hidden {list(meta.config.hidden)}, activation {meta.config.activation}; "
-        f"{meta.members} member(s)\n"
-        f"{_concavity_line(meta)}"
-        f"- planning cost: {planning} (DESIGN §7)\n\n"
-        f"## Training\n\n{training}\n{rounds}"
-        f"## Metrics (exact `{meta.target}` label vs prediction, newtons)\n\n"
-        f"| metric | value |\n|---|---|\n{metrics}\n"
-    )
+    verify_checkpoint_manifest(folder, HASHED)
 
 
 def load_checkpoint(
@@ -256,15 +159,34 @@ def load_ensemble(
     robot_spec: dict | None = None,
 ) -> tuple[list, CheckpointMeta, object]:
     """Every member's PyTorch model, the meta and the trust region (or None), checked as above."""
-    import torch
-
     from surrogate.network.torch_module import SufMLP
-    from surrogate.planning import TrustRegion
 
     path = Path(folder) / "model.pt" if Path(folder).is_dir() else Path(folder)
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path} (expected a folder with model.pt)")
     verify_manifest(path.parent)
+    meta, states, trust = _read_payload(path)
+    differences = _differences(meta, robot, urdf_sha256, features, target, robot_spec)
+    if differences:
+        raise CheckpointMismatch(path, differences)
+    if meta.config.in_dim != meta.features.dim:
+        raise CheckpointError(f"{path}: the network takes {meta.config.in_dim} inputs, its features are "
+                              f"{meta.features.dim}")  # fmt: skip
+    models = []
+    for i, state in enumerate(states):
+        check_state(state, meta.config, f"{path} member {i}")
+        model = SufMLP(meta.config).double()
+        model.load_state_dict(state)
+        models.append(model.eval())
+    return models, meta, trust
+
+
+def _read_payload(path: Path) -> tuple[CheckpointMeta, list, object]:
+    """The meta, the members' state dicts and the trust region of ``model.pt``; :class:`CheckpointError`."""
+    import torch
+
+    from surrogate.planning import TrustRegion
+
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
         raw = payload["meta"]
@@ -273,16 +195,22 @@ def load_ensemble(
                "config": MLPConfig(**{**raw["config"], "hidden": tuple(raw["config"]["hidden"]),
                                       "concave_in": tuple(raw["config"].get("concave_in", ()))})}
         )  # fmt: skip
-        states = payload["state_dicts"] if "state_dicts" in payload else [payload["state_dict"]]
+        if payload.get("format") != FORMAT:
+            raise CheckpointError(f"it has format {payload.get('format')!r}, expected {FORMAT!r} (rebuild it "
+                                  "with suf learn)")  # fmt: skip
+        states = payload["state_dicts"]
         trust = TrustRegion.from_lists(payload["trust"]) if payload.get("trust") else None
     except CheckpointError as exc:
         raise CheckpointError(f"{path}: {exc}") from exc
     except Exception as exc:  # a corrupt or foreign file: say so, with the cause
         raise CheckpointError(f"cannot read checkpoint {path}: {exc}") from exc
-    if payload.get("format") not in READABLE_FORMATS:
-        raise CheckpointError(f"{path} has format {payload.get('format')!r}, expected {READABLE_FORMATS}")
     if len(states) != meta.members:
         raise CheckpointError(f"{path} holds {len(states)} networks but its meta says {meta.members}")
+    return meta, states, trust
+
+
+def _differences(meta: CheckpointMeta, robot, urdf_sha256, features, target, robot_spec) -> list[str]:
+    """What differs between the checkpoint's meta and what the caller expects (None: not checked)."""
     differences = []
     if robot is not None and robot != meta.robot:
         differences.append(f"robot is {meta.robot!r}, expected {robot!r}")
@@ -298,18 +226,7 @@ def load_ensemble(
         )
     if target is not None and target != meta.target:
         differences.append(f"target is {meta.target!r}, expected {target!r}")
-    if differences:
-        raise CheckpointMismatch(path, differences)
-    if meta.config.in_dim != meta.features.dim:
-        raise CheckpointError(f"{path}: the network takes {meta.config.in_dim} inputs, its features are "
-                              f"{meta.features.dim}")  # fmt: skip
-    models = []
-    for i, state in enumerate(states):
-        check_state(state, meta.config, f"{path} member {i}")
-        model = SufMLP(meta.config).double()
-        model.load_state_dict(state)
-        models.append(model.eval())
-    return models, meta, trust
+    return differences
 
 
 def state_shapes(config: MLPConfig) -> dict[str, tuple[int, ...]]:
