@@ -14,36 +14,20 @@ import os
 import shutil
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
+from cli_subprocess import ROOT, SUF, refused, suf
 
 from datagen.storage import read_dataset, read_manifest
 from surrogate.errors import CorruptDataset
 from surrogate.files import exclusive
 
 pytestmark = pytest.mark.slow  # one subprocess per case: `make test` runs them, `make test-fast` does not
-ROOT = Path(__file__).resolve().parents[2]
-SUF = str(Path(sys.executable).parent / "suf")
 LOCKED = "is being written by another suf process"
 LONG = ["--robot", "anymal_kinova", "--samples", "20000", "--shard-size", "50"]
 """A run of minutes (400 shards): it is still working whenever a case stops it."""
-
-
-def suf(*argv, cwd=ROOT, timeout=300):
-    return subprocess.run([SUF, *map(str, argv)], capture_output=True, text=True, cwd=cwd, timeout=timeout)
-
-
-def refused(result, code=2, match=""):
-    err = result.stderr
-    assert result.returncode == code, (result.returncode, err[-2000:], result.stdout[-1000:])
-    assert "Traceback" not in err, err[-2000:]
-    errors = [line for line in err.splitlines() if "error:" in line]
-    assert len(errors) == 1 and err.startswith("error:"), err[-2000:]
-    assert match in errors[0], (match, errors[0])
-    return errors[0]
 
 
 def datagen(out, *extra, robot="panda", samples=4, shard=2, workers=1):

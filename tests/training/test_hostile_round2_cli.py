@@ -1,30 +1,13 @@
 """Round 2 of the hostile campaign (issue 28): bench, rl, analyze and plan commands, through `suf`."""
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_subprocess import ROOT, refused, suf
 
 pytestmark = pytest.mark.slow  # one subprocess per case: `make test` runs them, `make test-fast` does not
-ROOT = Path(__file__).resolve().parents[2]
-SUF = str(Path(sys.executable).parent / "suf")
-
-
-def suf(*argv, cwd=ROOT, timeout=300):
-    return subprocess.run([SUF, *map(str, argv)], capture_output=True, text=True, cwd=cwd, timeout=timeout)
-
-
-def refused(result, code=2, match=""):
-    err = result.stderr
-    assert result.returncode == code, (result.returncode, err[-2000:], result.stdout[-1000:])
-    assert "Traceback" not in err, err[-2000:]
-    errors = [line for line in err.splitlines() if "error:" in line]
-    assert len(errors) == 1 and err.startswith("error:"), err[-2000:]
-    assert match in errors[0], (match, errors[0])
-    return errors[0]
 
 
 def test_bench_refuses_an_existing_out_file_unless_overwrite(tmp_path):

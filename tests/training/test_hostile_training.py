@@ -9,31 +9,15 @@ import json
 import shutil
 import signal
 import subprocess
-import sys
 import threading
 from pathlib import Path
 
 import pytest
 import torch
+from cli_subprocess import ROOT, SUF, refused, suf
 
 pytestmark = pytest.mark.slow  # subprocesses and a tiny learn loop: `make test` runs them
-ROOT = Path(__file__).resolve().parents[2]
-SUF = str(Path(sys.executable).parent / "suf")
 CHECKPOINT_FILES = {"model.pt", "card.md", "manifest.json", "parity.png"}
-
-
-def suf(*argv, cwd=ROOT, timeout=300):
-    return subprocess.run([SUF, *map(str, argv)], capture_output=True, text=True, cwd=cwd, timeout=timeout)
-
-
-def refused(result, code=2, match=""):
-    err = result.stderr
-    assert result.returncode == code, (result.returncode, err[-2000:], result.stdout[-1000:])
-    assert "Traceback" not in err, err[-2000:]
-    errors = [line for line in err.splitlines() if "error:" in line]
-    assert len(errors) == 1 and err.startswith("error:"), err[-2000:]
-    assert match in errors[0], (match, errors[0])
-    return errors[0]
 
 
 def snapshot(folder: Path) -> dict:
