@@ -23,9 +23,11 @@ from datagen.instances import COMPARE_STREAM, InstanceSamplerConfig, instance_rn
 from surrogate.errors import InvalidConfig, PlanFailed
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
+from trajopt.transcription.chain import plan
 from trajopt.transcription.judge import judge_result
+from trajopt.transcription.objectives.configured import ConfiguredObjective
 from trajopt.transcription.objectives.suf_surrogate import load_surrogate
-from trajopt.transcription.solve import SolveOptions, solve_stage
+from trajopt.transcription.solve import SolveOptions
 
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -83,11 +85,11 @@ def run_ablation(cfg: AblationConfig, progress: bool = True) -> dict:
         task = sample_instance(robot, instance_rng(COMPARE_STREAM, i),
                                InstanceSamplerConfig(tasks=(task_name,), knots=(cfg.knots,)))  # fmt: skip
         try:
-            feasible = solve_stage(robot, task, "feasible", None, options=options)
-            torque = solve_stage(robot, task, "torque", feasible, options=options)
+            torque = plan(robot, task, "torque", options=options)
         except PlanFailed:
             continue
-        runs = [("torque", None, torque), ("suf-exact", None, _warm(robot, task, "suf-exact", torque, None))]
+        runs = [("torque", None, torque.final),
+                ("suf-exact", None, _warm(robot, task, "suf-exact", torque, None))]  # fmt: skip
         for v, s in zip(cfg.variants, surrogates):
             runs.append((v.label, s, _warm(robot, task, "suf-surrogate", torque, s)))
         for label, surrogate, result in runs:
@@ -105,7 +107,8 @@ def run_ablation(cfg: AblationConfig, progress: bool = True) -> dict:
 def _warm(robot, task, objective: str, torque, surrogate):
     """The objective's solve warm-started from ``torque``; a failed one is kept with its status."""
     try:
-        return solve_stage(robot, task, objective, torque, options=SolveOptions(), surrogate=surrogate)
+        configured = ConfiguredObjective(objective, surrogate=surrogate)
+        return plan(robot, task, configured, start_from=torque, options=SolveOptions()).final
     except PlanFailed as exc:
         return exc.result
 

@@ -24,8 +24,10 @@ from surrogate.errors import InvalidConfig, PlanFailed
 from trajopt.metrics.cone_volume import ForceCone, cone_volume
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
+from trajopt.transcription.chain import plan
 from trajopt.transcription.judge import judge_result
-from trajopt.transcription.solve import SolveOptions, solve_stage
+from trajopt.transcription.objectives.configured import ConfiguredObjective
+from trajopt.transcription.solve import SolveOptions
 from trajopt.transcription.tasks import EETarget, get_task
 
 CHAPTER3_STREAM = 7_000_003
@@ -117,8 +119,7 @@ def run_chapter3(cfg: Chapter3Config, progress: bool = True) -> dict:
     for payload, name, task in tqdm(jobs, desc="chapter 3", unit="instance", disable=not progress):
         robot = robots[payload]
         try:
-            feasible = solve_stage(robot, task, "feasible", None, options=options)
-            torque = solve_stage(robot, task, "torque", feasible, options=options)
+            torque = plan(robot, task, "torque", options=options)
         except PlanFailed as exc:
             records.append(_record(payload, name, "g_A", "torque", status=exc.result.status))
             continue
@@ -126,9 +127,10 @@ def run_chapter3(cfg: Chapter3Config, progress: bool = True) -> dict:
         for label, objective in runs:
             own = surrogates[payload] if label == "g_F" else None
             try:
-                r = torque
+                r = torque.final
                 if objective != "torque":
-                    r = solve_stage(robot, task, objective, torque, options=options, surrogate=own)
+                    configured = ConfiguredObjective(objective, surrogate=own)
+                    r = plan(robot, task, configured, start_from=torque, options=options).final
                 records.append(_record(payload, name, label, objective, **_judge(robot, r, cfg.cone)))
             except PlanFailed as exc:
                 failed = {"status": exc.result.status, "iterations": exc.result.iterations,

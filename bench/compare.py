@@ -29,10 +29,12 @@ from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import Robot, load_robot
 from trajopt.reports.tables import markdown_table
 from trajopt.suf.vertex import DIRECTION_COUNTS
+from trajopt.transcription.chain import ChainResult, plan
 from trajopt.transcription.judge import judge_result
 from trajopt.transcription.objectives import registry
+from trajopt.transcription.objectives.configured import ConfiguredObjective
 from trajopt.transcription.objectives.suf_surrogate import load_surrogate
-from trajopt.transcription.solve import SolveOptions, TrajOptResult, solve_stage
+from trajopt.transcription.solve import SolveOptions, TrajOptResult
 
 TARGETS = ("affine", "true")
 """Labels a surrogate may have learned; each gives its own rows (``suf-surrogate-true``: the ρ* one)."""
@@ -154,11 +156,10 @@ def compare_instance(robot: Robot, task, i: int, surrogates: list[SurrogateCost]
     chain time includes suf-exact's.
     """
     try:
-        feasible = solve_stage(robot, task, "feasible", None, options=options)
-        torque = solve_stage(robot, task, "torque", feasible, options=options)
+        chain = plan(robot, task, "torque", options=options)
     except PlanFailed as exc:
         return [_failed(robot, task.name, i, "torque", exc, 0.0)]
-    base = feasible.wall_time + torque.wall_time
+    torque, base = chain.final, chain.ipopt_time
     reference = surrogates[0] if surrogates else None
     records = [_record(robot, task.name, i, "torque", torque, base, reference)]
     runs = [("suf-exact", None)] + [
@@ -168,26 +169,27 @@ def compare_instance(robot: Robot, task, i: int, surrogates: list[SurrogateCost]
     for objective, surrogate in runs:
         name = objective if surrogate is None else label_of(objective, surrogate.target)
         try:
-            r = solve_stage(robot, task, objective, torque, options=options, surrogate=surrogate)
+            own = plan(robot, task, ConfiguredObjective(objective, surrogate=surrogate), start_from=chain,
+                       options=options)  # fmt: skip
+            r = own.final
             records.append(_record(robot, task.name, i, name, r, base + r.wall_time, surrogate or reference))
-            exact = r if objective == "suf-exact" else exact
+            exact = own if objective == "suf-exact" else exact
         except PlanFailed as exc:
             records.append(_failed(robot, task.name, i, name, exc, base))
         if objective == "suf-exact":
-            records += _vertex_records(robot, task, i, exact or torque, base, options, vertex_directions,
+            records += _vertex_records(robot, task, i, exact or chain, base, options, vertex_directions,
                                        reference)  # fmt: skip
     return records
 
 
-def _vertex_records(robot, task, i, start: TrajOptResult, base: float, options, directions, reference):
+def _vertex_records(robot, task, i, start: ChainResult, base: float, options, directions, reference):
     """suf-vertex with each polytope, warm-started from ``start`` (suf-exact's plan, else torque's)."""
     records = []
-    before = base + (start.wall_time if start.objective == "suf-exact" else 0.0)
+    before = base + (start.final.wall_time if start.final.objective == "suf-exact" else 0.0)
     for n in directions:
         try:
-            r = solve_stage(
-                robot, task, "suf-vertex", start, options=options, objective_options={"directions": n}
-            )
+            vertex = ConfiguredObjective("suf-vertex", {"directions": n})
+            r = plan(robot, task, vertex, start_from=start, options=options).final
             records.append(_record(robot, task.name, i, vertex_label(n), r, before + r.wall_time, reference))
         except PlanFailed as exc:
             records.append(_failed(robot, task.name, i, vertex_label(n), exc, before))

@@ -15,10 +15,13 @@ from pathlib import Path
 
 from bench.files import write_atomic
 from bench.machine import run_line
+from surrogate.errors import PlanFailed
 from trajopt.model.robots import Robot
 from trajopt.reports.tables import markdown_table
+from trajopt.transcription.chain import plan
 from trajopt.transcription.judge import judge_result
-from trajopt.transcription.solve import PlanFailed, SolveOptions, plan, solve_stage
+from trajopt.transcription.objectives.configured import ConfiguredObjective
+from trajopt.transcription.solve import SolveOptions
 from trajopt.transcription.tasks import get_task
 
 SQUARED = (("cone_form", "squared"), ("motion_weight", 0.0))
@@ -107,16 +110,15 @@ def bench_levers(robot: Robot, knots=(11, 41, 81), tasks=("pick-place", "hand-wh
         task = get_task(task_name)
         for m in knots:
             say(f"{task_name} {m} knots: torque chain")
-            chain = plan(robot, task, "torque", m)
-            base = sum(r.wall_time for r in chain)
+            chain = plan(robot, task, "torque", mesh=m)
+            base = chain.ipopt_time
             for lever in levers:
                 say(f"{task_name} {m} knots: {lever.name}")
                 options = SolveOptions(max_iter, ipopt=lever.ipopt, scale_variables=lever.scale_variables)
                 model = surrogate if lever.objective == "suf-surrogate" else None
                 try:
-                    own = dict(lever.objective_options)
-                    r = solve_stage(robot, task, lever.objective, chain[-1], m, options=options,
-                                    surrogate=model, objective_options=own)  # fmt: skip
+                    own = ConfiguredObjective(lever.objective, dict(lever.objective_options), model)
+                    r = plan(robot, task, own, mesh=m, start_from=chain, options=options).final
                     suf = judge_result(r, rho_star=False).affine_stats["mean"]
                 except PlanFailed as exc:
                     r, suf = exc.result, float("nan")

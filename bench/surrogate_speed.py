@@ -22,10 +22,12 @@ from bench.machine import run_line
 from surrogate.errors import PlanFailed
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
+from trajopt.transcription.chain import plan
 from trajopt.transcription.judge import judge_result
+from trajopt.transcription.objectives.configured import ConfiguredObjective
 from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 from trajopt.transcription.problem import SURROGATE_FORMS
-from trajopt.transcription.solve import SolveOptions, TrajOptResult, solve_stage
+from trajopt.transcription.solve import SolveOptions, TrajOptResult
 from trajopt.transcription.tasks import get_task
 
 CASES = (("anymal_kinova", "pick-place"), ("anymal_kinova", "hand-wheel"), ("panda", "arm-line"))
@@ -83,8 +85,8 @@ def bench_surrogate_speed(
     for robot_name, task_name, m in tqdm(jobs, desc="surrogate-speed", unit="case", disable=not progress):
         robot, task = load_robot(robot_name), get_task(task_name)
         start = time.perf_counter()
-        feasible = solve_stage(robot, task, "feasible", None, m, options=options)
-        torque = solve_stage(robot, task, "torque", feasible, m, options=options)
+        chain = plan(robot, task, "torque", mesh=m, options=options)
+        torque = chain.final
         base = time.perf_counter() - start - torque.setup_time - torque.wall_time
         rows.append(_row(robot_name, task_name, m, "torque", torque, base))
         runs = [("suf-exact", None, "reduced")] + [
@@ -93,16 +95,8 @@ def bench_surrogate_speed(
         for label, surrogate, form in runs:
             objective = "suf-exact" if surrogate is None else "suf-surrogate"
             try:
-                result = solve_stage(
-                    robot,
-                    task,
-                    objective,
-                    torque,
-                    m,
-                    options=options,
-                    surrogate=surrogate,
-                    surrogate_form=form,
-                )
+                configured = ConfiguredObjective(objective, surrogate=surrogate, form=form)
+                result = plan(robot, task, configured, mesh=m, start_from=chain, options=options).final
             except PlanFailed as exc:
                 result = exc.result
             rows.append(

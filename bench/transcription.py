@@ -23,15 +23,17 @@ import numpy as np
 
 from bench.files import save_figure, write_atomic
 from bench.machine import run_line
+from surrogate.errors import PlanFailed
 from trajopt.model.robots import Robot
 from trajopt.model.symbolic import SymbolicRobot
 from trajopt.reports.tables import markdown_table
+from trajopt.transcription.chain import plan
 from trajopt.transcription.constraints.dynamics import dynamics_defect
 from trajopt.transcription.constraints.suf import suf_constraints
 from trajopt.transcription.judge import judge_result
+from trajopt.transcription.objectives.configured import ConfiguredObjective
 from trajopt.transcription.objectives.suf_exact import DEFAULT_CONE_FORM
-from trajopt.transcription.refine import plan_refined
-from trajopt.transcription.solve import PlanFailed, SolveOptions, plan
+from trajopt.transcription.solve import SolveOptions
 from trajopt.transcription.tasks import get_task
 
 
@@ -124,35 +126,37 @@ def bench_trajopt(robot: Robot, knots=(11, 21, 41, 81), tasks=("pick-place", "ha
         task = get_task(task_name)
         for objective in objectives:
             model = surrogate if objective == "suf-surrogate" else None
+            configured = ConfiguredObjective(objective, surrogate=model)
             for m in knots:
                 say(f"{task_name} {objective} {m} knots")
                 try:
-                    chain = plan(robot, task, objective, m, "inverse", options, model)
+                    chain = plan(robot, task, configured, mesh=m, options=options)
                 except PlanFailed as exc:
                     rows.append(_failed(m, objective, task_name, "chain", exc))
                     continue
-                total = sum(r.wall_time for r in chain)
-                rows += [
-                    _row(r, task_name, "chain", "inverse", total) for r in chain if r.objective == objective
-                ]
+                total = chain.ipopt_time
+                rows += [_row(r, task_name, "chain", "inverse", total)
+                         for r in chain.steps if r.objective == objective]  # fmt: skip
             if refine and objective != "torque" and len(knots) > 1:
                 for mode, start, levels in refine_modes(knots):
                     say(f"{task_name} {objective} coarse-to-fine {levels}, start {start}")
                     try:
-                        refined = plan_refined(robot, task, objective, levels, options, model, start=start)
+                        refined = plan(robot, task, configured, mesh=levels, refine_start=start,
+                                       options=options)  # fmt: skip
                     except PlanFailed as exc:
                         rows.append(_failed(exc.result.problem.knots, objective, task_name, mode, exc))
                         continue
                     spent = 0.0
                     for r in refined.steps:
                         spent += r.wall_time
-                        if r is refined.chain[-1] or any(r is level for level in refined.refined):
+                        if any(r is level for level in refined.levels):
                             rows.append(_row(r, task_name, mode, "inverse", spent))
     if forward:
         say("forward dynamics, torque, 21 knots")
         task = get_task(tasks[0])
         rows += [_row(r, tasks[0], "chain", "forward", float("nan"))
-                 for r in plan(robot, task, "torque", 21, "forward", options)]  # fmt: skip
+                 for r in plan(robot, task, "torque", mesh=21, dynamics="forward",
+                               options=options).steps]  # fmt: skip
     jacobians = jacobian_timings(robot, get_task(tasks[0]).step)
     return {"tasks": list(tasks), "robot": robot.name, "knots": list(knots), "rows": rows,
             "jacobians": jacobians, "growth": growth(rows)}  # fmt: skip

@@ -36,9 +36,11 @@ from trajopt.model.robots import Robot
 from trajopt.model.stances import StanceSamplerConfig, sample_stances
 from trajopt.model.state import StanceState
 from trajopt.suf.affine import SufBatchSolver
+from trajopt.transcription.chain import plan
 from trajopt.transcription.judge import judge_result
 from trajopt.transcription.objectives import get_objective
-from trajopt.transcription.solve import SolveOptions, TrajOptResult, plan
+from trajopt.transcription.objectives.configured import ConfiguredObjective
+from trajopt.transcription.solve import SolveOptions, TrajOptResult
 
 GRADIENT_STREAM = 7
 """Third entropy word of the random directions of gradient labels (rows keep their own stream)."""
@@ -210,8 +212,10 @@ def plan_rows(
         task = sample_instance(robot, instance_rng(seed, index), instances)
         instance_id = f"plans/{seed}/{index}"
         for final in chains:
+            learned = get_objective(final).needs_checkpoint
+            own = ConfiguredObjective(final, surrogate=surrogate if learned else None)
             try:
-                chain, failed = plan(robot, task, final, options=options, surrogate=surrogate), None
+                chain, failed = plan(robot, task, own, options=options).steps, None
             except PlanFailed as exc:
                 chain, failed = [exc.result], exc.result
             for result in chain:

@@ -126,6 +126,7 @@ def test_surrogate_objective_needs_a_checkpoint_of_the_same_robot(panda_checkpoi
 def test_lifted_surrogate_objective_equals_the_network_at_consistent_points(panda_checkpoint, panda):
     from trajopt.transcription.initial_guess import cold_start
     from trajopt.transcription.objectives.base import TORQUE_REGULARISER
+    from trajopt.transcription.objectives.configured import ConfiguredObjective
     from trajopt.transcription.objectives.suf_surrogate import predict_trajectory
     from trajopt.transcription.problem import build_problem
     from trajopt.transcription.solve import trajectory_of
@@ -133,9 +134,8 @@ def test_lifted_surrogate_objective_equals_the_network_at_consistent_points(pand
 
     out, _, _ = panda_checkpoint
     cost = load_surrogate(panda, out)
-    problem = build_problem(
-        panda, get_task("arm-line"), "suf-surrogate", knots=6, surrogate=cost, surrogate_form="lifted"
-    )
+    configured = ConfiguredObjective("suf-surrogate", surrogate=cost, form="lifted")
+    problem = build_problem(panda, get_task("arm-line"), configured, knots=6)
     x = cold_start(problem)
     traj = {name: problem.unpack(x, name) for name in problem.layout}
     f = float(ca.Function("f", [problem.x], [problem.f])(x))

@@ -15,36 +15,18 @@ from training.cli.common import (
     finite_float,
     ipopt_print_level,
     knot_count,
-    nonnegative_float,
     positive_float,
     positive_int,
 )
+from training.cli.plan_objective import add_objective_arguments, configured_objective, refuse_learned_options
 from trajopt.defaults import DEFAULTS
 from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
-from trajopt.suf.vertex import DIRECTION_COUNTS
+from trajopt.transcription.chain import REFINE_STARTS
 from trajopt.transcription.constraints.dynamics import DYNAMICS
-from trajopt.transcription.constraints.suf import CONE_FORMS, NORM_SMOOTHING
-from trajopt.transcription.objectives import get_objective, objective_names
-from trajopt.transcription.objectives.suf_exact import DEFAULT_CONE_FORM, DEFAULT_MOTION_WEIGHT
-from trajopt.transcription.objectives.suf_vertex import DEFAULT_DIRECTIONS
-from trajopt.transcription.problem import SURROGATE_FORMS
-from trajopt.transcription.refine import REFINE_STARTS
+from trajopt.transcription.objectives import get_objective
+from trajopt.transcription.objectives.configured import ConfiguredObjective
 from trajopt.transcription.tasks import TASKS, get_task
-
-
-def _load_surrogate(robot, objective: str, checkpoint: str | None, kappa=None, trust_weight=None):
-    """The checkpoint an objective needs (``InvalidTask`` without one), else None; planning overrides."""
-    from surrogate.errors import InvalidTask
-
-    if not get_objective(objective).needs_checkpoint:
-        return None
-    if not checkpoint:
-        raise InvalidTask(f"the {objective} objective needs --checkpoint PATH (see checkpoints/)")
-    from trajopt.transcription.objectives.suf_surrogate import load_surrogate
-
-    return load_surrogate(robot, checkpoint).with_planning(kappa=kappa, trust_weight=trust_weight)
-
 
 LEARNED_METRICS = {"true": "certified ρ* lower bound mean", "cone": "exact ∛cone volume mean",
                    "best": "exact ρ_best mean"}  # fmt: skip
@@ -113,17 +95,18 @@ def refine_levels(text: str) -> tuple[int, ...]:
     return levels
 
 
-def _refined_chain(robot, task, args, options, surrogate, own):
-    """The coarse-to-fine chain as one list: the coarse chain, then each finer level's solves."""
-    from trajopt.transcription.refine import plan_refined
+def _chain(robot, task, args, objective: ConfiguredObjective, options) -> list:
+    """Every solve of the plan (``--refine``: coarse to fine), in order."""
+    from trajopt.transcription.chain import plan
 
-    if args.knots is not None and args.knots != args.refine[-1]:
-        raise InvalidTask(f"--knots {args.knots} differs from the finest --refine level {args.refine[-1]}")
-    if args.surrogate_form not in (None, "reduced"):
-        raise InvalidTask("--refine plans with the reduced surrogate form only")
-    refined = plan_refined(robot, task, args.objective, args.refine, options, surrogate, args.dynamics, own,
-                           args.refine_start)  # fmt: skip
-    return refined.steps
+    mesh = args.knots
+    if args.refine:
+        if args.knots is not None and args.knots != args.refine[-1]:
+            raise InvalidTask(f"--knots {args.knots} differs from the finest --refine level "
+                              f"{args.refine[-1]}")  # fmt: skip
+        mesh = args.refine
+    return plan(robot, task, objective, mesh=mesh, refine_start=args.refine_start, dynamics=args.dynamics,
+                options=options).steps  # fmt: skip
 
 
 def _write_plan(args, chain, judgement, chain_suf, learned) -> dict[str, Path]:
@@ -138,66 +121,41 @@ def _write_plan(args, chain, judgement, chain_suf, learned) -> dict[str, Path]:
     return {name: out / path.name for name, path in written.items()}
 
 
-LEARNED_OPTIONS = ("checkpoint", "kappa", "trust_weight", "surrogate_form", "strict")
-"""Options of the objectives with a learned cost only (a checkpoint)."""
-
-
-def _refuse_learned_options(args: argparse.Namespace) -> None:
-    """Refuse an option of a learned cost given with an objective that has none (it would be ignored)."""
-    if get_objective(args.objective).needs_checkpoint:
-        return
-    given = [name for name in LEARNED_OPTIONS if getattr(args, name) not in (None, False)]
-    if given:
-        flags = ", ".join("--" + name.replace("_", "-") for name in given)
-        raise InvalidTask(f"{flags}: option(s) of the objectives with a learned cost (a checkpoint), "
-                          f"not of {args.objective}")  # fmt: skip
-
-
 def cmd_plan(args: argparse.Namespace) -> int:
     """Plan a task, judge it (Pinocchio, exact SUF, ρ*), write trajectory, summary, plot and 3-D view."""
     from surrogate.files import check_replaceable, refuse_inside_output
     from trajopt.reports.plan_files import is_plan_folder
-    from trajopt.transcription.judge import judge_result
-    from trajopt.transcription.solve import SolveOptions, plan
+    from trajopt.transcription.solve import SolveOptions
 
     refuse_inside_output(args.out)
     check_replaceable(Path(args.out), "plan", is_plan_folder, args.overwrite)  # before any work
-    _refuse_learned_options(args)
+    refuse_learned_options(args)
     task = get_task(args.task)
     if args.slope is not None:
         task = task.with_options(slope_deg=args.slope)
     if args.duration is not None:
         task = task.with_options(duration=args.duration)
     robot = load_robot(args.robot or task.robot)
+    objective = configured_objective(args, robot)
     options = SolveOptions(max_iter=args.max_iter, print_level=args.ipopt_print_level)
-    surrogate = _load_surrogate(robot, args.objective, args.checkpoint, args.kappa, args.trust_weight)
-    own = {}
-    if args.directions is not None:
-        if args.objective != "suf-vertex":
-            raise InvalidTask(f"--directions is an option of suf-vertex, not of {args.objective}")
-        own["directions"] = args.directions
-    if args.cone_form is not None:
-        if args.objective != "suf-exact":
-            raise InvalidTask(f"--cone-form is an option of suf-exact, not of {args.objective}")
-        own["cone_form"] = args.cone_form
-    if args.motion_weight is not None:
-        if args.objective not in ("suf-exact", "suf-surrogate"):
-            raise InvalidTask(
-                f"--motion-weight is an option of suf-exact and suf-surrogate, not of {args.objective}"
-            )
-        own["motion_weight"] = args.motion_weight
     try:
-        if args.refine:
-            chain = _refined_chain(robot, task, args, options, surrogate, own)
-        else:
-            chain = plan(robot, task, args.objective, args.knots, args.dynamics, options, surrogate,
-                         args.surrogate_form or "reduced", own)  # fmt: skip
+        chain = _chain(robot, task, args, objective, options)
     except PlanFailed as exc:  # exit 3: the solver ran and failed, unlike a bad input (2)
         print(f"error: {exc}", file=sys.stderr)
         return 3
-    result = chain[-1]
+    return _report(args, robot, task, chain, objective.surrogate)
+
+
+def _judged(chain, surrogate):
+    """The final solve's judgement, every solve's exact SUF mean, and the learned metric's.
+
+    The learned metric: for a surrogate of another metric than the affine SUF, every solve's
+    mean of that metric (else None), with the metric's name.
+    """
+    from trajopt.transcription.judge import judge_result
+
     chain_suf = [judge_result(r, rho_star=False).affine_stats["mean"] for r in chain[:-1]]
-    judgement = judge_result(result, surrogate)
+    judgement = judge_result(chain[-1], surrogate)
     chain_suf.append(judgement.affine_stats["mean"])
     learned = None  # a surrogate of another metric than the affine SUF is judged by that metric
     metric = LEARNED_METRICS.get(surrogate.target) if surrogate is not None else None
@@ -205,9 +163,15 @@ def cmd_plan(args: argparse.Namespace) -> int:
         stars = surrogate.target == "true"  # ρ* of every solve only where it is the learned metric
         learned = [float(np.nanmean(judge_result(r, surrogate, rho_star=stars).label)) for r in chain[:-1]]
         learned.append(float(np.nanmean(judgement.label)))
+    return judgement, chain_suf, learned, metric
+
+
+def _report(args, robot, task, chain, surrogate) -> int:
+    """Judge the plan, write its files, print its tables; the exit code (3: a fooled surrogate, --strict)."""
+    judgement, chain_suf, learned, metric = _judged(chain, surrogate)
     paths = _write_plan(args, chain, judgement, chain_suf, learned)
     print(
-        f"{robot.name} · {task.name} · {args.objective} · {result.problem.knots} knots "
+        f"{robot.name} · {task.name} · {args.objective} · {chain[-1].problem.knots} knots "
         f"({args.dynamics} dynamics)\n"
     )
     rows = [(r.objective, r.problem.knots, r.status, r.iterations, r.wall_time, r.setup_time, m)
@@ -240,41 +204,7 @@ def register(sub, bench_sub) -> None:
     p = sub.add_parser("plan", help="optimise a task's trajectory and judge it (docs/DESIGN.md §4–5)")
     p.add_argument("--robot", help=ROBOT_HELP + " (default: the task's robot)")
     p.add_argument("--task", default="pick-place", help=", ".join(TASKS))
-    p.add_argument(
-        "--objective",
-        default="torque",
-        choices=objective_names(),
-        help="what the last solve of the chain optimises (DESIGN §4)",
-    )
-    p.add_argument(
-        "--checkpoint", help="objectives with a surrogate: checkpoint folder (e.g. checkpoints/anymal_kinova)"
-    )
-    p.add_argument("--surrogate-form", choices=SURROGATE_FORMS,
-                   help="how a learned cost enters the NLP: reduced (default), or lifted layers")  # fmt: skip
-    p.add_argument(
-        "--kappa", type=nonnegative_float, help="learned cost: weight of the ensemble's spread (default: the "
-        "checkpoint's)"
-    )  # fmt: skip
-    p.add_argument(
-        "--trust-weight", type=nonnegative_float, help="learned cost: β of the trust-region penalty [N] "
-        "(default: the checkpoint's)"
-    )  # fmt: skip
-    p.add_argument(
-        "--directions", type=int, choices=tuple(DIRECTION_COUNTS), help="suf-vertex: vertices of the "
-        f"geodesic polytope (default {DEFAULT_DIRECTIONS}; R/r 1.258, 1.070, 1.018, 1.005)"
-    )  # fmt: skip
-    p.add_argument(
-        "--cone-form", choices=CONE_FORMS, help="suf-exact: the §3.1 cones as ‖x‖² ≤ t² (squared) or "
-        f"√(‖x‖² + ε²) ≤ t (norm, ε = {NORM_SMOOTHING:g}) (default: {DEFAULT_CONE_FORM}; DESIGN §4.2)"
-    )  # fmt: skip
-    p.add_argument(
-        "--motion-weight", type=nonnegative_float, help="suf-exact, suf-surrogate: weight of Σ‖v_k‖²/(M−1) "
-        f"in the cost (default: {DEFAULT_MOTION_WEIGHT:g} for suf-exact, 0 for suf-surrogate; DESIGN §4.2)"
-    )  # fmt: skip
-    p.add_argument(
-        "--strict", action="store_true", help="exit 3 when a learned plan's exact SUF mean is below its warm "
-        "start's (torque)"
-    )  # fmt: skip
+    add_objective_arguments(p)
     p.add_argument("--knots", type=knot_count, help="number of knots M (default: the task's)")
     p.add_argument(
         "--refine",

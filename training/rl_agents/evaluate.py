@@ -60,8 +60,9 @@ def reference_optimum(robot: Robot, episode: Episode, duration: float = 2.0) -> 
     with the environment's minimum-norm static forces at the same configuration
     (``min_norm_forces``), and the wall time.
     """
+    from surrogate.errors import PlanFailed
+    from trajopt.transcription.chain import plan
     from trajopt.transcription.judge import judge_result
-    from trajopt.transcription.solve import PlanFailed, plan
     from trajopt.transcription.tasks import EETarget, Task
 
     task = Task(name="robust-stance", robot=robot.name, duration=duration, knots=3,
@@ -69,7 +70,7 @@ def reference_optimum(robot: Robot, episode: Episode, duration: float = 2.0) -> 
                 slope_deg=episode.slope_deg, mu=episode.mu)  # fmt: skip
     start = time.perf_counter()
     try:
-        result = plan(robot, task, "suf-exact")[-1]
+        result = plan(robot, task, "suf-exact").final
     except PlanFailed as exc:
         return {"status": exc.result.status, "own_forces": np.nan, "min_norm_forces": np.nan,
                 "seconds": time.perf_counter() - start}  # fmt: skip

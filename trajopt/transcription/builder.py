@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -15,6 +16,9 @@ import numpy as np
 from trajopt.model.robots import Robot
 from trajopt.model.symbolic import SymbolicRobot
 from trajopt.transcription.tasks import Task
+
+if TYPE_CHECKING:
+    from trajopt.transcription.objectives.configured import ConfiguredObjective
 
 
 @dataclass
@@ -106,14 +110,15 @@ class Context:
     L: ca.MX
     mu: float
     dynamics: str
-    surrogate: object = None
-    """The :class:`~surrogate.cost.SurrogateCost` of an objective that needs a checkpoint."""
-    surrogate_form: str = "reduced"
-    """How a learned cost enters: ``reduced`` (a cost with explicit derivatives) or ``lifted``."""
-    options: dict = field(default_factory=dict)
-    """The objective's own settings (its ``option_names``), checked by ``build_problem``."""
+    objective: ConfiguredObjective
+    """The objective being transcribed, with its own settings (and, for a learned cost, its surrogate)."""
     extra: dict = field(default_factory=dict)
     """Variables an objective adds (for example ``rho`` and ``K``), by name."""
+
+    @property
+    def options(self) -> dict:
+        """The objective's own settings (its ``option_names``)."""
+        return self.objective.options
 
     def stance_of(self, k: int) -> tuple[str, ...]:
         """Feet in contact at knot ``k``."""

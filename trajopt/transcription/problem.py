@@ -26,11 +26,10 @@ from trajopt.transcription.builder import Block, Builder, Context, stance_groups
 from trajopt.transcription.constraints.contacts import constrain_feet, constrain_friction
 from trajopt.transcription.constraints.dynamics import DYNAMICS, constrain_dynamics
 from trajopt.transcription.constraints.end_effector import constrain_end_effector
-from trajopt.transcription.objectives import get_objective
+from trajopt.transcription.objectives.configured import SURROGATE_FORMS as SURROGATE_FORMS
+from trajopt.transcription.objectives.configured import ConfiguredObjective
 from trajopt.transcription.tasks import Task
 
-SURROGATE_FORMS = ("reduced", "lifted")
-"""How a learned cost enters the NLP (``docs/DESIGN.md`` §6): reduced is the default."""
 BASE_SPEED = 2.0
 """Bound [m/s, rad/s] on the base velocity coordinates."""
 
@@ -84,11 +83,7 @@ class TrajOptProblem:
         return self.task.stance(self.robot, k)
 
 
-def _check(robot: Robot, task: Task, objective, dynamics: str, surrogate) -> None:
-    if objective.needs_checkpoint != (surrogate is not None):
-        raise InvalidTask(f"the {objective.name} objective needs a surrogate (--checkpoint)"
-                          if objective.needs_checkpoint else
-                          f"the {objective.name} objective takes no surrogate")  # fmt: skip
+def _check(robot: Robot, task: Task, surrogate, dynamics: str) -> None:
     if surrogate is not None and surrogate.robot != robot.name:
         raise InvalidTask(f"the surrogate is bound to {surrogate.robot}, not {robot.name}")
     if dynamics not in DYNAMICS:
@@ -104,30 +99,21 @@ def _check(robot: Robot, task: Task, objective, dynamics: str, surrogate) -> Non
 def build_problem(
     robot: Robot,
     task: Task,
-    objective: str = "torque",
+    objective: ConfiguredObjective | str = "torque",
     knots: int | None = None,
     dynamics: str = "inverse",
-    surrogate=None,
-    surrogate_form: str = "reduced",
-    options: dict | None = None,
 ) -> TrajOptProblem:
     """Transcribe ``task`` for ``robot`` with ``objective`` into a :class:`TrajOptProblem`.
 
-    An objective that needs a checkpoint (``suf-surrogate``) needs ``surrogate``, a
-    :class:`~surrogate.cost.SurrogateCost` for the same robot. ``options`` are the
-    objective's own settings; a key it does not read raises :class:`InvalidTask`.
+    ``objective``: a :class:`~trajopt.transcription.objectives.configured.ConfiguredObjective`
+    (its settings, and for ``suf-surrogate`` its surrogate, made for the same robot), or a
+    registered name with no settings.
     """
     start = time.perf_counter()
-    obj = get_objective(objective)
+    configured = ConfiguredObjective.plain(objective)
+    obj = configured.objective
     task = task.for_robot(robot)
-    _check(robot, task, obj, dynamics, surrogate)
-    options = dict(options or {})
-    unknown = sorted(set(options) - set(obj.option_names))
-    if unknown:
-        raise InvalidTask(f"the {obj.name} objective takes no option {', '.join(unknown)}"
-                          f" (it takes: {', '.join(obj.option_names) or 'none'})")  # fmt: skip
-    if surrogate_form not in SURROGATE_FORMS:
-        raise InvalidTask(f"surrogate form must be one of {SURROGATE_FORMS}, got {surrogate_form!r}")
+    _check(robot, task, configured.surrogate, dynamics)
     if knots is not None:
         task = task.with_options(knots=knots)
     M = task.knots
@@ -143,8 +129,7 @@ def build_problem(
     b = Builder()
     Q, V = b.variable("q", nq, M), b.variable("v", nv, M)
     T, L = b.variable("tau", nj, M - 1), b.variable("lam", 3 * len(contacts), M - 1)
-    ctx = Context(robot, task, SymbolicRobot(robot), b, Q, V, T, L, mu, dynamics, surrogate, surrogate_form,
-                  options)  # fmt: skip
+    ctx = Context(robot, task, SymbolicRobot(robot), b, Q, V, T, L, mu, dynamics, configured)
     obj.declare(ctx)
     F = b.variable("footholds", 2, len(contacts)) if task.free_footholds > 0 else None
     for stance, ks in stance_groups(range(M - 1), ctx.stance_of).items():
@@ -161,11 +146,11 @@ def build_problem(
 
     x = ca.vertcat(*b.vars)
     problem = TrajOptProblem(
-        robot=robot, task=task, objective=objective, dynamics=dynamics, x=x, f=f,
+        robot=robot, task=task, objective=configured.name, dynamics=dynamics, x=x, f=f,
         g=ca.vertcat(*b.g), lbx=np.full(b.offset, -np.inf), ubx=np.full(b.offset, np.inf),
         lbg=np.concatenate(b.lbg), ubg=np.concatenate(b.ubg), x0=np.zeros(b.offset),
         layout=b.layout, blocks=b.blocks, q_init=q_init, normals=normals, mu=mu, ee_targets=ee_targets,
-        options=options, info=info,
+        options=configured.options, info=info,
     )  # fmt: skip
     _set_bounds(problem, feet0)
     obj.set_bounds(problem)

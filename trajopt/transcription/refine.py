@@ -1,7 +1,9 @@
 """Coarse-to-fine warm starts: a solution on a coarse mesh interpolated onto a finer one (DESIGN §4.2).
 
 Mesh-refinement practice: solve the chain on few knots, then solve only the final objective
-on each finer mesh, starting from the previous level's solution interpolated in time.
+on each finer mesh, starting from the previous level's solution interpolated in time. This
+module interpolates only (solution values and multipliers); the sequence of solves is
+:func:`trajopt.transcription.chain.plan`.
 Knot blocks (``q``, ``v``: ``M`` columns) are interpolated at the knot times, interval blocks
 (``τ``, ``λ``, ``ρ``, ``K`` …: ``M − 1`` columns, one per knot ``k < M − 1``) at their knot
 times too, clamped at the ends; the base quaternion is renormalised. Blocks of any other
@@ -13,22 +15,18 @@ affine SUF at every fine knot), exactly as in the chain.
 from __future__ import annotations
 
 import re
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
-from surrogate.errors import InvalidTask, PlanFailed
+from surrogate.errors import InvalidTask
 from trajopt.model.contacts import stance_rows
 from trajopt.model.kinematics import inverse_dynamics, stance_jacobians
-from trajopt.model.robots import Robot
 from trajopt.transcription.initial_guess import warm_start
-from trajopt.transcription.objectives import get_objective
-from trajopt.transcription.problem import TrajOptProblem, build_problem
-from trajopt.transcription.solve import Duals, SolveOptions, TrajOptResult, plan, solve, trajectory_of
-from trajopt.transcription.tasks import Task
+from trajopt.transcription.problem import TrajOptProblem
+from trajopt.transcription.solve import Duals, TrajOptResult, trajectory_of
 from trajopt.transcription.trajectory import Trajectory
 
 
@@ -41,7 +39,9 @@ class InterpolatedStart:
 
 
 def _resample(values: np.ndarray, times_from: np.ndarray, times_to: np.ndarray) -> np.ndarray:
-    return np.array([np.interp(times_to, times_from, row) for row in values])
+    """Each row interpolated linearly at ``times_to``; a block of no rows (no contacts) keeps its shape."""
+    rows = [np.interp(times_to, times_from, row) for row in values]
+    return np.array(rows).reshape(len(values), len(times_to))
 
 
 def _spline(values: np.ndarray, times_from: np.ndarray, times_to: np.ndarray) -> np.ndarray:
@@ -188,97 +188,3 @@ def refined_start(problem: TrajOptProblem, coarse: TrajOptResult, consistent: bo
     if consistent:
         blocks = consistent_dynamics(problem, blocks)
     return warm_start(problem, InterpolatedStart(blocks, trajectory_of(problem, blocks)))
-
-
-REFINE_STARTS = ("duals", "restore", "primal")
-"""How each finer level of :func:`plan_refined` starts (DESIGN §4.2):
-
-- ``duals`` (default): the previous level's solution and multipliers interpolated
-  (:func:`interpolate_duals`), IPOPT warm-started from both;
-- ``restore``: a ``feasible`` solve from the interpolated solution first, then the objective
-  from it, primal only;
-- ``primal``: the interpolated solution, primal only.
-"""
-
-
-@dataclass
-class RefinedPlan:
-    """A coarse-to-fine plan: the coarse chain, then one solve of the objective per finer level."""
-
-    levels: tuple[int, ...]
-    chain: list[TrajOptResult]
-    """The full chain on the coarsest mesh."""
-    refined: list[TrajOptResult] = field(default_factory=list)
-    """The objective on each finer mesh, in order."""
-    restorations: list[TrajOptResult] = field(default_factory=list)
-    """The ``feasible`` solve before each refined one (start ``restore`` only)."""
-    wall_time: float = 0.0
-
-    @property
-    def steps(self) -> list[TrajOptResult]:
-        """Every solve in order: the coarse chain, then per finer level its restoration (if any) and solve."""
-        restorations = self.restorations or [None] * len(self.refined)
-        out = list(self.chain)
-        for restored, solved in zip(restorations, self.refined):
-            out += [r for r in (restored, solved) if r is not None]
-        return out
-
-    @property
-    def ipopt_time(self) -> float:
-        """IPOPT seconds of every solve."""
-        return sum(r.wall_time for r in self.steps)
-
-    @property
-    def final(self) -> TrajOptResult:
-        """The solve on the finest mesh."""
-        return (self.refined or self.chain)[-1]
-
-
-def plan_refined(
-    robot: Robot,
-    task: Task,
-    objective: str,
-    levels: tuple[int, ...],
-    options: SolveOptions | None = None,
-    surrogate=None,
-    dynamics: str = "inverse",
-    objective_options: dict | None = None,
-    start: str = "duals",
-) -> RefinedPlan:
-    """The chain of ``objective`` on ``levels[0]`` knots, then ``objective`` alone on each finer level.
-
-    ``start``: how each finer level starts, one of :data:`REFINE_STARTS`. ``levels`` must
-    increase. Raises :class:`~surrogate.errors.PlanFailed` on the first failed solve.
-    """
-    levels = tuple(int(k) for k in levels)
-    if len(levels) < 1 or any(b <= a for a, b in zip(levels, levels[1:])) or levels[0] < 3:
-        raise InvalidTask(f"refinement levels must increase from at least 3 knots, got {levels}")
-    if start not in REFINE_STARTS:
-        raise InvalidTask(f"a refined level starts from one of {REFINE_STARTS}, got {start!r}")
-    begun = time.perf_counter()
-    chain = plan(
-        robot, task, objective, levels[0], dynamics, options, surrogate, objective_options=objective_options
-    )
-    result = RefinedPlan(levels, chain)
-    model = surrogate if get_objective(objective).needs_checkpoint else None
-    previous = chain[-1]
-    for knots in levels[1:]:
-        problem = build_problem(robot, task, objective, knots, dynamics, model, options=objective_options)
-        duals = None
-        if start == "restore":
-            feasible = build_problem(robot, task, "feasible", knots, dynamics)
-            restored = solve(feasible, options, refined_start(feasible, previous))
-            if not restored.success:
-                raise PlanFailed(restored)
-            result.restorations.append(restored)
-            x0 = warm_start(problem, restored)
-        else:
-            x0 = refined_start(problem, previous)
-            duals = interpolate_duals(previous, problem) if start == "duals" else None
-        solved = solve(problem, options, x0, duals)
-        if not solved.success:
-            raise PlanFailed(solved)
-        result.refined.append(solved)
-        previous = solved
-    result.wall_time = time.perf_counter() - begun
-    return result

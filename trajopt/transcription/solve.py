@@ -1,7 +1,7 @@
-"""Solving a :class:`~trajopt.transcription.problem.TrajOptProblem` with IPOPT, and the warm-start chain.
+"""One IPOPT solve of a :class:`~trajopt.transcription.problem.TrajOptProblem`.
 
-``solve(problem, options)`` returns a :class:`TrajOptResult`; ``plan`` runs the chain of the
-objective (for example feasible → torque → suf-exact) from a quasi-static initial guess
+``solve(problem, options, x0, duals)`` returns a :class:`TrajOptResult`; the sequence of
+solves of a plan (the warm-start chain, mesh refinement) is :mod:`trajopt.transcription.chain`
 (``docs/DESIGN.md`` §4).
 """
 
@@ -17,15 +17,13 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
-from surrogate.errors import PlanFailed, require
+from surrogate.errors import require
 from trajopt.defaults import DEFAULTS
 from trajopt.model.contacts import stance_mask
-from trajopt.model.robots import Robot
-from trajopt.transcription.initial_guess import cold_start, warm_start
+from trajopt.transcription.initial_guess import cold_start
 from trajopt.transcription.objectives import get_objective
-from trajopt.transcription.problem import TrajOptProblem, build_problem
+from trajopt.transcription.problem import TrajOptProblem
 from trajopt.transcription.scaling import scaled_nlp, variable_scales
-from trajopt.transcription.tasks import Task
 from trajopt.transcription.trajectory import Trajectory
 
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -281,50 +279,3 @@ def solve(
         blocks=blocks, timings=timings, problem=problem,
         duals=Duals(np.array(sol["lam_g"]).ravel(), np.array(sol["lam_x"]).ravel() / s),
     )  # fmt: skip
-
-
-def plan(
-    robot: Robot,
-    task: Task,
-    objective: str,
-    knots: int | None = None,
-    dynamics: str = "inverse",
-    options: SolveOptions | None = None,
-    surrogate=None,
-    surrogate_form: str = "reduced",
-    objective_options: dict | None = None,
-) -> list[TrajOptResult]:
-    """The warm-start chain ending in ``objective``; raises :class:`~surrogate.errors.PlanFailed`.
-
-    ``surrogate`` (a :class:`~surrogate.cost.SurrogateCost`) is used by the final solve only,
-    when its objective needs a checkpoint; ``objective_options`` (for example
-    ``{"directions": 42}``) likewise.
-    """
-    final = get_objective(objective)
-    results: list[TrajOptResult] = []
-    for name in (*final.chain, objective):
-        own = objective_options if name == objective else None
-        results.append(solve_stage(robot, task, name, results[-1] if results else None, knots, dynamics,
-                                   options, surrogate, surrogate_form, own))  # fmt: skip
-    return results
-
-
-def solve_stage(
-    robot: Robot,
-    task: Task,
-    objective: str,
-    previous: TrajOptResult | None,
-    knots: int | None = None,
-    dynamics: str = "inverse",
-    options: SolveOptions | None = None,
-    surrogate=None,
-    surrogate_form: str = "reduced",
-    objective_options: dict | None = None,
-) -> TrajOptResult:
-    """One solve of the chain, warm-started from ``previous``; ``PlanFailed`` if it fails."""
-    model = surrogate if get_objective(objective).needs_checkpoint else None
-    problem = build_problem(robot, task, objective, knots, dynamics, model, surrogate_form, objective_options)
-    result = solve(problem, options, warm_start(problem, previous) if previous is not None else None)
-    if not result.success:
-        raise PlanFailed(result)
-    return result

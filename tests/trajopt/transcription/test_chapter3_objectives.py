@@ -11,9 +11,9 @@ from surrogate.errors import InvalidTask
 from tests.reference import jacobians
 from trajopt.metrics.manipulability import cholesky_root_det3, scaled_manipulability
 from trajopt.suf.affine import fixed_base_closed_form
+from trajopt.transcription.chain import plan
 from trajopt.transcription.judge import judge_result
 from trajopt.transcription.problem import build_problem
-from trajopt.transcription.solve import plan
 from trajopt.transcription.tasks import get_task
 
 
@@ -61,7 +61,7 @@ def test_residual_torque_cost_is_the_thesis_sum(panda):
 @pytest.fixture(scope="module")
 def chains(panda):
     task = get_task("arm-line")
-    return {o: plan(panda, task, o, knots=11) for o in ("torque", "residual-torque", "manipulability",
+    return {o: plan(panda, task, o, mesh=11).steps for o in ("torque", "residual-torque", "manipulability",
                                                          "force-polytope", "suf-exact")}  # fmt: skip
 
 

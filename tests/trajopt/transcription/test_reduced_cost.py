@@ -10,11 +10,12 @@ from torch.func import grad, hessian
 from surrogate.checkpoint import CheckpointMeta, save_checkpoint
 from surrogate.network.arrays import MLPConfig
 from surrogate.network.torch_module import SufMLP
+from trajopt.transcription.chain import plan
 from trajopt.transcription.initial_guess import cold_start
+from trajopt.transcription.objectives.configured import ConfiguredObjective
 from trajopt.transcription.objectives.suf_surrogate import feature_spec, load_surrogate
 from trajopt.transcription.problem import build_problem
 from trajopt.transcription.reduced_cost import ReducedCost
-from trajopt.transcription.solve import plan
 from trajopt.transcription.tasks import get_task
 
 
@@ -99,7 +100,7 @@ def test_reduced_equals_lifted_at_consistent_points(panda, tmp_path):
     values = []
     for form in ("reduced", "lifted"):
         problem = build_problem(
-            panda, task, "suf-surrogate", knots=6, surrogate=surrogate, surrogate_form=form
+            panda, task, ConfiguredObjective("suf-surrogate", surrogate=surrogate, form=form), knots=6
         )
         x = cold_start(problem)
         values.append(float(ca.Function("f", [problem.x], [problem.f])(x)))
@@ -111,7 +112,8 @@ def test_reduced_equals_lifted_at_consistent_points(panda, tmp_path):
 @pytest.mark.slow
 def test_a_reduced_plan_solves_on_the_arm(panda, tmp_path):
     surrogate = load_surrogate(panda, "checkpoints/panda")
-    chain = plan(panda, get_task("arm-line"), "suf-surrogate", knots=6, surrogate=surrogate)
+    objective = ConfiguredObjective("suf-surrogate", surrogate=surrogate)
+    chain = plan(panda, get_task("arm-line"), objective, mesh=6).steps
     assert [r.objective for r in chain] == ["feasible", "torque", "suf-surrogate"]
     assert all(r.success for r in chain)
     assert "surrogate_z0" not in chain[-1].problem.layout

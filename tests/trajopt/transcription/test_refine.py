@@ -10,21 +10,17 @@ from trajopt.model.contacts import stance_rows
 from trajopt.model.kinematics import inverse_dynamics, stance_jacobians
 from trajopt.model.robots import load_robot
 from trajopt.transcription.builder import Builder
+from trajopt.transcription.chain import plan
 from trajopt.transcription.problem import build_problem
-from trajopt.transcription.refine import (
-    consistent_dynamics,
-    interpolate_blocks,
-    interpolate_duals,
-    plan_refined,
-)
-from trajopt.transcription.solve import Duals, plan, solve
+from trajopt.transcription.refine import consistent_dynamics, interpolate_blocks, interpolate_duals
+from trajopt.transcription.solve import Duals, solve
 from trajopt.transcription.tasks import get_task
 
 
 @pytest.fixture(scope="module")
 def coarse():
     robot = load_robot("anymal_kinova")
-    return robot, plan(robot, get_task("pick-place"), "torque", 5)[-1]
+    return robot, plan(robot, get_task("pick-place"), "torque", mesh=5).final
 
 
 def test_interpolation_keeps_the_coarse_knots_and_unit_quaternions(coarse):
@@ -59,18 +55,21 @@ def test_consistent_dynamics_closes_the_configuration_defect_and_balances_the_ba
 def test_refined_plan_solves_every_level_and_refuses_bad_levels():
     robot = load_robot("anymal_kinova")
     task = get_task("pick-place")
-    refined = plan_refined(robot, task, "torque", (5, 9))
-    assert [r.problem.knots for r in refined.chain] == [5, 5] and refined.restorations == []
-    assert refined.final.problem.knots == 9 and refined.final.success and refined.final.objective == "torque"
-    assert refined.steps == [*refined.chain, *refined.refined]
+    refined = plan(robot, task, "torque", mesh=(5, 9))
+    solves = [(r.problem.knots, r.objective) for r in refined.steps]
+    assert solves == [(5, "feasible"), (5, "torque"), (9, "torque")]
+    assert refined.levels == refined.steps[1:] and refined.final is refined.levels[-1]
+    assert refined.final.success and refined.final.iterations < refined.levels[0].iterations + 20
     assert refined.ipopt_time == pytest.approx(sum(r.wall_time for r in refined.steps))
-    restored = plan_refined(robot, task, "torque", (5, 9), start="restore")
+    assert refined.wall_time >= refined.ipopt_time
+    restored = plan(robot, task, "torque", mesh=(5, 9), refine_start="restore")
     assert [(r.problem.knots, r.objective) for r in restored.steps[2:]] == [(9, "feasible"), (9, "torque")]
+    assert restored.levels == [restored.steps[1], restored.steps[3]]
     for bad in ((9, 5), (2, 9), ()):
         with pytest.raises(InvalidTask, match="levels"):
-            plan_refined(robot, task, "torque", bad)
+            plan(robot, task, "torque", mesh=bad)
     with pytest.raises(InvalidTask, match="starts from one of"):
-        plan_refined(robot, task, "torque", (5, 9), start="multipliers")
+        plan(robot, task, "torque", mesh=(5, 9), refine_start="multipliers")
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +77,8 @@ def suf_meshes():
     """suf-exact on pick-place at 11 and 21 knots, each from its own chain."""
     robot = load_robot("anymal_kinova")
     task = get_task("pick-place")
-    return robot, task, plan(robot, task, "suf-exact", 11)[-1], plan(robot, task, "suf-exact", 21)[-1]
+    coarse, fine = (plan(robot, task, "suf-exact", mesh=m).final for m in (11, 21))
+    return robot, task, coarse, fine
 
 
 def test_duals_onto_the_same_mesh_are_the_solves_own(suf_meshes):

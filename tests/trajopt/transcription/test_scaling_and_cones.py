@@ -8,12 +8,14 @@ from accuracy import IPOPT_TOL
 from surrogate.errors import InvalidConfig, InvalidTask
 from trajopt.model.symbolic import SymbolicRobot
 from trajopt.suf.affine import SufBatchSolver
+from trajopt.transcription.chain import plan
 from trajopt.transcription.constraints.suf import NORM_SMOOTHING, cone_rows, suf_constraints
 from trajopt.transcription.judge import judge_result
+from trajopt.transcription.objectives.configured import ConfiguredObjective
 from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 from trajopt.transcription.problem import build_problem
 from trajopt.transcription.scaling import force_scale, scaled_nlp, variable_scales
-from trajopt.transcription.solve import SolveOptions, plan, solve
+from trajopt.transcription.solve import SolveOptions, solve
 from trajopt.transcription.tasks import get_task
 
 
@@ -49,14 +51,15 @@ def test_norm_rows_hold_inside_the_solvers_optimum(anymal, anymal_stances):
 
 def test_suf_exact_with_norm_cones_is_certified(anymal):
     norm = {"cone_form": "norm"}
-    chain = plan(anymal, get_task("pick-place"), "suf-exact", knots=8, objective_options=norm)
+    chain = plan(anymal, get_task("pick-place"), ConfiguredObjective("suf-exact", norm), mesh=8).steps
     exact = chain[-1]
     check = judge_result(exact, rho_star=False)
     rho = exact.blocks["rho"].ravel()
     assert np.all(rho <= check.affine + 1e-6)  # a lower bound of the exact affine SUF ...
     np.testing.assert_allclose(rho, check.affine, rtol=2e-3)  # ... that loses little
     with pytest.raises(InvalidTask, match="cone form"):
-        build_problem(anymal, get_task("pick-place"), "suf-exact", knots=6, options={"cone_form": "cubic"})
+        cubic = ConfiguredObjective("suf-exact", {"cone_form": "cubic"})
+        build_problem(anymal, get_task("pick-place"), cubic, knots=6)
 
 
 def test_variable_scales_follow_the_robot(anymal):
@@ -114,7 +117,7 @@ def test_scaled_user_derivatives_follow_the_chain_rule():
 def test_a_scaled_reduced_plan_stays_at_the_unscaled_optimum(panda):
     surrogate = load_surrogate(panda, "checkpoints/panda")
     task = get_task("arm-line")
-    plain = plan(panda, task, "suf-surrogate", knots=6, surrogate=surrogate)[-1]
+    plain = plan(panda, task, ConfiguredObjective("suf-surrogate", surrogate=surrogate), mesh=6).final
     scaled = solve(plain.problem, SolveOptions(scale_variables=True), x0=plain.x)
     assert scaled.success
     assert scaled.cost == pytest.approx(plain.cost, rel=IPOPT_TOL)  # two IPOPT stops at one optimum
@@ -147,14 +150,15 @@ def test_plan_cli_refuses_an_option_of_another_objective(tmp_path, capsys, panda
     err = capsys.readouterr().err
     assert code == 2 and f"not of {objective}" in err
     with pytest.raises(InvalidTask, match="motion weight"):
-        build_problem(panda, get_task("arm-line"), "suf-exact", knots=4, options={"motion_weight": -1.0})
+        build_problem(panda, get_task("arm-line"), ConfiguredObjective("suf-exact", {"motion_weight": -1.0}),
+                      knots=4)  # fmt: skip
 
 
 def test_the_mumps_ordering_changes_the_time_not_the_optimum(anymal):
     task = get_task("pick-place")
-    amd = plan(anymal, task, "suf-exact", knots=8)[-1]
-    auto = plan(anymal, task, "suf-exact", knots=8,
-                options=SolveOptions(mumps_pivot_order=7, mumps_permuting_scaling=7))[-1]  # fmt: skip
+    amd = plan(anymal, task, "suf-exact", mesh=8).final
+    auto = plan(anymal, task, "suf-exact", mesh=8,
+                options=SolveOptions(mumps_pivot_order=7, mumps_permuting_scaling=7)).final  # fmt: skip
     assert amd.success and auto.success
     np.testing.assert_allclose(amd.cost, auto.cost, rtol=IPOPT_TOL)
     np.testing.assert_allclose(amd.blocks["rho"], auto.blocks["rho"], rtol=1e-4, atol=1e-6)

@@ -10,9 +10,10 @@ from training.cli.main import main
 from trajopt.model.symbolic import SymbolicRobot
 from trajopt.suf.rho_star import true_suf_of_state
 from trajopt.suf.vertex import geodesic_polytope, vertex_suf
+from trajopt.transcription.chain import plan
 from trajopt.transcription.constraints.vertex import vertex_constraints
+from trajopt.transcription.objectives.configured import ConfiguredObjective
 from trajopt.transcription.problem import build_problem
-from trajopt.transcription.solve import plan
 from trajopt.transcription.tasks import get_task
 
 
@@ -42,7 +43,8 @@ def test_vertex_constraints_equal_a_numpy_evaluation_with_pinocchio(anymal, anym
 
 @pytest.fixture(scope="module")
 def vertex_chain(anymal):
-    return plan(anymal, get_task("pick-place"), "suf-vertex", knots=6, objective_options={"directions": 12})
+    vertex = ConfiguredObjective("suf-vertex", {"directions": 12})
+    return plan(anymal, get_task("pick-place"), vertex, mesh=6).steps
 
 
 @pytest.mark.slow
@@ -73,7 +75,8 @@ def test_the_planned_rho_is_certified_at_every_knot(anymal, vertex_chain):
 
 
 def test_the_problem_has_one_recourse_per_vertex_and_foot(anymal):
-    problem = build_problem(anymal, get_task("pick-place"), "suf-vertex", knots=6, options={"directions": 42})
+    vertex = ConfiguredObjective("suf-vertex", {"directions": 42})
+    problem = build_problem(anymal, get_task("pick-place"), vertex, knots=6)
     assert problem.layout["recourse"][1] == (3 * 4 * 42, 5) and problem.options == {"directions": 42}
     names = {b.name for b in problem.blocks}
     assert {"vertex-base", "vertex-torque", "vertex-friction"} <= names
@@ -82,9 +85,9 @@ def test_the_problem_has_one_recourse_per_vertex_and_foot(anymal):
 def test_options_are_checked(anymal):
     task = get_task("pick-place")
     with pytest.raises(InvalidTask, match="torque objective takes no option directions"):
-        build_problem(anymal, task, "torque", knots=6, options={"directions": 12})
+        ConfiguredObjective("torque", {"directions": 12})
     with pytest.raises(InvalidTask, match="directions must be one of"):
-        build_problem(anymal, task, "suf-vertex", knots=6, options={"directions": 13})
+        build_problem(anymal, task, ConfiguredObjective("suf-vertex", {"directions": 13}), knots=6)
 
 
 def test_plan_cli_refuses_directions_for_another_objective(capsys):

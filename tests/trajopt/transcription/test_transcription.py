@@ -7,15 +7,16 @@ import pytest
 
 from surrogate.errors import InvalidTask, PlanFailed, UnknownTask
 from training.cli.main import main
+from trajopt.transcription.chain import plan
 from trajopt.transcription.judge import judge_result
 from trajopt.transcription.problem import build_problem
-from trajopt.transcription.solve import SolveOptions, plan
+from trajopt.transcription.solve import SolveOptions
 from trajopt.transcription.tasks import TASKS, EETarget, get_task
 
 
 @pytest.fixture(scope="module")
 def pick_place_chain(anymal):
-    return plan(anymal, get_task("pick-place"), "suf-exact", knots=11)
+    return plan(anymal, get_task("pick-place"), "suf-exact", mesh=11).steps
 
 
 def test_problem_is_inspectable_before_solving(anymal):
@@ -72,7 +73,7 @@ def test_every_task_solves_with_torque(name):
 
     task = get_task(name)
     robot = load_robot(task.robot)
-    result = plan(robot, task, "torque")[-1]
+    result = plan(robot, task, "torque").final
     assert result.success, result.status
     check = judge_result(result, rho_star=False)
     assert check.validation.dynamics_defect <= 1e-6 and check.validation.ee_error <= 1e-6
@@ -81,7 +82,7 @@ def test_every_task_solves_with_torque(name):
 
 @pytest.mark.slow
 def test_forward_dynamics_option(anymal):
-    result = plan(anymal, get_task("pick-place"), "torque", knots=6, dynamics="forward")[-1]
+    result = plan(anymal, get_task("pick-place"), "torque", mesh=6, dynamics="forward").final
     assert result.success
     check = judge_result(result, rho_star=False).validation
     assert check.dynamics_defect <= 1e-6 and check.resimulation_gap <= 1e-6
@@ -90,7 +91,7 @@ def test_forward_dynamics_option(anymal):
 def test_impossible_target_names_the_violated_constraint(anymal):
     task = get_task("pick-place").with_options(targets=(EETarget(1.0, (2.0, 0.0, 0.0)),))
     with pytest.raises(PlanFailed, match="EE position") as info:
-        plan(anymal, task, "feasible", knots=6, options=SolveOptions(max_iter=150))
+        plan(anymal, task, "feasible", mesh=6, options=SolveOptions(max_iter=150))
     assert info.value.result.worst_constraints[0][1] > 1e-3
 
 

@@ -74,7 +74,7 @@ class SufSurrogate(Objective):
 
     def cost(self, c):
         """The network's sum over knots 0 … M−2, reduced (default) or lifted."""
-        if c.surrogate_form == "reduced":
+        if c.objective.form == "reduced":
             return self._reduced_cost(c)
         return self._lifted_cost(c)
 
@@ -85,7 +85,7 @@ class SufSurrogate(Objective):
         masks = np.array([[float(f in c.stance_of(k)) for f in frames] for k in range(K)]).reshape(
             K, len(frames)
         )
-        cost = ReducedCost(c.surrogate, masks, np.tile(c.task.normal(), len(frames)), c.mu)
+        cost = ReducedCost(c.objective.surrogate, masks, np.tile(c.task.normal(), len(frames)), c.mu)
         V = ca.vertcat(ca.vec(c.Q[:, :K]), ca.vec(c.T), ca.vec(c.L))
         f_rest = TORQUE_REGULARISER * torque_cost(c) + motion_weight_of(
             c.options, DEFAULT_MOTION_WEIGHT
@@ -101,7 +101,7 @@ class SufSurrogate(Objective):
 
     def _lifted_cost(self, c):
         """The lifted network's sum over knots 0 … M−2; ``info['lift']``: the consistent layer values."""
-        surrogate: SurrogateCost = c.surrogate
+        surrogate: SurrogateCost = c.objective.surrogate
         if surrogate.kappa > 0 or surrogate.trust_weight > 0:
             from surrogate.errors import InvalidConfig
 
