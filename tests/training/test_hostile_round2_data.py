@@ -57,12 +57,12 @@ def _strict_json(path: Path):
 @pytest.mark.filterwarnings("ignore")
 def test_learn_records_its_datasets_in_strict_json_and_counts_what_it_planned(tmp_path, monkeypatch, capsys):
     import training.learning.config as config_module
-    import training.learning.learn as learn_module
+    import training.learning.rounds as rounds_module
     from training.cli.main import main
 
     tiny = functools.partial(config_module.LearnConfig, knots=(6,), epochs=5, finetune_epochs=3)
     monkeypatch.setattr(config_module, "LearnConfig", tiny)
-    monkeypatch.setattr(learn_module, "SOLVED", ())  # no plan counts as solved: every score is NaN
+    monkeypatch.setattr(rounds_module, "SOLVED", ())  # no plan counts as solved: every score is NaN
     work = tmp_path / "work"
     argv = ["learn", "--robot", "panda", "--quiet", "--workers", "1", "--tasks", "arm-line",
             "--stances", "20", "--plans", "2", "--round-plans", "2", "--max-rounds", "1", "--hidden", "8",

@@ -335,10 +335,10 @@ def _one_error_line(capsys, match):
 
 
 def test_a_run_whose_plans_all_failed_ships_nothing(tiny_learn, monkeypatch, capsys):
-    import training.learning.learn as learn_module
+    import training.learning.rounds as rounds_module
 
     base, run = tiny_learn
-    monkeypatch.setattr(learn_module, "SOLVED", ())  # as on a robot none of whose plans solve
+    monkeypatch.setattr(rounds_module, "SOLVED", ())  # as on a robot none of whose plans solve
     capsys.readouterr()
     assert run(base / "unmeasured", "--ship-below-torque") == 3
     _one_error_line(capsys, "no round was measured")

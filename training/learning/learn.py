@@ -31,25 +31,15 @@ from tqdm import tqdm
 
 from datagen.instances import InstanceSamplerConfig
 from datagen.run import DatagenConfig, generate
-from datagen.storage import read_dataset
 from surrogate.checkpoint import is_checkpoint_folder, load_ensemble, save_checkpoint
-from surrogate.errors import InvalidConfig, SolverFailed
+from surrogate.errors import InvalidConfig
 from surrogate.files import staged_folder
 from training.learning.config import LearnConfig
-from training.learning.data import TARGET_COLUMNS
+from training.learning.rounds import choose_round, measure_round, rounds_markdown, should_stop
 from trajopt.model.robots import REGISTERED
-from trajopt.reports.tables import markdown_table
 from trajopt.transcription.tasks import TASKS
 
 STATE_FILE = "learn.json"
-SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-BELOW_TOL = 1e-6
-"""Relative margin by which a surrogate plan's mean exact SUF must fall short of its torque plan's to
-count as below torque (the labels' accuracy; equal plans are not below)."""
-
-
-class NothingToShip(SolverFailed):
-    """``suf learn`` ran but no round may be shipped: none was measured, or each planned below torque."""
 
 
 def is_learn_work(path: Path) -> bool:
@@ -207,51 +197,6 @@ def json_safe(value):
     return value
 
 
-def measure_round(folder: Path, target: str) -> dict:
-    """A round's surrogate judged on its own plans in ``folder`` (exact labels, every knot).
-
-    Share of the exact gain: ``Σ (surrogate − torque) / Σ (suf-exact − torque)`` of the
-    per-instance label means, over the instances all three solved.
-    """
-    label, status, kept = TARGET_COLUMNS[target]
-    df = read_dataset(folder)[0].to_pandas()
-    planned = int(df.instance_id.nunique())
-    df = df[df.plan_status.isin(SOLVED) & df[status].isin(kept)]
-    means = df.groupby(["instance_id", "objective"])[label].mean().unstack()
-    for objective in ("torque", "suf-exact", "suf-surrogate"):
-        if objective not in means:
-            means[objective] = np.nan
-    means = means.dropna(subset=["torque", "suf-exact", "suf-surrogate"])
-    sur = df[df.objective == "suf-surrogate"]
-    err = sur.rho_pred - sur[label]
-    gain_exact = float((means["suf-exact"] - means["torque"]).sum())
-    margin = BELOW_TOL * means["torque"].abs()
-    gain = float((means["suf-surrogate"] - means["torque"]).sum())
-    return {
-        "planned": planned,
-        "instances": int(df.instance_id.nunique()),
-        "compared": int(len(means)),
-        "knots": int(len(sur)),
-        "mean abs(ρ̂−ρ) [N]": float(np.abs(err).mean()) if len(sur) else float("nan"),
-        "ρ̂−ρ mean [N]": float(err.mean()) if len(sur) else float("nan"),
-        "torque [N]": float(means["torque"].mean()),
-        "suf-exact [N]": float(means["suf-exact"].mean()),
-        "surrogate [N]": float(means["suf-surrogate"].mean()),
-        "share of exact gain": gain / gain_exact if gain_exact > 0 else float("nan"),
-        "gain over torque [N]": gain / len(means) if len(means) else float("nan"),
-        "below torque": int((means["suf-surrogate"] < means["torque"] - margin).sum()),
-    }
-
-
-def _stop(rounds: list[dict], cfg: LearnConfig) -> bool:
-    """The error on its own plans is small and the realised share stopped rising."""
-    if len(rounds) < 2:
-        return False
-    last, before = rounds[-1], rounds[-2]
-    return (last["mean abs(ρ̂−ρ) [N]"] <= cfg.error_tol
-            and not last["share of exact gain"] - before["share of exact gain"] >= cfg.rise_tol)  # fmt: skip
-
-
 def learn(run: LearnRun) -> list[dict]:
     """Run (or continue) the loop; returns one record per measured round."""
     cfg = run.cfg
@@ -285,7 +230,7 @@ def learn(run: LearnRun) -> list[dict]:
         rounds.append(record)
         err, share = record["mean abs(ρ̂−ρ) [N]"], record["share of exact gain"]
         bar.set_postfix(err=f"{err:.2f}", share=f"{share:.2f}")
-        if _stop(rounds, cfg) or r == cfg.max_rounds:
+        if should_stop(rounds, cfg) or r == cfg.max_rounds:
             break
         estimate = run.steps[f"train-{r - 1}"]["seconds"] + done["seconds"]  # the next round's length
         if f"train-{r}" not in run.steps and run.elapsed() + estimate > run.budget_s:
@@ -299,54 +244,6 @@ def learn(run: LearnRun) -> list[dict]:
     run.steps["rounds"] = rounds
     run.save()
     return rounds
-
-
-def best_round(rounds: list[dict], key: str = "share of exact gain") -> dict:
-    """The measured round with the largest ``key`` (the later one on a tie).
-
-    ``key``: the share of the exact gain, or for the cone target (where suf-exact is no
-    reference) the realised gain over torque.
-    """
-    score = [(r[key] if np.isfinite(r[key]) else -np.inf, r["round"]) for r in rounds]
-    return rounds[max(range(len(rounds)), key=lambda i: score[i])]
-
-
-def score_key(target: str) -> str:
-    """What ranks the rounds: the share of the exact gain, or for the cone target the gain over torque."""
-    return "gain over torque [N]" if target == "cone" else "share of exact gain"
-
-
-def is_measured(record: dict, target: str) -> bool:
-    """The round's own plans were compared (all three objectives solved) and its scores are finite."""
-    keys = ("mean abs(ρ̂−ρ) [N]", score_key(target))
-    return record.get("compared", 0) >= 1 and all(np.isfinite(record[k]) for k in keys)
-
-
-def choose_round(rounds: list[dict], target: str, where: Path, below_torque: bool = True) -> dict:
-    """The round to ship: the best measured one (:func:`best_round`).
-
-    Unless ``below_torque``, only among the rounds that planned no instance below torque.
-    :class:`NothingToShip` says why none can be, and where (``where``) the round checkpoints are.
-    """
-    measured = [r for r in rounds if is_measured(r, target)]
-    if not measured:
-        plans = sum(r.get("planned", 0) for r in rounds)
-        solved = sum(r.get("compared", 0) for r in rounds)
-        raise NothingToShip(
-            f"no round was measured: {solved} of the {plans} fresh instances planned by the rounds were "
-            "solved by torque, suf-exact and suf-surrogate alike, so nothing was shipped (round checkpoints: "
-            f"{where})"
-        )
-    allowed = measured if below_torque else [r for r in measured if r["below torque"] == 0]
-    if not allowed:
-        best = best_round(measured, score_key(target))
-        counts = ", ".join(f"round {r['round']}: {r['below torque']} of {r['compared']}" for r in measured)
-        raise NothingToShip(
-            f"every measured round planned below torque on some of its own plans ({counts}); nothing was "
-            f"shipped: pass --ship-below-torque to ship round {best['round']} anyway, or find it in "
-            f"{where / ('round-' + str(best['round']))}"
-        )
-    return best_round(allowed, score_key(target))
 
 
 def ship(run: LearnRun, rounds: list[dict], out: Path, overwrite: bool = False,
@@ -384,9 +281,3 @@ def learn_summary(run: LearnRun, chosen: dict) -> str:
         f"{chosen['mean abs(ρ̂−ρ) [N]']:.2f} N, {chosen['below torque']} of {chosen['compared']} plans "
         "below torque. Round r's row is measured on the fresh instances of round r + 1's dataset."
     )
-
-
-def rounds_markdown(rounds: list[dict]) -> str:
-    """The rounds table."""
-    keys = list(rounds[0])
-    return markdown_table(keys, [[r[k] for k in keys] for r in rounds])

@@ -73,7 +73,8 @@ def test_the_configured_objective_checks_its_settings(panda):
 
 def test_a_refined_plan_keeps_the_configured_form(panda):
     """The lifted form of a learned cost refines too: each level has its layer variables."""
-    surrogate = load_surrogate(panda, "checkpoints/panda").with_planning(kappa=0.0, trust_weight=0.0, members=1)
+    surrogate = load_surrogate(panda, "checkpoints/panda")
+    surrogate = surrogate.with_planning(kappa=0.0, trust_weight=0.0, members=1)
     lifted = ConfiguredObjective("suf-surrogate", surrogate=surrogate, form="lifted")
     refined = plan(panda, get_task("arm-line"), lifted, mesh=(5, 9))
     assert [r.problem.knots for r in refined.levels] == [5, 9]
