@@ -24,9 +24,8 @@ from trajopt.model.robots import load_robot
 from trajopt.reports.tables import markdown_table
 from trajopt.transcription.chain import plan
 from trajopt.transcription.judge import judge_result
-from trajopt.transcription.objectives.configured import ConfiguredObjective
+from trajopt.transcription.objectives.configured import SURROGATE_FORMS, ConfiguredObjective
 from trajopt.transcription.objectives.suf_surrogate import load_surrogate
-from trajopt.transcription.problem import SURROGATE_FORMS
 from trajopt.transcription.solve import SolveOptions, TrajOptResult
 from trajopt.transcription.tasks import get_task
 

@@ -71,6 +71,7 @@ def test_the_configured_objective_checks_its_settings(panda):
     assert ConfiguredObjective.plain("torque") == ConfiguredObjective("torque")
 
 
+@pytest.mark.slow
 def test_a_refined_plan_keeps_the_configured_form(panda):
     """The lifted form of a learned cost refines too: each level has its layer variables."""
     surrogate = load_surrogate(panda, "checkpoints/panda")

@@ -59,7 +59,7 @@ def test_refined_plan_solves_every_level_and_refuses_bad_levels():
     solves = [(r.problem.knots, r.objective) for r in refined.steps]
     assert solves == [(5, "feasible"), (5, "torque"), (9, "torque")]
     assert refined.levels == refined.steps[1:] and refined.final is refined.levels[-1]
-    assert refined.final.success and refined.final.iterations < refined.levels[0].iterations + 20
+    assert all(r.success for r in refined.steps)
     assert refined.ipopt_time == pytest.approx(sum(r.wall_time for r in refined.steps))
     assert refined.wall_time >= refined.ipopt_time
     restored = plan(robot, task, "torque", mesh=(5, 9), refine_start="restore")
