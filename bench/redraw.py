@@ -15,7 +15,8 @@ from trajopt.reports.figures import FIGURE_FORMATS, figure_format_of_run, figure
 
 
 def _trajopt(payload: dict, path: Path) -> Path:
-    from bench.transcription import SolveRow, growth_png
+    from bench.transcription import SolveRow
+    from bench.transcription_plot import growth_png
 
     return growth_png({**payload, "rows": [SolveRow(**r) for r in payload["rows"]]}, path)
 
