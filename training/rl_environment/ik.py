@@ -8,9 +8,8 @@ error is below ``tol`` or stops falling. Kinematics are :class:`~trajopt.model.s
 (tested against Pinocchio). Limbs that share joints are solved as one block.
 
 The same call also returns the gripper limb's Jacobian at the result (the next step's null
-space). The ρ_best network is not compiled in: CasADi's scalar virtual machine evaluates its
-three 128 × 128 layers about 6× slower than NumPy's batched products (measured, 0.35 against
-0.06 ms).
+space). The ρ_best network is not compiled in: NumPy's batched products evaluate it faster
+than CasADi's scalar virtual machine (``bench/NOTES.md`` §rl_step).
 """
 
 from __future__ import annotations

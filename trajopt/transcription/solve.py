@@ -38,8 +38,8 @@ class SolveOptions:
     constr_viol_tol: float = 1e-8
     linear_solver: str = "mumps"
     mumps_pivot_order: int = 0
-    """MUMPS fill-reducing ordering: 0 = AMD (IPOPT's default is 7, MUMPS's automatic choice). AMD cut the
-    linear-algebra time per iteration by about half on the package's banded KKT systems (DESIGN §4.2)."""
+    """MUMPS fill-reducing ordering: 0 = AMD (IPOPT's default is 7, MUMPS's automatic choice); why AMD:
+    DESIGN §6, measured in ``bench/NOTES.md`` §trajopt."""
     mumps_permuting_scaling: int = 0
     """MUMPS column permutation and scaling (MC64): 0 = off (IPOPT's default is 7, automatic)."""
     print_level: int = 0

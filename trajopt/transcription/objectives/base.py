@@ -13,9 +13,7 @@ from trajopt.transcription.builder import Context
 TORQUE_REGULARISER = 1e-3
 """Weight of the torque cost inside the SUF objectives (``docs/DESIGN.md`` §6): the max-SUF
 optimum is not unique once ρ reaches a cap no motion can move, and this picks the
-least-effort one. Measured on pick-place (21 / 41 knots, squared cones, no motion term):
-1e-3 took 69 / 78 IPOPT iterations for a mean SUF of 62.1 / 63.7 N; 3e-4 took 97 / 221 for
-64.0 / 65.8 N; 1e-5 took 1012 iterations at 21 knots."""
+least-effort one (the weights tried: ``bench/NOTES.md`` §levers)."""
 
 
 def motion_weight_of(options: dict, default: float) -> float:

@@ -19,14 +19,11 @@ from trajopt.transcription.constraints.vertex import vertex_constraints
 from trajopt.transcription.objectives.base import TORQUE_REGULARISER, Objective, torque_cost
 
 RECOURSE_REGULARISER = 1e-4
-"""Weight of ``Σ‖Δλ_j‖²/(N(M−1))``: makes each knot's recourse unique (the LP optimum is not).
-Measured on anymal_kinova pick-place (21 knots, 12 directions, from suf-exact): 0 took 147
-IPOPT iterations (9× suf-exact's time) for a mean ρ* of 67.14 N; 1e-4 took 56 (2.0×) for
-67.05 N; 1e-3 took 37 for 65.62 N. Warm-starting from the per-knot LP's vertex solution
-instead of the affine SUF took 62."""
+"""Weight of ``Σ‖Δλ_j‖²/(N(M−1))``: makes each knot's recourse unique (the LP optimum is not);
+the weights tried: ``bench/NOTES.md`` §compare-true."""
 
 DEFAULT_DIRECTIONS = 12
-"""Vertices of the default polytope (the icosahedron, R/r 1.258); DESIGN §4 has the measurement."""
+"""Vertices of the default polytope (the icosahedron, R/r 1.258); see ``bench/NOTES.md`` §compare-true."""
 
 
 def directions_of(options: dict) -> int:
