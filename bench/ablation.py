@@ -25,8 +25,8 @@ from trajopt.reports.tables import markdown_table
 from trajopt.transcription.chain import plan
 from trajopt.transcription.judge import judge_result
 from trajopt.transcription.objectives.configured import ConfiguredObjective
-from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 from trajopt.transcription.solve import SolveOptions
+from trajopt.transcription.surrogate_binding import load_surrogate
 
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 

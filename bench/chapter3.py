@@ -93,7 +93,7 @@ def _judge(robot, result, cone: ForceCone) -> dict:
 
 def _cone_surrogate(robot, path: str, cone: ForceCone):
     """The g_F checkpoint, checked to predict the cone volume of the benchmark's cone."""
-    from trajopt.transcription.objectives.suf_surrogate import load_surrogate
+    from trajopt.transcription.surrogate_binding import load_surrogate
 
     surrogate = load_surrogate(robot, path)
     stored = surrogate.meta.training.get("cone")

@@ -32,8 +32,8 @@ from trajopt.transcription.chain import ChainResult, plan
 from trajopt.transcription.judge import judge_result
 from trajopt.transcription.objectives import registry
 from trajopt.transcription.objectives.configured import ConfiguredObjective
-from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 from trajopt.transcription.solve import SolveOptions, TrajOptResult
+from trajopt.transcription.surrogate_binding import load_surrogate
 
 TARGETS = ("affine", "true")
 """Labels a surrogate may have learned; each gives its own rows (``suf-surrogate-true``: the ρ* one)."""

@@ -9,7 +9,7 @@ import numpy as np
 from surrogate.checkpoint import load_ensemble
 from surrogate.cost import SurrogateCost
 from trajopt.model.robots import Robot
-from trajopt.transcription.objectives.suf_surrogate import state_features
+from trajopt.transcription.surrogate_binding import state_features
 
 
 def inference_timing(robot: Robot, surrogate: SurrogateCost, records_states: list, n: int) -> dict:

@@ -178,7 +178,7 @@ def run(args: Namespace) -> str:
     robot = load_robot(args.robot)
     levers, surrogate = LEVERS, None
     if args.checkpoint != "none":
-        from trajopt.transcription.objectives.suf_surrogate import load_surrogate
+        from trajopt.transcription.surrogate_binding import load_surrogate
 
         surrogate = load_surrogate(robot, robot_checkpoint(robot, args.checkpoint, none_ok=True))
         levers = LEVERS + SURROGATE_LEVERS

@@ -27,7 +27,7 @@ from training.rl_environment.stance import (
     resolve_checkpoint,
 )
 from trajopt.reports.tables import markdown_table
-from trajopt.transcription.objectives.suf_surrogate import load_surrogate
+from trajopt.transcription.surrogate_binding import load_surrogate
 
 PARTS = ("step", "IK", "null space", "network", "best-force SUF")
 

@@ -24,8 +24,8 @@ from trajopt.reports.tables import markdown_table
 from trajopt.transcription.chain import plan
 from trajopt.transcription.judge import judge_result
 from trajopt.transcription.objectives.configured import SURROGATE_FORMS, ConfiguredObjective
-from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 from trajopt.transcription.solve import SolveOptions, TrajOptResult
+from trajopt.transcription.surrogate_binding import load_surrogate
 from trajopt.transcription.tasks import get_task
 
 CASES = (("anymal_kinova", "pick-place"), ("anymal_kinova", "hand-wheel"), ("panda", "arm-line"))

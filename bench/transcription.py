@@ -255,7 +255,7 @@ def run(args: Namespace) -> str:
     robot = load_robot(args.robot)
     surrogate = None
     if "suf-surrogate" in args.objectives:
-        from trajopt.transcription.objectives.suf_surrogate import load_surrogate
+        from trajopt.transcription.surrogate_binding import load_surrogate
 
         surrogate = load_surrogate(robot, robot_checkpoint(robot, args.checkpoint))
     result = bench_trajopt(robot, tuple(args.knots), tuple(args.tasks), tuple(args.objectives), surrogate,

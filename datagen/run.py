@@ -60,7 +60,7 @@ def run_shard(job: ShardJob) -> dict:
     else:
         surrogate = None
         if cfg.checkpoint is not None:
-            from trajopt.transcription.objectives.suf_surrogate import load_surrogate
+            from trajopt.transcription.surrogate_binding import load_surrogate
 
             surrogate = load_surrogate(robot, cfg.checkpoint)
         options = SolveOptions(max_iter=cfg.max_iter)

@@ -13,11 +13,10 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from surrogate.card import TARGETS, model_card  # noqa: F401 (TARGETS: imported from here by training)
+from surrogate.card import model_card
 from surrogate.errors import CheckpointError, CheckpointMismatch, InvalidConfig
 from surrogate.features import FeatureSpec
 from surrogate.manifest import (
-    is_checkpoint_folder,  # noqa: F401 (imported from here by the training commands)
     sha256_file,
     verify_checkpoint_manifest,
     write_checkpoint_manifest,

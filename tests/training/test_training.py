@@ -11,7 +11,7 @@ from training.cli.main import main
 from training.learning.data import load_training_data, split_by_instance
 from training.learning.fit import FitConfig
 from training.learning.train import train_surrogate
-from trajopt.transcription.objectives.suf_surrogate import load_surrogate
+from trajopt.transcription.surrogate_binding import load_surrogate
 
 
 @pytest.fixture(scope="module")
@@ -127,9 +127,9 @@ def test_lifted_surrogate_objective_equals_the_network_at_consistent_points(pand
     from trajopt.transcription.initial_guess import cold_start
     from trajopt.transcription.objectives.base import TORQUE_REGULARISER
     from trajopt.transcription.objectives.configured import ConfiguredObjective
-    from trajopt.transcription.objectives.suf_surrogate import predict_trajectory
     from trajopt.transcription.problem import build_problem
     from trajopt.transcription.solve import trajectory_of
+    from trajopt.transcription.surrogate_binding import predict_trajectory
     from trajopt.transcription.tasks import get_task
 
     out, _, _ = panda_checkpoint

@@ -42,8 +42,8 @@ def _defaults():
 
 def cmd_learn(args: argparse.Namespace) -> int:
     """Run (or continue) the loop, print the rounds table, ship the best measured round to --out."""
-    from surrogate.checkpoint import is_checkpoint_folder
     from surrogate.files import check_replaceable
+    from surrogate.manifest import is_checkpoint_folder
     from training.learning.config import LearnConfig
     from training.learning.learn import validate
 

@@ -20,7 +20,7 @@ def load_planning_surrogate(robot, objective: str, checkpoint: str | None, kappa
         return None
     if not checkpoint:
         raise InvalidTask(f"the {objective} objective needs --checkpoint PATH (see checkpoints/)")
-    from trajopt.transcription.objectives.suf_surrogate import load_surrogate
+    from trajopt.transcription.surrogate_binding import load_surrogate
 
     return load_surrogate(robot, checkpoint).with_planning(kappa=kappa, trust_weight=trust_weight)
 

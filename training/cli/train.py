@@ -31,8 +31,9 @@ MLP_DEFAULTS = MLPConfig(in_dim=1)
 
 def cmd_train(args: argparse.Namespace) -> int:
     """Train a surrogate and print its test metrics (exit 3 if training diverged)."""
-    from surrogate.checkpoint import check_planning, is_checkpoint_folder
+    from surrogate.checkpoint import check_planning
     from surrogate.files import check_replaceable
+    from surrogate.manifest import is_checkpoint_folder
     from training.learning.config import FitConfig
     from training.learning.data import check_dataset_folders
     from training.learning.train import check_device, train_surrogate

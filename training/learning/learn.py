@@ -31,9 +31,10 @@ from tqdm import tqdm
 
 from datagen.instances import InstanceSamplerConfig
 from datagen.run import DatagenConfig, generate
-from surrogate.checkpoint import is_checkpoint_folder, load_ensemble, save_checkpoint
+from surrogate.checkpoint import load_ensemble, save_checkpoint
 from surrogate.errors import InvalidConfig
 from surrogate.files import staged_folder
+from surrogate.manifest import is_checkpoint_folder
 from training.learning.config import LearnConfig
 from training.learning.rounds import choose_round, measure_round, rounds_markdown, should_stop
 from trajopt.measures import get_target

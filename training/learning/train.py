@@ -9,16 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from surrogate.checkpoint import (
-    TARGETS,
-    CheckpointMeta,
-    check_planning,
-    is_checkpoint_folder,
-    load_ensemble,
-    save_checkpoint,
-)
+from surrogate.card import TARGETS
+from surrogate.checkpoint import CheckpointMeta, check_planning, load_ensemble, save_checkpoint
 from surrogate.errors import InvalidConfig, SolverFailed
 from surrogate.files import check_replaceable, exclusive, staged_folder
+from surrogate.manifest import is_checkpoint_folder
 from surrogate.network.arrays import MLPConfig
 from surrogate.network.torch_module import SufMLP, predict
 from surrogate.planning import fit_trust_region

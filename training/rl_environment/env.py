@@ -37,7 +37,7 @@ from training.rl_environment.stance import (
 from trajopt.measures import get_target
 from trajopt.model.robots import load_robot
 from trajopt.suf.best_forces import BestForceSolver
-from trajopt.transcription.objectives.suf_surrogate import load_surrogate
+from trajopt.transcription.surrogate_binding import load_surrogate
 
 ENV_ID = "suf/RobustStance-v1"
 """The gymnasium id of :class:`RobustStanceEnv` (registered by importing :mod:`training.rl_environment`)."""

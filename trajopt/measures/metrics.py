@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from surrogate.checkpoint import TARGETS
+from surrogate.card import TARGETS
 from surrogate.features import TARGET_FEATURE_VERSIONS
 from trajopt.measures.measure import Measure, register
 from trajopt.measures.suf import NAN  # the SUF measures register first

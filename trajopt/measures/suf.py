@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from surrogate.checkpoint import TARGETS
+from surrogate.card import TARGETS
 from surrogate.features import TARGET_FEATURE_VERSIONS
 from trajopt.defaults import DEFAULTS
 from trajopt.measures.measure import Measure, register

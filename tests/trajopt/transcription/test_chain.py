@@ -7,9 +7,9 @@ from surrogate.errors import InvalidTask, PlanFailed
 from trajopt.model.robots import load_robot
 from trajopt.transcription.chain import plan
 from trajopt.transcription.objectives.configured import ConfiguredObjective
-from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 from trajopt.transcription.problem import build_problem
 from trajopt.transcription.solve import SolveOptions
+from trajopt.transcription.surrogate_binding import load_surrogate
 from trajopt.transcription.tasks import get_task
 
 

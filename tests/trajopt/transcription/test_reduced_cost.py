@@ -13,9 +13,9 @@ from surrogate.network.torch_module import SufMLP
 from trajopt.transcription.chain import plan
 from trajopt.transcription.initial_guess import cold_start
 from trajopt.transcription.objectives.configured import ConfiguredObjective
-from trajopt.transcription.objectives.suf_surrogate import feature_spec, load_surrogate
 from trajopt.transcription.problem import build_problem
 from trajopt.transcription.reduced_cost import ReducedCost
+from trajopt.transcription.surrogate_binding import feature_spec, load_surrogate
 from trajopt.transcription.tasks import get_task
 
 

@@ -12,10 +12,10 @@ from trajopt.transcription.chain import plan
 from trajopt.transcription.constraints.suf import NORM_SMOOTHING, cone_rows, suf_constraints
 from trajopt.transcription.judge import judge_result
 from trajopt.transcription.objectives.configured import ConfiguredObjective
-from trajopt.transcription.objectives.suf_surrogate import load_surrogate
 from trajopt.transcription.problem import build_problem
 from trajopt.transcription.scaling import force_scale, scaled_nlp, variable_scales
 from trajopt.transcription.solve import SolveOptions, solve
+from trajopt.transcription.surrogate_binding import load_surrogate
 from trajopt.transcription.tasks import get_task
 
 

@@ -4,7 +4,7 @@ Reduced form (default): the planning cost (ensemble mean − κ·spread − trus
 as callbacks with explicit derivatives (:mod:`trajopt.transcription.reduced_cost`). Lifted
 form: one network, each hidden layer a block of variables tied by equalities
 (:func:`~surrogate.network.casadi_export.lifted_mlp`). Binding a checkpoint to a loaded robot
-and evaluating it numerically is :mod:`trajopt.transcription.surrogate_binding` (re-exported here).
+and evaluating it numerically is :mod:`trajopt.transcription.surrogate_binding`.
 """
 
 from __future__ import annotations
@@ -22,16 +22,9 @@ from trajopt.transcription.objectives.base import (
     torque_cost,
 )
 from trajopt.transcription.reduced_cost import ReducedCost, reduced_nlp
-from trajopt.transcription.surrogate_binding import (  # noqa: F401 (re-exported for the planners)
-    feature_spec,
-    load_surrogate,
-    predict_trajectory,
-    state_features,
-    trajectory_features,
-)
 
 DEFAULT_MOTION_WEIGHT = 0.0
-"""The motion term is off for the learned cost: 1e-2 did not cut its iterations (``docs/DESIGN.md`` §4.2)."""
+"""The motion term is off for the learned cost (why: ``docs/DESIGN.md`` §4.2)."""
 
 
 class SufSurrogate(Objective):
