@@ -118,7 +118,8 @@ def plan_5(tmp_path_factory):
 
 def test_plan_prints_the_tolerance_of_its_limit_violations(plan_5):
     _, printed = plan_5
-    assert "| limit violations (q, v, τ), tolerance max(2e-08, 1e-08·|limit|) |" in printed
+    assert "| largest limit overshoot (q, v, τ); a violation only above max(2e-08, 1e-08·abs(limit)) |" \
+        in printed
 
 
 def test_summary_json_has_a_format_and_each_statistic_once(plan_5):

@@ -57,15 +57,16 @@ def _check_rows(j) -> list[tuple]:
         text = f"{len(bad)} of {len(results)}; first: knot {k}, {why}"
         return [(f"knots without {what} (not in the min / mean / max)", text.replace("|", "\\|"))]
 
+    contacts = any(s.contacts for s in j.states)
     rows = [
         ("max dynamics defect (Pinocchio RNEA) [N, N·m]", v.dynamics_defect),
         ("max configuration defect", v.configuration_defect),
         ("one-step re-simulation gap (Pinocchio ABA) [m/s]", v.resimulation_gap),
-        ("max pyramid row a·λ [N]", v.pyramid_violation),
-        ("max stance-foot drift [m]", v.foot_drift),
+        ("max pyramid row a·λ [N]", v.pyramid_violation if contacts else "- (no contacts)"),
+        ("max stance-foot drift [m]", v.foot_drift if contacts else "- (no contacts)"),
         ("max EE task error [m]", v.ee_error),
-        (f"limit violations (q, v, τ), tolerance max({VIOLATION_TOL:g}, {VIOLATION_RTOL:g}·|limit|)",
-         ", ".join(f"{x:.2g}" for x in v.limit_violation.values())),
+        (f"largest limit overshoot (q, v, τ); a violation only above max({VIOLATION_TOL:g}, "
+         f"{VIOLATION_RTOL:g}·abs(limit))", ", ".join(f"{x:.3g}" for x in v.limit_violation.values())),
         ("exact SUF min / mean / max [N]", f"{stats['min']:.2f} / {stats['mean']:.2f} / {stats['max']:.2f}"),
         *failed(j.affine_results, "an exact SUF"),
         ("true SUF ρ* min / mean / max [N] (certified lower bound)",
@@ -75,7 +76,7 @@ def _check_rows(j) -> list[tuple]:
     if j.prediction is not None:
         err = j.prediction_error
         rows.append(("surrogate prediction mean [N] (not the SUF)", f"{np.nanmean(j.prediction):.2f}"))
-        rows.append((f"surrogate ({j.target} SUF) error ρ̂ − exact mean / max |·| [N]",
+        rows.append((f"surrogate ({j.target} SUF) error ρ̂ − exact mean / max abs [N]",
                      f"{np.nanmean(err):+.2f} / {np.nanmax(np.abs(err)):.2f}"))  # fmt: skip
     return rows
 
@@ -175,7 +176,7 @@ def _report(args, robot, task, chain, surrogate) -> int:
         f"{robot.name} · {task.name} · {args.objective} · {chain[-1].problem.knots} knots "
         f"({args.dynamics} dynamics)\n"
     )
-    rows = [(r.objective, r.problem.knots, r.status, r.iterations, r.wall_time, r.setup_time, m)
+    rows = [(r.objective, r.problem.knots, r.status, r.iterations, r.wall_time, r.setup_time, f"{m:.2f}")
             for r, m in zip(chain, chain_suf)]  # fmt: skip
     header = ("solve", "knots", "status", "iterations", "IPOPT time [s]", "set-up [s]", "exact SUF mean [N]")
     print(markdown_table(header,

@@ -64,12 +64,12 @@ def _result_rows(state, result, true, residual: float) -> list[tuple]:
         ("status", result.status),
         ("frame", result.frame),
         ("contacts", " ".join(result.contacts) or "-"),
-        ("mu", state.mu),
+        ("mu", state.mu if result.contacts else "- (no contacts)"),
         ("iterations", result.iterations),
         ("Clarabel status, duality gap [N]", f"{result.solver_status or '-'}, {result.duality_gap:.2e}"),
         ("primal / dual residual", f"{result.primal_residual:.2e} / {result.dual_residual:.2e}"),
         ("Clarabel solve time [ms]", result.solve_time * 1e3),
-        ("total time [ms]", result.wall_time * 1e3),
+        ("affine SUF total time [ms]", result.wall_time * 1e3),
         ("static equilibrium residual [N, N·m]", f"{residual:.3g}"),
     ]
     if true is not None:
