@@ -64,7 +64,7 @@ def summary(chain: list[TrajOptResult], judgement: Judgement, chain_suf: list[fl
         "status": result.status,
         "success": result.success,
         "iterations": result.iterations,
-        "wall_time": result.wall_time,
+        "ipopt_time": result.wall_time,
         "setup_time": result.setup_time,
         "time_per_iteration": result.time_per_iteration,
         "cost": result.cost,
@@ -81,7 +81,7 @@ def summary(chain: list[TrajOptResult], judgement: Judgement, chain_suf: list[fl
                 "knots": r.problem.knots if r.problem is not None else None,
                 "status": r.status,
                 "iterations": r.iterations,
-                "wall_time": r.wall_time,
+                "ipopt_time": r.wall_time,
                 "exact_suf_mean": m,
             }
             for r, m in zip(chain, chain_suf)
