@@ -158,8 +158,8 @@ def _best_forces(robot, state, frame) -> dict:
 def register(sub, bench_sub) -> None:
     """Add ``suf suf``."""
     p = sub.add_parser("suf", help="affine SUF of the nominal stance or of a state JSON")
-    p.add_argument("--robot", help=f"{ROBOT_HELP} (default: the robot a --json file given as --state names, "
-                   f"else {DEFAULT_ROBOT})")  # fmt: skip
+    p.add_argument("--robot", help=f"{ROBOT_HELP} (default: the robot named in a --state file that "
+                   f"--json wrote, else {DEFAULT_ROBOT})")  # fmt: skip
     p.add_argument("--state", help="JSON with q and optional tau, lam, contacts, mu, normals, or the file "
                    "--json writes; without tau, forces and torques come from static equilibrium")  # fmt: skip
     p.add_argument("--contacts", help="comma-separated contact frames (default: all)")
