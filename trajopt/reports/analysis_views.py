@@ -9,7 +9,7 @@ import numpy as np
 
 from trajopt.model.robots import Robot, frame_index
 from trajopt.reports.analysis import Analysis
-from trajopt.reports.figures import check_format, legend_below, plain_log_y, pyplot
+from trajopt.reports.figures import INTERVAL_START_LABEL, check_format, legend_below, plain_log_y, pyplot
 from trajopt.reports.plan_files import suf_band_figure
 from trajopt.reports.viewer import SPHERE_M_PER_N
 from trajopt.transcription.trajectory import Trajectory
@@ -21,7 +21,7 @@ def _time_plot(draw, ylabel: str, title: str, path: Path, ncol: int = 2) -> Path
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=130, layout="constrained")
     ax.set_axisbelow(True)
     draw(ax)
-    ax.set_xlabel("time [s]")
+    ax.set_xlabel(INTERVAL_START_LABEL)
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)

@@ -13,6 +13,9 @@ from pathlib import Path
 
 from surrogate.files import commit_file, temporary_sibling
 
+INTERVAL_START_LABEL = "interval start [s] (knots 0 … M−2, each with its τ and λ)"
+"""The time axis of a per-knot judgement: the SUF is judged at each interval's first knot."""
+
 FIGURE_FORMATS = ("png", "pdf", "svg")
 """The formats a figure can be written in (the suffix of its file)."""
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from trajopt import __version__
-from trajopt.reports.figures import check_format, legend_below, pyplot
+from trajopt.reports.figures import INTERVAL_START_LABEL, check_format, legend_below, pyplot
 from trajopt.transcription.judge import Judgement
 from trajopt.transcription.solve import TrajOptResult
 
@@ -129,7 +129,7 @@ def suf_band_figure(t: np.ndarray, affine: np.ndarray, bounds: np.ndarray, title
     wax.bar(t, width, width=0.6 * step, color="C2", alpha=0.7)
     wax.set_ylim(0.0, max(0.01, 1.15 * width.max()))
     wax.set_ylabel("ρ* band\nwidth [N]", fontsize=8)
-    wax.set_xlabel("interval start [s] (knots 0 … M−2, each with its τ and λ)")
+    wax.set_xlabel(INTERVAL_START_LABEL)
     for a in (ax, wax):
         a.grid(alpha=0.3)
     legend_below(fig, [ax], ncol=2)
