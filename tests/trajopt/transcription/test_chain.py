@@ -77,6 +77,6 @@ def test_a_refined_plan_keeps_the_configured_form(panda):
     surrogate = load_surrogate(panda, "checkpoints/panda")
     surrogate = surrogate.with_planning(kappa=0.0, trust_weight=0.0, members=1)
     lifted = ConfiguredObjective("suf-surrogate", surrogate=surrogate, form="lifted")
-    refined = plan(panda, get_task("arm-line"), lifted, mesh=(5, 9))
-    assert [r.problem.knots for r in refined.levels] == [5, 9]
+    refined = plan(panda, get_task("arm-line"), lifted, mesh=(4, 6))
+    assert [r.problem.knots for r in refined.levels] == [4, 6]
     assert all(r.success and "surrogate_z0" in r.problem.layout for r in refined.levels)
