@@ -15,6 +15,8 @@ import numpy as np
 
 from trajopt.model.robots import Robot
 from trajopt.model.symbolic import SymbolicRobot
+from trajopt.transcription.knots.function import KnotFunction
+from trajopt.transcription.knots.store import KnotFunctions
 from trajopt.transcription.tasks import Task
 
 if TYPE_CHECKING:
@@ -49,12 +51,28 @@ class Block:
         return (self.stop - self.start) // max(len(self.knots), 1)
 
 
+@dataclass(frozen=True)
+class MappedCall:
+    """Rows from ``start`` on: ``function`` at each column of ``vertcat(args)`` (entries of the variables)."""
+
+    name: str
+    start: int
+    function: KnotFunction
+    args: tuple[ca.MX, ...]
+
+
 class Builder:
-    """Accumulates variables, constraints and their bounds, in order."""
+    """Accumulates variables, constraints and their bounds, in order.
+
+    Rows are either mapped knot functions (:meth:`constrain_mapped`, kept in ``mapped``) or
+    plain expressions (:meth:`constrain`, kept in ``remainder`` as ``(first row, expression)``).
+    """
 
     def __init__(self):
         self.vars, self.layout, self.offset = [], {}, 0
         self.g, self.lbg, self.ubg, self.blocks, self.rows = [], [], [], [], 0
+        self.mapped: list[MappedCall] = []
+        self.remainder: list[tuple[int, ca.MX]] = []
 
     def variable(self, name: str, rows: int, cols: int) -> ca.MX:
         """A new ``rows × cols`` variable block (stored column-major)."""
@@ -71,10 +89,30 @@ class Builder:
 
         With ``knots``, ``expr`` has one column per knot (or is already their stacked columns).
         """
+        start = self._add(name, expr, lb, ub, knots, point, costate_rows)
+        if start is not None:
+            self.remainder.append((start, ca.vec(expr)))
+
+    def constrain_mapped(self, name: str, function: KnotFunction, args: Sequence[ca.MX], lb, ub,
+                         knots: Sequence[int], point: bool = False,
+                         costate_rows: tuple[int, int] = (0, 0)) -> None:  # fmt: skip
+        """``lb ≤ function(z_k) ≤ ub`` at every knot of ``knots``; ``z_k``: column ``k`` of ``vertcat(args)``.
+
+        Each argument has one column per knot and must be entries of the variables (their
+        positions index the knot's inputs, :mod:`trajopt.transcription.knots.assembly`).
+        """
+        args = tuple(args)
+        expr = function.value.map(len(knots))(ca.vertcat(*args))
+        start = self._add(name, expr, lb, ub, knots, point, costate_rows)
+        if start is not None:
+            self.mapped.append(MappedCall(name, start, function, args))
+
+    def _add(self, name, expr, lb, ub, knots, point, costate_rows) -> int | None:
+        """Append the rows; their first row, or None for an empty block."""
         expr = ca.vec(expr)
         n = expr.shape[0]
         if n == 0:
-            return
+            return None
         if knots and n % len(knots):
             raise ValueError(f"constraint block {name!r}: {n} rows do not split over {len(knots)} knots")
         self.g.append(expr)
@@ -84,6 +122,7 @@ class Builder:
             Block(name, self.rows, self.rows + n, tuple(int(k) for k in knots), point, costate_rows)
         )
         self.rows += n
+        return self.rows - n
 
 
 def stance_groups(
@@ -112,6 +151,8 @@ class Context:
     dynamics: str
     objective: ConfiguredObjective
     """The objective being transcribed, with its own settings (and, for a learned cost, its surrogate)."""
+    functions: KnotFunctions
+    """The plan's knot functions (built once, shared by its solves)."""
     extra: dict = field(default_factory=dict)
     """Variables an objective adds (for example ``rho`` and ``K``), by name."""
 

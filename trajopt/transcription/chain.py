@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from surrogate.errors import InvalidTask, PlanFailed
 from trajopt.model.robots import Robot
 from trajopt.transcription.initial_guess import warm_start
+from trajopt.transcription.knots.store import KnotFunctions
 from trajopt.transcription.objectives.configured import ConfiguredObjective
 from trajopt.transcription.problem import build_problem
 from trajopt.transcription.refine import interpolate_duals, refined_start
@@ -79,6 +80,7 @@ def plan(
     refine_start: str = "duals",
     dynamics: str = "inverse",
     options: SolveOptions | None = None,
+    functions: KnotFunctions | None = None,
 ) -> ChainResult:
     """Plan ``task`` with ``objective``; :class:`~surrogate.errors.PlanFailed` at the first failed solve.
 
@@ -87,26 +89,28 @@ def plan(
     ``refine_start`` says (one of :data:`REFINE_STARTS`). ``start_from``: an earlier plan of
     the same task on the first mesh whose final solve warm-starts the objective in place of
     its chain; its steps open this plan's. ``options`` hold for every solve this call runs.
+    ``functions``: the knot functions every solve shares (default: a new store for ``robot``).
     """
     configured = ConfiguredObjective.plain(objective)
     levels = mesh_levels(mesh)
     if refine_start not in REFINE_STARTS:
         raise InvalidTask(f"a refined level starts from one of {REFINE_STARTS}, got {refine_start!r}")
     begun = time.perf_counter()
+    functions = functions if functions is not None else KnotFunctions.for_robot(robot)
     result = ChainResult(configured)
     if start_from is None:
         for name in configured.objective.chain:
             previous = result.steps[-1] if result.steps else None
             result.steps.append(_stage(robot, task, ConfiguredObjective(name), previous, levels[0], dynamics,
-                                       options))  # fmt: skip
+                                       options, functions))  # fmt: skip
     else:
         result.steps.extend(start_from.steps)
     previous = result.steps[-1] if result.steps else None
-    result.levels.append(_stage(robot, task, configured, previous, levels[0], dynamics, options))
+    result.levels.append(_stage(robot, task, configured, previous, levels[0], dynamics, options, functions))
     result.steps.append(result.levels[-1])
     for knots in levels[1:]:
         result.steps += _refined(robot, task, configured, result.steps[-1], knots, dynamics, options,
-                                 refine_start)  # fmt: skip
+                                 refine_start, functions)  # fmt: skip
         result.levels.append(result.steps[-1])
     result.wall_time = time.perf_counter() - begun
     return result
@@ -119,9 +123,10 @@ def _checked(result: TrajOptResult) -> TrajOptResult:
 
 
 def _stage(robot: Robot, task: Task, objective: ConfiguredObjective, previous: TrajOptResult | None,
-           knots: int | None, dynamics: str, options: SolveOptions | None) -> TrajOptResult:  # fmt: skip
+           knots: int | None, dynamics: str, options: SolveOptions | None,
+           functions: KnotFunctions) -> TrajOptResult:  # fmt: skip
     """One solve of the chain, warm-started from ``previous`` (on the same mesh) when there is one."""
-    problem = build_problem(robot, task, objective, knots, dynamics)
+    problem = build_problem(robot, task, objective, knots, dynamics, functions)
     if previous is not None and previous.problem is not None and previous.problem.knots != problem.knots:
         raise InvalidTask(f"a plan on {problem.knots} knots cannot start from one on "
                           f"{previous.problem.knots}")  # fmt: skip
@@ -129,11 +134,12 @@ def _stage(robot: Robot, task: Task, objective: ConfiguredObjective, previous: T
 
 
 def _refined(robot: Robot, task: Task, objective: ConfiguredObjective, previous: TrajOptResult, knots: int,
-             dynamics: str, options: SolveOptions | None, start: str) -> list[TrajOptResult]:  # fmt: skip
+             dynamics: str, options: SolveOptions | None, start: str,
+             functions: KnotFunctions) -> list[TrajOptResult]:  # fmt: skip
     """The objective on ``knots`` from the coarser ``previous``, after its restoration (``restore``)."""
-    problem = build_problem(robot, task, objective, knots, dynamics)
+    problem = build_problem(robot, task, objective, knots, dynamics, functions)
     if start == "restore":
-        feasible = build_problem(robot, task, "feasible", knots, dynamics)
+        feasible = build_problem(robot, task, "feasible", knots, dynamics, functions)
         restored = _checked(solve(feasible, options, refined_start(feasible, previous)))
         return [restored, _checked(solve(problem, options, warm_start(problem, restored)))]
     x0 = refined_start(problem, previous)

@@ -26,6 +26,8 @@ from trajopt.transcription.builder import Block, Builder, Context, stance_groups
 from trajopt.transcription.constraints.contacts import constrain_feet, constrain_friction
 from trajopt.transcription.constraints.dynamics import DYNAMICS, constrain_dynamics
 from trajopt.transcription.constraints.end_effector import constrain_end_effector
+from trajopt.transcription.knots.assembly import MappedRows, selection_index
+from trajopt.transcription.knots.store import KnotFunctions
 from trajopt.transcription.objectives.configured import SURROGATE_FORMS as SURROGATE_FORMS
 from trajopt.transcription.objectives.configured import ConfiguredObjective
 from trajopt.transcription.tasks import Task
@@ -62,6 +64,13 @@ class TrajOptProblem:
     """The objective's own settings (for example ``directions`` of ``suf-vertex``)."""
     info: dict = field(default_factory=dict)
     """What an objective keeps for its warm start (for example ``lift``: ``x ↦`` lifted layers)."""
+    functions: KnotFunctions | None = None
+    """The knot functions the mapped rows use, and how they are evaluated."""
+    mapped: list[MappedRows] = field(default_factory=list)
+    """The rows of ``g`` that are knot functions mapped over knots."""
+    remainder_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """The other rows of ``g``, in order; :attr:`remainder` holds them as one expression."""
+    remainder: ca.MX = field(default_factory=lambda: ca.MX(0, 1))
 
     @property
     def knots(self) -> int:
@@ -102,12 +111,14 @@ def build_problem(
     objective: ConfiguredObjective | str = "torque",
     knots: int | None = None,
     dynamics: str = "inverse",
+    functions: KnotFunctions | None = None,
 ) -> TrajOptProblem:
     """Transcribe ``task`` for ``robot`` with ``objective`` into a :class:`TrajOptProblem`.
 
     ``objective``: a :class:`~trajopt.transcription.objectives.configured.ConfiguredObjective`
     (its settings, and for ``suf-surrogate`` its surrogate, made for the same robot), or a
-    registered name with no settings.
+    registered name with no settings. ``functions``: the plan's knot functions (default: a
+    new store for ``robot``, evaluated as ``$SUF_KNOT_EVALUATION`` says).
     """
     start = time.perf_counter()
     configured = ConfiguredObjective.plain(objective)
@@ -126,10 +137,11 @@ def build_problem(
     except ValueError as exc:
         raise InvalidTask(str(exc)) from exc
 
+    functions = functions if functions is not None else KnotFunctions.for_robot(robot)
     b = Builder()
     Q, V = b.variable("q", nq, M), b.variable("v", nv, M)
     T, L = b.variable("tau", nj, M - 1), b.variable("lam", 3 * len(contacts), M - 1)
-    ctx = Context(robot, task, SymbolicRobot(robot), b, Q, V, T, L, mu, dynamics, configured)
+    ctx = Context(robot, task, SymbolicRobot(robot), b, Q, V, T, L, mu, dynamics, configured, functions)
     obj.declare(ctx)
     F = b.variable("footholds", 2, len(contacts)) if task.free_footholds > 0 else None
     for stance, ks in stance_groups(range(M - 1), ctx.stance_of).items():
@@ -150,12 +162,19 @@ def build_problem(
         g=ca.vertcat(*b.g), lbx=np.full(b.offset, -np.inf), ubx=np.full(b.offset, np.inf),
         lbg=np.concatenate(b.lbg), ubg=np.concatenate(b.ubg), x0=np.zeros(b.offset),
         layout=b.layout, blocks=b.blocks, q_init=q_init, normals=normals, mu=mu, ee_targets=ee_targets,
-        options=configured.options, info=info,
+        options=configured.options, info=info, functions=functions,
+        mapped=[MappedRows(m.name, m.start, m.function, selection_index(x, m.args)) for m in b.mapped],
+        remainder_rows=_remainder_rows(b), remainder=ca.vertcat(*[expr for _, expr in b.remainder]),
     )  # fmt: skip
     _set_bounds(problem, feet0)
     obj.set_bounds(problem)
     problem.build_time = time.perf_counter() - start
     return problem
+
+
+def _remainder_rows(b: Builder) -> np.ndarray:
+    rows = [np.arange(start, start + expr.shape[0]) for start, expr in b.remainder]
+    return np.concatenate(rows).astype(np.int64) if rows else np.zeros(0, dtype=np.int64)
 
 
 def _set_bounds(p: TrajOptProblem, feet0: np.ndarray) -> None:

@@ -21,7 +21,7 @@ from surrogate.errors import require
 from trajopt.defaults import DEFAULTS
 from trajopt.model.contacts import stance_mask
 from trajopt.transcription.initial_guess import cold_start
-from trajopt.transcription.objectives import get_objective
+from trajopt.transcription.nlp import nlp_of
 from trajopt.transcription.problem import TrajOptProblem
 from trajopt.transcription.scaling import scaled_nlp, variable_scales
 from trajopt.transcription.trajectory import Trajectory
@@ -149,8 +149,7 @@ def _solver(problem: TrajOptProblem, options: SolveOptions, scales: np.ndarray,
         "expand": options.expand,
         **{f"ipopt.{name}": value for name, value in options.ipopt},
     }
-    custom = get_objective(problem.objective).solver_setup(problem)
-    nlp, extra = custom if custom is not None else ({"x": problem.x, "f": problem.f, "g": problem.g}, {})
+    nlp, extra = nlp_of(problem)
     if options.scale_variables:
         nlp, extra = scaled_nlp(nlp, extra, scales)
     return ca.nlpsol("trajopt", "ipopt", nlp, {**opts, **extra})
@@ -246,6 +245,8 @@ def solve(
         )
         options = replace(options, ipopt=WARM_START_IPOPT + tuple(options.ipopt))
     start = time.perf_counter()
+    compiled = problem.functions.compile() if problem.functions is not None else []
+    compile_time = time.perf_counter() - start
     s = variable_scales(problem) if options.scale_variables else np.ones(problem.x.shape[0])
     seen: list = []  # Ctrl-C during the solve (see _ctrl_c_recorded)
     stop = _StopOnCtrlC(problem.x.shape[0], problem.g.shape[0], seen)
@@ -271,6 +272,7 @@ def solve(
     )
     blocks = {name: problem.unpack(x, name) for name in problem.layout}
     timings = {k: v for k, v in stats.items() if k.startswith("t_wall_") or k.startswith("n_call_")}
+    timings["compile"], timings["compiled"] = compile_time, compiled
     return TrajOptResult(
         task=problem.task.name, objective=problem.objective, status=stats["return_status"],
         success=stats["return_status"] in SUCCESS, iterations=int(stats["iter_count"]), wall_time=wall,

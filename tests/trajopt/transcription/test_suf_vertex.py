@@ -79,7 +79,7 @@ def test_the_problem_has_one_recourse_per_vertex_and_foot(anymal):
     problem = build_problem(anymal, get_task("pick-place"), vertex, knots=6)
     assert problem.layout["recourse"][1] == (3 * 4 * 42, 5) and problem.options == {"directions": 42}
     names = {b.name for b in problem.blocks}
-    assert {"vertex-base", "vertex-torque", "vertex-friction"} <= names
+    assert "vertex" in names
 
 
 def test_options_are_checked(anymal):

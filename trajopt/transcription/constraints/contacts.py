@@ -51,13 +51,21 @@ def frame_positions(sym: SymbolicRobot, frames: tuple[str, ...]) -> ca.Function:
     return ca.Function("positions", [q], [ca.vertcat(*out)])
 
 
+def frame_offsets(sym: SymbolicRobot, frames: tuple[str, ...], target: np.ndarray) -> ca.Function:
+    """World positions of several frames, stacked, less ``target``."""
+    positions = frame_positions(sym, frames)
+    q = ca.SX.sym("q", sym.nq)
+    return ca.Function("offsets", [q], [positions(q) - ca.DM(target)])
+
+
 def constrain_friction(
     c: Context, stance: tuple[str, ...], ks: list[int], lam: ca.MX, normals: np.ndarray
 ) -> None:
     """Stance forces of the intervals ``ks`` inside their pyramids."""
     if stance:
-        pyr = contact_constraints(c.sym, stance, normals, c.mu).map(len(ks))
-        c.b.constrain(f"friction {'+'.join(stance)}", pyr(c.Q[:, ks], lam), -np.inf, 0.0, knots=ks)
+        pyr = c.functions.get("pyramids", {"stance": stance, "normals": normals, "mu": c.mu},
+                              lambda: contact_constraints(c.sym, stance, normals, c.mu))  # fmt: skip
+        c.b.constrain_mapped(f"friction {'+'.join(stance)}", pyr, (c.Q[:, ks], lam), -np.inf, 0.0, knots=ks)
 
 
 def constrain_feet(c: Context, feet0: np.ndarray, footholds: ca.MX | None) -> None:
@@ -68,11 +76,13 @@ def constrain_feet(c: Context, feet0: np.ndarray, footholds: ca.MX | None) -> No
     for stance, ks in stance_groups(foot_knots, c.stance_of).items():
         if not stance:
             continue
-        pos = frame_positions(c.sym, stance).map(len(ks))(c.Q[:, ks])
         if F is None:
             target = np.concatenate([feet0[contacts.index(f)] for f in stance])
-            c.b.constrain("stance feet", pos - np.tile(target[:, None], (1, len(ks))), 0.0, 0.0, knots=ks)
+            offsets = c.functions.get("stance_feet", {"stance": stance, "target": target},
+                                      lambda: frame_offsets(c.sym, stance, target))  # fmt: skip
+            c.b.constrain_mapped("stance feet", offsets, (c.Q[:, ks],), 0.0, 0.0, knots=ks)
             continue
+        pos = frame_positions(c.sym, stance).map(len(ks))(c.Q[:, ks])
         rows = []
         for i, foot in enumerate(stance):
             ci = contacts.index(foot)

@@ -70,6 +70,13 @@ class Objective:
         """The NLP dict and ``nlpsol`` options, when the objective supplies its own derivatives."""
         return None
 
+    def knot_cost(self, problem) -> tuple[ca.MX, object]:
+        """The cost as an expression that expands to SX, and a term with its own derivatives (or None).
+
+        Used when the NLP is assembled from knot functions (:mod:`trajopt.transcription.nlp`).
+        """
+        return problem.f, None
+
     def complete(self, problem, x0: np.ndarray) -> np.ndarray:
         """Set variables that follow from the others at ``x0`` (for example lifted layers)."""
         return x0

@@ -58,13 +58,15 @@ class SufExact(Objective):
 
     def constrain_interval(self, c, stance, ks, lam, normals):
         """§3.1 at the knots ``ks``, its cones in the ``cone_form`` option's form."""
-        robot = c.robot
-        suf = suf_constraints(c.sym, stance, normals, c.mu, robot.spec.ee_frame, cone_form_of(c.options))
-        n_base_rows, n_rows = 3 * robot.n_base, suf.size1_out(0)
+        robot, form = c.robot, cone_form_of(c.options)
+        parts = {"stance": stance, "normals": normals, "mu": c.mu, "frame": robot.spec.ee_frame, "form": form}
+        suf = c.functions.get("suf", parts, lambda: suf_constraints(c.sym, stance, normals, c.mu,
+                                                                    robot.spec.ee_frame, form))  # fmt: skip
+        n_base_rows, n_rows = 3 * robot.n_base, suf.n_out
         lb = np.r_[np.zeros(n_base_rows), np.full(n_rows - n_base_rows, -np.inf)]
         K = c.extra["K"][k_rows(robot.spec.contact_frames, stance), :][:, ks]
-        out = suf.map(len(ks))(c.Q[:, ks], c.T[:, ks], lam, c.extra["rho"][:, ks], K)
-        c.b.constrain("suf", out, np.tile(lb, len(ks)), np.zeros(n_rows * len(ks)), knots=ks)
+        args = (c.Q[:, ks], c.T[:, ks], lam, c.extra["rho"][:, ks], K)
+        c.b.constrain_mapped("suf", suf, args, np.tile(lb, len(ks)), np.zeros(n_rows * len(ks)), knots=ks)
 
     def cost(self, c):
         """``−Σ ρ_k/(M−1)`` plus the torque regulariser and ``motion_weight`` × the motion cost."""

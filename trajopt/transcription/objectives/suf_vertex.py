@@ -16,6 +16,7 @@ from trajopt.model.contacts import stance_rows
 from trajopt.suf.affine import SufBatchSolver
 from trajopt.suf.vertex import DIRECTION_COUNTS, geodesic_polytope
 from trajopt.transcription.constraints.vertex import vertex_constraints
+from trajopt.transcription.knots.function import stacked
 from trajopt.transcription.objectives.base import TORQUE_REGULARISER, Objective, torque_cost
 
 RECOURSE_REGULARISER = 1e-4
@@ -55,16 +56,20 @@ class SufVertex(Objective):
         c.extra["recourse"] = c.b.variable("recourse", 3 * nc * N, M - 1)
 
     def constrain_interval(self, c, stance, ks, lam, normals):
-        """Base balance, torque limits and pyramids of every vertex force at the knots ``ks``."""
+        """Base balance, torque limits and pyramids of every vertex force at the knots ``ks`` (one block)."""
         robot, N = c.robot, directions_of(c.options)
         vertices = geodesic_polytope(DIRECTION_COUNTS[N]).vertices
-        fn = vertex_constraints(c.sym, stance, normals, c.mu, robot.spec.ee_frame, vertices)
+        parts = {"stance": stance, "normals": normals, "mu": c.mu, "frame": robot.spec.ee_frame, "vertices": vertices}
+        fn = c.functions.get("vertex", parts, lambda: stacked(vertex_constraints(
+            c.sym, stance, normals, c.mu, robot.spec.ee_frame, vertices)))  # fmt: skip
         D = c.extra["recourse"][recourse_rows(robot.spec.contact_frames, stance, N), :][:, ks]
-        base, torque, friction = fn.map(len(ks))(c.Q[:, ks], c.T[:, ks], lam, c.extra["rho"][:, ks], D)
-        c.b.constrain("vertex-base", base, 0.0, 0.0, knots=ks)
-        tau_max = np.tile(robot.tau_max, N * len(ks))
-        c.b.constrain("vertex-torque", torque, -tau_max, tau_max, knots=ks)
-        c.b.constrain("vertex-friction", friction, -np.inf, 0.0, knots=ks)
+        n_base, n_torque = 3 * robot.n_base * N, robot.nj * N
+        n_friction = fn.n_out - n_base - n_torque
+        tau_max = np.tile(robot.tau_max, N)
+        lb = np.r_[np.zeros(n_base), -tau_max, np.full(n_friction, -np.inf)]
+        ub = np.r_[np.zeros(n_base), tau_max, np.zeros(n_friction)]
+        args = (c.Q[:, ks], c.T[:, ks], lam, c.extra["rho"][:, ks], D)
+        c.b.constrain_mapped("vertex", fn, args, np.tile(lb, len(ks)), np.tile(ub, len(ks)), knots=ks)
 
     def cost(self, c):
         """``−Σ ρ_k/(M−1)`` plus the torque and recourse regularisers."""

@@ -1,0 +1,67 @@
+"""The NLP assembled from per-knot functions against CasADi's own derivatives of the whole problem."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from trajopt.transcription.knots.store import KnotFunctions
+from trajopt.transcription.nlp import nlp_of
+from trajopt.transcription.objectives.configured import ConfiguredObjective
+from trajopt.transcription.problem import build_problem
+from trajopt.transcription.tasks import get_task
+
+
+def _reference(problem):
+    """g, its Jacobian and the Lagrangian's Hessian (upper triangle) by CasADi AD of the expanded graph."""
+    x = ca.SX.sym("x", problem.x.shape[0])
+    f, g = ca.Function("fg", [problem.x], [problem.f, problem.g]).expand()(x)
+    lf, lg = ca.SX.sym("lf"), ca.SX.sym("lg", g.shape[0])
+    H = ca.triu(ca.hessian(lf * f + ca.dot(lg, g), x)[0])
+    return ca.Function("ref", [x, lf, lg], [f, ca.gradient(f, x), g, ca.jacobian(g, x), H])
+
+
+CASES = [
+    ("anymal_kinova", "pick-place", "suf-exact", {}),
+    ("anymal_kinova", "leg-lift", "suf-vertex", {"directions": 12}),
+    ("anymal_kinova", "footstep", "suf-exact", {}),
+    ("panda", "arm-line", "suf-exact", {"cone_form": "squared"}),
+    ("anymal_kinova", "pick-place", "torque", {}),
+]
+
+
+@pytest.mark.parametrize("robot_name,task,objective,options", CASES)
+def test_assembled_derivatives_equal_casadi_ad(robot_name, task, objective, options, request):
+    robot = request.getfixturevalue("anymal") if robot_name == "anymal_kinova" else request.getfixturevalue(
+        "panda")
+    functions = KnotFunctions.for_robot(robot, "virtual-machine")
+    problem = build_problem(robot, get_task(task), ConfiguredObjective(objective, options), knots=5,
+                            functions=functions)
+    assert problem.mapped, "the heavy rows are mapped knot functions"
+    nlp, opts = nlp_of(problem)
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=problem.x.shape[0])
+    lf, lg = 0.7, rng.normal(size=problem.g.shape[0])
+    f_ref, grad_ref, g_ref, J_ref, H_ref = _reference(problem)(x, lf, lg)
+    f, grad = opts["grad_f"](x, [])
+    g, J = opts["jac_g"](x, [])
+    H = opts["hess_lag"](x, [], lf, lg)
+    g_nlp = ca.Function("g", [nlp["x"]], [nlp["g"]])(x)
+    scale = 1.0 + float(np.abs(np.array(H_ref)).max())
+    assert float(f) == pytest.approx(float(f_ref), rel=1e-12, abs=1e-12)
+    np.testing.assert_allclose(np.array(grad).ravel(), np.array(grad_ref).ravel(), rtol=1e-11, atol=1e-11)
+    np.testing.assert_allclose(np.array(g), np.array(g_ref), rtol=1e-11, atol=1e-9)
+    np.testing.assert_allclose(np.array(g_nlp), np.array(g_ref), rtol=1e-11, atol=1e-9)
+    np.testing.assert_allclose(np.array(ca.densify(J)), np.array(ca.densify(J_ref)), rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(np.array(ca.densify(H)), np.array(ca.densify(H_ref)), rtol=1e-9,
+                               atol=1e-12 * scale)
+
+
+def test_a_mapped_argument_must_select_variables(anymal):
+    from trajopt.transcription.knots.assembly import selection_index
+
+    x = ca.MX.sym("x", 4)
+    assert selection_index(x, [x[[2, 0]], x[[1]]]).ravel().tolist() == [2, 0, 1]
+    with pytest.raises(ValueError, match="entries of the variables"):
+        selection_index(x, [2 * x[[0]]])
+    with pytest.raises(ValueError, match="entries of the variables"):
+        selection_index(x, [x[[0]] + 1])

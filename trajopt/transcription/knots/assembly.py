@@ -1,0 +1,162 @@
+"""The NLP handed to IPOPT from per-knot functions (``docs/DESIGN.md`` §4.3).
+
+The constraint rows are the mapped blocks (a :class:`MappedRows` each: one knot function at
+every column of an index matrix into ``x``) and the remainder (the few rows written as
+plain expressions: single-knot targets, free footholds, lifted layers), expanded to SX as
+before. The constraint Jacobian and the Hessian of the Lagrangian are index gathers of
+the mapped functions' own derivatives, one column per knot, plus the remainder's, so no
+symbolic work grows with the knots: ``nlpsol`` receives ``jac_g``, ``hess_lag`` and
+``grad_f`` and differentiates nothing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from trajopt.transcription.knots.function import KnotFunction
+
+
+@dataclass(frozen=True)
+class MappedRows:
+    """Rows ``[start, start + n_out · knots)`` of ``g``: ``function`` at each column of ``index``."""
+
+    name: str
+    start: int
+    function: KnotFunction
+    index: np.ndarray
+    """(n_in, knots) entries of ``x`` that make each knot's input ``z``."""
+
+    @property
+    def stop(self) -> int:
+        """One past the last row."""
+        return self.start + self.function.n_out * self.index.shape[1]
+
+
+@dataclass(frozen=True)
+class CostTerm:
+    """A cost term with its own derivatives, as MX of ``x``: value, gradient, Hessian nonzeros."""
+
+    value: ca.MX
+    gradient: ca.MX
+    hessian: ca.MX
+    """Nonzeros of the upper triangle, at :attr:`hessian_rows`, :attr:`hessian_cols` of ``x``."""
+    hessian_rows: np.ndarray
+    hessian_cols: np.ndarray
+
+
+def selection_index(x: ca.MX, args: Sequence[ca.MX]) -> np.ndarray:
+    """``index`` with ``vertcat(args) = x[index]``; ValueError unless each argument selects entries of ``x``."""
+    stacked = ca.vertcat(*args)
+    select = ca.Function("select", [x], [stacked])
+    n = x.shape[0]
+    at = np.array(select(np.arange(n, dtype=float)))
+    shifted = np.array(select(2.0 * np.arange(n, dtype=float) + 1.0))
+    index = np.rint(at).astype(np.int64)
+    if not (np.array_equal(at, index) and np.array_equal(shifted, 2.0 * at + 1.0) and index.min(initial=0) >= 0):
+        raise ValueError("a mapped block's arguments must be entries of the variables, not expressions")
+    return index
+
+
+def _sparse(shape: tuple[int, int], rows: np.ndarray, cols: np.ndarray, weights: np.ndarray,
+            values: ca.MX) -> ca.MX:  # fmt: skip
+    """The sparse matrix with ``values[e] · weights[e]`` added at ``(rows[e], cols[e])``."""
+    key = cols.astype(np.int64) * shape[0] + rows
+    unique, inverse = np.unique(key, return_inverse=True)
+    sp = ca.Sparsity.triplet(shape[0], shape[1], (unique % shape[0]).tolist(), (unique // shape[0]).tolist())
+    if unique.size == key.size and np.all(weights == 1.0):
+        nz = values[np.argsort(inverse).tolist()] if key.size else ca.MX(0, 1)
+    else:
+        gather = ca.Sparsity.triplet(unique.size, key.size, inverse.tolist(), list(range(key.size)))
+        nz = ca.mtimes(ca.DM(gather, weights), values)
+    return ca.MX(sp, nz)
+
+
+def _knot_inputs(x: ca.MX, block: MappedRows) -> ca.MX:
+    n_in, knots = block.index.shape
+    return ca.reshape(x[block.index.ravel(order="F").tolist()], n_in, knots)
+
+
+def _jacobian_triplets(block: MappedRows) -> tuple[np.ndarray, np.ndarray]:
+    p, knots, m = block.function.jacobian_pattern, block.index.shape[1], block.function.n_out
+    c = np.repeat(np.arange(knots), p.nnz)
+    rows = block.start + c * m + np.tile(p.rows, knots)
+    cols = block.index[np.tile(p.cols, knots), c]
+    return rows, cols
+
+
+def _hessian_triplets(index: np.ndarray, rows: np.ndarray, cols: np.ndarray):
+    """Global upper-triangle positions and weights of local upper-triangle entries at every column."""
+    knots = index.shape[1]
+    c = np.repeat(np.arange(knots), rows.size)
+    a, b = index[np.tile(rows, knots), c], index[np.tile(cols, knots), c]
+    weights = np.where((a == b) & (np.tile(rows, knots) != np.tile(cols, knots)), 2.0, 1.0)
+    return np.minimum(a, b), np.maximum(a, b), weights
+
+
+def knot_nlp(x: ca.MX, f_rest: ca.MX, remainder_rows: np.ndarray, remainder: ca.MX,
+             mapped: Sequence[MappedRows], n_rows: int, cost: Callable[[ca.MX], CostTerm] | None = None,
+             current=lambda f: f) -> tuple[dict, dict]:  # fmt: skip
+    """The NLP dict and ``nlpsol`` options (see the module docstring).
+
+    ``f_rest`` and ``remainder`` (the rows ``remainder_rows`` of ``g``) are expressions in
+    ``x`` that expand to SX; ``cost`` makes a term with its own derivatives of the NLP's ``x``; ``current``
+    maps each knot function to the version to evaluate (its compiled one).
+    """
+    nx = x.shape[0]
+    xs, lf, lr = ca.SX.sym("x", nx), ca.SX.sym("lam_f"), ca.SX.sym("lam_g", remainder_rows.size)
+    g_r, f_r = ca.Function("rest", [x], [remainder, f_rest]).expand()(xs)
+    jac_r, hess_r = ca.jacobian(g_r, xs), ca.triu(ca.hessian(lf * f_r + ca.dot(lr, g_r), xs)[0])
+    rest = ca.Function("rest", [xs], [g_r, f_r, ca.gradient(f_r, xs), jac_r.nz[:]])
+    rest_hess = ca.Function("rest_hess", [xs, lf, lr], [hess_r.nz[:]])
+    xm, pm, lfm, lgm = ca.MX.sym("x", nx), ca.MX.sym("p", 0), ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_rows)
+    g_rm, f_m, grad_m, jac_rm = rest(xm)
+    r_rows, r_cols = jac_r.sparsity().get_triplet()
+    g_values, g_rows, v_values = [g_rm], [remainder_rows], [g_rm]
+    j_values, j_rows, j_cols = [jac_rm], [remainder_rows[np.asarray(r_rows, int)]], [np.asarray(r_cols, int)]
+    h_rows, h_cols = hess_r.sparsity().get_triplet()
+    h_values = [rest_hess(xm, lfm, lgm[remainder_rows.tolist()])]
+    h_rows, h_cols, h_weights = [np.asarray(h_rows, int)], [np.asarray(h_cols, int)], [np.ones(len(h_rows))]
+    for block in mapped:
+        fun, knots = current(block.function), block.index.shape[1]
+        Z = _knot_inputs(xm, block)
+        value, jac = fun.jacobian.map(knots)(Z)
+        g_values.append(ca.vec(value))
+        v_values.append(ca.vec(fun.value.map(knots)(Z)))
+        g_rows.append(np.arange(block.start, block.stop))
+        rows, cols = _jacobian_triplets(block)
+        j_values.append(ca.vec(jac))
+        j_rows.append(rows)
+        j_cols.append(cols)
+        W = ca.reshape(lgm[block.start : block.stop], fun.n_out, knots)
+        h_values.append(ca.vec(fun.hessian.map(knots)(Z, W)))
+        a, b, w = _hessian_triplets(block.index, fun.hessian_pattern.rows, fun.hessian_pattern.cols)
+        h_rows.append(a)
+        h_cols.append(b)
+        h_weights.append(w)
+    if cost is not None:
+        term = cost(xm)
+        f_m, grad_m = f_m + term.value, grad_m + term.gradient
+        h_values.append(lfm * term.hessian)
+        h_rows.append(term.hessian_rows)
+        h_cols.append(term.hessian_cols)
+        h_weights.append(np.ones(term.hessian_rows.size))
+    order = np.argsort(np.concatenate(g_rows))
+    g_m = ca.vertcat(*g_values)[order.tolist()]
+    g_nlp = ca.vertcat(*v_values)[order.tolist()]
+    rows_j, cols_j = np.concatenate(j_rows), np.concatenate(j_cols)
+    J = _sparse((n_rows, nx), rows_j, cols_j, np.ones(rows_j.size), ca.vertcat(*j_values))
+    H = _sparse((nx, nx), np.concatenate(h_rows), np.concatenate(h_cols), np.concatenate(h_weights),
+                ca.vertcat(*h_values))  # fmt: skip
+    opts = {
+        "grad_f": ca.Function("grad_f", [xm, pm], [f_m, grad_m], ["x", "p"], ["f", "grad"]),
+        "jac_g": ca.Function("jac_g", [xm, pm], [g_m, J], ["x", "p"], ["g", "jac_g_x"]),
+        "hess_lag": ca.Function("hess_lag", [xm, pm, lfm, lgm], [H], ["x", "p", "lam_f", "lam_g"], ["hess"]),
+        "expand": False,
+        "calc_lam_p": False,
+        "no_nlp_grad": True,
+    }
+    return {"x": xm, "f": f_m, "g": g_nlp}, opts
