@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -30,7 +31,10 @@ from surrogate.planning import STD_SMOOTHING, PlanningCost
 LAYOUT_VERSION = 1
 """Bumped whenever the order of ``p`` or the formulas change (part of :func:`architecture_key`)."""
 
-_FUNCTIONS: dict[tuple[str, bool], ca.Function] = {}
+BLAS = ("reference", "classic", "blasfeo")
+"""CasADi's kernels for a dense matrix product (``ca.mtimes(x, y, blas)``)."""
+
+_FUNCTIONS: dict[tuple[str, bool, str], ca.Function] = {}
 
 
 def _structure(cost: PlanningCost) -> dict:
@@ -106,7 +110,7 @@ def _rows(c: ca.MX, M: ca.MX) -> ca.MX:
     return M * ca.repmat(c, 1, M.shape[1])
 
 
-def _member(read: _Reader, member: dict, x: ca.MX, hessian: bool):
+def _member(read: _Reader, member: dict, x: ca.MX, hessian: bool, blas: str):
     """Value, gradient and (if asked) Hessian of one network ``ρ̂`` at the raw features ``x``."""
     layers = [(read.take(r, c), read.take(r)) for r, c in member["shapes"]]
     n = x.shape[0]
@@ -115,22 +119,22 @@ def _member(read: _Reader, member: dict, x: ca.MX, hessian: bool):
     *hidden, (w_out, b_out) = layers
     h, slopes, curves = (x - x_mean) / x_std, [], []
     for W, b in hidden:
-        h, d1, d2 = activation_derivatives(member["activation"], ca.mtimes(W, h) + b)
+        h, d1, d2 = activation_derivatives(member["activation"], ca.mtimes(W, h, blas) + b)
         slopes.append(d1)
         curves.append(d2)
     value = y_mean + y_std * (ca.mtimes(w_out, h) + b_out)
     deltas, delta = [None] * len(hidden), w_out.T  # δ_l = ∂y/∂h_l
     for layer in range(len(hidden) - 1, -1, -1):
         deltas[layer] = delta
-        delta = ca.mtimes(hidden[layer][0].T, delta * slopes[layer])  # the last: ∂y/∂z
+        delta = ca.mtimes(hidden[layer][0].T, delta * slopes[layer], blas)  # the last: ∂y/∂z
     gradient = delta * (y_std / x_std)
     if not hessian:
         return value, gradient, None
     H, J = 0, None  # J = ∂a_l/∂z: the first layer's is W_1
     for layer, (W, _) in enumerate(hidden):
         c = curves[layer] * deltas[layer]
-        J = W if J is None else ca.mtimes(W, J)
-        H = H + ca.mtimes(J.T, _rows(c, J))
+        J = W if J is None else ca.mtimes(W, J, blas)
+        H = H + ca.mtimes(J.T, _rows(c, J), blas)
         J = _rows(slopes[layer], J)
     return value, gradient, H * (y_std * ca.mtimes(1 / x_std, (1 / x_std).T))
 
@@ -166,11 +170,11 @@ def _trust_penalty(read: _Reader, x: ca.MX, value, grad, hess):
     return value, grad, hess
 
 
-def _build(structure: dict, n_p: int, hessian: bool) -> ca.Function:
+def _build(structure: dict, n_p: int, hessian: bool, blas: str) -> ca.Function:
     """The function of :func:`planning_function` for ``structure`` and ``n_p`` parameters."""
     x, p = ca.MX.sym("x", structure["in_dim"]), ca.MX.sym("p", n_p)
     read = _Reader(p)
-    parts = [_member(read, m, x, hessian) for m in structure["members"]]
+    parts = [_member(read, m, x, hessian, blas) for m in structure["members"]]
     k = len(parts)
     value = sum(v for v, _, _ in parts) / k
     grad = sum(g for _, g, _ in parts) / k
@@ -187,20 +191,25 @@ def _build(structure: dict, n_p: int, hessian: bool) -> ca.Function:
     return ca.Function("planning_cost", [x, p], outputs, ["x", "p"], names)
 
 
-def planning_function(cost: PlanningCost, hessian: bool = True) -> ca.Function:
+def planning_function(cost: PlanningCost, hessian: bool = True, blas: str = "reference") -> ca.Function:
     """``planning_cost(x, p) ↦ (value 1×1, gradient n×1[, hessian n×n dense])`` of ``cost``'s architecture.
 
     ``x`` is the raw feature column and ``p`` :func:`planning_parameters` of any cost of the same
     :func:`architecture_key`; the same (cached) ``Function`` object serves all of them. With
-    ``hessian=False`` the function has the first two outputs only.
+    ``hessian=False`` the function has the first two outputs only. ``blas`` is CasADi's kernel for
+    the network's matrix products (:data:`BLAS`): ``reference``, its triple loop; ``classic``
+    (``dgemm_``) or ``blasfeo``, whose generated C must be linked with that library
+    (:func:`blas_link_flags`).
     """
-    key = (architecture_key(cost), hessian)
+    if blas not in BLAS:
+        raise InvalidConfig(f"unknown matrix-product kernel {blas!r}; use one of {BLAS}")
+    key = (architecture_key(cost), hessian, blas)
     if key not in _FUNCTIONS:
-        _FUNCTIONS[key] = _build(_structure(cost), planning_parameters(cost).size, hessian)
+        _FUNCTIONS[key] = _build(_structure(cost), planning_parameters(cost).size, hessian, blas)
     return _FUNCTIONS[key]
 
 
-def knot_cost_function(cost: PlanningCost, features: ca.Function) -> ca.Function:
+def knot_cost_function(cost: PlanningCost, features: ca.Function, blas: str = "reference") -> ca.Function:
     """``knot_cost(q, tau, lam, mask, normals, mu, p, w) ↦ (c, grad, hess)`` of one knot, scaled by ``w``.
 
     ``features`` maps ``(q, τ, λ, stance mask, normals, μ)`` to the feature column φ (SX, as
@@ -208,7 +217,8 @@ def knot_cost_function(cost: PlanningCost, features: ca.Function) -> ca.Function
     ``grad = w J_φᵀ ∇c`` and ``hess = w (J_φᵀ ∇²c J_φ + ∇²_z(∇cᵀ φ))``, the chain rule of
     :class:`~trajopt.transcription.reduced_cost.ReducedCost` (``docs/DESIGN.md`` §6). ``w`` is a
     scalar weight (e.g. the objective's scale times IPOPT's ``lam_f``); ``p`` is
-    :func:`planning_parameters`. The feature derivatives are SX functions called from the MX graph.
+    :func:`planning_parameters`; ``blas`` as in :func:`planning_function`. The feature derivatives
+    are SX functions called from the MX graph.
     """
     args = features.sx_in()
     z = ca.vertcat(*args[:3])
@@ -220,7 +230,14 @@ def knot_cost_function(cost: PlanningCost, features: ca.Function) -> ca.Function
     inputs = [ca.MX.sym(name, a.shape[0], a.shape[1]) for name, a in zip(names, args, strict=True)]
     p, w = ca.MX.sym("p", planning_parameters(cost).size), ca.MX.sym("w")
     phi_m, J = first(*inputs)
-    value, gradient, hess = planning_function(cost)(phi_m, p)
-    outputs = [w * value, w * ca.mtimes(J.T, gradient),
-               w * (ca.mtimes(ca.mtimes(J.T, hess), J) + curvature(*inputs, gradient))]  # fmt: skip
+    value, gradient, hess = planning_function(cost, blas=blas)(phi_m, p)
+    chained = ca.mtimes(ca.mtimes(J.T, hess, blas), J, blas)  # J_φᵀ ∇²c J_φ
+    outputs = [w * value, w * ca.mtimes(J.T, gradient), w * (chained + curvature(*inputs, gradient))]
     return ca.Function("knot_cost", [*inputs, p, w], outputs, [*names, "p", "w"], ["c", "grad", "hess"])
+
+
+def blas_link_flags(blas: str) -> list[str]:
+    """Linker flags for C generated with ``blas``: the libraries shipped beside CasADi's own."""
+    folder = str(Path(ca.__file__).parent)
+    library = {"reference": None, "classic": "libcasadi-tp-openblas.so", "blasfeo": "libblasfeo.so"}[blas]
+    return [] if library is None else [f"-L{folder}", f"-l:{library}", f"-Wl,-rpath,{folder}"]

@@ -10,9 +10,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from surrogate.errors import InvalidConfig
 from surrogate.network.arrays import MLPArrays, MLPConfig
 from surrogate.network.casadi_planning import (
     architecture_key,
+    blas_link_flags,
     knot_cost_function,
     planning_function,
     planning_parameters,
@@ -101,19 +103,32 @@ def test_the_graph_does_not_grow_with_the_width():
     assert wide.size1_in(1) > 3 * narrow.size1_in(1)  # the weights are inputs, not constants
 
 
+@pytest.mark.parametrize("blas", ["classic", "blasfeo"])
+def test_the_blas_kernels_give_the_same_function(blas):
+    cost, train, region = _cost(10, "tanh")
+    f = planning_function(cost, blas=blas)
+    assert f is not planning_function(cost) and f.n_instructions() == planning_function(cost).n_instructions()
+    _assert_equal(f, planning_parameters(cost), cost, _rows(train, region, np.random.default_rng(11)))
+    with pytest.raises(InvalidConfig, match="matrix-product kernel"):
+        planning_function(cost, blas="mkl")
+
+
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
-def test_the_function_compiles_to_c_and_loads_again(tmp_path):
+@pytest.mark.parametrize("blas", ["reference", "classic"])
+def test_the_function_compiles_to_c_and_loads_again(blas, tmp_path):
     cost, train, region = _cost(7, "softplus")
-    f = planning_function(cost)
-    source = f.generate("planning_cost.c", {"with_header": False})
-    shutil.move(source, tmp_path / "planning_cost.c")
+    f = planning_function(cost, blas=blas)
+    source = tmp_path / "planning_cost.c"
+    shutil.move(f.generate("planning_cost.c", {"with_header": False}), source)
+    assert ("dgemm_" in source.read_text()) == (blas == "classic")
     library = tmp_path / "planning_cost.so"
-    subprocess.run(["gcc", "-O1", "-shared", "-fPIC", "-o", str(library), str(tmp_path / "planning_cost.c"),
-                    "-lm"], check=True)  # fmt: skip
+    subprocess.run(["gcc", "-O1", "-shared", "-fPIC", "-o", str(library), str(source), "-lm",
+                    *blas_link_flags(blas)], check=True)  # fmt: skip
     compiled = ca.external("planning_cost", str(library))
-    _assert_equal(compiled, planning_parameters(cost), cost, _rows(train, region, np.random.default_rng(8)))
+    X = _rows(train, region, np.random.default_rng(8))
+    _assert_equal(compiled, planning_parameters(cost), cost, X)
     other = _cost(9, "softplus")[0]
-    _assert_equal(compiled, planning_parameters(other), other, _rows(train, region, np.random.default_rng(8)))
+    _assert_equal(compiled, planning_parameters(other), other, X)
 
 
 def test_the_knot_cost_chains_like_the_reduced_cost(anymal, anymal_stances):
