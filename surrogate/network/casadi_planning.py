@@ -195,7 +195,8 @@ def planning_function(cost: PlanningCost, hessian: bool = True, blas: str = "ref
     """``planning_cost(x, p) ↦ (value 1×1, gradient n×1[, hessian n×n dense])`` of ``cost``'s architecture.
 
     ``x`` is the raw feature column and ``p`` :func:`planning_parameters` of any cost of the same
-    :func:`architecture_key`; the same (cached) ``Function`` object serves all of them. With
+    :func:`architecture_key`; the same (cached) ``Function`` object serves all of them (keep ``p``
+    an input, e.g. an NLP parameter: a constant ``p`` would be written into the generated C). With
     ``hessian=False`` the function has the first two outputs only. ``blas`` is CasADi's kernel for
     the network's matrix products (:data:`BLAS`): ``reference``, its triple loop; ``classic``
     (``dgemm_``) or ``blasfeo``, whose generated C must be linked with that library
@@ -231,6 +232,7 @@ def knot_cost_function(cost: PlanningCost, features: ca.Function, blas: str = "r
     p, w = ca.MX.sym("p", planning_parameters(cost).size), ca.MX.sym("w")
     phi_m, J = first(*inputs)
     value, gradient, hess = planning_function(cost, blas=blas)(phi_m, p)
+    J = ca.densify(J)  # the dense kernels (BLAS) take dense operands only
     chained = ca.mtimes(ca.mtimes(J.T, hess, blas), J, blas)  # J_φᵀ ∇²c J_φ
     outputs = [w * value, w * ca.mtimes(J.T, gradient), w * (chained + curvature(*inputs, gradient))]
     return ca.Function("knot_cost", [*inputs, p, w], outputs, [*names, "p", "w"], ["c", "grad", "hess"])
