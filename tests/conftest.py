@@ -1,6 +1,9 @@
 import os
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+# The suite runs the per-knot functions in CasADi's virtual machine (the same functions, bit-equal
+# to the compiled ones: test_knot_cache.py compiles its own, into a temporary cache).
+os.environ.setdefault("SUF_KNOT_EVALUATION", "virtual-machine")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

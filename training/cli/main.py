@@ -14,7 +14,7 @@ from pathlib import Path
 
 from surrogate.errors import InvalidConfig, SufError
 from surrogate.files import refuse_inside_output
-from training.cli import analyze, bench, datagen, info, learn, plan, rl, robots, suf, train
+from training.cli import analyze, bench, cache, datagen, info, learn, plan, rl, robots, suf, train
 from training.cli.common import writable_file, writable_folder
 from training.cli.interrupt import INTERRUPTED
 from training.cli.threads import limit_threads, stop_progress_monitor
@@ -25,7 +25,7 @@ DESCRIPTION = (
     "a learned SUF cost, and trajectory planning with that cost, judged by the exact SUF."
 )
 
-GROUPS = (robots, suf, plan, analyze, datagen, train, learn, bench, rl, info)
+GROUPS = (robots, suf, plan, analyze, datagen, train, learn, bench, rl, info, cache)
 
 
 class SufHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -74,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench_sub = bench_parser.add_subparsers(dest="bench", required=True)
     for group in GROUPS:
         group.register(sub, bench_sub)
+    cache.add_knot_options(parser)
     return parser
 
 
@@ -101,6 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help (0) or a parse error, already printed as one line (2)
         return int(exc.code or 0)
     limit_threads(getattr(args, "threads", 1))
+    cache.apply_knot_options(args)
     stop_progress_monitor()
     try:
         check_outputs(args)

@@ -11,9 +11,11 @@ load half a file (``docs/DESIGN.md`` §4.3).
 from __future__ import annotations
 
 import os
+import shlex
 import shutil
 import subprocess
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,7 +30,9 @@ CACHE_ENV = "SUF_CACHE_DIR"
 COMPILER_ENV = "CC"
 COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")
 """``-O1``: most of ``-O2``'s speed for a tenth of its compile time (``bench/NOTES.md`` §speed)."""
-SUFFIXES = (".so", ".npz", ".lock")
+SUFFIXES = (".so", ".npz", ".lock", ".log")
+BUILD_TIMEOUT = 1800.0
+"""[s] A background build older than this is taken as dead and may be started again."""
 
 
 def default_cache_dir() -> Path:
@@ -75,6 +79,44 @@ class FunctionCache:
                             ca.external(f"{name}_jac", lib), ca.external(f"{name}_hess", lib), jp, hp,
                             compiled=True)  # fmt: skip
 
+    def building(self, key: str) -> bool:
+        """A background build of ``key`` started less than :data:`BUILD_TIMEOUT` seconds ago is running."""
+        marker = self.folder / f".build-{key}"
+        return marker.exists() and time.time() - marker.stat().st_mtime < BUILD_TIMEOUT
+
+    def start_builds(self, functions: list[KnotFunction]) -> list[str]:
+        """Compile ``functions`` one after the other in a detached process; the names started.
+
+        Skips those built or being built. The patterns are written first and each library
+        renamed into place last, so a reader sees either no entry or a whole one; two
+        processes building the same entry each rename a whole library.
+        """
+        scripts, started = [], []
+        for function in functions:
+            library, patterns = self._paths(function.key)
+            if library.exists() or self.building(function.key):
+                continue
+            marker = self.folder / f".build-{function.key}"
+            marker.mkdir(parents=True, exist_ok=True)
+            source = self._generate(function, marker)
+            self._save_patterns(function, marker / "patterns.npz")
+            os.replace(marker / "patterns.npz", patterns)
+            built, q = marker / "lib.so", shlex.quote
+            compile_ = shlex.join([self.compiler, *self.flags, str(source), "-o", str(built), "-lm"])
+            scripts.append(f"{compile_} && mv {q(str(built))} {q(str(library))}; rm -rf {q(str(marker))}")
+            started.append(function.name)
+        if scripts:
+            with open(self.folder / "background-build.log", "a") as log:
+                subprocess.Popen(["sh", "-c", "; ".join(scripts)], stdout=log, stderr=subprocess.STDOUT,
+                                 stdin=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+        return started
+
+    @staticmethod
+    def _save_patterns(function: KnotFunction, path: Path) -> None:
+        np.savez(path, name=function.name, jac_rows=function.jacobian_pattern.rows,
+                 jac_cols=function.jacobian_pattern.cols, hess_rows=function.hessian_pattern.rows,
+                 hess_cols=function.hessian_pattern.cols)  # fmt: skip
+
     def build(self, function: KnotFunction) -> None:
         """Generate, compile and store ``function`` (nothing if another process already did)."""
         library, patterns = self._paths(function.key)
@@ -90,9 +132,7 @@ class FunctionCache:
                 if done.returncode != 0:
                     raise RuntimeError(f"{self.compiler} failed on {function.name}: {done.stderr[-2000:]}")
                 saved = Path(tmp) / "patterns.npz"
-                np.savez(saved, name=function.name, jac_rows=function.jacobian_pattern.rows,
-                         jac_cols=function.jacobian_pattern.cols, hess_rows=function.hessian_pattern.rows,
-                         hess_cols=function.hessian_pattern.cols)  # fmt: skip
+                self._save_patterns(function, saved)
                 os.replace(saved, patterns)
                 os.replace(built, library)
 
@@ -105,15 +145,18 @@ class FunctionCache:
         return folder / f"{function.name}.c"
 
     def entries(self) -> list[Path]:
-        """Every file of the cache (libraries, patterns, locks)."""
+        """Every file of the cache (libraries, patterns, locks, build logs)."""
         if not self.folder.is_dir():
             return []
-        return sorted(p for p in self.folder.iterdir() if p.suffix in SUFFIXES)
+        return sorted(p for p in self.folder.iterdir() if p.is_file() and p.suffix in SUFFIXES)
 
     def clear(self) -> int:
-        """Delete every entry; the number of libraries removed."""
+        """Delete every entry and build folder; the number of libraries removed."""
         removed = 0
         for path in self.entries():
             removed += path.suffix == ".so"
             path.unlink(missing_ok=True)
+        if self.folder.is_dir():
+            for folder in self.folder.glob(".build-*"):
+                shutil.rmtree(folder, ignore_errors=True)
         return removed

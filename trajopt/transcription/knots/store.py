@@ -9,7 +9,11 @@
 - ``expanded``: the whole NLP expanded to SX and differentiated by ``nlpsol`` (no per-knot
   derivatives; the formulation before per-knot functions, kept as the reference).
 
-``$SUF_KNOT_EVALUATION`` sets the default.
+``$SUF_KNOT_EVALUATION`` sets the default. ``compile`` says when a compiled function that is
+not in the cache yet is built: ``background`` (default) starts the compiler in a detached
+process and runs the function in the virtual machine until the library is there (the same
+numbers, ``tests/trajopt/transcription/test_knot_cache.py``); ``wait`` compiles before the
+solve, every missing function in parallel. ``$SUF_KNOT_COMPILE`` sets the default.
 """
 
 from __future__ import annotations
@@ -33,6 +37,8 @@ from trajopt.transcription.knots.function import KnotFunction, knot_function
 
 EVALUATIONS = ("compiled", "virtual-machine", "expanded")
 EVALUATION_ENV = "SUF_KNOT_EVALUATION"
+COMPILE_MODES = ("background", "wait")
+COMPILE_ENV = "SUF_KNOT_COMPILE"
 SOURCES = ("trajopt/model", "trajopt/transcription/constraints", "trajopt/transcription/knots",
            "trajopt/transcription/objectives", "surrogate/quaternion.py", "surrogate/features.py")  # fmt: skip
 """The code a knot function is built from: its hash is part of every cache key."""
@@ -41,6 +47,11 @@ SOURCES = ("trajopt/model", "trajopt/transcription/constraints", "trajopt/transc
 def default_evaluation() -> str:
     """``$SUF_KNOT_EVALUATION`` if set, else ``compiled``."""
     return os.environ.get(EVALUATION_ENV) or "compiled"
+
+
+def default_compile_mode() -> str:
+    """``$SUF_KNOT_COMPILE`` if set, else ``background``."""
+    return os.environ.get(COMPILE_ENV) or "background"
 
 
 @functools.cache
@@ -75,6 +86,7 @@ class KnotFunctions:
     evaluation: str = field(default_factory=default_evaluation)
     cache_dir: Path | None = None
     """Where compiled functions live (default: :func:`~trajopt.transcription.knots.cache.default_cache_dir`)."""
+    compile_mode: str = field(default_factory=default_compile_mode)
     _functions: dict[str, KnotFunction] = field(default_factory=dict, repr=False)
     _cache: FunctionCache | None = field(default=None, repr=False)
     notes: list[str] = field(default_factory=list)
@@ -83,6 +95,8 @@ class KnotFunctions:
     def __post_init__(self) -> None:
         if self.evaluation not in EVALUATIONS:
             raise InvalidConfig(f"knot evaluation must be one of {EVALUATIONS}, got {self.evaluation!r}")
+        if self.compile_mode not in COMPILE_MODES:
+            raise InvalidConfig(f"knot compile mode must be one of {COMPILE_MODES}, got {self.compile_mode!r}")
         if self.evaluation == "compiled":
             compiler = find_compiler()
             if compiler is None:
@@ -93,9 +107,11 @@ class KnotFunctions:
                 self._cache = FunctionCache(folder, compiler)
 
     @classmethod
-    def for_robot(cls, robot, evaluation: str | None = None, cache_dir: Path | None = None) -> KnotFunctions:
+    def for_robot(cls, robot, evaluation: str | None = None, cache_dir: Path | None = None,
+                  compile_mode: str | None = None) -> KnotFunctions:  # fmt: skip
         """The store of ``robot`` (its spec and URDF identify it in every key)."""
-        return cls(robot.identity, evaluation or default_evaluation(), cache_dir)
+        return cls(robot.identity, evaluation or default_evaluation(), cache_dir,
+                   compile_mode or default_compile_mode())  # fmt: skip
 
     def _say(self, line: str) -> None:
         self.notes.append(line)
@@ -126,11 +142,23 @@ class KnotFunctions:
         return self._functions.get(function.key, function)
 
     def compile(self) -> list[str]:
-        """Compile every function not yet compiled, in parallel; the names compiled."""
+        """Bring the compiled functions up to date (see the module docstring); the names compiled now."""
         if self._cache is None:
             return []
         todo = [f for f in self._functions.values() if not f.compiled]
+        for f in todo:
+            loaded = self._cache.load(f.key)
+            if loaded is not None:
+                self._functions[f.key] = loaded
+        todo = [f for f in todo if not self._functions[f.key].compiled]
         if not todo:
+            return []
+        if self.compile_mode == "background":
+            self._cache.folder.mkdir(parents=True, exist_ok=True)
+            started = self._cache.start_builds(todo)
+            if started:
+                self._say(f"compiling {', '.join(started)} in the background into {self._cache.folder}; "
+                          "until then they run in CasADi's virtual machine")  # fmt: skip
             return []
         with ThreadPoolExecutor(max_workers=max(os.cpu_count() or 1, 1)) as pool:
             list(pool.map(self._cache.build, todo))
