@@ -162,6 +162,14 @@ BENCHMARKS = (
         option("--target", choices=("affine", "true"), default="affine",
                help="the label the planning checkpoints learned (the error is against it)"),
     )),
+    Benchmark("speed", "per-knot functions: set-up, evaluation, whole chains (docs/DESIGN.md §4.3)",
+              "bench.speed", "bench/speed.md", TABLE, quiet=True, options=(
+        option("--robot", default="anymal_kinova", help=ROBOT),
+        option("--task", default="pick-place", help="registered task"),
+        option("--objectives", nargs="+", default=["torque", "suf-exact", "suf-vertex", "suf-surrogate"],
+               help="objectives to plan"),
+        option("--knots", type="knot_count", nargs="+", default=[11, 21, 41], help="knot counts to run"),
+    )),
     Benchmark("surrogate-speed", "the learned planner's forms against torque and suf-exact",
               "bench.surrogate_speed", "bench/surrogate_speed.md", TABLE, quiet=True, options=(
         option("--knots", type="knot_count", nargs="+", default=[11, 21, 41], help="knot counts to run"),
