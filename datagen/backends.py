@@ -1,7 +1,8 @@
 """Where a ``suf datagen`` run's shards are built: this process, a process pool, or a Ray cluster.
 
 Each backend streams the manifest entries of finished shards; closing the stream (Ctrl-C, an error) stops
-its workers at once.
+its workers at once. A Ray connection (:func:`ray_session`) may outlive one stream: ``suf learn`` joins
+its cluster once and builds every dataset of the run (its round plans included) on it.
 """
 
 from __future__ import annotations
@@ -59,6 +60,18 @@ def _stop(pool: ProcessPoolExecutor) -> None:
             p.join(timeout=10)
 
 
+BACKENDS = ("process", "ray")
+"""Where jobs run: local processes (or this one) or a Ray cluster."""
+
+
+def check_backend(backend: str, address: str | None) -> None:
+    """:class:`InvalidConfig` for an unknown backend, or an ``address`` given without the ray backend."""
+    if backend not in BACKENDS:
+        raise InvalidConfig(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if address is not None and backend != "ray":
+        raise InvalidConfig(f"--address {address} is a Ray cluster's address: it needs --backend ray")
+
+
 def ray_connect(workers: int, address: str | None):
     """Import Ray and start (or join, at ``address``) its cluster; one clear error if it cannot."""
     try:
@@ -77,13 +90,31 @@ def ray_connect(workers: int, address: str | None):
     return ray
 
 
+@contextlib.contextmanager
+def ray_session(workers: int, address: str | None) -> Iterator[object]:
+    """Ray joined (:func:`ray_connect`) for the block, shut down when it ends, also on an error or Ctrl-C."""
+    ray = ray_connect(workers, address)
+    try:
+        yield ray
+    finally:
+        ray.shutdown()
+
+
 def ray_stream(ray, work: Callable[[object], dict], jobs: list) -> Iterator[dict]:
-    """``work`` of each job on the cluster :func:`ray_connect` joined, in the order they finish."""
+    """``work`` of each job on the cluster :func:`ray_connect` joined, in the order they finish.
+
+    Closing the stream early (Ctrl-C, an error) cancels the jobs not yet returned.
+    """
     remote = ray.remote(num_cpus=1)(work)
     pending = [remote.remote(j) for j in jobs]
-    while pending:
-        done, pending = ray.wait(pending, num_returns=1)
-        yield ray.get(done[0])
+    try:
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(done[0])
+    finally:
+        for ref in pending:
+            with contextlib.suppress(Exception):
+                ray.cancel(ref, force=True)
 
 
 def serial(work: Callable[[object], dict], jobs: list) -> Iterator[dict]:

@@ -21,7 +21,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
-from datagen.backends import WorkerDied, process_pool, ray_connect, ray_stream, serial
+from datagen.backends import WorkerDied, check_backend, process_pool, ray_session, ray_stream, serial
 from datagen.config import DatagenConfig
 from datagen.labels import TRUE_LABELS
 from datagen.resume import check_out_folder, check_same_robot, existing_shards
@@ -142,17 +142,26 @@ def generate(
     backend: str = "process",
     address: str | None = None,
     progress: bool = True,
+    ray=None,
 ) -> dict:
-    """Build (or finish) the dataset of ``cfg`` in ``folder``; returns the final manifest."""
+    """Build (or finish) the dataset of ``cfg`` in ``folder``; returns the final manifest.
+
+    ``backend`` ``ray`` joins the cluster at ``address`` (default: starts a local one) for this
+    dataset only, unless ``ray`` is a cluster already joined (:func:`datagen.backends.ray_session`),
+    which is used and left open.
+    """
+    check_backend(backend, address)
+    if ray is not None and backend != "ray":
+        raise InvalidConfig(f"a joined Ray cluster was given to the {backend} backend")
     folder = Path(folder)
     check_out_folder(folder)
     with exclusive(folder, "--out"):
         check_out_folder(folder)  # again, now that no other run can change it
-        return _generate(cfg, folder, workers, backend, address, progress)
+        return _generate(cfg, folder, workers, backend, address, progress, ray)
 
 
 def _generate(cfg: DatagenConfig, folder: Path, workers: int, backend: str, address: str | None,
-              progress: bool) -> dict:  # fmt: skip
+              progress: bool, ray) -> dict:  # fmt: skip
     """:func:`generate`, with ``folder`` checked and locked."""
     robot = load_robot(cfg.robot)
     if cfg.cone is not None and robot.spec.floating_base:
@@ -164,14 +173,10 @@ def _generate(cfg: DatagenConfig, folder: Path, workers: int, backend: str, addr
             raise CorruptDataset(f"{cfg.parent} is a dataset of another robot than {robot.name}")
         check_same_robot(Path(cfg.parent), parent, robot)
     done = existing_shards(folder, cfg, robot)
-    if backend not in ("process", "ray"):
-        raise InvalidConfig(f"backend must be 'process' or 'ray', got {backend!r}")
-    ray = ray_connect(workers, address) if backend == "ray" else None  # before anything is written
-    try:
-        return _build(cfg, folder, workers, ray, robot, done, progress)
-    finally:
-        if ray is not None:
-            ray.shutdown()
+    if backend == "ray" and ray is None:
+        with ray_session(workers, address) as joined:  # before anything is written
+            return _build(cfg, folder, workers, joined, robot, done, progress)
+    return _build(cfg, folder, workers, ray, robot, done, progress)
 
 
 def _build(cfg: DatagenConfig, folder: Path, workers: int, ray, robot: Robot, done: dict,

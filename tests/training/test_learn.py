@@ -14,7 +14,8 @@ from surrogate.checkpoint import load_ensemble, save_checkpoint
 from training.cli.main import main
 from training.cli.plan import below_warm_start
 from training.learning.config import LearnConfig
-from training.learning.learn import LearnRun, learn, measure_round, ship
+from training.learning.learn import LearnRun, learn, measure_round
+from training.learning.ship import ship
 
 TINY = LearnConfig(robot="panda", stances=150, plans=4, round_plans=2, max_rounds=2, hidden=(16, 16),
                    members=2, epochs=30, finetune_epochs=10, knots=(6,))  # fmt: skip

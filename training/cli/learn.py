@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 from pathlib import Path
 
+from datagen.backends import BACKENDS, check_backend, ray_session
 from surrogate.checkpoint import PLANNING_MAX
 from surrogate.errors import InvalidConfig, SolverFailed
 from training.cli.common import (
@@ -47,6 +49,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
     from training.learning.config import LearnConfig
     from training.learning.learn import validate
 
+    check_backend(args.backend, args.address)
     measure = get_target(args.target)
     check_cone_options(args, measure.needs_cone, "--target cone")
     out = Path(args.out)
@@ -77,14 +80,23 @@ def _check_apart(out: Path, work: Path) -> None:
         raise InvalidConfig(f"--out {out} and --work {work} overlap; give the checkpoint a folder of its own")
 
 
+def _cluster(args: argparse.Namespace, workers: int):
+    """``--backend ray``: the Ray cluster of the run (joined now, shut down at its end); else no cluster."""
+    return ray_session(workers, args.address) if args.backend == "ray" else contextlib.nullcontext()
+
+
 def _run(args: argparse.Namespace, cfg, robot, out: Path, work: Path) -> int:
     """The loop and the ship under the locks of --work and --out, held for the whole run."""
     from surrogate.files import exclusive
-    from training.learning.learn import LearnRun, choose_round, learn, rounds_markdown, ship
+    from training.learning.learn import LearnRun, learn
+    from training.learning.rounds import choose_round, rounds_markdown
+    from training.learning.ship import ship
 
-    with exclusive(work, "--work"), exclusive(out, "--out"):  # a second writer is refused at once
-        run = LearnRun(cfg, work, args.workers or max(1, os.cpu_count() or 1), 60.0 * args.budget_min,
-                       progress=not args.quiet)  # fmt: skip
+    workers = args.workers or max(1, os.cpu_count() or 1)
+    # a second writer is refused at once; Ray is joined before --work is written, for the whole run
+    with exclusive(work, "--work"), exclusive(out, "--out"), _cluster(args, workers) as ray:
+        run = LearnRun(cfg, work, workers, 60.0 * args.budget_min, progress=not args.quiet,
+                       backend=args.backend, address=args.address, ray=ray)  # fmt: skip
         rounds = learn(run)
         choose_round(rounds, cfg.target, run.work, args.ship_below_torque)  # exit 3: --out untouched
         chosen = ship(run, rounds, out, args.overwrite, args.ship_below_torque)
@@ -122,7 +134,13 @@ def register(sub, bench_sub) -> None:
     p.add_argument("--tasks", nargs="+", help="tasks to plan (default: the robot's registered tasks)")
     p.add_argument("--budget-min", type=positive_float, default=60.0,
                    help="stop before a round that would end after this many minutes (this run)")  # fmt: skip
-    p.add_argument("--workers", type=nonnegative_int, default=0, help="datagen workers (default: all cores)")
+    p.add_argument("--workers", type=nonnegative_int, default=0,
+                   help="datagen and round-plan workers (default: all cores; ray: a local cluster's CPUs)")
+    p.add_argument("--backend", choices=BACKENDS, default="process",
+                   help="where the datasets and every round's plans are built: local processes or a Ray "
+                   "cluster (joined once for the run)")  # fmt: skip
+    p.add_argument("--address", help="ray: the cluster's address, e.g. auto or HOST:PORT (default: start a "
+                   "local one)")  # fmt: skip
     p.add_argument("--stances", type=bounded_int(1, MAX_STANCES), default=d.stances,
                    help="random stances labelled")  # fmt: skip
     p.add_argument("--plans", type=bounded_int(1, MAX_PLANS), default=d.plans,

@@ -19,9 +19,8 @@ shard by shard. Re-running the same command continues from the last finished ste
 
 from __future__ import annotations
 
-import dataclasses
+import contextlib
 import json
-import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,15 +28,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from datagen.backends import check_backend, ray_session
 from datagen.instances import InstanceSamplerConfig
 from datagen.run import DatagenConfig, generate
-from surrogate.checkpoint import load_ensemble, save_checkpoint
 from surrogate.errors import InvalidConfig
-from surrogate.files import staged_folder
-from surrogate.manifest import is_checkpoint_folder
 from training.learning.config import LearnConfig
-from training.learning.rounds import choose_round, measure_round, rounds_markdown, should_stop
-from trajopt.measures import get_target
+from training.learning.rounds import measure_round, should_stop
 from trajopt.model.robots import REGISTERED
 from trajopt.transcription.tasks import TASKS
 
@@ -99,17 +95,28 @@ def validate(cfg: LearnConfig, robot) -> None:
 
 @dataclass
 class LearnRun:
-    """Where a run is: its folders, its finished steps (``learn.json``) and its clock."""
+    """Where a run is: its folders, its finished steps (``learn.json``) and its clock.
+
+    ``backend`` ``ray``: every dataset (the round plans included) is built on one Ray cluster, ``ray``
+    or else the one at ``address`` (default: a local one of ``workers`` CPUs) that :func:`learn` joins.
+    """
 
     cfg: LearnConfig
     work: Path
     workers: int = 1
     budget_s: float = float("inf")
     progress: bool = True
+    backend: str = "process"
+    address: str | None = None
     steps: dict = field(default_factory=dict)
     started: float = field(default_factory=time.perf_counter)
+    ray: object = field(default=None, repr=False)
+    """A joined Ray cluster (:func:`datagen.backends.ray_session`); else :func:`learn` joins one."""
 
     def __post_init__(self) -> None:
+        check_backend(self.backend, self.address)  # before the work folder is touched
+        if self.ray is not None and self.backend != "ray":
+            raise InvalidConfig(f"a joined Ray cluster was given to the {self.backend} backend")
         # absolute: the round datasets' configs name the checkpoint that planned them by path,
         # so the same work folder reached from another directory resumes
         self.work = Path(self.work).resolve()
@@ -159,7 +166,8 @@ class LearnRun:
             return self.steps[name]
         start = time.perf_counter()
         dg = datagen_config(self.cfg, source, samples, seed, objectives, checkpoint)
-        manifest = generate(dg, self.data(name), self.workers, progress=self.progress)
+        manifest = generate(dg, self.data(name), self.workers, self.backend, self.address,
+                            progress=self.progress, ray=self.ray)  # fmt: skip
         self.steps[name] = {"rows": manifest["counts"]["rows"], "seconds": time.perf_counter() - start,
                             "plans": manifest["counts"]["plan_status"]}  # fmt: skip
         self.save()
@@ -199,8 +207,31 @@ def json_safe(value):
     return value
 
 
+@contextlib.contextmanager
+def joined(run: LearnRun):
+    """On the ray backend, ``run.ray`` is a cluster for the block: the one given, or one joined here.
+
+    One joined here is shut down when the block ends, also on an error or Ctrl-C.
+    """
+    if run.backend != "ray" or run.ray is not None:
+        yield
+        return
+    with ray_session(run.workers, run.address) as ray:
+        run.ray = ray
+        try:
+            yield
+        finally:
+            run.ray = None
+
+
 def learn(run: LearnRun) -> list[dict]:
-    """Run (or continue) the loop; returns one record per measured round."""
+    """Run (or continue) the loop, on one Ray connection for the ray backend; a record per measured round."""
+    with joined(run):
+        return _loop(run)
+
+
+def _loop(run: LearnRun) -> list[dict]:
+    """:func:`learn`'s steps."""
     cfg = run.cfg
     base = cfg.seed * 1000
     steps = 3 + 2 * cfg.max_rounds
@@ -246,41 +277,3 @@ def learn(run: LearnRun) -> list[dict]:
     run.steps["rounds"] = rounds
     run.save()
     return rounds
-
-
-def ship(run: LearnRun, rounds: list[dict], out: Path, overwrite: bool = False,
-         below_torque: bool = True) -> dict:  # fmt: skip
-    """Write the round :func:`choose_round` picks to ``out`` (replaced whole); the card lists every round."""
-    chosen = choose_round(rounds, run.cfg.target, run.work, below_torque)
-    source = run.checkpoint(chosen["round"])
-    models, meta, trust = load_ensemble(source)
-    records = [{**r, "shipped": r["round"] == chosen["round"]} for r in rounds]
-    training = {**meta.training, "learn": {"work": str(run.work), "config": run.cfg.as_dict(),
-                                           "shipped round": chosen["round"]}}  # fmt: skip
-    meta = dataclasses.replace(meta, rounds=records, training=training)
-    with staged_folder(out, "checkpoint", is_checkpoint_folder, overwrite) as stage:
-        save_checkpoint(stage, models, meta, trust)
-        shutil.copy(source / "parity.png", stage / "parity.png")
-        summary = learn_summary(run, chosen) + "\n\n" + rounds_markdown(records) + "\n"
-        (stage / "rounds.md").write_text(summary)
-    return chosen
-
-
-def learn_summary(run: LearnRun, chosen: dict) -> str:
-    """What ran, how long its steps took, and what was shipped (the head of ``rounds.md``)."""
-    steps = {k: v for k, v in run.steps.items() if isinstance(v, dict) and "seconds" in v}
-    total = sum(v["seconds"] for v in steps.values()) / 60
-    times = ", ".join(f"{k} {v['seconds'] / 60:.1f}" for k, v in steps.items())
-    cfg = run.cfg
-    exact = get_target(cfg.target).exact_reference
-    realised = (f"share of the exact gain {100 * chosen['share of exact gain']:.0f} %" if exact
-                else f"gain of ∛vol over torque {chosen['gain over torque [N]']:.2f} N")  # fmt: skip
-    return (
-        f"`suf learn` of `{cfg.robot}` (target {cfg.target}): {cfg.stances} stances, {cfg.plans} plan "
-        f"instances, {cfg.round_plans} fresh instances per round, {cfg.members} networks, κ {cfg.kappa}, "
-        f"β {cfg.trust_weight}, plan-row weight {cfg.plan_weight}, seed {cfg.seed}. Finished steps took "
-        f"{total:.1f} min in all ({times} min). Shipped: round {chosen['round']}, {realised}, "
-        "|ρ̂ − ρ| on its own plans "
-        f"{chosen['mean abs(ρ̂−ρ) [N]']:.2f} N, {chosen['below torque']} of {chosen['compared']} plans "
-        "below torque. Round r's row is measured on the fresh instances of round r + 1's dataset."
-    )
