@@ -59,6 +59,15 @@ def test_checkpoint_round_trip_predicts_identically(panda_checkpoint, panda_data
     assert meta2 == meta and meta2.urdf_sha256 == panda.urdf_sha256
 
 
+def test_the_same_seed_trains_the_same_networks_whatever_the_process_ran_before(panda_data, tmp_path):
+    cfg = FitConfig(epochs=3, batch=32, patience=3)
+    first, _ = train_surrogate([str(panda_data)], tmp_path / "a", hidden=(8,), fit_cfg=cfg, progress=False)
+    torch.rand(1000)  # the global generator moves on, as after any other run in this process
+    again, _ = train_surrogate([str(panda_data)], tmp_path / "b", hidden=(8,), fit_cfg=cfg, progress=False)
+    for a, b in zip(first, again):
+        assert all(torch.equal(x, y) for x, y in zip(a.state_dict().values(), b.state_dict().values()))
+
+
 def test_casadi_knot_cost_equals_torch_with_gradients(panda_checkpoint, panda):
     out, model, _ = panda_checkpoint
     cost = load_surrogate(panda, out)

@@ -8,6 +8,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from surrogate.card import TARGETS
 from surrogate.checkpoint import CheckpointMeta, check_planning, load_ensemble, save_checkpoint
@@ -119,7 +120,7 @@ def _train(folders, hidden, activation, fit_cfg, split_seed, init, progress, tar
     if init is not None:
         models = _initial_models(init, data, target, members, concave)
     else:
-        models = _new_models(data, split, hidden, activation, members, concave)
+        models = _new_models(data, split, hidden, activation, members, concave, fit_cfg.seed)
     histories = _fit_members(models, data, split, fit_cfg, plan_weight, progress)
     trust = fit_trust_region(data.X[split.train], trust_quantile)
     metrics, pred_test = _test_metrics(models, data, split)
@@ -165,14 +166,21 @@ def _initial_models(init, data, target: str, members: int, concave: bool) -> lis
     return models
 
 
-def _new_models(data, split, hidden, activation: str, members: int, concave: bool) -> list[SufMLP]:
-    """``members`` fresh networks, normalised to the training split."""
+def _new_models(data, split, hidden, activation: str, members: int, concave: bool,
+                seed: int) -> list[SufMLP]:  # fmt: skip
+    """``members`` fresh networks, normalised to the training split; member ``i`` drawn from ``seed + i``.
+
+    The draws leave torch's global generator as it was: a run's networks never depend on what the
+    process ran before.
+    """
     Xt, yt = data.X[split.train], data.y[split.train]
     models = []
-    for _ in range(members):
+    for i in range(members):
         shape = {"concave_in": data.spec.force_indices(), "context": min(hidden) // 2} if concave else {}
         config = MLPConfig(in_dim=data.spec.dim, hidden=tuple(hidden), activation=activation, **shape)
-        model = SufMLP(config).double()
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed + i)
+            model = SufMLP(config).double()
         model.set_normalisation(Xt.mean(0), Xt.std(0), yt.mean(), yt.std())
         models.append(model)
     return models
