@@ -14,6 +14,7 @@ from accuracy import TWO_SUF_RTOL
 from datagen.run import DatagenConfig, generate
 from datagen.schema import COLUMNS
 from datagen.storage import CorruptDataset, read_dataset, shard_path
+from surrogate.errors import InvalidConfig
 from training.cli.main import main
 
 
@@ -142,6 +143,14 @@ def test_plans_source_labels_every_knot_and_keeps_failures(tmp_path):
     df = pd.read_parquet(tmp_path / "fail" / "data")
     assert len(df) == 5 and (df.plan_status == "Maximum_Iterations_Exceeded").all()
     assert manifest["counts"]["plan_status"] == {"feasible: Maximum_Iterations_Exceeded": 1}
+
+
+def test_an_unknown_backend_or_an_address_without_ray_is_refused_before_anything_is_written(tmp_path):
+    with pytest.raises(InvalidConfig, match="needs --backend ray"):
+        generate(tiny(), tmp_path / "a", address="auto", progress=False)
+    with pytest.raises(InvalidConfig, match="backend must be one of process, ray"):
+        generate(tiny(), tmp_path / "b", backend="dask", progress=False)
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 
 
 @pytest.mark.slow
