@@ -10,6 +10,7 @@ import pytest
 import datagen.backends as backends
 import datagen.run as datagen_run
 from datagen.storage import read_dataset
+from surrogate.errors import InvalidConfig
 from training.cli.main import main
 from training.learning.config import LearnConfig
 from training.learning.learn import LearnRun, learn
@@ -77,6 +78,21 @@ def test_learn_ray_is_shut_down_when_a_round_fails(tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         learn(LearnRun(TINY, tmp_path, progress=False, backend="ray", address="auto"))
     assert calls == ["connect", "shutdown"]
+
+
+def test_the_cli_joins_ray_once_before_the_run_and_shuts_it_down_after(tmp_path, monkeypatch, capsys):
+    calls = []
+    fake = types.SimpleNamespace(shutdown=lambda: calls.append("shutdown"))
+    monkeypatch.setattr(backends, "ray_connect", lambda workers, address: calls.append(address) or fake)
+
+    def fail(*args, **kwargs):
+        calls.append((kwargs["ray"] is fake, args[3], (tmp_path / "w" / "learn.json").exists()))
+        raise InvalidConfig("stop here")
+
+    monkeypatch.setattr("training.learning.learn.generate", fail)
+    argv = [*LEARN, "--backend", "ray", "--address", "auto", "--work", str(tmp_path / "w")]
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 2 and "stop here" in capsys.readouterr().err
+    assert calls == ["auto", (True, "ray", True), "shutdown"]
 
 
 @pytest.mark.parametrize(
