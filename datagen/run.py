@@ -65,7 +65,8 @@ def run_shard(job: ShardJob) -> dict:
             surrogate = load_surrogate(robot, cfg.checkpoint)
         options = SolveOptions(max_iter=cfg.max_iter)
         rows, stats = plan_rows(robot, cfg.seed, job.shard, job.size, cfg.instances, cfg.objectives,
-                                surrogate, options, cfg.label, cfg.tol, cfg.gradients, cfg.cone)  # fmt: skip
+                                surrogate, options, cfg.label, cfg.tol, cfg.gradients, cfg.cone,
+                                stride=cfg.size)  # fmt: skip
     counted = {"rejected": dict(stats.rejected), "plans": dict(stats.plans)}
     entry = write_shard(Path(job.folder), job.shard, table_from_rows(rows), cfg.sha256(), counted)
     return {**entry, "shard": job.shard, "seconds": time.perf_counter() - start, **counted}

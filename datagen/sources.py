@@ -192,8 +192,12 @@ def plan_rows(
     tol: float = DEFAULTS.rho_star_tol,
     gradients: int = 0,
     cone: ForceCone | None = None,
+    stride: int | None = None,
 ) -> tuple[list[dict], ShardStats]:
     """Every knot of the ``objectives`` solutions of ``size`` random task instances.
+
+    Shard ``shard``'s instances are numbered from ``shard × stride``: ``stride`` is the dataset's
+    shard size (default ``size``), so that a last, shorter shard draws instances of its own.
 
     ``gradients``: directional derivatives of the affine SUF per knot (as :func:`stance_rows`).
 
@@ -209,7 +213,7 @@ def plan_rows(
     rows: list[dict] = []
     grad_rng = np.random.default_rng([seed, shard, GRADIENT_STREAM])
     for i in range(size):
-        index = shard * size + i
+        index = shard * (stride or size) + i
         task = sample_instance(robot, instance_rng(seed, index), instances)
         instance_id = f"plans/{seed}/{index}"
         for final in chains:

@@ -145,6 +145,17 @@ def test_plans_source_labels_every_knot_and_keeps_failures(tmp_path):
     assert manifest["counts"]["plan_status"] == {"feasible: Maximum_Iterations_Exceeded": 1}
 
 
+def test_a_last_shorter_shard_plans_instances_of_its_own(tmp_path):
+    from datagen.instances import InstanceSamplerConfig
+
+    inst = InstanceSamplerConfig(knots=(6,))
+    cfg = DatagenConfig("panda", "plans", 3, shard_size=2, max_iter=1, instances=inst)
+    generate(cfg, tmp_path, progress=False)
+    df = pd.read_parquet(tmp_path / "data")
+    assert sorted(df.instance_id.unique()) == ["plans/0/0", "plans/0/1", "plans/0/2"]
+    assert (df.groupby("instance_id").size() == 5).all()  # each instance planned once (a failed feasible)
+
+
 def test_an_unknown_backend_or_an_address_without_ray_is_refused_before_anything_is_written(tmp_path):
     with pytest.raises(InvalidConfig, match="needs --backend ray"):
         generate(tiny(), tmp_path / "a", address="auto", progress=False)
