@@ -146,78 +146,41 @@ def _ratio(before: float, after: float) -> str:
     return f"{before / after:.1f}×" if after > 0 else "-"
 
 
+HEADER = ("objective", "knots", "evaluation", "cache", "status", "set-up, chain [s]",
+          "set-up per solve [s]", "iterations", "eval / iter [ms]", "IPOPT own / iter [ms]", "chain [s]", "exact SUF mean [N]")  # fmt: skip
+RATIO_HEADER = ("objective", "knots", "set-up per solve: expanded / compiled", "eval: VM / compiled",
+                "eval: expanded / compiled", "chain: expanded / compiled")  # fmt: skip
+
+
+def _cells(r: SpeedRow) -> tuple:
+    return (r.objective, r.knots, r.evaluation, r.cache, r.status, f"{r.setup:.2f}",
+            f"{r.setup_per_solve:.2f}", r.iterations, f"{1e3 * r.evaluation_per_iteration:.1f}", f"{1e3 * r.ipopt_per_iteration:.1f}",
+            f"{r.chain:.2f}", f"{r.suf_mean:.4f}")  # fmt: skip
+
+
+def _ratios(rows: list[SpeedRow]) -> list[tuple]:
+    """Per warm compiled row: set-up, evaluation and chain against ``expanded``, evaluation against the VM."""
+    by = {(r.objective, r.knots, r.evaluation, r.cache): r for r in rows}
+    out = []
+    for (objective, knots, evaluation, cache), r in by.items():
+        if (evaluation, cache) != ("compiled", "warm"):
+            continue
+        before, vm = by[(objective, knots, "expanded", "-")], by[(objective, knots, "virtual-machine", "-")]
+        out.append((objective, knots, _ratio(before.setup_per_solve, r.setup_per_solve),
+                    _ratio(vm.evaluation_per_iteration, r.evaluation_per_iteration),
+                    _ratio(before.evaluation_per_iteration, r.evaluation_per_iteration),
+                    _ratio(before.chain, r.chain)))  # fmt: skip
+    return out
+
+
 def tables(rows: list[SpeedRow], checks: list) -> str:
     """The Markdown: every row, the ratios against ``expanded``, and the iterate checks."""
-    header = (
-        "objective",
-        "knots",
-        "evaluation",
-        "cache",
-        "status",
-        "set-up, chain [s]",
-        "set-up per solve [s]",
-        "iterations",
-        "eval / iter [ms]",
-        "IPOPT own / iter [ms]",
-        "chain [s]",
-        "exact SUF mean [N]",
-    )
-    body = [
-        (
-            r.objective,
-            r.knots,
-            r.evaluation,
-            r.cache,
-            r.status,
-            f"{r.setup:.2f}",
-            f"{r.setup_per_solve:.2f}",
-            r.iterations,
-            f"{1e3 * r.evaluation_per_iteration:.1f}",
-            f"{1e3 * r.ipopt_per_iteration:.1f}",
-            f"{r.chain:.2f}",
-            f"{r.suf_mean:.4f}",
-        )
-        for r in rows
-    ]
-    ratios = []
-    for r in rows:
-        if r.evaluation != "compiled" or r.cache != "warm":
-            continue
-        before = next(
-            b for b in rows if (b.objective, b.knots, b.evaluation) == (r.objective, r.knots, "expanded")
-        )
-        vm = next(
-            b
-            for b in rows
-            if (b.objective, b.knots, b.evaluation) == (r.objective, r.knots, "virtual-machine")
-        )
-        ratios.append(
-            (
-                r.objective,
-                r.knots,
-                _ratio(before.setup_per_solve, r.setup_per_solve),
-                _ratio(vm.evaluation_per_iteration, r.evaluation_per_iteration),
-                _ratio(before.evaluation_per_iteration, r.evaluation_per_iteration),
-                _ratio(before.chain, r.chain),
-            )
-        )
-    ratio_header = (
-        "objective",
-        "knots",
-        "set-up per solve: expanded / compiled",
-        "eval: VM / compiled",
-        "eval: expanded / compiled",
-        "chain: expanded / compiled",
-    )
     check_rows = [(o, m, *(f"{d[e]:.1e}" for e in EVALUATIONS)) for o, m, d in checks]
     check_header = ("objective", "knots", *(f"5th iterate vs VM: {e}" for e in EVALUATIONS))
-    return (
-        markdown_table(header, body)
-        + "\n\n## Ratios (compiled, warm cache)\n\n"
-        + markdown_table(ratio_header, ratios)
-        + "\n\n## Same answers: the objective's 5th IPOPT iterate "
-        "from one start, max |Δx| / (1 + max |x|)\n\n" + markdown_table(check_header, check_rows) + "\n"
-    )
+    return (markdown_table(HEADER, [_cells(r) for r in rows]) + "\n\n## Ratios (compiled, warm cache)\n\n"
+            + markdown_table(RATIO_HEADER, _ratios(rows)) + "\n\n## Same answers: the objective's 5th IPOPT "
+            "iterate from one start, max |Δx| / (1 + max |x|)\n\n" + markdown_table(check_header, check_rows)
+            + "\n")  # fmt: skip
 
 
 def run(args: Namespace) -> str:

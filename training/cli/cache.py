@@ -1,4 +1,4 @@
-"""``suf cache``: the compiled knot functions on disk (``docs/DESIGN.md`` §4.3), and the options every command takes.
+"""``suf cache``: the compiled knot functions on disk (DESIGN §4.3), and the options of every command.
 
 ``--cache DIR`` and ``--knot-evaluation`` set ``$SUF_CACHE_DIR`` and ``$SUF_KNOT_EVALUATION``
 for the command, so that its worker processes see them too.
@@ -60,5 +60,7 @@ def register(sub, bench_sub) -> None:
     """Add ``suf cache clear`` and ``suf cache info``."""
     p = sub.add_parser("cache", help="the compiled knot functions on disk")
     cache_sub = p.add_subparsers(dest="cache_command", required=True)
-    cache_sub.add_parser("clear", help="delete every compiled knot function").set_defaults(func=cmd_cache_clear)
+    cache_sub.add_parser("clear", help="delete every compiled knot function").set_defaults(
+        func=cmd_cache_clear
+    )
     cache_sub.add_parser("info", help="list the compiled knot functions").set_defaults(func=cmd_cache_info)

@@ -115,10 +115,9 @@ def build_problem(
 ) -> TrajOptProblem:
     """Transcribe ``task`` for ``robot`` with ``objective`` into a :class:`TrajOptProblem`.
 
-    ``objective``: a :class:`~trajopt.transcription.objectives.configured.ConfiguredObjective`
-    (its settings, and for ``suf-surrogate`` its surrogate, made for the same robot), or a
-    registered name with no settings. ``functions``: the plan's knot functions (default: a
-    new store for ``robot``, evaluated as ``$SUF_KNOT_EVALUATION`` says).
+    ``objective``: a ``ConfiguredObjective`` (its settings, and for ``suf-surrogate`` its
+    surrogate, made for the same robot) or a registered name with no settings. ``functions``:
+    the plan's knot functions (default: a new store for ``robot``).
     """
     start = time.perf_counter()
     configured = ConfiguredObjective.plain(objective)
@@ -162,9 +161,7 @@ def build_problem(
         g=ca.vertcat(*b.g), lbx=np.full(b.offset, -np.inf), ubx=np.full(b.offset, np.inf),
         lbg=np.concatenate(b.lbg), ubg=np.concatenate(b.ubg), x0=np.zeros(b.offset),
         layout=b.layout, blocks=b.blocks, q_init=q_init, normals=normals, mu=mu, ee_targets=ee_targets,
-        options=configured.options, info=info, functions=functions,
-        mapped=[MappedRows(m.name, m.start, m.function, selection_index(x, m.args)) for m in b.mapped],
-        remainder_rows=_remainder_rows(b), remainder=ca.vertcat(*[expr for _, expr in b.remainder]),
+        options=configured.options, info=info, functions=functions, **_rows_of(b, x),
     )  # fmt: skip
     _set_bounds(problem, feet0)
     obj.set_bounds(problem)
@@ -172,9 +169,14 @@ def build_problem(
     return problem
 
 
-def _remainder_rows(b: Builder) -> np.ndarray:
+def _rows_of(b: Builder, x: ca.MX) -> dict:
+    """The problem's ``mapped``, ``remainder_rows`` and ``remainder``."""
     rows = [np.arange(start, start + expr.shape[0]) for start, expr in b.remainder]
-    return np.concatenate(rows).astype(np.int64) if rows else np.zeros(0, dtype=np.int64)
+    return {
+        "mapped": [MappedRows(m.name, m.start, m.function, selection_index(x, m.args)) for m in b.mapped],
+        "remainder_rows": np.concatenate(rows).astype(np.int64) if rows else np.zeros(0, dtype=np.int64),
+        "remainder": ca.vertcat(*[expr for _, expr in b.remainder]),
+    }
 
 
 def _set_bounds(p: TrajOptProblem, feet0: np.ndarray) -> None:

@@ -190,3 +190,27 @@ def reduced_nlp(problem, cost: ReducedCost, V: ca.MX, f_rest: ca.MX, scale: floa
     hess_lag = ca.Function("hess_lag", [xm, pm, lfm, lgm], [ca.triu(H)], names, ["hess"])
     opts = {"grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess_lag, "expand": False, "calc_lam_p": False}
     return {"x": xm, "f": fm, "g": G(xm)}, opts
+
+
+def reduced_term(problem, cost: ReducedCost, V: ca.MX, scale: float):
+    """``scale · Σ_k ρ̂_k`` as a :class:`~trajopt.transcription.knots.assembly.CostTerm` maker.
+
+    For the NLP assembled from knot functions: value, gradient and the upper triangle of
+    the Hessian come from the callbacks, placed at the entries of ``x`` that ``V`` selects.
+    """
+    from trajopt.transcription.knots.assembly import CostTerm, selection_index
+
+    at = selection_index(problem.x, [V]).ravel()
+    nx = problem.x.shape[0]
+    rows, cols = (np.asarray(i, dtype=np.int64) for i in cost.hessian_sparsity.get_triplet())
+    upper = np.flatnonzero(at[rows] <= at[cols])
+    spread = ca.DM(ca.Sparsity.triplet(nx, at.size, at.tolist(), list(range(at.size))), 1.0)
+    cb = cost.callbacks
+
+    def term(x: ca.MX) -> CostTerm:
+        Vx = x[at.tolist()]
+        hessian = scale * cb["hessian"](Vx).nz[upper.tolist()]
+        return CostTerm(scale * cb["sum"](Vx), scale * ca.mtimes(spread, cb["gradient"](Vx)), hessian,
+                        at[rows[upper]], at[cols[upper]])  # fmt: skip
+
+    return term

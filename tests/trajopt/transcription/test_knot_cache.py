@@ -45,8 +45,10 @@ def test_two_processes_fill_one_entry_once(panda, tmp_path):
         "s.compile(); print(s.current(f).compiled)"
     )
     cache = tmp_path / "cache"
-    procs = [subprocess.Popen([sys.executable, "-c", script, str(cache)], stdout=subprocess.PIPE, text=True)
-             for _ in range(2)]
+    procs = [
+        subprocess.Popen([sys.executable, "-c", script, str(cache)], stdout=subprocess.PIPE, text=True)
+        for _ in range(2)
+    ]
     outputs = [p.communicate(timeout=300)[0].strip() for p in procs]
     assert [p.returncode for p in procs] == [0, 0] and outputs == ["True", "True"]
     assert len([p for p in cache.iterdir() if p.suffix == ".so"]) == 1
@@ -59,7 +61,9 @@ def test_background_compile_loads_once_built(panda, tmp_path):
     from trajopt.transcription.constraints.contacts import frame_offsets
 
     store = KnotFunctions.for_robot(panda, "compiled", tmp_path, compile_mode="background")
-    f = store.get("ee", {"t": 2}, lambda: frame_offsets(SymbolicRobot(panda), (panda.spec.ee_frame,), np.zeros(3)))
+    f = store.get(
+        "ee", {"t": 2}, lambda: frame_offsets(SymbolicRobot(panda), (panda.spec.ee_frame,), np.zeros(3))
+    )
     assert store.compile() == [] and not store.current(f).compiled
     assert any("in the background" in n for n in store.notes)
     deadline = time.time() + 120

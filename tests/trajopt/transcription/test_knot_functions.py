@@ -31,11 +31,15 @@ CASES = [
 
 @pytest.mark.parametrize("robot_name,task,objective,options", CASES)
 def test_assembled_derivatives_equal_casadi_ad(robot_name, task, objective, options, request):
-    robot = request.getfixturevalue("anymal") if robot_name == "anymal_kinova" else request.getfixturevalue(
-        "panda")
+    robot = (
+        request.getfixturevalue("anymal")
+        if robot_name == "anymal_kinova"
+        else request.getfixturevalue("panda")
+    )
     functions = KnotFunctions.for_robot(robot, "virtual-machine")
-    problem = build_problem(robot, get_task(task), ConfiguredObjective(objective, options), knots=5,
-                            functions=functions)
+    problem = build_problem(
+        robot, get_task(task), ConfiguredObjective(objective, options), knots=5, functions=functions
+    )
     assert problem.mapped, "the heavy rows are mapped knot functions"
     nlp, opts = nlp_of(problem)
     rng = np.random.default_rng(3)
@@ -52,8 +56,9 @@ def test_assembled_derivatives_equal_casadi_ad(robot_name, task, objective, opti
     np.testing.assert_allclose(np.array(g), np.array(g_ref), rtol=1e-11, atol=1e-9)
     np.testing.assert_allclose(np.array(g_nlp), np.array(g_ref), rtol=1e-11, atol=1e-9)
     np.testing.assert_allclose(np.array(ca.densify(J)), np.array(ca.densify(J_ref)), rtol=1e-10, atol=1e-9)
-    np.testing.assert_allclose(np.array(ca.densify(H)), np.array(ca.densify(H_ref)), rtol=1e-9,
-                               atol=1e-12 * scale)
+    np.testing.assert_allclose(
+        np.array(ca.densify(H)), np.array(ca.densify(H_ref)), rtol=1e-9, atol=1e-12 * scale
+    )
 
 
 def test_a_mapped_argument_must_select_variables(anymal):
@@ -65,3 +70,34 @@ def test_a_mapped_argument_must_select_variables(anymal):
         selection_index(x, [2 * x[[0]]])
     with pytest.raises(ValueError, match="entries of the variables"):
         selection_index(x, [x[[0]] + 1])
+
+
+def test_the_learned_cost_keeps_its_own_derivatives(anymal):
+    """suf-surrogate (reduced): the assembled NLP's gradient and Hessian against the expanded one's."""
+    from trajopt.transcription.surrogate_binding import load_surrogate
+
+    surrogate = load_surrogate(anymal, "checkpoints/anymal_kinova")
+    configured = ConfiguredObjective("suf-surrogate", surrogate=surrogate, form="reduced")
+    problems = {
+        e: build_problem(
+            anymal, get_task("pick-place"), configured, knots=4, functions=KnotFunctions.for_robot(anymal, e)
+        )
+        for e in ("expanded", "virtual-machine")
+    }
+    rng = np.random.default_rng(5)
+    x = 0.1 * rng.normal(size=problems["expanded"].x.shape[0])
+    x[: anymal.model.nq * 4] = np.tile(problems["expanded"].q_init, 4)
+    lg = rng.normal(size=problems["expanded"].g.shape[0])
+    out = {}
+    for e, problem in problems.items():
+        _, opts = nlp_of(problem)
+        f, grad = opts["grad_f"](x, [])
+        out[e] = (
+            float(f),
+            np.array(grad).ravel(),
+            np.array(ca.densify(ca.triu(opts["hess_lag"](x, [], 0.3, lg)))),
+        )
+    (f0, g0, H0), (f1, g1, H1) = out["expanded"], out["virtual-machine"]
+    assert f1 == pytest.approx(f0, rel=1e-12)
+    np.testing.assert_allclose(g1, g0, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(H1, H0, rtol=1e-9, atol=1e-9 * (1 + np.abs(H0).max()))

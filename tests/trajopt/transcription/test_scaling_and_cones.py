@@ -10,6 +10,7 @@ from trajopt.model.symbolic import SymbolicRobot
 from trajopt.suf.affine import SufBatchSolver
 from trajopt.transcription.chain import plan
 from trajopt.transcription.constraints.suf import NORM_SMOOTHING, cone_rows, suf_constraints
+from trajopt.transcription.initial_guess import warm_start
 from trajopt.transcription.judge import judge_result
 from trajopt.transcription.objectives.configured import ConfiguredObjective
 from trajopt.transcription.problem import build_problem
@@ -154,14 +155,20 @@ def test_plan_cli_refuses_an_option_of_another_objective(tmp_path, capsys, panda
                       knots=4)  # fmt: skip
 
 
-def test_the_mumps_ordering_changes_the_time_not_the_optimum(anymal):
+def test_the_mumps_ordering_changes_the_rounding_not_the_steps(anymal):
+    """The ordering permutes the KKT factorisation, not its solution: the same first iterates.
+
+    Not the same converged plan: the problem is non-convex, and rounding alone can lead IPOPT
+    to another local optimum over tens of iterations.
+    """
     task = get_task("pick-place")
-    amd = plan(anymal, task, "suf-exact", mesh=8).final
-    auto = plan(anymal, task, "suf-exact", mesh=8,
-                options=SolveOptions(mumps_pivot_order=7, mumps_permuting_scaling=7)).final  # fmt: skip
-    assert amd.success and auto.success
-    np.testing.assert_allclose(amd.cost, auto.cost, rtol=IPOPT_TOL)
-    np.testing.assert_allclose(amd.blocks["rho"], auto.blocks["rho"], rtol=1e-4, atol=1e-6)
+    torque = plan(anymal, task, "torque", mesh=8).final
+    problem = build_problem(anymal, task, "suf-exact", knots=8)
+    x0 = warm_start(problem, torque)
+    amd = solve(problem, SolveOptions(max_iter=3), x0)
+    auto = solve(problem, SolveOptions(max_iter=3, mumps_pivot_order=7, mumps_permuting_scaling=7), x0)
+    assert amd.iterations == auto.iterations == 3
+    np.testing.assert_allclose(auto.x, amd.x, rtol=0, atol=1e-7 * (1 + np.abs(amd.x).max()))
     with pytest.raises(InvalidConfig, match="mumps_pivot_order"):
         SolveOptions(mumps_pivot_order=9)
     with pytest.raises(InvalidConfig, match="mumps_permuting_scaling"):

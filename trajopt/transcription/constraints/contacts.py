@@ -79,7 +79,7 @@ def constrain_feet(c: Context, feet0: np.ndarray, footholds: ca.MX | None) -> No
         if F is None:
             target = np.concatenate([feet0[contacts.index(f)] for f in stance])
             offsets = c.functions.get("stance_feet", {"stance": stance, "target": target},
-                                      lambda: frame_offsets(c.sym, stance, target))  # fmt: skip
+                                      lambda s=stance, t=target: frame_offsets(c.sym, s, t))  # fmt: skip
             c.b.constrain_mapped("stance feet", offsets, (c.Q[:, ks],), 0.0, 0.0, knots=ks)
             continue
         pos = frame_positions(c.sym, stance).map(len(ks))(c.Q[:, ks])

@@ -46,5 +46,6 @@ def constrain_dynamics(c: Context, stance: tuple[str, ...], ks: list[int], lam: 
     fun = c.functions.get(f"{c.dynamics}_defect", {"stance": stance, "step": c.task.step},
                           lambda: dynamics_defect(c.sym, stance, c.task.step, c.dynamics))  # fmt: skip
     args = (c.Q[:, ks], c.V[:, ks], c.Q[:, ks_next], c.V[:, ks_next], c.T[:, ks], lam)
+    costate = (0 if c.dynamics == "forward" else c.sym.nv, c.sym.nv + c.sym.nq)
     c.b.constrain_mapped(f"dynamics {'+'.join(stance) or 'fixed'}", fun, args, 0.0, 0.0, knots=ks,
-                         costate_rows=(0 if c.dynamics == "forward" else c.sym.nv, c.sym.nv + c.sym.nq))  # fmt: skip
+                         costate_rows=costate)  # fmt: skip

@@ -12,12 +12,12 @@ symbolic work grows with the knots: ``nlpsol`` receives ``jac_g``, ``hess_lag`` 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
-from trajopt.transcription.knots.function import KnotFunction
+from trajopt.transcription.knots.function import KnotFunction, Pattern
 
 
 @dataclass(frozen=True)
@@ -49,14 +49,16 @@ class CostTerm:
 
 
 def selection_index(x: ca.MX, args: Sequence[ca.MX]) -> np.ndarray:
-    """``index`` with ``vertcat(args) = x[index]``; ValueError unless each argument selects entries of ``x``."""
+    """``index`` with ``vertcat(args) = x[index]``; ValueError unless the arguments are entries of ``x``."""
     stacked = ca.vertcat(*args)
     select = ca.Function("select", [x], [stacked])
     n = x.shape[0]
     at = np.array(select(np.arange(n, dtype=float)))
     shifted = np.array(select(2.0 * np.arange(n, dtype=float) + 1.0))
     index = np.rint(at).astype(np.int64)
-    if not (np.array_equal(at, index) and np.array_equal(shifted, 2.0 * at + 1.0) and index.min(initial=0) >= 0):
+    if not (
+        np.array_equal(at, index) and np.array_equal(shifted, 2.0 * at + 1.0) and index.min(initial=0) >= 0
+    ):
         raise ValueError("a mapped block's arguments must be entries of the variables, not expressions")
     return index
 
@@ -97,66 +99,79 @@ def _hessian_triplets(index: np.ndarray, rows: np.ndarray, cols: np.ndarray):
     return np.minimum(a, b), np.maximum(a, b), weights
 
 
+@dataclass
+class _Pieces:
+    """What the NLP's functions are assembled from: values with their rows, triplets of the derivatives."""
+
+    g: list = field(default_factory=list)
+    """(rows of ``g``, values for ``jac_g``, values for the NLP's ``g``)."""
+    jac: list = field(default_factory=list)
+    """(rows, columns, weights, nonzeros)."""
+    hess: list = field(default_factory=list)
+
+    def add_block(self, block: MappedRows, fun: KnotFunction, x: ca.MX, lam_g: ca.MX) -> None:
+        knots = block.index.shape[1]
+        Z = _knot_inputs(x, block)
+        value, jac = fun.jacobian.map(knots)(Z)
+        self.g.append((np.arange(block.start, block.stop), ca.vec(value), ca.vec(fun.value.map(knots)(Z))))
+        rows, cols = _jacobian_triplets(block)
+        self.jac.append((rows, cols, np.ones(rows.size), ca.vec(jac)))
+        W = ca.reshape(lam_g[block.start : block.stop], fun.n_out, knots)
+        a, b, w = _hessian_triplets(block.index, fun.hessian_pattern.rows, fun.hessian_pattern.cols)
+        self.hess.append((a, b, w, ca.vec(fun.hessian.map(knots)(Z, W))))
+
+    def g_of(self, which: int) -> ca.MX:
+        order = np.argsort(np.concatenate([p[0] for p in self.g]))
+        return ca.vertcat(*[p[which] for p in self.g])[order.tolist()]
+
+    @staticmethod
+    def matrix(shape: tuple[int, int], pieces: list) -> ca.MX:
+        rows, cols, weights = (np.concatenate([p[i] for p in pieces]) for i in range(3))
+        return _sparse(shape, rows, cols, weights, ca.vertcat(*[p[3] for p in pieces]))
+
+
+def _rest(x: ca.MX, f_rest: ca.MX, remainder_rows: np.ndarray, remainder: ca.MX):
+    """The remainder rows and ``f_rest`` expanded to SX: value function, Hessian function, patterns."""
+    xs, lf, lr = ca.SX.sym("x", x.shape[0]), ca.SX.sym("lam_f"), ca.SX.sym("lam_g", remainder_rows.size)
+    g_r, f_r = ca.Function("rest", [x], [remainder, f_rest]).expand()(xs)
+    jac_r, hess_r = ca.jacobian(g_r, xs), ca.triu(ca.hessian(lf * f_r + ca.dot(lr, g_r), xs)[0])
+    rest = ca.Function("rest", [xs], [g_r, f_r, ca.gradient(f_r, xs), jac_r.nz[:]])
+    rest_hess = ca.Function("rest_hess", [xs, lf, lr], [hess_r.nz[:]])
+    return rest, rest_hess, Pattern.of(jac_r.sparsity()), Pattern.of(hess_r.sparsity())
+
+
 def knot_nlp(x: ca.MX, f_rest: ca.MX, remainder_rows: np.ndarray, remainder: ca.MX,
              mapped: Sequence[MappedRows], n_rows: int, cost: Callable[[ca.MX], CostTerm] | None = None,
              current=lambda f: f) -> tuple[dict, dict]:  # fmt: skip
     """The NLP dict and ``nlpsol`` options (see the module docstring).
 
     ``f_rest`` and ``remainder`` (the rows ``remainder_rows`` of ``g``) are expressions in
-    ``x`` that expand to SX; ``cost`` makes a term with its own derivatives of the NLP's ``x``; ``current``
-    maps each knot function to the version to evaluate (its compiled one).
+    ``x`` that expand to SX; ``cost`` makes a term with its own derivatives of the NLP's ``x``;
+    ``current`` maps each knot function to the version to evaluate (its compiled one).
     """
     nx = x.shape[0]
-    xs, lf, lr = ca.SX.sym("x", nx), ca.SX.sym("lam_f"), ca.SX.sym("lam_g", remainder_rows.size)
-    g_r, f_r = ca.Function("rest", [x], [remainder, f_rest]).expand()(xs)
-    jac_r, hess_r = ca.jacobian(g_r, xs), ca.triu(ca.hessian(lf * f_r + ca.dot(lr, g_r), xs)[0])
-    rest = ca.Function("rest", [xs], [g_r, f_r, ca.gradient(f_r, xs), jac_r.nz[:]])
-    rest_hess = ca.Function("rest_hess", [xs, lf, lr], [hess_r.nz[:]])
-    xm, pm, lfm, lgm = ca.MX.sym("x", nx), ca.MX.sym("p", 0), ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_rows)
-    g_rm, f_m, grad_m, jac_rm = rest(xm)
-    r_rows, r_cols = jac_r.sparsity().get_triplet()
-    g_values, g_rows, v_values = [g_rm], [remainder_rows], [g_rm]
-    j_values, j_rows, j_cols = [jac_rm], [remainder_rows[np.asarray(r_rows, int)]], [np.asarray(r_cols, int)]
-    h_rows, h_cols = hess_r.sparsity().get_triplet()
-    h_values = [rest_hess(xm, lfm, lgm[remainder_rows.tolist()])]
-    h_rows, h_cols, h_weights = [np.asarray(h_rows, int)], [np.asarray(h_cols, int)], [np.ones(len(h_rows))]
+    rest, rest_hess, jp, hp = _rest(x, f_rest, remainder_rows, remainder)
+    xm, pm, lfm = ca.MX.sym("x", nx), ca.MX.sym("p", 0), ca.MX.sym("lam_f")
+    lgm = ca.MX.sym("lam_g", n_rows)
+    g_r, f_m, grad_m, jac_r = rest(xm)
+    h_r = rest_hess(xm, lfm, lgm[remainder_rows.tolist()])
+    jac = (remainder_rows[jp.rows], jp.cols, np.ones(jp.nnz), jac_r)
+    pieces = _Pieces([(remainder_rows, g_r, g_r)], [jac], [(hp.rows, hp.cols, np.ones(hp.nnz), h_r)])
     for block in mapped:
-        fun, knots = current(block.function), block.index.shape[1]
-        Z = _knot_inputs(xm, block)
-        value, jac = fun.jacobian.map(knots)(Z)
-        g_values.append(ca.vec(value))
-        v_values.append(ca.vec(fun.value.map(knots)(Z)))
-        g_rows.append(np.arange(block.start, block.stop))
-        rows, cols = _jacobian_triplets(block)
-        j_values.append(ca.vec(jac))
-        j_rows.append(rows)
-        j_cols.append(cols)
-        W = ca.reshape(lgm[block.start : block.stop], fun.n_out, knots)
-        h_values.append(ca.vec(fun.hessian.map(knots)(Z, W)))
-        a, b, w = _hessian_triplets(block.index, fun.hessian_pattern.rows, fun.hessian_pattern.cols)
-        h_rows.append(a)
-        h_cols.append(b)
-        h_weights.append(w)
+        pieces.add_block(block, current(block.function), xm, lgm)
     if cost is not None:
         term = cost(xm)
         f_m, grad_m = f_m + term.value, grad_m + term.gradient
-        h_values.append(lfm * term.hessian)
-        h_rows.append(term.hessian_rows)
-        h_cols.append(term.hessian_cols)
-        h_weights.append(np.ones(term.hessian_rows.size))
-    order = np.argsort(np.concatenate(g_rows))
-    g_m = ca.vertcat(*g_values)[order.tolist()]
-    g_nlp = ca.vertcat(*v_values)[order.tolist()]
-    rows_j, cols_j = np.concatenate(j_rows), np.concatenate(j_cols)
-    J = _sparse((n_rows, nx), rows_j, cols_j, np.ones(rows_j.size), ca.vertcat(*j_values))
-    H = _sparse((nx, nx), np.concatenate(h_rows), np.concatenate(h_cols), np.concatenate(h_weights),
-                ca.vertcat(*h_values))  # fmt: skip
+        pieces.hess.append(
+            (term.hessian_rows, term.hessian_cols, np.ones(term.hessian_rows.size), lfm * term.hessian)
+        )
+    J, H = _Pieces.matrix((n_rows, nx), pieces.jac), _Pieces.matrix((nx, nx), pieces.hess)
     opts = {
         "grad_f": ca.Function("grad_f", [xm, pm], [f_m, grad_m], ["x", "p"], ["f", "grad"]),
-        "jac_g": ca.Function("jac_g", [xm, pm], [g_m, J], ["x", "p"], ["g", "jac_g_x"]),
+        "jac_g": ca.Function("jac_g", [xm, pm], [pieces.g_of(1), J], ["x", "p"], ["g", "jac_g_x"]),
         "hess_lag": ca.Function("hess_lag", [xm, pm, lfm, lgm], [H], ["x", "p", "lam_f", "lam_g"], ["hess"]),
         "expand": False,
         "calc_lam_p": False,
         "no_nlp_grad": True,
     }
-    return {"x": xm, "f": f_m, "g": g_nlp}, opts
+    return {"x": xm, "f": f_m, "g": pieces.g_of(2)}, opts

@@ -72,7 +72,10 @@ class FunctionCache:
             return None
         with np.load(patterns) as saved:
             name = str(saved["name"])
-            jp, hp = Pattern(saved["jac_rows"], saved["jac_cols"]), Pattern(saved["hess_rows"], saved["hess_cols"])
+            jp, hp = (
+                Pattern(saved["jac_rows"], saved["jac_cols"]),
+                Pattern(saved["hess_rows"], saved["hess_cols"]),
+            )
         lib = str(library)
         value = ca.external(name, lib)
         return KnotFunction(name, key, value.size1_in(0), value.size1_out(0), value,

@@ -88,4 +88,6 @@ def knot_function(name: str, key: str, fun: ca.Function) -> KnotFunction:
 def stacked(fun: ca.Function) -> ca.Function:
     """``fun`` (SX) with its outputs stacked into one column, in order."""
     inputs = fun.sx_in()
-    return ca.Function(fun.name(), inputs, [ca.vertcat(*[ca.vec(o) for o in fun(*inputs)])], fun.name_in(), ["out"])
+    return ca.Function(
+        fun.name(), inputs, [ca.vertcat(*[ca.vec(o) for o in fun(*inputs)])], fun.name_in(), ["out"]
+    )

@@ -40,7 +40,8 @@ EVALUATION_ENV = "SUF_KNOT_EVALUATION"
 COMPILE_MODES = ("background", "wait")
 COMPILE_ENV = "SUF_KNOT_COMPILE"
 SOURCES = ("trajopt/model", "trajopt/transcription/constraints", "trajopt/transcription/knots",
-           "trajopt/transcription/objectives", "surrogate/quaternion.py", "surrogate/features.py")  # fmt: skip
+           "trajopt/transcription/objectives", "surrogate/quaternion.py",
+           "surrogate/features.py")  # fmt: skip
 """The code a knot function is built from: its hash is part of every cache key."""
 
 
@@ -85,7 +86,7 @@ class KnotFunctions:
     robot_identity: str
     evaluation: str = field(default_factory=default_evaluation)
     cache_dir: Path | None = None
-    """Where compiled functions live (default: :func:`~trajopt.transcription.knots.cache.default_cache_dir`)."""
+    """Where compiled functions live (default: ``default_cache_dir()`` of the cache module)."""
     compile_mode: str = field(default_factory=default_compile_mode)
     _functions: dict[str, KnotFunction] = field(default_factory=dict, repr=False)
     _cache: FunctionCache | None = field(default=None, repr=False)
@@ -96,7 +97,9 @@ class KnotFunctions:
         if self.evaluation not in EVALUATIONS:
             raise InvalidConfig(f"knot evaluation must be one of {EVALUATIONS}, got {self.evaluation!r}")
         if self.compile_mode not in COMPILE_MODES:
-            raise InvalidConfig(f"knot compile mode must be one of {COMPILE_MODES}, got {self.compile_mode!r}")
+            raise InvalidConfig(
+                f"knot compile mode must be one of {COMPILE_MODES}, got {self.compile_mode!r}"
+            )
         if self.evaluation == "compiled":
             compiler = find_compiler()
             if compiler is None:
@@ -130,7 +133,7 @@ class KnotFunctions:
         return f"{name}-{sha256_json(payload)[:24]}"
 
     def get(self, name: str, parts: dict, build: Callable[[], ca.Function]) -> KnotFunction:
-        """The knot function ``name`` of ``parts``: from this plan, from the disk cache, or ``build()`` (SX)."""
+        """Knot function ``name`` of ``parts``: from this plan, from the disk cache, or ``build()`` (SX)."""
         key = self.key(name, parts)
         if key not in self._functions:
             loaded = self._cache.load(key) if self._cache is not None else None

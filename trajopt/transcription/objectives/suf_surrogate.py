@@ -21,7 +21,7 @@ from trajopt.transcription.objectives.base import (
     motion_weight_of,
     torque_cost,
 )
-from trajopt.transcription.reduced_cost import ReducedCost, reduced_nlp
+from trajopt.transcription.reduced_cost import ReducedCost, reduced_nlp, reduced_term
 
 DEFAULT_MOTION_WEIGHT = 0.0
 """The motion term is off for the learned cost (why: ``docs/DESIGN.md`` §4.2)."""
@@ -62,6 +62,13 @@ class SufSurrogate(Objective):
         if "reduced" not in problem.info:
             return None
         return reduced_nlp(problem, *problem.info["reduced"])
+
+    def knot_cost(self, problem):
+        """The reduced form: the rest of the cost, and the network's term with its own derivatives."""
+        if "reduced" not in problem.info:
+            return problem.f, None
+        cost, V, f_rest, scale = problem.info["reduced"]
+        return f_rest, reduced_term(problem, cost, V, scale)
 
     def _lifted_cost(self, c):
         """The lifted network's sum over knots 0 … M−2; ``info['lift']``: the consistent layer values."""

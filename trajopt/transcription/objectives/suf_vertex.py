@@ -59,7 +59,8 @@ class SufVertex(Objective):
         """Base balance, torque limits and pyramids of every vertex force at the knots ``ks`` (one block)."""
         robot, N = c.robot, directions_of(c.options)
         vertices = geodesic_polytope(DIRECTION_COUNTS[N]).vertices
-        parts = {"stance": stance, "normals": normals, "mu": c.mu, "frame": robot.spec.ee_frame, "vertices": vertices}
+        parts = {"stance": stance, "normals": normals, "mu": c.mu, "frame": robot.spec.ee_frame,
+                 "vertices": vertices}  # fmt: skip
         fn = c.functions.get("vertex", parts, lambda: stacked(vertex_constraints(
             c.sym, stance, normals, c.mu, robot.spec.ee_frame, vertices)))  # fmt: skip
         D = c.extra["recourse"][recourse_rows(robot.spec.contact_frames, stance, N), :][:, ks]
