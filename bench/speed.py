@@ -147,15 +147,16 @@ def _ratio(before: float, after: float) -> str:
 
 
 HEADER = ("objective", "knots", "evaluation", "cache", "status", "set-up, chain [s]",
-          "set-up per solve [s]", "iterations", "eval / iter [ms]", "IPOPT own / iter [ms]", "chain [s]", "exact SUF mean [N]")  # fmt: skip
+          "set-up per solve [s]", "iterations", "eval / iter [ms]", "IPOPT own / iter [ms]", "chain [s]",
+          "exact SUF mean [N]")  # fmt: skip
 RATIO_HEADER = ("objective", "knots", "set-up per solve: expanded / compiled", "eval: VM / compiled",
                 "eval: expanded / compiled", "chain: expanded / compiled")  # fmt: skip
 
 
 def _cells(r: SpeedRow) -> tuple:
     return (r.objective, r.knots, r.evaluation, r.cache, r.status, f"{r.setup:.2f}",
-            f"{r.setup_per_solve:.2f}", r.iterations, f"{1e3 * r.evaluation_per_iteration:.1f}", f"{1e3 * r.ipopt_per_iteration:.1f}",
-            f"{r.chain:.2f}", f"{r.suf_mean:.4f}")  # fmt: skip
+            f"{r.setup_per_solve:.2f}", r.iterations, f"{1e3 * r.evaluation_per_iteration:.1f}",
+            f"{1e3 * r.ipopt_per_iteration:.1f}", f"{r.chain:.2f}", f"{r.suf_mean:.4f}")  # fmt: skip
 
 
 def _ratios(rows: list[SpeedRow]) -> list[tuple]:

@@ -131,11 +131,7 @@ def build_problem(
     nq, nv, nj = robot.model.nq, robot.model.nv, robot.nj
     contacts = robot.spec.contact_frames
     normals = np.tile(task.normal(), (len(contacts), 1))
-    try:
-        q_init = nominal_on_slope(robot, task.slope_deg)
-    except ValueError as exc:
-        raise InvalidTask(str(exc)) from exc
-
+    q_init = _initial_configuration(robot, task)
     functions = functions if functions is not None else KnotFunctions.for_robot(robot)
     b = Builder()
     Q, V = b.variable("q", nq, M), b.variable("v", nv, M)
@@ -167,6 +163,13 @@ def build_problem(
     obj.set_bounds(problem)
     problem.build_time = time.perf_counter() - start
     return problem
+
+
+def _initial_configuration(robot: Robot, task: Task) -> np.ndarray:
+    try:
+        return nominal_on_slope(robot, task.slope_deg)
+    except ValueError as exc:
+        raise InvalidTask(str(exc)) from exc
 
 
 def _rows_of(b: Builder, x: ca.MX) -> dict:
