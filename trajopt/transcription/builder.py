@@ -59,6 +59,8 @@ class MappedCall:
     start: int
     function: KnotFunction
     args: tuple[ca.MX, ...]
+    constants: np.ndarray
+    """(n_constants, knots) constant inputs."""
 
 
 class Builder:
@@ -94,18 +96,22 @@ class Builder:
             self.remainder.append((start, ca.vec(expr)))
 
     def constrain_mapped(self, name: str, function: KnotFunction, args: Sequence[ca.MX], lb, ub,
-                         knots: Sequence[int], point: bool = False,
-                         costate_rows: tuple[int, int] = (0, 0)) -> None:  # fmt: skip
-        """``lb ≤ function(z_k) ≤ ub`` at every knot of ``knots``; ``z_k``: column ``k`` of ``vertcat(args)``.
+                         knots: Sequence[int], point: bool = False, costate_rows: tuple[int, int] = (0, 0),
+                         constants: np.ndarray | None = None) -> None:  # fmt: skip
+        """``lb ≤ function(z_k, c_k) ≤ ub`` at each of ``knots``, ``z_k`` column ``k`` of ``vertcat(args)``.
 
         Each argument has one column per knot and must be entries of the variables (their
         positions index the knot's inputs, :mod:`trajopt.transcription.knots.assembly`).
+        ``constants``: ``c_k`` as columns, or one column for every knot.
         """
-        args = tuple(args)
-        expr = function.value.map(len(knots))(ca.vertcat(*args))
+        args, n = tuple(args), len(knots)
+        given = np.zeros((0, 1)) if constants is None else np.asarray(constants, float)
+        c = given.reshape(function.n_constants, -1) if given.size else np.zeros((function.n_constants, 1))
+        c = np.broadcast_to(c, (function.n_constants, n)).copy()
+        expr = function.value.map(n)(ca.vertcat(*args), c)
         start = self._add(name, expr, lb, ub, knots, point, costate_rows)
         if start is not None:
-            self.mapped.append(MappedCall(name, start, function, args))
+            self.mapped.append(MappedCall(name, start, function, args, c))
 
     def _add(self, name, expr, lb, ub, knots, point, costate_rows) -> int | None:
         """Append the rows; their first row, or None for an empty block."""

@@ -176,7 +176,8 @@ def _rows_of(b: Builder, x: ca.MX) -> dict:
     """The problem's ``mapped``, ``remainder_rows`` and ``remainder``."""
     rows = [np.arange(start, start + expr.shape[0]) for start, expr in b.remainder]
     return {
-        "mapped": [MappedRows(m.name, m.start, m.function, selection_index(x, m.args)) for m in b.mapped],
+        "mapped": [MappedRows(m.name, m.start, m.function, selection_index(x, m.args), m.constants)
+                   for m in b.mapped],  # fmt: skip
         "remainder_rows": np.concatenate(rows).astype(np.int64) if rows else np.zeros(0, dtype=np.int64),
         "remainder": ca.vertcat(*[expr for _, expr in b.remainder]),
     }

@@ -209,7 +209,7 @@ def reduced_term(problem, cost: ReducedCost, V: ca.MX, scale: float):
 
     def term(x: ca.MX) -> CostTerm:
         Vx = x[at.tolist()]
-        hessian = scale * cb["hessian"](Vx).nz[upper.tolist()]
+        hessian = scale * ca.vec(cb["hessian"](Vx).nz[upper.tolist()])
         return CostTerm(scale * cb["sum"](Vx), scale * ca.mtimes(spread, cb["gradient"](Vx)), hessian,
                         at[rows[upper]], at[cols[upper]])  # fmt: skip
 

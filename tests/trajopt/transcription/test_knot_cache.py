@@ -29,7 +29,8 @@ def test_compiled_plan_equals_the_virtual_machine(panda, tmp_path):
         assert a.iterations == b.iterations
         np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-9 * (1 + np.abs(a.x).max()))
     libraries = [p for p in (tmp_path / "cache").iterdir() if p.suffix == ".so"]
-    assert len(libraries) == 2  # dynamics and the SUF rows (the arm has no contacts)
+    names = sorted(p.name.split("-")[0] for p in libraries)
+    assert names == ["ee_height", "ee_orientation", "ee_position", "inverse_defect", "suf"]  # no contacts
 
 
 @needs_compiler
@@ -41,7 +42,8 @@ def test_two_processes_fill_one_entry_once(panda, tmp_path):
         "from trajopt.transcription.constraints.contacts import frame_offsets; "
         "from trajopt.model.symbolic import SymbolicRobot; import numpy as np; "
         "r = load_robot('panda'); s = KnotFunctions.for_robot(r, 'compiled', sys.argv[1], 'wait'); "
-        "f = s.get('ee', {'t': 1}, lambda: frame_offsets(SymbolicRobot(r), (r.spec.ee_frame,), np.ones(3))); "
+        "f = s.get('ee', {'t': 1}, lambda: frame_offsets(SymbolicRobot(r), (r.spec.ee_frame,)), "
+        "constants=1); "
         "s.compile(); print(s.current(f).compiled)"
     )
     cache = tmp_path / "cache"
@@ -62,7 +64,7 @@ def test_background_compile_loads_once_built(panda, tmp_path):
 
     store = KnotFunctions.for_robot(panda, "compiled", tmp_path, compile_mode="background")
     f = store.get(
-        "ee", {"t": 2}, lambda: frame_offsets(SymbolicRobot(panda), (panda.spec.ee_frame,), np.zeros(3))
+        "ee", {"t": 2}, lambda: frame_offsets(SymbolicRobot(panda), (panda.spec.ee_frame,)), constants=1
     )
     assert store.compile() == [] and not store.current(f).compiled
     assert any("in the background" in n for n in store.notes)
@@ -73,7 +75,7 @@ def test_background_compile_loads_once_built(panda, tmp_path):
     compiled = store.current(f)
     assert compiled.compiled
     z = np.linspace(-1, 1, panda.model.nq)
-    np.testing.assert_array_equal(np.array(compiled.value(z)), np.array(f.value(z)))
+    np.testing.assert_array_equal(np.array(compiled.value(z, np.ones(3))), np.array(f.value(z, np.ones(3))))
     assert FunctionCache(tmp_path, find_compiler()).clear() == 1
     assert not list(tmp_path.glob("*.so"))
 

@@ -51,11 +51,11 @@ def frame_positions(sym: SymbolicRobot, frames: tuple[str, ...]) -> ca.Function:
     return ca.Function("positions", [q], [ca.vertcat(*out)])
 
 
-def frame_offsets(sym: SymbolicRobot, frames: tuple[str, ...], target: np.ndarray) -> ca.Function:
-    """World positions of several frames, stacked, less ``target``."""
+def frame_offsets(sym: SymbolicRobot, frames: tuple[str, ...]) -> ca.Function:
+    """World positions of several frames, stacked, less the second input ``target``."""
     positions = frame_positions(sym, frames)
-    q = ca.SX.sym("q", sym.nq)
-    return ca.Function("offsets", [q], [positions(q) - ca.DM(target)])
+    q, target = ca.SX.sym("q", sym.nq), ca.SX.sym("target", 3 * len(frames))
+    return ca.Function("offsets", [q, target], [positions(q) - target])
 
 
 def constrain_friction(
@@ -78,9 +78,9 @@ def constrain_feet(c: Context, feet0: np.ndarray, footholds: ca.MX | None) -> No
             continue
         if F is None:
             target = np.concatenate([feet0[contacts.index(f)] for f in stance])
-            offsets = c.functions.get("stance_feet", {"stance": stance, "target": target},
-                                      lambda s=stance, t=target: frame_offsets(c.sym, s, t))  # fmt: skip
-            c.b.constrain_mapped("stance feet", offsets, (c.Q[:, ks],), 0.0, 0.0, knots=ks)
+            offsets = c.functions.get("stance_feet", {"stance": stance},
+                                      lambda s=stance: frame_offsets(c.sym, s), constants=1)  # fmt: skip
+            c.b.constrain_mapped("stance feet", offsets, (c.Q[:, ks],), 0.0, 0.0, knots=ks, constants=target)
             continue
         pos = frame_positions(c.sym, stance).map(len(ks))(c.Q[:, ks])
         rows = []

@@ -29,6 +29,8 @@ class MappedRows:
     function: KnotFunction
     index: np.ndarray
     """(n_in, knots) entries of ``x`` that make each knot's input ``z``."""
+    constants: np.ndarray
+    """(n_constants, knots) each knot's constants ``c``."""
 
     @property
     def stop(self) -> int:
@@ -111,14 +113,14 @@ class _Pieces:
 
     def add_block(self, block: MappedRows, fun: KnotFunction, x: ca.MX, lam_g: ca.MX) -> None:
         knots = block.index.shape[1]
-        Z = _knot_inputs(x, block)
-        value, jac = fun.jacobian.map(knots)(Z)
-        self.g.append((np.arange(block.start, block.stop), ca.vec(value), ca.vec(fun.value.map(knots)(Z))))
+        Z, C = _knot_inputs(x, block), ca.DM(block.constants)
+        value, jac = fun.jacobian.map(knots)(Z, C)
+        self.g.append((np.arange(block.start, block.stop), ca.vec(value), ca.vec(fun.value.map(knots)(Z, C))))
         rows, cols = _jacobian_triplets(block)
         self.jac.append((rows, cols, np.ones(rows.size), ca.vec(jac)))
         W = ca.reshape(lam_g[block.start : block.stop], fun.n_out, knots)
         a, b, w = _hessian_triplets(block.index, fun.hessian_pattern.rows, fun.hessian_pattern.cols)
-        self.hess.append((a, b, w, ca.vec(fun.hessian.map(knots)(Z, W))))
+        self.hess.append((a, b, w, ca.vec(fun.hessian.map(knots)(Z, C, W))))
 
     def g_of(self, which: int) -> ca.MX:
         order = np.argsort(np.concatenate([p[0] for p in self.g]))
@@ -135,8 +137,8 @@ def _rest(x: ca.MX, f_rest: ca.MX, remainder_rows: np.ndarray, remainder: ca.MX)
     xs, lf, lr = ca.SX.sym("x", x.shape[0]), ca.SX.sym("lam_f"), ca.SX.sym("lam_g", remainder_rows.size)
     g_r, f_r = ca.Function("rest", [x], [remainder, f_rest]).expand()(xs)
     jac_r, hess_r = ca.jacobian(g_r, xs), ca.triu(ca.hessian(lf * f_r + ca.dot(lr, g_r), xs)[0])
-    rest = ca.Function("rest", [xs], [g_r, f_r, ca.gradient(f_r, xs), jac_r.nz[:]])
-    rest_hess = ca.Function("rest_hess", [xs, lf, lr], [hess_r.nz[:]])
+    rest = ca.Function("rest", [xs], [g_r, f_r, ca.gradient(f_r, xs), ca.vec(jac_r.nz[:])])
+    rest_hess = ca.Function("rest_hess", [xs, lf, lr], [ca.vec(hess_r.nz[:])])
     return rest, rest_hess, Pattern.of(jac_r.sparsity()), Pattern.of(hess_r.sparsity())
 
 

@@ -78,7 +78,7 @@ class FunctionCache:
             )
         lib = str(library)
         value = ca.external(name, lib)
-        return KnotFunction(name, key, value.size1_in(0), value.size1_out(0), value,
+        return KnotFunction(name, key, value.size1_in(0), value.size1_out(0), value.size1_in(1), value,
                             ca.external(f"{name}_jac", lib), ca.external(f"{name}_hess", lib), jp, hp,
                             compiled=True)  # fmt: skip
 

@@ -1,10 +1,12 @@
 """One block's rows at one knot as CasADi functions of that knot's variables, with their derivatives.
 
-A :class:`KnotFunction` holds three functions of the knot's stacked inputs ``z``:
+A :class:`KnotFunction` holds three functions of the knot's stacked variables ``z`` and its
+constants ``c`` (the step, a target: numbers that differ between knots or plans but are not
+variables, so that one compiled function serves every mesh):
 
-- ``value(z) → g`` (the rows);
-- ``jacobian(z) → (g, nz(∂g/∂z))``;
-- ``hessian(z, w) → nz(triu ∇²_z wᵀg)``;
+- ``value(z, c) → g`` (the rows);
+- ``jacobian(z, c) → (g, nz(∂g/∂z))``;
+- ``hessian(z, c, w) → nz(triu ∇²_z wᵀg)``;
 
 and the sparsity patterns of the two derivatives (local row/column of every nonzero, in
 the order of the outputs). Outputs are dense vectors of nonzeros so that ``map`` over the
@@ -50,6 +52,7 @@ class KnotFunction:
     """Everything the functions depend on, hashed (the compiled library's file name)."""
     n_in: int
     n_out: int
+    n_constants: int
     value: ca.Function
     jacobian: ca.Function
     hessian: ca.Function
@@ -58,31 +61,35 @@ class KnotFunction:
     compiled: bool = False
 
 
-def derivative_functions(name: str, fun: ca.Function) -> tuple[list[ca.Function], Pattern, Pattern]:
+def derivative_functions(name: str, fun: ca.Function, constants: int = 0) -> tuple[list, Pattern, Pattern]:
     """The value, Jacobian and Hessian functions of ``fun`` (SX, one output) in its stacked inputs.
 
-    Returns the three functions (named ``name``, ``name_jac``, ``name_hess``) and the two patterns.
+    The last ``constants`` inputs of ``fun`` are the constants ``c``, the others the variables
+    ``z``. Returns the three functions (``name``, ``name_jac``, ``name_hess``) and the two patterns.
     """
     if fun.n_out() != 1:
         raise ValueError(f"knot function {fun.name()!r} must have one output, has {fun.n_out()}")
     inputs = [ca.SX.sym(fun.name_in(i), fun.sparsity_in(i)) for i in range(fun.n_in())]
-    z = ca.vertcat(*[ca.vec(i) for i in inputs])
+    n_z = len(inputs) - constants
+    z = ca.vertcat(*[ca.vec(i) for i in inputs[:n_z]])
+    c = ca.vertcat(ca.SX(0, 1), *[ca.vec(i) for i in inputs[n_z:]])
     g = ca.vec(fun(*inputs))
     w = ca.SX.sym("w", g.shape[0])
     J = ca.jacobian(g, z)
     H = ca.triu(ca.hessian(ca.dot(w, g), z)[0])
     functions = [
-        ca.Function(name, [z], [g], ["z"], ["g"]),
-        ca.Function(f"{name}_jac", [z], [g, J.nz[:]], ["z"], ["g", "jac"]),
-        ca.Function(f"{name}_hess", [z, w], [H.nz[:]], ["z", "w"], ["hess"]),
+        ca.Function(name, [z, c], [g], ["z", "c"], ["g"]),
+        ca.Function(f"{name}_jac", [z, c], [g, ca.vec(J.nz[:])], ["z", "c"], ["g", "jac"]),
+        ca.Function(f"{name}_hess", [z, c, w], [ca.vec(H.nz[:])], ["z", "c", "w"], ["hess"]),
     ]
     return functions, Pattern.of(J.sparsity()), Pattern.of(H.sparsity())
 
 
-def knot_function(name: str, key: str, fun: ca.Function) -> KnotFunction:
-    """A :class:`KnotFunction` evaluated by CasADi's SX virtual machine."""
-    (value, jac, hess), jp, hp = derivative_functions(name, fun)
-    return KnotFunction(name, key, value.size1_in(0), value.size1_out(0), value, jac, hess, jp, hp)
+def knot_function(name: str, key: str, fun: ca.Function, constants: int = 0) -> KnotFunction:
+    """A :class:`KnotFunction` evaluated by CasADi's SX virtual machine (``constants``: see above)."""
+    (value, jac, hess), jp, hp = derivative_functions(name, fun, constants)
+    return KnotFunction(name, key, value.size1_in(0), value.size1_out(0), value.size1_in(1), value, jac, hess,
+                        jp, hp)  # fmt: skip
 
 
 def stacked(fun: ca.Function) -> ca.Function:

@@ -132,12 +132,16 @@ class KnotFunctions:
                    "casadi": ca.__version__, "flags": flags, "source": source_hash()}  # fmt: skip
         return f"{name}-{sha256_json(payload)[:24]}"
 
-    def get(self, name: str, parts: dict, build: Callable[[], ca.Function]) -> KnotFunction:
-        """Knot function ``name`` of ``parts``: from this plan, from the disk cache, or ``build()`` (SX)."""
-        key = self.key(name, parts)
+    def get(self, name: str, parts: dict, build: Callable[[], ca.Function],
+            constants: int = 0) -> KnotFunction:  # fmt: skip
+        """Knot function ``name`` of ``parts``: from this plan, from the disk cache, or ``build()`` (SX).
+
+        ``constants``: how many of the built function's last inputs are per-knot constants.
+        """
+        key = self.key(name, {**parts, "constants": constants})
         if key not in self._functions:
             loaded = self._cache.load(key) if self._cache is not None else None
-            self._functions[key] = loaded or knot_function(name, key, build())
+            self._functions[key] = loaded or knot_function(name, key, build(), constants)
         return self._functions[key]
 
     def current(self, function: KnotFunction) -> KnotFunction:
