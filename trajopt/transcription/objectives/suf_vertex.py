@@ -64,7 +64,7 @@ class SufVertex(Objective):
         fn = c.functions.get("vertex", parts, lambda: stacked(vertex_constraints(
             c.sym, stance, normals, c.mu, robot.spec.ee_frame, vertices)))  # fmt: skip
         D = c.extra["recourse"][recourse_rows(robot.spec.contact_frames, stance, N), :][:, ks]
-        n_base, n_torque = 3 * robot.n_base * N, robot.nj * N
+        n_base, n_torque = robot.n_base * N, robot.nj * N
         n_friction = fn.n_out - n_base - n_torque
         tau_max = np.tile(robot.tau_max, N)
         lb = np.r_[np.zeros(n_base), -tau_max, np.full(n_friction, -np.inf)]
