@@ -11,7 +11,7 @@ export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: install demo test test-fast lint clean bench surrogate-speed results compare compare-true vertex gap \
+.PHONY: install demo test test-fast lint clean bench speed surrogate-speed results compare compare-true vertex gap \
 	chapter3 ablation ablation-anymal ablation-panda b1_z1 \
 	checkpoints true-checkpoints concave-checkpoint cone-checkpoints best-checkpoint rl-v1
 
@@ -48,6 +48,11 @@ bench: install
 	$(BIN)/suf bench levers --overwrite --tasks pick-place --without "squared, variable scaling" "1e-2, variable scaling" \
 		--out bench/levers-pick-place.md
 	$(BIN)/suf bench levers --overwrite --tasks hand-wheel --out bench/levers-hand-wheel.md
+	$(BIN)/suf bench results --overwrite
+
+# Per-knot functions (DESIGN §4.3): expanded vs virtual machine vs compiled, cold and warm cache.
+speed: install
+	$(BIN)/suf bench speed --overwrite --out bench/speed.md
 	$(BIN)/suf bench results --overwrite
 
 # The learned planner's forms against torque and suf-exact (about 20 minutes on 2 cores).

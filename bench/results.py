@@ -49,6 +49,8 @@ SECTIONS = (
             "bench/compare-default-anymal_kinova.md", "make concave-checkpoint"),
     Section("suf learn rounds: anymal_kinova concave in the torques and forces",
             "checkpoints/anymal_kinova-concave/rounds.md", "make concave-checkpoint"),
+    Section("Per-knot functions: set-up and evaluation, expanded vs compiled", "bench/speed.md",
+            "make speed"),
     Section("Surrogate planner speed: reduced and lifted forms", "bench/surrogate_speed.md",
             "make surrogate-speed"),
     Section("Surrogate planner against the exact formulation: anymal_kinova",
