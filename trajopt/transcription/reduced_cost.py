@@ -110,9 +110,16 @@ class _NetCallback(ca.Callback):
 class ReducedCost:
     """``Σ_k ρ̂_k`` over knots 0 … K−1 as a function of ``V``, with exact first and second derivatives."""
 
-    def __init__(self, surrogate: SurrogateCost, masks: np.ndarray, normals: np.ndarray, mu: float):
+    def __init__(self, surrogate: SurrogateCost, masks: np.ndarray, normals: np.ndarray, mu: float,
+                 functions=None):  # fmt: skip
+        """``functions``: the plan's knot functions, to evaluate the features compiled with them."""
         self.surrogate = surrogate
-        self.features = KnotFeatures(surrogate, masks, normals, mu)
+        if functions is None or functions.evaluation == "expanded":
+            self.features = KnotFeatures(surrogate, masks, normals, mu)
+        else:
+            from trajopt.transcription.knots.features import CompiledKnotFeatures
+
+            self.features = CompiledKnotFeatures(surrogate, masks, normals, mu, functions)
         self.K, sizes = self.features.K, self.features.sizes
         self.m = sum(sizes)
         self.n = self.m * self.K

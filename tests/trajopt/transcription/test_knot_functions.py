@@ -101,3 +101,24 @@ def test_the_learned_cost_keeps_its_own_derivatives(anymal):
     assert f1 == pytest.approx(f0, rel=1e-12)
     np.testing.assert_allclose(g1, g0, rtol=1e-10, atol=1e-10)
     np.testing.assert_allclose(H1, H0, rtol=1e-9, atol=1e-9 * (1 + np.abs(H0).max()))
+
+
+def test_the_features_as_a_knot_function_equal_the_mapped_sx_ones(anymal):
+    from trajopt.transcription.knots.features import CompiledKnotFeatures
+    from trajopt.transcription.reduced_cost import KnotFeatures
+    from trajopt.transcription.surrogate_binding import load_surrogate
+
+    surrogate = load_surrogate(anymal, "checkpoints/anymal_kinova")
+    K, rng = 3, np.random.default_rng(2)
+    masks, normals = np.array([[1, 1, 1, 1], [1, 0, 1, 1], [1, 1, 0, 1.0]]), np.tile([0, 0.1, 1.0], 4)
+    plain = KnotFeatures(surrogate, masks, normals, 0.6)
+    knot = CompiledKnotFeatures(
+        surrogate, masks, normals, 0.6, KnotFunctions.for_robot(anymal, "virtual-machine")
+    )
+    nq = anymal.model.nq
+    V = np.r_[np.tile(anymal.q_nominal, K), rng.normal(size=(anymal.nj + 12) * K)]
+    V[: nq * K] += 0.05 * rng.normal(size=nq * K)
+    W = rng.normal(size=(plain.values(V).shape[0], K))
+    np.testing.assert_allclose(knot.values(V), plain.values(V), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(knot.jacobians(V), plain.jacobians(V), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(knot.curvature(V, W), plain.curvature(V, W), rtol=1e-10, atol=1e-10)

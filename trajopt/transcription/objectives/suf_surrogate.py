@@ -49,7 +49,8 @@ class SufSurrogate(Objective):
         masks = np.array([[float(f in c.stance_of(k)) for f in frames] for k in range(K)]).reshape(
             K, len(frames)
         )
-        cost = ReducedCost(c.objective.surrogate, masks, np.tile(c.task.normal(), len(frames)), c.mu)
+        normals = np.tile(c.task.normal(), len(frames))
+        cost = ReducedCost(c.objective.surrogate, masks, normals, c.mu, c.functions)
         V = ca.vertcat(ca.vec(c.Q[:, :K]), ca.vec(c.T), ca.vec(c.L))
         f_rest = TORQUE_REGULARISER * torque_cost(c) + motion_weight_of(
             c.options, DEFAULT_MOTION_WEIGHT
