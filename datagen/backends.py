@@ -30,15 +30,15 @@ def process_pool(work: Callable[[object], dict], jobs: list, workers: int) -> It
     pool = ProcessPoolExecutor(max_workers=min(workers, max(len(jobs), 1)), mp_context=get_context("spawn"),
                                initializer=start_worker, initargs=(os.getpid(),))  # fmt: skip
     try:
-        with workers_inherit_no_ctrl_c():  # every worker starts on submit
-            futures = [pool.submit(work, j) for j in jobs]
-        for f in as_completed(futures):
-            try:
+        try:
+            with workers_inherit_no_ctrl_c():  # every worker starts on submit
+                futures = [pool.submit(work, j) for j in jobs]
+            for f in as_completed(futures):
                 entry = f.result()
-            except BrokenProcessPool as exc:
-                raise WorkerDied(f"a datagen worker process died ({exc}); the finished shards are kept: "
-                                 "run the same command again to resume") from None  # fmt: skip
-            yield entry
+                yield entry
+        except BrokenProcessPool as exc:  # a worker died, while the shards were handed out or later
+            raise WorkerDied(f"a datagen worker process died ({exc}); the finished shards are kept: "
+                             "run the same command again to resume") from None  # fmt: skip
     except BaseException:
         _stop(pool)
         raise
