@@ -97,3 +97,19 @@ def test_a_named_compiler_must_exist(panda, monkeypatch):
         KnotFunctions.for_robot(panda, "compiled")
     with pytest.raises(InvalidConfig, match="knot evaluation must be one of"):
         KnotFunctions.for_robot(panda, "jit")
+
+
+@needs_compiler
+def test_an_unwritable_cache_is_one_clear_error(panda, tmp_path):
+    from surrogate.errors import InvalidConfig
+    from trajopt.model.symbolic import SymbolicRobot
+    from trajopt.transcription.constraints.contacts import frame_offsets
+
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    store = KnotFunctions.for_robot(panda, "compiled", blocker / "cache")
+    store.get(
+        "ee", {"t": 3}, lambda: frame_offsets(SymbolicRobot(panda), (panda.spec.ee_frame,)), constants=1
+    )
+    with pytest.raises(InvalidConfig, match="cannot write the knot-function cache"):
+        store.compile()

@@ -32,7 +32,7 @@ import numpy as np
 
 from surrogate.errors import InvalidConfig
 from surrogate.manifest import sha256_json
-from trajopt.transcription.knots.cache import FunctionCache, default_cache_dir, find_compiler
+from trajopt.transcription.knots.cache import CACHE_ENV, FunctionCache, default_cache_dir, find_compiler
 from trajopt.transcription.knots.function import KnotFunction, knot_function
 
 EVALUATIONS = ("compiled", "virtual-machine", "expanded")
@@ -160,8 +160,12 @@ class KnotFunctions:
         todo = [f for f in todo if not self._functions[f.key].compiled]
         if not todo:
             return []
-        if self.compile_mode == "background":
+        try:
             self._cache.folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InvalidConfig(f"cannot write the knot-function cache {self._cache.folder} ({exc}); pass "
+                                f"--cache DIR or set ${CACHE_ENV}") from None  # fmt: skip
+        if self.compile_mode == "background":
             started = self._cache.start_builds(todo)
             if started:
                 self._say(f"compiling {', '.join(started)} in the background into {self._cache.folder}; "
