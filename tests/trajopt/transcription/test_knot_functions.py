@@ -24,6 +24,7 @@ CASES = [
     ("anymal_kinova", "pick-place", "suf-exact", {}),
     ("anymal_kinova", "leg-lift", "suf-vertex", {"directions": 12}),
     ("anymal_kinova", "footstep", "suf-exact", {}),
+    ("anymal_kinova", "pick-place-ramp", "suf-exact", {}),
     ("panda", "arm-line", "suf-exact", {"cone_form": "squared"}),
     ("anymal_kinova", "pick-place", "torque", {}),
 ]

@@ -18,9 +18,13 @@ def base_heading_sym(q):
     return heading_sym(q[3:7])
 
 
-def pyramid_rows_sym(q, normal: np.ndarray, mu: float, floating_base: bool):
-    """(5, 3) pyramid rows whose tangent follows the base heading (as ``friction.contact_pyramids``)."""
-    n = ca.DM(normal / np.linalg.norm(normal))
+def pyramid_rows_sym(q, normal, mu, floating_base: bool):
+    """(5, 3) pyramid rows whose tangent follows the base heading (as ``friction.contact_pyramids``).
+
+    ``normal`` and ``mu``: numbers, or SX (the inputs of :func:`contact_inputs`).
+    """
+    numeric = isinstance(normal, np.ndarray)
+    n = ca.DM(normal / np.linalg.norm(normal)) if numeric else normal / ca.norm_2(normal)
     ref = base_heading_sym(q) if floating_base else ca.DM([1.0, 0.0, 0.0])
     t = ref - ca.dot(ref, n) * n
     t = t / ca.norm_2(t)
@@ -29,14 +33,35 @@ def pyramid_rows_sym(q, normal: np.ndarray, mu: float, floating_base: bool):
     return ca.horzcat(t - c * n, -t - c * n, b - c * n, -b - c * n, -n).T
 
 
-def contact_constraints(sym: SymbolicRobot, contacts, normals: np.ndarray, mu: float) -> ca.Function:
-    """Pyramid rows ``A_c λ_c`` (≤ 0) of every contact, 5 each."""
+def contact_inputs(n_contacts: int, normals: np.ndarray | None, mu: float | None) -> tuple:
+    """The normals (one 3-vector per contact) and μ a builder uses, and the inputs it appends.
+
+    Numbers give no input; ``None`` gives SX inputs ``normals`` (3 n_c, stacked) and ``mu``, the
+    last inputs of the function, so that one compiled function serves every slope and friction.
+    """
+    if (normals is None) != (mu is None):
+        raise ValueError("normals and mu are both numbers or both inputs")
+    if normals is not None:
+        return [np.asarray(n, float) for n in normals], mu, []
+    stacked, mu_in = ca.SX.sym("normals", 3 * n_contacts), ca.SX.sym("mu")
+    return [stacked[3 * c : 3 * c + 3] for c in range(n_contacts)], mu_in, [stacked, mu_in]
+
+
+def contact_constants(normals: np.ndarray, mu: float) -> np.ndarray:
+    """The constant column of a knot function built with :func:`contact_inputs`' inputs."""
+    return np.r_[np.asarray(normals, float).ravel(), mu]
+
+
+def contact_constraints(sym: SymbolicRobot, contacts, normals: np.ndarray | None,
+                        mu: float | None) -> ca.Function:  # fmt: skip
+    """Pyramid rows ``A_c λ_c`` (≤ 0) of every contact, 5 each (``normals``, ``mu``: ``contact_inputs``)."""
     q, lam = ca.SX.sym("q", sym.nq), ca.SX.sym("lam", 3 * len(contacts))
+    normals, mu, extra = contact_inputs(len(contacts), normals, mu)
     rows = [
         pyramid_rows_sym(q, normals[c], mu, sym.robot.spec.floating_base) @ lam[3 * c : 3 * c + 3]
         for c in range(len(contacts))
     ]
-    return ca.Function("pyramids", [q, lam], [ca.vertcat(*rows)])
+    return ca.Function("pyramids", [q, lam, *extra], [ca.vertcat(*rows)])
 
 
 def frame_positions(sym: SymbolicRobot, frames: tuple[str, ...]) -> ca.Function:
@@ -63,9 +88,11 @@ def constrain_friction(
 ) -> None:
     """Stance forces of the intervals ``ks`` inside their pyramids."""
     if stance:
-        pyr = c.functions.get("pyramids", {"stance": stance, "normals": normals, "mu": c.mu},
-                              lambda: contact_constraints(c.sym, stance, normals, c.mu))  # fmt: skip
-        c.b.constrain_mapped(f"friction {'+'.join(stance)}", pyr, (c.Q[:, ks], lam), -np.inf, 0.0, knots=ks)
+        build = lambda: contact_constraints(c.sym, stance, None, None)  # noqa: E731
+        pyr = c.functions.get("pyramids", {"stance": stance}, build, constants=2)
+        name = f"friction {'+'.join(stance)}"
+        c.b.constrain_mapped(name, pyr, (c.Q[:, ks], lam), -np.inf, 0.0, knots=ks,
+                             constants=contact_constants(normals, c.mu))  # fmt: skip
 
 
 def constrain_feet(c: Context, feet0: np.ndarray, footholds: ca.MX | None) -> None:

@@ -7,7 +7,7 @@ import numpy as np
 
 from surrogate.errors import InvalidTask
 from trajopt.model.symbolic import SymbolicRobot
-from trajopt.transcription.constraints.contacts import pyramid_rows_sym
+from trajopt.transcription.constraints.contacts import contact_inputs, pyramid_rows_sym
 
 CONE_FORMS = ("squared", "norm")
 """How a cone ``‖x‖ ≤ t`` of §3.1 is written inside the NLP (``docs/DESIGN.md`` §4.2, §6)."""
@@ -30,7 +30,7 @@ def cone_rows(x_sq, t, form: str):
     raise InvalidTask(f"cone form must be one of {CONE_FORMS}, got {form!r}")
 
 
-def suf_constraints(sym: SymbolicRobot, contacts, normals: np.ndarray, mu: float, frame: str,
+def suf_constraints(sym: SymbolicRobot, contacts, normals: np.ndarray | None, mu: float | None, frame: str,
                     form: str = "squared") -> ca.Function:  # fmt: skip
     """§3.1 at one knot (NLP Problem 3; the forms are in ``docs/DESIGN.md`` §4.2 and §6).
 
@@ -41,6 +41,7 @@ def suf_constraints(sym: SymbolicRobot, contacts, normals: np.ndarray, mu: float
     """
     robot = sym.robot
     nc, nb = len(contacts), robot.n_base
+    normals, mu, extra = contact_inputs(nc, normals, mu)
     q, tau = ca.SX.sym("q", sym.nq), ca.SX.sym("tau", robot.nj)
     lam, rho, K = ca.SX.sym("lam", 3 * nc), ca.SX.sym("rho", 1), ca.SX.sym("K", 9 * nc)
     placements = sym.placements(q)
@@ -62,4 +63,4 @@ def suf_constraints(sym: SymbolicRobot, contacts, normals: np.ndarray, mu: float
             spread = ca.sumsqr(a.T @ Kbar[3 * c : 3 * c + 3, :])
             faces.append(cone_rows(spread, -ca.dot(a, lam[3 * c : 3 * c + 3]), form))
     g = ca.vertcat(*base, torque, *faces)
-    return ca.Function("suf", [q, tau, lam, rho, K], [g])
+    return ca.Function("suf", [q, tau, lam, rho, K, *extra], [g])

@@ -6,10 +6,10 @@ import casadi as ca
 import numpy as np
 
 from trajopt.model.symbolic import SymbolicRobot
-from trajopt.transcription.constraints.contacts import pyramid_rows_sym
+from trajopt.transcription.constraints.contacts import contact_inputs, pyramid_rows_sym
 
 
-def vertex_constraints(sym: SymbolicRobot, contacts, normals: np.ndarray, mu: float, frame: str,
+def vertex_constraints(sym: SymbolicRobot, contacts, normals: np.ndarray | None, mu: float | None, frame: str,
                        vertices: np.ndarray) -> ca.Function:  # fmt: skip
     """``ρ v_j ∈ F`` for every vertex ``v_j``, each with its own recourse ``Δλ_j`` (§3.4).
 
@@ -22,6 +22,7 @@ def vertex_constraints(sym: SymbolicRobot, contacts, normals: np.ndarray, mu: fl
     """
     robot = sym.robot
     nc, nb, N = len(contacts), robot.n_base, len(vertices)
+    normals, mu, extra = contact_inputs(nc, normals, mu)
     m = 3 * nc
     q, tau = ca.SX.sym("q", sym.nq), ca.SX.sym("tau", robot.nj)
     lam, rho, D = ca.SX.sym("lam", m), ca.SX.sym("rho", 1), ca.SX.sym("D", m * N)
@@ -35,4 +36,4 @@ def vertex_constraints(sym: SymbolicRobot, contacts, normals: np.ndarray, mu: fl
     pyramids = [pyramid_rows_sym(q, normals[c], mu, robot.spec.floating_base) for c in range(nc)]
     total = ca.repmat(lam, 1, N) + Dm
     friction = ca.vec(ca.vertcat(*[pyramids[c][:4, :] @ total[3 * c : 3 * c + 3, :] for c in range(nc)]))
-    return ca.Function("vertex", [q, tau, lam, rho, D], [base, torque, friction])
+    return ca.Function("vertex", [q, tau, lam, rho, D, *extra], [base, torque, friction])

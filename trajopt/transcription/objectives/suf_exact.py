@@ -8,6 +8,7 @@ import numpy as np
 from surrogate.errors import InvalidTask
 from trajopt.model.contacts import stance_rows
 from trajopt.suf.affine import SufBatchSolver
+from trajopt.transcription.constraints.contacts import contact_constants
 from trajopt.transcription.constraints.suf import CONE_FORMS, suf_constraints
 from trajopt.transcription.objectives.base import (
     TORQUE_REGULARISER,
@@ -59,14 +60,15 @@ class SufExact(Objective):
     def constrain_interval(self, c, stance, ks, lam, normals):
         """§3.1 at the knots ``ks``, its cones in the ``cone_form`` option's form."""
         robot, form = c.robot, cone_form_of(c.options)
-        parts = {"stance": stance, "normals": normals, "mu": c.mu, "frame": robot.spec.ee_frame, "form": form}
-        suf = c.functions.get("suf", parts, lambda: suf_constraints(c.sym, stance, normals, c.mu,
-                                                                    robot.spec.ee_frame, form))  # fmt: skip
+        parts = {"stance": stance, "frame": robot.spec.ee_frame, "form": form}
+        build = lambda: suf_constraints(c.sym, stance, None, None, robot.spec.ee_frame, form)  # noqa: E731
+        suf = c.functions.get("suf", parts, build, constants=2)
         n_base_rows, n_rows = 3 * robot.n_base, suf.n_out
         lb = np.r_[np.zeros(n_base_rows), np.full(n_rows - n_base_rows, -np.inf)]
         K = c.extra["K"][k_rows(robot.spec.contact_frames, stance), :][:, ks]
         args = (c.Q[:, ks], c.T[:, ks], lam, c.extra["rho"][:, ks], K)
-        c.b.constrain_mapped("suf", suf, args, np.tile(lb, len(ks)), np.zeros(n_rows * len(ks)), knots=ks)
+        c.b.constrain_mapped("suf", suf, args, np.tile(lb, len(ks)), np.zeros(n_rows * len(ks)), knots=ks,
+                             constants=contact_constants(normals, c.mu))  # fmt: skip
 
     def cost(self, c):
         """``−Σ ρ_k/(M−1)`` plus the torque regulariser and ``motion_weight`` × the motion cost."""

@@ -15,6 +15,7 @@ from surrogate.errors import InvalidTask
 from trajopt.model.contacts import stance_rows
 from trajopt.suf.affine import SufBatchSolver
 from trajopt.suf.vertex import DIRECTION_COUNTS, geodesic_polytope
+from trajopt.transcription.constraints.contacts import contact_constants
 from trajopt.transcription.constraints.vertex import vertex_constraints
 from trajopt.transcription.knots.function import stacked
 from trajopt.transcription.objectives.base import TORQUE_REGULARISER, Objective, torque_cost
@@ -59,10 +60,9 @@ class SufVertex(Objective):
         """Base balance, torque limits and pyramids of every vertex force at the knots ``ks`` (one block)."""
         robot, N = c.robot, directions_of(c.options)
         vertices = geodesic_polytope(DIRECTION_COUNTS[N]).vertices
-        parts = {"stance": stance, "normals": normals, "mu": c.mu, "frame": robot.spec.ee_frame,
-                 "vertices": vertices}  # fmt: skip
+        parts = {"stance": stance, "frame": robot.spec.ee_frame, "vertices": vertices}
         fn = c.functions.get("vertex", parts, lambda: stacked(vertex_constraints(
-            c.sym, stance, normals, c.mu, robot.spec.ee_frame, vertices)))  # fmt: skip
+            c.sym, stance, None, None, robot.spec.ee_frame, vertices)), constants=2)  # fmt: skip
         D = c.extra["recourse"][recourse_rows(robot.spec.contact_frames, stance, N), :][:, ks]
         n_base, n_torque = robot.n_base * N, robot.nj * N
         n_friction = fn.n_out - n_base - n_torque
@@ -70,7 +70,8 @@ class SufVertex(Objective):
         lb = np.r_[np.zeros(n_base), -tau_max, np.full(n_friction, -np.inf)]
         ub = np.r_[np.zeros(n_base), tau_max, np.zeros(n_friction)]
         args = (c.Q[:, ks], c.T[:, ks], lam, c.extra["rho"][:, ks], D)
-        c.b.constrain_mapped("vertex", fn, args, np.tile(lb, len(ks)), np.tile(ub, len(ks)), knots=ks)
+        c.b.constrain_mapped("vertex", fn, args, np.tile(lb, len(ks)), np.tile(ub, len(ks)), knots=ks,
+                             constants=contact_constants(normals, c.mu))  # fmt: skip
 
     def cost(self, c):
         """``−Σ ρ_k/(M−1)`` plus the torque and recourse regularisers."""
